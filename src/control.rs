@@ -1,0 +1,274 @@
+//! The controllers of SPEC §2: energy-based sub-optimal, LQR and pole placement.
+//!
+//! Every controller returns the full input `u = [m g, 0, 0, 0] + δu` for the error
+//! `x̄ = x − x_ref` (`x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`).
+
+use crate::linalg::place::{PlaceError, ackermann};
+use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
+use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Vec6, q_of, qd_of};
+use nalgebra::{Complex, DMatrix, DVector, Matrix4, SMatrix};
+use thiserror::Error;
+
+/// The 4x12 gain of a linear state feedback `δu = −K x̄`.
+pub type Gain = SMatrix<f64, 4, 12>;
+
+/// Errors while designing a controller.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DesignError {
+    /// The Riccati equation could not be solved.
+    #[error("Riccati solve failed: {0}")]
+    Riccati(#[from] RiccatiError),
+    /// A pole-placement channel failed.
+    #[error("pole placement of the {channel} channel failed: {source}")]
+    Place {
+        /// Which channel (`z`, `psi`, `x`, `y`).
+        channel: &'static str,
+        /// The failure.
+        source: PlaceError,
+    },
+    /// A parameter of the controller is out of range.
+    #[error("controller parameter `{field}` = {value} is invalid: {allowed}")]
+    InvalidParameter {
+        /// The parameter.
+        field: &'static str,
+        /// The value found.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
+
+/// A state-feedback controller: `u = κ(x, x_ref)`, evaluated at each sample.
+pub trait Controller: Send + Sync {
+    /// A short identifier (`energy`, `lqr`, `pole-placement`), used for output folders.
+    fn name(&self) -> &str;
+    /// The full input for state `x` and reference `x_ref`.
+    fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError>;
+    /// The controller's Lyapunov value at `(x, x_ref)`, where it defines one.
+    fn lyapunov(&self, _x: &State, _x_ref: &State) -> Option<f64> {
+        None
+    }
+}
+
+/// Weights of the quadratic cost `J = ½ ∫ (x̄ᵀ Q x̄ + δuᵀ R δu) dt`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// State weight (12x12, symmetric positive semi-definite).
+    pub q: StateMatrix,
+    /// Input weight (4x4, symmetric positive definite).
+    pub r: Matrix4<f64>,
+}
+
+impl Weights {
+    /// The paper's `Q = diag{5, 5, 250, 5, 50, 50, 5, 5, 5, 5, 5, 5}` (SPEC §2.4).
+    pub fn paper_q() -> StateMatrix {
+        StateMatrix::from_diagonal(&SMatrix::<f64, 12, 1>::from_column_slice(&[
+            5.0, 5.0, 250.0, 5.0, 50.0, 50.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0,
+        ]))
+    }
+
+    /// Case 1 weights: `R = diag{10000, 20000, 40000, 20000}`.
+    pub fn paper_case1() -> Weights {
+        Weights {
+            q: Self::paper_q(),
+            r: Matrix4::from_diagonal(&nalgebra::Vector4::new(10000.0, 20000.0, 40000.0, 20000.0)),
+        }
+    }
+
+    /// Case 2 weights: `R = diag{10000, 10000, 10000, 10000}`.
+    pub fn paper_case2() -> Weights {
+        Weights {
+            q: Self::paper_q(),
+            r: Matrix4::from_diagonal(&nalgebra::Vector4::new(10000.0, 10000.0, 10000.0, 10000.0)),
+        }
+    }
+}
+
+/// The LQR design at hover for a model and weights (`(A, B)` from [`Quadrotor::linearize_hover`]).
+pub fn design_lqr(model: &Quadrotor, w: &Weights) -> Result<Lqr<12, 4>, DesignError> {
+    let (a, b) = model.linearize_hover();
+    Ok(lqr(&a, &b, &w.q, &w.r)?)
+}
+
+/// The energy-based sub-optimal controller of SPEC §2.1 (paper eqs. (10)-(18), Remark 1):
+///
+/// ```text
+/// ε̄  = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)
+/// w  = K_E ε̄ x̄₂ + M(q)⁻¹ (P₂₁ x̄₁ + P₂₂ x̄₂)
+/// δu = −R⁻¹ B(q)ᵀ w
+/// V  = ½ K_E ε̄² + ½ x̄ᵀ P x̄
+/// ```
+#[derive(Debug, Clone)]
+pub struct EnergyBased {
+    model: Quadrotor,
+    p: StateMatrix,
+    p21: SMatrix<f64, 6, 6>,
+    p22: SMatrix<f64, 6, 6>,
+    r_inv: Matrix4<f64>,
+    k_e: f64,
+}
+
+impl EnergyBased {
+    /// The default energy gain `K_E` (the paper gives none).
+    pub const DEFAULT_K_E: f64 = 3.0;
+
+    /// Builds the controller from the Riccati solution `P` of the model's hover linearization.
+    pub fn new(model: Quadrotor, w: &Weights, k_e: f64) -> Result<EnergyBased, DesignError> {
+        if !(k_e.is_finite() && k_e >= 0.0) {
+            return Err(DesignError::InvalidParameter {
+                field: "k_e",
+                value: k_e,
+                allowed: "a finite number >= 0",
+            });
+        }
+        let design = design_lqr(&model, w)?;
+        let r_inv = w.r.try_inverse().ok_or(DesignError::Riccati(
+            RiccatiError::RNotPositiveDefinite { min_eigenvalue: 0.0 },
+        ))?;
+        Ok(EnergyBased {
+            model,
+            p: design.p,
+            p21: design.p.fixed_view::<6, 6>(6, 0).into_owned(),
+            p22: design.p.fixed_view::<6, 6>(6, 6).into_owned(),
+            r_inv,
+            k_e,
+        })
+    }
+
+    /// The energy gain `K_E`.
+    pub fn k_e(&self) -> f64 {
+        self.k_e
+    }
+
+    /// The Riccati solution `P` used.
+    pub fn p(&self) -> &StateMatrix {
+        &self.p
+    }
+
+    /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)` (eq. (12)).
+    pub fn energy_error(&self, x: &State, x_ref: &State) -> f64 {
+        let q = q_of(x);
+        let e2 = qd_of(x) - qd_of(x_ref);
+        let par = self.model.params;
+        0.5 * e2.dot(&(self.model.mass_matrix(&q) * e2)) + par.mass * par.g * (x[2] - x_ref[2])
+    }
+}
+
+impl Controller for EnergyBased {
+    fn name(&self) -> &str {
+        "energy"
+    }
+
+    fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
+        let q = q_of(x);
+        let e1: Vec6 = q - q_of(x_ref);
+        let e2: Vec6 = qd_of(x) - qd_of(x_ref);
+        let eps = self.energy_error(x, x_ref);
+        let w = e2 * (self.k_e * eps) + self.model.mass_matrix_solve(&q, &(self.p21 * e1 + self.p22 * e2))?;
+        let du = -(self.r_inv * (self.model.input_matrix(&q).transpose() * w));
+        Ok(self.model.hover_input() + du)
+    }
+
+    fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
+        let e = x - x_ref;
+        let eps = self.energy_error(x, x_ref);
+        Some(0.5 * self.k_e * eps * eps + 0.5 * e.dot(&(self.p * e)))
+    }
+}
+
+/// A linear state feedback `u = [m g, 0, 0, 0] − K x̄` (LQR or pole placement).
+#[derive(Debug, Clone)]
+pub struct LinearFeedback {
+    name: String,
+    hover: Input,
+    k: Gain,
+}
+
+impl LinearFeedback {
+    /// A feedback with gain `K` and a name for outputs.
+    pub fn new(name: impl Into<String>, model: &Quadrotor, k: Gain) -> LinearFeedback {
+        LinearFeedback { name: name.into(), hover: model.hover_input(), k }
+    }
+
+    /// LQR (SPEC §2.2): `K = R⁻¹ Bᵀ P` for the hover linearization.
+    pub fn lqr(model: &Quadrotor, w: &Weights) -> Result<LinearFeedback, DesignError> {
+        Ok(Self::new("lqr", model, design_lqr(model, w)?.k))
+    }
+
+    /// Pole placement by channel (SPEC §2.3).
+    pub fn pole_placement(model: &Quadrotor, poles: &ChannelPoles) -> Result<LinearFeedback, DesignError> {
+        Ok(Self::new("pole-placement", model, hover_pole_placement(model, poles)?))
+    }
+
+    /// The gain `K`.
+    pub fn gain(&self) -> &Gain {
+        &self.k
+    }
+}
+
+impl Controller for LinearFeedback {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
+        Ok(self.hover - self.k * (x - x_ref))
+    }
+}
+
+/// Desired closed-loop poles of the four decoupled hover channels (SPEC §2.3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelPoles {
+    /// Altitude channel `(z, ż)` on `u`: 2 poles.
+    pub z: Vec<Complex<f64>>,
+    /// Yaw channel `(ψ, ψ̇)` on `τ_ψ`: 2 poles.
+    pub psi: Vec<Complex<f64>>,
+    /// `(x, θ, ẋ, θ̇)` on `τ_θ`: 4 poles.
+    pub x: Vec<Complex<f64>>,
+    /// `(y, φ, ẏ, φ̇)` on `τ_φ`: 4 poles.
+    pub y: Vec<Complex<f64>>,
+}
+
+impl Default for ChannelPoles {
+    /// `z, ψ: {−1, −2}`; `x, y: {−0.8, −1.0, −1.2, −1.4}`.
+    fn default() -> Self {
+        let r = |v: &[f64]| v.iter().map(|&re| Complex::new(re, 0.0)).collect::<Vec<_>>();
+        ChannelPoles {
+            z: r(&[-1.0, -2.0]),
+            psi: r(&[-1.0, -2.0]),
+            x: r(&[-0.8, -1.0, -1.2, -1.4]),
+            y: r(&[-0.8, -1.0, -1.2, -1.4]),
+        }
+    }
+}
+
+/// The state indices and input index of each hover channel.
+pub const CHANNELS: [(&str, &[usize], usize); 4] = [
+    ("z", &[2, 8], 0),
+    ("psi", &[3, 9], 1),
+    ("x", &[0, 4, 6, 10], 2),
+    ("y", &[1, 5, 7, 11], 3),
+];
+
+/// Places the poles of each decoupled channel of the hover linearization by Ackermann's
+/// formula and assembles the 4x12 gain.
+pub fn hover_pole_placement(model: &Quadrotor, poles: &ChannelPoles) -> Result<Gain, DesignError> {
+    let (a, b) = model.linearize_hover();
+    let mut k = Gain::zeros();
+    for (channel, idx, input) in CHANNELS {
+        let p = match channel {
+            "z" => &poles.z,
+            "psi" => &poles.psi,
+            "x" => &poles.x,
+            _ => &poles.y,
+        };
+        let n = idx.len();
+        let sub_a = DMatrix::from_fn(n, n, |i, j| a[(idx[i], idx[j])]);
+        let sub_b = DVector::from_fn(n, |i, _| b[(idx[i], input)]);
+        let kc = ackermann(&sub_a, &sub_b, p).map_err(|source| DesignError::Place { channel, source })?;
+        for (j, &col) in idx.iter().enumerate() {
+            k[(input, col)] = kc[(0, j)];
+        }
+    }
+    Ok(k)
+}

@@ -1,0 +1,288 @@
+//! Pole placement: Ackermann's formula (single input) and a parametric eigenvector method
+//! (multi-input). Sign convention `u = −K x`: the closed loop is `A − B K`.
+
+use nalgebra::{Complex, DMatrix, DVector};
+use thiserror::Error;
+
+/// Why a pole placement failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PlaceError {
+    /// The number of poles does not match the state dimension.
+    #[error("{found} poles given for a system of order {order}")]
+    WrongCount {
+        /// The system order.
+        order: usize,
+        /// The number of poles given.
+        found: usize,
+    },
+    /// A complex pole without its conjugate.
+    #[error("complex pole {re} {im:+}i has no conjugate in the list")]
+    MissingConjugate {
+        /// Real part.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+    },
+    /// A pole is not finite.
+    #[error("pole {index} is not finite")]
+    NonFinite {
+        /// Index in the list.
+        index: usize,
+    },
+    /// `(A, B)` is not controllable (to working precision).
+    #[error("(A, B) is not controllable: reciprocal condition of the controllability matrix {rcond:.3e}")]
+    Uncontrollable {
+        /// Reciprocal condition number found.
+        rcond: f64,
+    },
+    /// The multi-input method needs distinct poles that are not eigenvalues of `A`.
+    #[error("the multi-input placement needs distinct poles that are not eigenvalues of A ({0})")]
+    Unsupported(&'static str),
+    /// The placed poles missed their targets.
+    #[error("placement inaccurate: worst relative pole error {error:.3e}")]
+    Inaccurate {
+        /// Worst relative error.
+        error: f64,
+    },
+}
+
+/// Checks finiteness and that complex poles come in conjugate pairs.
+pub fn check_conjugates(poles: &[Complex<f64>]) -> Result<(), PlaceError> {
+    for (i, p) in poles.iter().enumerate() {
+        if !(p.re.is_finite() && p.im.is_finite()) {
+            return Err(PlaceError::NonFinite { index: i });
+        }
+    }
+    let mut used = vec![false; poles.len()];
+    for i in 0..poles.len() {
+        if used[i] || poles[i].im == 0.0 {
+            continue;
+        }
+        let p = poles[i];
+        let tol = 1e-12 * p.norm().max(1.0);
+        let mate = (0..poles.len()).find(|&j| {
+            j != i && !used[j] && (poles[j] - p.conj()).norm() <= tol && poles[j].im != 0.0
+        });
+        match mate {
+            Some(j) => {
+                used[i] = true;
+                used[j] = true;
+            }
+            None => return Err(PlaceError::MissingConjugate { re: p.re, im: p.im }),
+        }
+    }
+    Ok(())
+}
+
+/// Real coefficients `[c0, c1, ..., c_{n-1}]` of the monic polynomial `∏(s − p_i)`
+/// (`s^n + c_{n-1} s^{n-1} + ... + c0`).
+fn characteristic_coefficients(poles: &[Complex<f64>]) -> Vec<f64> {
+    let mut coeffs = vec![Complex::new(1.0, 0.0)]; // highest degree last
+    for &p in poles {
+        let mut next = vec![Complex::new(0.0, 0.0); coeffs.len() + 1];
+        for (k, &c) in coeffs.iter().enumerate() {
+            next[k + 1] += c;
+            next[k] -= c * p;
+        }
+        coeffs = next;
+    }
+    coeffs.iter().take(poles.len()).map(|c| c.re).collect()
+}
+
+fn reciprocal_condition(m: &DMatrix<f64>) -> f64 {
+    let sv = m.clone().singular_values();
+    let max = sv.iter().copied().fold(0.0, f64::max);
+    let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    if max == 0.0 { 0.0 } else { min / max }
+}
+
+/// Ackermann's formula for a single-input pair: `K = e_nᵀ 𝒞⁻¹ φ(A)` with `𝒞` the
+/// controllability matrix and `φ` the desired characteristic polynomial. Returns the 1×n gain.
+pub fn ackermann(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    poles: &[Complex<f64>],
+) -> Result<DMatrix<f64>, PlaceError> {
+    let n = a.nrows();
+    if poles.len() != n {
+        return Err(PlaceError::WrongCount { order: n, found: poles.len() });
+    }
+    check_conjugates(poles)?;
+    let mut ctrb = DMatrix::<f64>::zeros(n, n);
+    let mut col = b.clone();
+    for j in 0..n {
+        ctrb.set_column(j, &col);
+        col = a * col;
+    }
+    let rcond = reciprocal_condition(&ctrb);
+    if rcond < 1e-12 {
+        return Err(PlaceError::Uncontrollable { rcond });
+    }
+    let c = characteristic_coefficients(poles);
+    // φ(A) = A^n + c_{n-1} A^{n-1} + ... + c0 I, by Horner.
+    let mut phi = DMatrix::<f64>::identity(n, n);
+    for k in (0..n).rev() {
+        phi = a * phi + DMatrix::<f64>::identity(n, n) * c[k];
+    }
+    let mut en = DVector::<f64>::zeros(n);
+    en[n - 1] = 1.0;
+    // K = e_nᵀ 𝒞⁻¹ φ(A): solve 𝒞ᵀ y = e_n, K = yᵀ φ(A).
+    let y = ctrb
+        .transpose()
+        .lu()
+        .solve(&en)
+        .ok_or(PlaceError::Uncontrollable { rcond })?;
+    let k = DMatrix::from_row_slice(1, n, (y.transpose() * phi).as_slice());
+    verify(a, &DMatrix::from_column_slice(n, 1, b.as_slice()), &k, poles)?;
+    Ok(k)
+}
+
+/// Relative error of the placed poles: for each target, the distance to the nearest
+/// closed-loop eigenvalue over `max(|target|, 1)`. Returns the worst.
+pub fn pole_error(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let ev = super::eigenvalues(&(a - b * k));
+    let mut used = vec![false; ev.len()];
+    let mut worst: f64 = 0.0;
+    for p in poles {
+        let mut best = (usize::MAX, f64::INFINITY);
+        for (i, e) in ev.iter().enumerate() {
+            let d = (e - p).norm();
+            if !used[i] && d < best.1 {
+                best = (i, d);
+            }
+        }
+        if best.0 == usize::MAX {
+            return f64::INFINITY;
+        }
+        used[best.0] = true;
+        worst = worst.max(best.1 / p.norm().max(1.0));
+    }
+    worst
+}
+
+fn verify(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<(), PlaceError> {
+    let error = pole_error(a, b, k, poles);
+    // Repeated poles are only determined to about sqrt(eps) by any eigenvalue solver.
+    if error.is_finite() && error < 1e-6 { Ok(()) } else { Err(PlaceError::Inaccurate { error }) }
+}
+
+/// A small deterministic generator for the free parameters of the multi-input method.
+fn splitmix(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// General pole placement for `(A, B)` with any number of inputs: `A − B K` gets the given
+/// poles. Single input uses [`ackermann`]. Multi-input uses the parametric eigenvector
+/// method: for each target `λᵢ` a direction `hᵢ`, eigenvector `vᵢ = (A − λᵢ I)⁻¹ B hᵢ`, and
+/// `K = −[h₁ … hₙ][v₁ … vₙ]⁻¹` (in real form for conjugate pairs). The directions are drawn
+/// from a fixed-seed generator; the best-conditioned of several draws is kept. Needs distinct
+/// poles that are not eigenvalues of `A`.
+pub fn place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<DMatrix<f64>, PlaceError> {
+    let n = a.nrows();
+    let m = b.ncols();
+    if m == 1 {
+        return ackermann(a, &b.column(0).into_owned(), poles);
+    }
+    if poles.len() != n {
+        return Err(PlaceError::WrongCount { order: n, found: poles.len() });
+    }
+    check_conjugates(poles)?;
+    let poles = &pair_conjugates(poles)[..];
+    for i in 0..n {
+        for j in 0..i {
+            if (poles[i] - poles[j]).norm() < 1e-9 * poles[i].norm().max(1.0) {
+                return Err(PlaceError::Unsupported("repeated pole"));
+            }
+        }
+    }
+    // Controllability check on [B, AB, ..., A^{n-1}B].
+    let mut ctrb = DMatrix::<f64>::zeros(n, n * m);
+    let mut blk = b.clone();
+    for j in 0..n {
+        ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk);
+        blk = a * blk;
+    }
+    let sv = ctrb.singular_values();
+    let rcond = sv.min() / sv.max().max(f64::MIN_POSITIVE);
+    if rcond < 1e-12 {
+        return Err(PlaceError::Uncontrollable { rcond });
+    }
+    let ac = a.map(|v| Complex::new(v, 0.0));
+    let bc = b.map(|v| Complex::new(v, 0.0));
+    let mut seed = 0x5EED_u64;
+    let mut best: Option<(f64, DMatrix<f64>)> = None;
+    for _attempt in 0..8 {
+        let mut v = DMatrix::<f64>::zeros(n, n);
+        let mut h = DMatrix::<f64>::zeros(m, n);
+        let mut i = 0;
+        let mut ok = true;
+        while i < n {
+            let lam = poles[i];
+            let hv = DVector::<Complex<f64>>::from_fn(m, |_, _| {
+                let re = splitmix(&mut seed);
+                let im = if lam.im != 0.0 { splitmix(&mut seed) } else { 0.0 };
+                Complex::new(re, im)
+            });
+            let mut shifted = ac.clone();
+            for d in 0..n {
+                shifted[(d, d)] -= lam;
+            }
+            let Some(vi) = shifted.lu().solve(&(&bc * &hv)) else {
+                ok = false;
+                break;
+            };
+            if lam.im == 0.0 {
+                v.set_column(i, &vi.map(|c| c.re));
+                h.set_column(i, &hv.map(|c| c.re));
+                i += 1;
+            } else {
+                // Real form of the pair: columns Re v, Im v; skip the conjugate.
+                v.set_column(i, &vi.map(|c| c.re));
+                v.set_column(i + 1, &vi.map(|c| c.im));
+                h.set_column(i, &hv.map(|c| c.re));
+                h.set_column(i + 1, &hv.map(|c| c.im));
+                i += 2;
+            }
+        }
+        if !ok {
+            return Err(PlaceError::Unsupported("a pole is an eigenvalue of A"));
+        }
+        // (A − λI) v = B h  ⇒  (A − B K) v = λ v with K v = −h.
+        let rc = reciprocal_condition(&v);
+        let Some(vinv) = v.try_inverse() else { continue };
+        let k = -h * vinv;
+        if best.as_ref().is_none_or(|(r, _)| rc > *r) {
+            best = Some((rc, k));
+        }
+    }
+    let Some((_, k)) = best else {
+        return Err(PlaceError::Unsupported("no invertible eigenvector basis found"));
+    };
+    verify(a, b, &k, poles)?;
+    Ok(k)
+}
+
+/// Sorting pairs of conjugate poles so that a pair is adjacent (as [`place`] expects).
+pub fn pair_conjugates(poles: &[Complex<f64>]) -> Vec<Complex<f64>> {
+    let mut out = Vec::with_capacity(poles.len());
+    let mut used = vec![false; poles.len()];
+    for i in 0..poles.len() {
+        if used[i] {
+            continue;
+        }
+        used[i] = true;
+        out.push(poles[i]);
+        if poles[i].im != 0.0 {
+            if let Some(j) = (0..poles.len()).find(|&j| !used[j] && (poles[j] - poles[i].conj()).norm() <= 1e-12 * poles[i].norm().max(1.0)) {
+                used[j] = true;
+                out.push(poles[j]);
+            }
+        }
+    }
+    out
+}

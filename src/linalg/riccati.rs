@@ -1,0 +1,459 @@
+//! The continuous algebraic Riccati equation (CARE) and LQR.
+//!
+//! Solves, for the stabilizing symmetric `P`,
+//!
+//! ```text
+//! Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0
+//! ```
+//!
+//! **Algorithm.** The matrix sign function of the Hamiltonian
+//! `H = [[A, −G], [−Q, −Aᵀ]]`, `G = B R⁻¹ Bᵀ`, by the Newton iteration
+//! `Z ← ½ (c Z + (c Z)⁻¹)` with determinant scaling `c = |det Z|^(−1/2n)` (Byers 1987,
+//! Gardiner and Laub 1986). With `S = sign(H)`, the stabilizing solution spans the kernel of
+//! `S + I`, so `P` solves the overdetermined system `[S₁₂; S₂₂ + I] P = −[S₁₁ + I; S₂₁]`
+//! (least squares by QR). `P` is then symmetrized and polished by Newton-Kleinman steps
+//! (each a Lyapunov equation, solved by the sign-function iteration of Roberts 1980) while
+//! the residual decreases.
+//!
+//! **Preconditions.** `Q = Qᵀ ⪰ 0`, `R = Rᵀ ≻ 0`, `(A, B)` stabilizable, `(Q, A)` detectable.
+//! Violations are typed errors. The LQR law is `u = −K x` with `K = R⁻¹ Bᵀ P`.
+//!
+//! **Relative residual.** `‖Aᵀ P + P A − P G P + Q‖_F / (‖Q‖_F + 2‖Aᵀ P‖_F + ‖P G P‖_F)`.
+
+use super::{eigenvalues, min_symmetric_eigenvalue, relative_asymmetry};
+use nalgebra::{Complex, DMatrix, SMatrix};
+use thiserror::Error;
+
+/// Why a Riccati solve failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RiccatiError {
+    /// A matrix has the wrong shape.
+    #[error("matrix {name} is {found_rows}x{found_cols}, expected {rows}x{cols}")]
+    DimensionMismatch {
+        /// Which matrix.
+        name: &'static str,
+        /// Expected rows.
+        rows: usize,
+        /// Expected columns.
+        cols: usize,
+        /// Rows found.
+        found_rows: usize,
+        /// Columns found.
+        found_cols: usize,
+    },
+    /// A matrix has a NaN or infinite entry.
+    #[error("matrix {name} has a non-finite entry")]
+    NonFinite {
+        /// Which matrix.
+        name: &'static str,
+    },
+    /// `Q` is not symmetric.
+    #[error("Q is not symmetric (relative asymmetry {asymmetry:.3e})")]
+    QNotSymmetric {
+        /// `max|Q - Qᵀ| / max|Q|`.
+        asymmetry: f64,
+    },
+    /// `Q` has a negative eigenvalue.
+    #[error("Q is not positive semi-definite (smallest eigenvalue {min_eigenvalue:.6e})")]
+    QIndefinite {
+        /// The smallest eigenvalue of `Q`.
+        min_eigenvalue: f64,
+    },
+    /// `R` is not symmetric.
+    #[error("R is not symmetric (relative asymmetry {asymmetry:.3e})")]
+    RNotSymmetric {
+        /// `max|R - Rᵀ| / max|R|`.
+        asymmetry: f64,
+    },
+    /// `R` is not positive definite.
+    #[error("R is not positive definite (smallest eigenvalue {min_eigenvalue:.6e})")]
+    RNotPositiveDefinite {
+        /// The smallest eigenvalue of `R`.
+        min_eigenvalue: f64,
+    },
+    /// `(A, B)` has an uncontrollable mode with non-negative real part.
+    #[error(
+        "(A, B) is not stabilizable: the mode at {re:.6} {im:+.6}i is uncontrollable and not stable"
+    )]
+    NotStabilizable {
+        /// Real part of the offending eigenvalue of `A`.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+    },
+    /// `(Q, A)` has an unobservable mode on or right of the imaginary axis.
+    #[error("(Q, A) is not detectable: the mode at {re:.6} {im:+.6}i is unobservable through Q and not stable")]
+    NotDetectable {
+        /// Real part of the offending eigenvalue of `A`.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+    },
+    /// The iteration did not produce a stabilizing solution.
+    #[error("no stabilizing solution found: {reason}")]
+    NoConvergence {
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// The stabilizing solution of a CARE with its checks.
+#[derive(Debug, Clone)]
+pub struct CareSolution {
+    /// The stabilizing solution `P = Pᵀ ⪰ 0`.
+    pub p: DMatrix<f64>,
+    /// The LQR gain `K = R⁻¹ Bᵀ P`.
+    pub k: DMatrix<f64>,
+    /// Eigenvalues of `A − B K`, sorted by real part.
+    pub closed_loop_poles: Vec<Complex<f64>>,
+    /// Relative residual (see the module docs).
+    pub residual: f64,
+    /// Whether `P` is strictly positive definite (it is when `(Q, A)` is observable).
+    pub positive_definite: bool,
+    /// Sign-function iterations used.
+    pub sign_iterations: usize,
+    /// Newton-Kleinman refinement steps accepted.
+    pub newton_steps: usize,
+}
+
+/// An LQR design on fixed-size matrices: `u = −K x`.
+#[derive(Debug, Clone)]
+pub struct Lqr<const N: usize, const M: usize> {
+    /// The gain `K = R⁻¹ Bᵀ P`.
+    pub k: SMatrix<f64, M, N>,
+    /// The stabilizing Riccati solution.
+    pub p: SMatrix<f64, N, N>,
+    /// Eigenvalues of `A − B K`.
+    pub closed_loop_poles: Vec<Complex<f64>>,
+    /// Relative Riccati residual.
+    pub residual: f64,
+}
+
+/// LQR on fixed-size matrices: solves the CARE for `(A, B, Q, R)` and returns `K`, `P`, the
+/// closed-loop poles and the residual. See [`care`] for the algorithm and errors.
+pub fn lqr<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, M>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<Lqr<N, M>, RiccatiError> {
+    let sol = care(
+        &DMatrix::from_column_slice(N, N, a.as_slice()),
+        &DMatrix::from_column_slice(N, M, b.as_slice()),
+        &DMatrix::from_column_slice(N, N, q.as_slice()),
+        &DMatrix::from_column_slice(M, M, r.as_slice()),
+    )?;
+    Ok(Lqr {
+        k: SMatrix::<f64, M, N>::from_column_slice(sol.k.as_slice()),
+        p: SMatrix::<f64, N, N>::from_column_slice(sol.p.as_slice()),
+        closed_loop_poles: sol.closed_loop_poles,
+        residual: sol.residual,
+    })
+}
+
+fn check_shape(
+    name: &'static str,
+    m: &DMatrix<f64>,
+    rows: usize,
+    cols: usize,
+) -> Result<(), RiccatiError> {
+    if m.nrows() != rows || m.ncols() != cols {
+        return Err(RiccatiError::DimensionMismatch {
+            name,
+            rows,
+            cols,
+            found_rows: m.nrows(),
+            found_cols: m.ncols(),
+        });
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(RiccatiError::NonFinite { name });
+    }
+    Ok(())
+}
+
+/// Tolerance on the symmetry of `Q` and `R`.
+const SYMMETRY_TOL: f64 = 1e-10;
+
+/// Validates the weights: `Q = Qᵀ ⪰ 0` and `R = Rᵀ ≻ 0`.
+pub fn check_weights(q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<(), RiccatiError> {
+    let asym = relative_asymmetry(q);
+    if asym > SYMMETRY_TOL {
+        return Err(RiccatiError::QNotSymmetric { asymmetry: asym });
+    }
+    let qmin = min_symmetric_eigenvalue(q);
+    if qmin < -1e-12 * q.amax().max(f64::MIN_POSITIVE) {
+        return Err(RiccatiError::QIndefinite { min_eigenvalue: qmin });
+    }
+    let asym = relative_asymmetry(r);
+    if asym > SYMMETRY_TOL {
+        return Err(RiccatiError::RNotSymmetric { asymmetry: asym });
+    }
+    let rmin = min_symmetric_eigenvalue(r);
+    if rmin <= 1e-14 * r.amax() || r.amax() == 0.0 {
+        return Err(RiccatiError::RNotPositiveDefinite { min_eigenvalue: rmin });
+    }
+    Ok(())
+}
+
+/// The relative CARE residual of a candidate `P` (see the module docs).
+pub fn care_residual(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+    let atp = a.transpose() * p;
+    let pgp = p * g * p;
+    let res = &atp + atp.transpose() - &pgp + q;
+    let denom = q.norm() + 2.0 * atp.norm() + pgp.norm();
+    if denom == 0.0 { 0.0 } else { res.norm() / denom }
+}
+
+/// Solves the CARE `Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0` for the stabilizing `P`.
+///
+/// Checks shapes, finiteness, `Q = Qᵀ ⪰ 0`, `R = Rᵀ ≻ 0`; on failure of the iteration
+/// diagnoses stabilizability and detectability by the PBH test. The result's `P` is symmetric,
+/// positive semi-definite, and `A − B K` is Hurwitz; otherwise an error is returned.
+pub fn care(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<CareSolution, RiccatiError> {
+    let n = a.nrows();
+    let m = b.ncols();
+    check_shape("A", a, n, n)?;
+    check_shape("B", b, n, m)?;
+    check_shape("Q", q, n, n)?;
+    check_shape("R", r, m, m)?;
+    check_weights(q, r)?;
+    let q = (q + q.transpose()) * 0.5;
+    let r = (r + r.transpose()) * 0.5;
+    let r_chol = r
+        .clone()
+        .cholesky()
+        .ok_or(RiccatiError::RNotPositiveDefinite { min_eigenvalue: min_symmetric_eigenvalue(&r) })?;
+    let rinv_bt = r_chol.solve(&b.transpose());
+    let g = b * &rinv_bt;
+    let g = (&g + g.transpose()) * 0.5;
+
+    let attempt = solve_by_sign(a, &g, &q).and_then(|(p, iters)| {
+        finish(a, b, &g, &q, &rinv_bt, p, iters)
+    });
+    match attempt {
+        Ok(sol) => Ok(sol),
+        Err(e) => Err(diagnose(a, b, &q).unwrap_or(e)),
+    }
+}
+
+fn no_conv(reason: impl Into<String>) -> RiccatiError {
+    RiccatiError::NoConvergence { reason: reason.into() }
+}
+
+/// The sign-function iteration on the Hamiltonian; returns an unpolished `P`.
+fn solve_by_sign(
+    a: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, usize), RiccatiError> {
+    let n = a.nrows();
+    let mut z = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    z.view_mut((0, 0), (n, n)).copy_from(a);
+    z.view_mut((0, n), (n, n)).copy_from(&(-g));
+    z.view_mut((n, 0), (n, n)).copy_from(&(-q));
+    z.view_mut((n, n), (n, n)).copy_from(&(-a.transpose()));
+    let mut scaling = true;
+    let mut converged = false;
+    let mut iters = 0;
+    let max_iter = 100;
+    while iters < max_iter {
+        iters += 1;
+        let lu = z.clone().lu();
+        // |det Z|^(-1/2n) from the LU diagonal, in logs to avoid overflow.
+        let c = if scaling {
+            let log_det: f64 = lu.u().diagonal().iter().map(|d| d.abs().ln()).sum();
+            (-log_det / (2 * n) as f64).exp()
+        } else {
+            1.0
+        };
+        let zinv = lu.try_inverse().ok_or_else(|| {
+            no_conv("the Hamiltonian has an eigenvalue on the imaginary axis (singular iterate)")
+        })?;
+        if !c.is_finite() {
+            return Err(no_conv("the Hamiltonian is singular"));
+        }
+        let znew = (&z * c + zinv / c) * 0.5;
+        if znew.iter().any(|v| !v.is_finite()) {
+            return Err(no_conv("the sign iteration produced non-finite values"));
+        }
+        let change = (&znew - &z).norm() / znew.norm();
+        z = znew;
+        if change < 1e-2 {
+            scaling = false;
+        }
+        if change < 1e-13 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        // Accept a nearly converged iterate: the residual check below decides.
+        let id = DMatrix::<f64>::identity(2 * n, 2 * n);
+        let defect = (&z * &z - id).norm() / (2 * n) as f64;
+        if defect > 1e-6 {
+            return Err(no_conv(format!(
+                "the sign iteration did not converge in {max_iter} iterations (|S^2 - I| = {defect:.2e})"
+            )));
+        }
+    }
+    let s11 = z.view((0, 0), (n, n)).into_owned();
+    let s12 = z.view((0, n), (n, n)).into_owned();
+    let s21 = z.view((n, 0), (n, n)).into_owned();
+    let s22 = z.view((n, n), (n, n)).into_owned();
+    let id = DMatrix::<f64>::identity(n, n);
+    let mut lhs = DMatrix::<f64>::zeros(2 * n, n);
+    lhs.view_mut((0, 0), (n, n)).copy_from(&s12);
+    lhs.view_mut((n, 0), (n, n)).copy_from(&(s22 + &id));
+    let mut rhs = DMatrix::<f64>::zeros(2 * n, n);
+    rhs.view_mut((0, 0), (n, n)).copy_from(&(-(s11 + &id)));
+    rhs.view_mut((n, 0), (n, n)).copy_from(&(-s21));
+    let qr = lhs.qr();
+    let qt_rhs = qr.q().transpose() * rhs;
+    let rmat = qr.r();
+    let p = rmat
+        .solve_upper_triangular(&qt_rhs)
+        .ok_or_else(|| no_conv("the stable invariant subspace is not a graph (rank-deficient)"))?;
+    if p.iter().any(|v| !v.is_finite()) {
+        return Err(no_conv("the stable invariant subspace is not a graph"));
+    }
+    Ok(((&p + p.transpose()) * 0.5, iters))
+}
+
+/// Newton-Kleinman polish and the final checks.
+fn finish(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    rinv_bt: &DMatrix<f64>,
+    mut p: DMatrix<f64>,
+    sign_iterations: usize,
+) -> Result<CareSolution, RiccatiError> {
+    let mut residual = care_residual(a, g, q, &p);
+    let mut newton_steps = 0;
+    for _ in 0..4 {
+        if residual < 1e-15 {
+            break;
+        }
+        let ac = a - g * &p;
+        // Newton-Kleinman: Acᵀ X + X Ac + Q + P G P = 0
+        let rhs = q + &p * g * &p;
+        let Some(x) = lyapunov(&ac.transpose(), &rhs) else { break };
+        let x = (&x + x.transpose()) * 0.5;
+        let r_new = care_residual(a, g, q, &x);
+        if r_new < residual {
+            p = x;
+            residual = r_new;
+            newton_steps += 1;
+        } else {
+            break;
+        }
+    }
+    let k = rinv_bt * &p;
+    let ac = a - b * &k;
+    let poles = eigenvalues(&ac);
+    if let Some(bad) = poles.iter().find(|l| l.re >= 0.0) {
+        return Err(no_conv(format!(
+            "A - BK is not Hurwitz (eigenvalue {:.3e} {:+.3e}i)",
+            bad.re, bad.im
+        )));
+    }
+    let pmin = p.symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min);
+    let pscale = p.amax().max(f64::MIN_POSITIVE);
+    if pmin < -1e-9 * pscale {
+        return Err(no_conv(format!("P is indefinite (smallest eigenvalue {pmin:.3e})")));
+    }
+    if residual > 1e-8 {
+        return Err(no_conv(format!("relative residual {residual:.3e} is too large")));
+    }
+    Ok(CareSolution {
+        positive_definite: pmin > 1e-12 * pscale,
+        p,
+        k,
+        closed_loop_poles: poles,
+        residual,
+        sign_iterations,
+        newton_steps,
+    })
+}
+
+/// Solves the Lyapunov equation `F X + X Fᵀ + C = 0` for a Hurwitz `F` by the scaled
+/// sign-function iteration (Roberts 1980): `F ← ½(cF + F⁻¹/c)`, `C ← ½(cC + F⁻¹ C F⁻ᵀ/c)`,
+/// `X = ½ C_∞`. `None` if `F` is singular or the iteration does not converge.
+pub fn lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = f.nrows();
+    let mut fk = f.clone();
+    let mut ck = c.clone();
+    let mut scaling = true;
+    for _ in 0..100 {
+        let lu = fk.clone().lu();
+        let det = lu.determinant();
+        let finv = lu.try_inverse()?;
+        let s = if scaling && det.is_finite() && det != 0.0 {
+            det.abs().powf(-1.0 / n as f64)
+        } else {
+            1.0
+        };
+        let fnew = (&fk * s + &finv / s) * 0.5;
+        let cnew = (&ck * s + &finv * &ck * finv.transpose() / s) * 0.5;
+        let change = (&fnew - &fk).norm() / fnew.norm();
+        fk = fnew;
+        ck = cnew;
+        if change < 1e-2 {
+            scaling = false;
+        }
+        if change < 1e-14 {
+            return ck.iter().all(|v| v.is_finite()).then(|| ck * 0.5);
+        }
+    }
+    // Accept when the iterate reached -I to working precision.
+    let id = DMatrix::<f64>::identity(n, n);
+    ((&fk + id).norm() < 1e-10).then(|| ck * 0.5)
+}
+
+/// PBH diagnosis of a failed solve: which precondition fails, if any.
+fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<RiccatiError> {
+    let n = a.nrows();
+    let scale = a.norm() + b.norm() + 1.0;
+    for lam in eigenvalues(a) {
+        if lam.re < -1e-9 * scale {
+            continue;
+        }
+        // Stabilizability: rank [A − λI, B] = n.
+        let mut mtx = DMatrix::<Complex<f64>>::zeros(n, n + b.ncols());
+        for i in 0..n {
+            for j in 0..n {
+                mtx[(i, j)] = Complex::new(a[(i, j)], 0.0);
+            }
+            mtx[(i, i)] -= lam;
+            for j in 0..b.ncols() {
+                mtx[(i, n + j)] = Complex::new(b[(i, j)], 0.0);
+            }
+        }
+        let smin = mtx.singular_values().iter().copied().fold(f64::INFINITY, f64::min);
+        if smin < 1e-7 * scale {
+            return Some(RiccatiError::NotStabilizable { re: lam.re, im: lam.im });
+        }
+        // Detectability: rank [A − λI; Q] = n.
+        let qscale = q.norm() + a.norm() + 1.0;
+        let mut mtx = DMatrix::<Complex<f64>>::zeros(2 * n, n);
+        for i in 0..n {
+            for j in 0..n {
+                mtx[(i, j)] = Complex::new(a[(i, j)], 0.0);
+                mtx[(n + i, j)] = Complex::new(q[(i, j)], 0.0);
+            }
+            mtx[(i, i)] -= lam;
+        }
+        let smin = mtx.singular_values().iter().copied().fold(f64::INFINITY, f64::min);
+        if smin < 1e-7 * qscale {
+            return Some(RiccatiError::NotDetectable { re: lam.re, im: lam.im });
+        }
+    }
+    None
+}

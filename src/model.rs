@@ -1,0 +1,534 @@
+//! The quadrotor's Euler-Lagrange model (SPEC §1, MODEL.md).
+//!
+//! Generalized coordinates `q = [x, y, z, ψ, θ, φ]` (position in m, yaw/pitch/roll in rad),
+//! state `x = [q; q̇]`, input `u = [u, τ_ψ, τ_θ, τ_φ]` (total thrust in N, generalized torques
+//! in N·m). The z axis points up.
+//!
+//! ```text
+//! M(q) q̈ + C(q, q̇) q̇ + G = B(q) u + F_ext
+//! ```
+//!
+//! `M = blockdiag(m I₃, J(η))` with `J = Wᵀ diag(Ixx, Iyy, Izz) W`, `C` from the Christoffel
+//! symbols of the first kind, `G = [0, 0, m g, 0, 0, 0]`. The model is immutable: every function
+//! takes the state it works on.
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The 12-entry state `[x, y, z, ψ, θ, φ, ẋ, ẏ, ż, ψ̇, θ̇, φ̇]`.
+pub type State = SVector<f64, 12>;
+/// The 4-entry input `[u, τ_ψ, τ_θ, τ_φ]`.
+pub type Input = SVector<f64, 4>;
+/// A 6-vector of generalized coordinates, velocities or forces.
+pub type Vec6 = SVector<f64, 6>;
+/// A 6x6 matrix on generalized coordinates.
+pub type Mat6 = SMatrix<f64, 6, 6>;
+/// The 6x4 input matrix `B(q)`.
+pub type InputMatrix = SMatrix<f64, 6, 4>;
+/// The 12x12 state matrix of a linearization.
+pub type StateMatrix = SMatrix<f64, 12, 12>;
+/// The 12x4 input matrix of a linearization.
+pub type LinInputMatrix = SMatrix<f64, 12, 4>;
+
+/// Names of the 12 state entries, in order (the CSV and JSON use these).
+pub const STATE_NAMES: [&str; 12] = [
+    "x", "y", "z", "psi", "theta", "phi", "xd", "yd", "zd", "psid", "thetad", "phid",
+];
+/// Names of the 4 inputs, in order.
+pub const INPUT_NAMES: [&str; 4] = ["u", "tau_psi", "tau_theta", "tau_phi"];
+
+/// `cos θ` below this magnitude is treated as the gimbal-lock singularity `θ = ±π/2`.
+pub const SINGULAR_COS_THETA: f64 = 1e-9;
+
+/// Errors of the model: bad parameters, or a state where the model is not defined.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModelError {
+    /// A parameter is out of its allowed range.
+    #[error("parameter `{field}` = {value} is invalid: {allowed}")]
+    InvalidParameter {
+        /// The parameter's name as in scenario files.
+        field: &'static str,
+        /// The value found.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+    /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
+    #[error("pitch theta = {theta} rad is at the singularity |theta| = pi/2, where J(eta) is singular")]
+    Singularity {
+        /// The pitch angle found (rad).
+        theta: f64,
+    },
+    /// A state or input entry is NaN or infinite.
+    #[error("{what} is not finite")]
+    NonFinite {
+        /// What was not finite.
+        what: &'static str,
+    },
+}
+
+/// Physical parameters of the vehicle, SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Mass `m` (kg).
+    pub mass: f64,
+    /// Moment of inertia about the body x axis, `Ixx` (kg m²).
+    pub ixx: f64,
+    /// Moment of inertia about the body y axis, `Iyy` (kg m²).
+    pub iyy: f64,
+    /// Moment of inertia about the body z axis, `Izz` (kg m²).
+    pub izz: f64,
+    /// Gravitational acceleration `g` (m/s²).
+    pub g: f64,
+}
+
+impl Params {
+    /// The parameters that reproduce the paper's printed P matrices (SPEC §1):
+    /// `m = 1 kg`, `Ixx = Iyy = Izz = 1 kg m²`, `g = 9.81 m/s²`.
+    pub const PAPER: Params = Params { mass: 1.0, ixx: 1.0, iyy: 1.0, izz: 1.0, g: 9.81 };
+
+    /// Checks that every parameter is positive and finite.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        for (field, value) in [
+            ("mass", self.mass),
+            ("ixx", self.ixx),
+            ("iyy", self.iyy),
+            ("izz", self.izz),
+            ("g", self.g),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ModelError::InvalidParameter {
+                    field,
+                    value,
+                    allowed: "a positive finite number",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The hover thrust `m g` (N).
+    pub fn hover_thrust(&self) -> f64 {
+        self.mass * self.g
+    }
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params::PAPER
+    }
+}
+
+/// How the thrust `u` acts on the translational coordinates (SPEC §1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThrustModel {
+    /// The paper's eq. (2a): `f = [-sθ, cθ sφ, cθ cφ] u` (= `Rᵀ e₃ u`, yaw-independent).
+    /// Its linearization reproduces the paper's printed P matrices.
+    #[default]
+    Paper,
+    /// The physical rigid body: `f = R e₃ u` with `R = Rz(ψ) Ry(θ) Rx(φ)`.
+    RigidBody,
+}
+
+impl ThrustModel {
+    /// The name used in scenario files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            ThrustModel::Paper => "paper",
+            ThrustModel::RigidBody => "rigid-body",
+        }
+    }
+}
+
+/// Sines and cosines of the three Euler angles, computed once per evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct Trig {
+    /// sin ψ
+    pub s_psi: f64,
+    /// cos ψ
+    pub c_psi: f64,
+    /// sin θ
+    pub s_th: f64,
+    /// cos θ
+    pub c_th: f64,
+    /// sin φ
+    pub s_ph: f64,
+    /// cos φ
+    pub c_ph: f64,
+}
+
+impl Trig {
+    /// Sines and cosines of `η = [ψ, θ, φ]`.
+    pub fn new(psi: f64, theta: f64, phi: f64) -> Trig {
+        let (s_psi, c_psi) = psi.sin_cos();
+        let (s_th, c_th) = theta.sin_cos();
+        let (s_ph, c_ph) = phi.sin_cos();
+        Trig { s_psi, c_psi, s_th, c_th, s_ph, c_ph }
+    }
+
+    /// Sines and cosines of the angles in a generalized-coordinate vector `q`.
+    pub fn of_q(q: &Vec6) -> Trig {
+        Trig::new(q[3], q[4], q[5])
+    }
+}
+
+/// The quadrotor model: parameters and thrust model. Immutable; states are passed in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quadrotor {
+    /// Physical parameters.
+    pub params: Params,
+    /// Thrust model.
+    pub thrust_model: ThrustModel,
+}
+
+/// The generalized coordinates `q` of a state.
+pub fn q_of(x: &State) -> Vec6 {
+    x.fixed_rows::<6>(0).into_owned()
+}
+
+/// The generalized velocities `q̇` of a state.
+pub fn qd_of(x: &State) -> Vec6 {
+    x.fixed_rows::<6>(6).into_owned()
+}
+
+/// Joins `q` and `q̇` into a state.
+pub fn state_from(q: &Vec6, qd: &Vec6) -> State {
+    let mut x = State::zeros();
+    x.fixed_rows_mut::<6>(0).copy_from(q);
+    x.fixed_rows_mut::<6>(6).copy_from(qd);
+    x
+}
+
+/// `W(η)`, with `ω_body = W η̇` (columns ψ̇, θ̇, φ̇), MODEL.md §1.1.
+pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
+    Matrix3::new(
+        -t.s_th,
+        0.0,
+        1.0,
+        t.c_th * t.s_ph,
+        t.c_ph,
+        0.0,
+        t.c_th * t.c_ph,
+        -t.s_ph,
+        0.0,
+    )
+}
+
+/// Body torques `[τx, τy, τz]` (N·m, about body x, y, z) to generalized torques
+/// `[τ_ψ, τ_θ, τ_φ] = Wᵀ τ_body` (MODEL.md §4).
+pub fn body_to_generalized_torque(eta: &Vector3<f64>, tau_body: &Vector3<f64>) -> Vector3<f64> {
+    euler_rate_matrix(&Trig::new(eta[0], eta[1], eta[2])).transpose() * tau_body
+}
+
+/// The rotation body → inertial, `R = Rz(ψ) Ry(θ) Rx(φ)`.
+pub fn rotation(t: &Trig) -> Matrix3<f64> {
+    let (cps, sps, cth, sth, cph, sph) = (t.c_psi, t.s_psi, t.c_th, t.s_th, t.c_ph, t.s_ph);
+    Matrix3::new(
+        cps * cth,
+        cps * sth * sph - sps * cph,
+        cps * sth * cph + sps * sph,
+        sps * cth,
+        sps * sth * sph + cps * cph,
+        sps * sth * cph - cps * sph,
+        -sth,
+        cth * sph,
+        cth * cph,
+    )
+}
+
+impl Quadrotor {
+    /// A model with the given parameters and thrust model. Fails on invalid parameters.
+    pub fn new(params: Params, thrust_model: ThrustModel) -> Result<Quadrotor, ModelError> {
+        params.validate()?;
+        Ok(Quadrotor { params, thrust_model })
+    }
+
+    /// The rotational inertia `J(η)` (MODEL.md §1.2).
+    pub fn inertia_eta(&self, t: &Trig) -> Matrix3<f64> {
+        let Params { ixx, iyy, izz, .. } = self.params;
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let j11 = ixx * sth * sth + iyy * cth * cth * sph * sph + izz * cth * cth * cph * cph;
+        let j12 = (iyy - izz) * cth * sph * cph;
+        let j13 = -ixx * sth;
+        let j22 = iyy * cph * cph + izz * sph * sph;
+        Matrix3::new(j11, j12, j13, j12, j22, 0.0, j13, 0.0, ixx)
+    }
+
+    /// The generalized inertia `M(q) = blockdiag(m I₃, J(η))`.
+    pub fn mass_matrix(&self, q: &Vec6) -> Mat6 {
+        let mut m = Mat6::zeros();
+        for i in 0..3 {
+            m[(i, i)] = self.params.mass;
+        }
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia_eta(&Trig::of_q(q)));
+        m
+    }
+
+    /// The rotational Coriolis matrix `C_η(η, η̇)` from Christoffel symbols (MODEL.md §1.3).
+    pub fn coriolis_eta(&self, t: &Trig, etad: &Vector3<f64>) -> Matrix3<f64> {
+        let Params { ixx, iyy, izz, .. } = self.params;
+        let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let dyz = iyy - izz;
+        let c2ph = cph * cph - sph * sph;
+        let scth = sth * cth;
+        let sph2 = sph * sph;
+        let cph2 = cph * cph;
+        let spcp = sph * cph;
+        let cth2 = cth * cth;
+        let c11 = ixx * thd * scth - iyy * thd * scth * sph2 - izz * thd * scth * cph2
+            + dyz * phd * cth2 * spcp;
+        let c12 = ixx * psd * scth - 0.5 * ixx * phd * cth - iyy * psd * scth * sph2
+            - izz * psd * scth * cph2
+            - dyz * thd * sth * spcp
+            + 0.5 * dyz * phd * cth * c2ph;
+        let c13 = -0.5 * ixx * thd * cth + dyz * psd * cth2 * spcp + 0.5 * dyz * thd * cth * c2ph;
+        let c21 = -ixx * psd * scth + 0.5 * ixx * phd * cth + iyy * psd * scth * sph2
+            + izz * psd * scth * cph2
+            + 0.5 * dyz * phd * cth * c2ph;
+        let c22 = -dyz * phd * spcp;
+        let c23 = 0.5 * ixx * psd * cth - dyz * thd * spcp + 0.5 * dyz * psd * cth * c2ph;
+        let c31 = -0.5 * ixx * thd * cth - dyz * psd * cth2 * spcp - 0.5 * dyz * thd * cth * c2ph;
+        let c32 = -0.5 * ixx * psd * cth + dyz * thd * spcp - 0.5 * dyz * psd * cth * c2ph;
+        Matrix3::new(c11, c12, c13, c21, c22, c23, c31, c32, 0.0)
+    }
+
+    /// The Coriolis matrix `C(q, q̇) = blockdiag(0₃, C_η)`.
+    pub fn coriolis(&self, q: &Vec6, qd: &Vec6) -> Mat6 {
+        let mut c = Mat6::zeros();
+        let etad = Vector3::new(qd[3], qd[4], qd[5]);
+        c.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&self.coriolis_eta(&Trig::of_q(q), &etad));
+        c
+    }
+
+    /// The gravity term `G = [0, 0, m g, 0, 0, 0]` (the gradient of `U = m g z`).
+    pub fn gravity(&self) -> Vec6 {
+        let mut g = Vec6::zeros();
+        g[2] = self.params.mass * self.params.g;
+        g
+    }
+
+    /// The unit thrust direction in inertial axes for this thrust model.
+    pub fn thrust_direction(&self, t: &Trig) -> Vector3<f64> {
+        match self.thrust_model {
+            ThrustModel::Paper => Vector3::new(-t.s_th, t.c_th * t.s_ph, t.c_th * t.c_ph),
+            ThrustModel::RigidBody => Vector3::new(
+                t.c_psi * t.s_th * t.c_ph + t.s_psi * t.s_ph,
+                t.s_psi * t.s_th * t.c_ph - t.c_psi * t.s_ph,
+                t.c_th * t.c_ph,
+            ),
+        }
+    }
+
+    /// The input matrix `B(q)`: column 0 the thrust direction, columns 1..3 the generalized
+    /// torques on ψ, θ, φ.
+    pub fn input_matrix(&self, q: &Vec6) -> InputMatrix {
+        let mut b = InputMatrix::zeros();
+        let d = self.thrust_direction(&Trig::of_q(q));
+        b[(0, 0)] = d[0];
+        b[(1, 0)] = d[1];
+        b[(2, 0)] = d[2];
+        b[(3, 1)] = 1.0;
+        b[(4, 2)] = 1.0;
+        b[(5, 3)] = 1.0;
+        b
+    }
+
+    /// The total energy `E = ½ q̇ᵀ M q̇ + m g z` (J).
+    pub fn energy(&self, x: &State) -> f64 {
+        let q = q_of(x);
+        let qd = qd_of(x);
+        0.5 * qd.dot(&(self.mass_matrix(&q) * qd)) + self.params.mass * self.params.g * q[2]
+    }
+
+    /// The generalized accelerations `q̈` for input `u` and external force `f_ext` (N, inertial).
+    ///
+    /// Fails at the singularity `|cos θ| < 1e-9` and on non-finite results.
+    pub fn qdd(&self, x: &State, u: &Input, f_ext: &Vector3<f64>) -> Result<Vec6, ModelError> {
+        let t = Trig::new(x[3], x[4], x[5]);
+        if t.c_th.abs() < SINGULAR_COS_THETA {
+            return Err(ModelError::Singularity { theta: x[4] });
+        }
+        let m = self.params.mass;
+        let d = self.thrust_direction(&t);
+        let acc = (d * u[0] + f_ext) / m - Vector3::new(0.0, 0.0, self.params.g);
+        let etad = Vector3::new(x[9], x[10], x[11]);
+        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(&t, &etad) * etad;
+        let etadd = solve_inertia(&self.inertia_eta(&t), &rhs)
+            .ok_or(ModelError::Singularity { theta: x[4] })?;
+        let out = Vec6::new(acc[0], acc[1], acc[2], etadd[0], etadd[1], etadd[2]);
+        if out.iter().all(|v| v.is_finite()) {
+            Ok(out)
+        } else {
+            Err(ModelError::NonFinite { what: "acceleration" })
+        }
+    }
+
+    /// The state derivative `ẋ = [q̇; q̈]`.
+    pub fn state_derivative(
+        &self,
+        x: &State,
+        u: &Input,
+        f_ext: &Vector3<f64>,
+    ) -> Result<State, ModelError> {
+        let qdd = self.qdd(x, u, f_ext)?;
+        Ok(state_from(&qd_of(x), &qdd))
+    }
+
+    /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0), SPEC §1 and
+    /// MODEL.md §6, for this model's thrust model.
+    pub fn linearize_hover(&self) -> (StateMatrix, LinInputMatrix) {
+        let Params { mass, ixx, iyy, izz, g } = self.params;
+        let mut a = StateMatrix::zeros();
+        for i in 0..6 {
+            a[(i, i + 6)] = 1.0;
+        }
+        let sign = match self.thrust_model {
+            ThrustModel::Paper => -1.0,
+            ThrustModel::RigidBody => 1.0,
+        };
+        a[(6, 4)] = sign * g;
+        a[(7, 5)] = -sign * g;
+        let mut b = LinInputMatrix::zeros();
+        b[(8, 0)] = 1.0 / mass;
+        b[(9, 1)] = 1.0 / izz;
+        b[(10, 2)] = 1.0 / iyy;
+        b[(11, 3)] = 1.0 / ixx;
+        (a, b)
+    }
+
+    /// The hover input `[m g, 0, 0, 0]`.
+    pub fn hover_input(&self) -> Input {
+        Input::new(self.params.hover_thrust(), 0.0, 0.0, 0.0)
+    }
+
+    /// Central finite-difference Jacobians `(∂ẋ/∂x, ∂ẋ/∂u)` of the state derivative about any
+    /// state and input, with relative step `h` (a good choice is `1e-6`).
+    pub fn jacobian_fd(
+        &self,
+        x: &State,
+        u: &Input,
+        f_ext: &Vector3<f64>,
+        h: f64,
+    ) -> Result<(StateMatrix, LinInputMatrix), ModelError> {
+        let mut a = StateMatrix::zeros();
+        for j in 0..12 {
+            let step = h * (1.0 + x[j].abs());
+            let mut xp = *x;
+            let mut xm = *x;
+            xp[j] += step;
+            xm[j] -= step;
+            let col = (self.state_derivative(&xp, u, f_ext)?
+                - self.state_derivative(&xm, u, f_ext)?)
+                / (2.0 * step);
+            a.set_column(j, &col);
+        }
+        let mut b = LinInputMatrix::zeros();
+        for j in 0..4 {
+            let step = h * (1.0 + u[j].abs());
+            let mut up = *u;
+            let mut um = *u;
+            up[j] += step;
+            um[j] -= step;
+            let col = (self.state_derivative(x, &up, f_ext)?
+                - self.state_derivative(x, &um, f_ext)?)
+                / (2.0 * step);
+            b.set_column(j, &col);
+        }
+        Ok((a, b))
+    }
+
+    /// `M(q)⁻¹ v`, using the block structure of `M`. Fails at the singularity.
+    pub fn mass_matrix_solve(&self, q: &Vec6, v: &Vec6) -> Result<Vec6, ModelError> {
+        let t = Trig::of_q(q);
+        if t.c_th.abs() < SINGULAR_COS_THETA {
+            return Err(ModelError::Singularity { theta: q[4] });
+        }
+        let rot = solve_inertia(&self.inertia_eta(&t), &Vector3::new(v[3], v[4], v[5]))
+            .ok_or(ModelError::Singularity { theta: q[4] })?;
+        let m = self.params.mass;
+        Ok(Vec6::new(v[0] / m, v[1] / m, v[2] / m, rot[0], rot[1], rot[2]))
+    }
+}
+
+/// Solves `J a = r` for the structured inertia `J = [[j11, j12, j13], [j12, j22, 0], [j13, 0, j33]]`
+/// by Cramer's rule. `None` when `J` is singular.
+fn solve_inertia(j: &Matrix3<f64>, r: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let (j11, j12, j13, j22, j33) = (j[(0, 0)], j[(0, 1)], j[(0, 2)], j[(1, 1)], j[(2, 2)]);
+    // det = j11 j22 j33 - j12² j33 - j13² j22
+    let det = j11 * j22 * j33 - j12 * j12 * j33 - j13 * j13 * j22;
+    let scale = j11.abs() * j22.abs() * j33.abs();
+    if det.abs() <= 1e-14 * scale || !det.is_finite() {
+        return None;
+    }
+    // adjugate of the symmetric structured matrix
+    let a11 = j22 * j33;
+    let a12 = -j12 * j33;
+    let a13 = -j13 * j22;
+    let a22 = j11 * j33 - j13 * j13;
+    let a23 = j12 * j13;
+    let a33 = j11 * j22 - j12 * j12;
+    Some(
+        Vector3::new(
+            a11 * r[0] + a12 * r[1] + a13 * r[2],
+            a12 * r[0] + a22 * r[1] + a23 * r[2],
+            a13 * r[0] + a23 * r[1] + a33 * r[2],
+        ) / det,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn structured_solve_matches_lu() {
+        let model = Quadrotor::new(
+            Params { mass: 0.5, ixx: 0.007, iyy: 0.008, izz: 0.015, g: 9.81 },
+            ThrustModel::Paper,
+        )
+        .unwrap();
+        let t = Trig::new(0.3, -0.7, 1.1);
+        let j = model.inertia_eta(&t);
+        let r = Vector3::new(0.3, -1.0, 2.0);
+        let a = solve_inertia(&j, &r).unwrap();
+        let b = j.lu().solve(&r).unwrap();
+        assert!((a - b).norm() < 1e-10 * b.norm());
+    }
+
+    #[test]
+    fn inertia_is_w_transpose_i_w() {
+        let model = Quadrotor::new(
+            Params { mass: 0.5, ixx: 0.7, iyy: 0.8, izz: 1.5, g: 9.81 },
+            ThrustModel::Paper,
+        )
+        .unwrap();
+        let t = Trig::new(0.3, -0.7, 1.1);
+        let w = euler_rate_matrix(&t);
+        let i = Matrix3::from_diagonal(&Vector3::new(0.7, 0.8, 1.5));
+        assert!((w.transpose() * i * w - model.inertia_eta(&t)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn invalid_parameters_are_named() {
+        let mut p = Params::PAPER;
+        p.iyy = -1.0;
+        let err = p.validate().unwrap_err();
+        assert!(matches!(err, ModelError::InvalidParameter { field: "iyy", .. }));
+        p.iyy = f64::NAN;
+        assert!(p.validate().is_err());
+    }
+
+    #[test]
+    fn singularity_is_an_error() {
+        let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
+        let mut x = State::zeros();
+        x[4] = std::f64::consts::FRAC_PI_2;
+        let err = model.qdd(&x, &model.hover_input(), &Vector3::zeros()).unwrap_err();
+        assert!(matches!(err, ModelError::Singularity { .. }));
+    }
+}

@@ -1,0 +1,304 @@
+//! Riccati / LQR: properties on random problems, closed forms, CAREX benchmarks, failure cases
+//! and the paper's printed P.
+
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use quadctl::control::{Weights, design_lqr};
+use quadctl::linalg::riccati::{RiccatiError, care, care_residual, lyapunov};
+use quadctl::model::{Params, Quadrotor, ThrustModel};
+
+fn dm(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_row_slice(rows, cols, data)
+}
+
+/// Checks the properties every solution must have and returns the relative error to `x_ref`.
+fn check_solution(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> DMatrix<f64> {
+    let sol = care(a, b, q, r).expect("solvable problem");
+    let g = b * r.clone().try_inverse().unwrap() * b.transpose();
+    let res = care_residual(a, &g, q, &sol.p);
+    assert!(res < 1e-12, "residual {res:e}");
+    assert!((sol.residual - res).abs() <= 1e-14 + 1e-6 * res);
+    assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
+    let pmin = sol.p.symmetric_eigenvalues().min();
+    assert!(pmin >= -1e-10 * sol.p.amax(), "P indefinite: {pmin}");
+    assert!(sol.closed_loop_poles.iter().all(|l| l.re < 0.0));
+    let ac = a - b * &sol.k;
+    let ev = ac.complex_eigenvalues();
+    assert!(ev.iter().all(|l| l.re < 0.0));
+    sol.p
+}
+
+fn rel_err(p: &DMatrix<f64>, x: &DMatrix<f64>) -> f64 {
+    (p - x).norm() / x.norm()
+}
+
+#[test]
+fn double_integrator_closed_form() {
+    // ẍ = u, Q = diag(q1, q2), R = r: P = [[√(q1) √(q2 + 2√(q1 r)), √(q1 r)], [√(q1 r), √r √(q2 + 2√(q1 r))]]
+    for &(q1, q2, r) in &[(1.0, 1.0, 1.0), (5.0, 0.3, 100.0), (1e3, 2.0, 1e-2)] {
+        let a = dm(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = dm(2, 1, &[0.0, 1.0]);
+        let q = dm(2, 2, &[q1, 0.0, 0.0, q2]);
+        let rr = dm(1, 1, &[r]);
+        let p = check_solution(&a, &b, &q, &rr);
+        let s = (q2 + 2.0 * (q1 * r).sqrt()).sqrt();
+        let x = dm(2, 2, &[q1.sqrt() * s, (q1 * r).sqrt(), (q1 * r).sqrt(), r.sqrt() * s]);
+        assert!(rel_err(&p, &x) < 1e-12, "q1={q1} q2={q2} r={r}: {p} vs {x}");
+    }
+}
+
+#[test]
+fn carex_1_and_2() {
+    // CAREX Example 1 (Arnold and Laub): X = [[2, 1], [1, 2]].
+    let p = check_solution(
+        &dm(2, 2, &[0.0, 1.0, 0.0, 0.0]),
+        &dm(2, 1, &[0.0, 1.0]),
+        &dm(2, 2, &[1.0, 0.0, 0.0, 2.0]),
+        &dm(1, 1, &[1.0]),
+    );
+    assert!(rel_err(&p, &dm(2, 2, &[2.0, 1.0, 1.0, 2.0])) < 1e-13);
+    // CAREX Example 2: X = (1 + √2) [[9, 6], [6, 4]].
+    let p = check_solution(
+        &dm(2, 2, &[4.0, 3.0, -4.5, -3.5]),
+        &dm(2, 1, &[1.0, -1.0]),
+        &dm(2, 2, &[9.0, 6.0, 6.0, 4.0]),
+        &dm(1, 1, &[1.0]),
+    );
+    let s = 1.0 + 2f64.sqrt();
+    assert!(rel_err(&p, &dm(2, 2, &[9.0 * s, 6.0 * s, 6.0 * s, 4.0 * s])) < 1e-12);
+}
+
+#[test]
+fn carex_7_approaching_unstabilizable() {
+    // CAREX Example 7: A = diag(1, -2), B = [d; 0], Q = ones, R = 1. As d → 0 the unstable mode
+    // becomes uncontrollable; X11 = (1 + √(1 + d²)) / d² grows like 2/d².
+    for &d in &[1.0, 1e-1, 1e-2, 1e-3, 1e-4] {
+        let a = dm(2, 2, &[1.0, 0.0, 0.0, -2.0]);
+        let b = dm(2, 1, &[d, 0.0]);
+        let q = dm(2, 2, &[1.0, 1.0, 1.0, 1.0]);
+        let r = dm(1, 1, &[1.0]);
+        let p = check_solution(&a, &b, &q, &r);
+        let dd = d * d;
+        let s = (1.0 + dd).sqrt();
+        let s2 = 2.0 + s;
+        let x = dm(2, 2, &[(1.0 + s) / dd, 1.0 / s2, 1.0 / s2, (1.0 - dd / (s2 * s2)) / 4.0]);
+        // Each entry to relative accuracy (the (1,1) entry is 2e8 for d = 1e-4).
+        for i in 0..2 {
+            for j in 0..2 {
+                let e = (p[(i, j)] - x[(i, j)]).abs() / x[(i, j)].abs();
+                assert!(e < 1e-8, "d={d} entry ({i},{j}): {} vs {}", p[(i, j)], x[(i, j)]);
+            }
+        }
+    }
+    // The limit itself is an error naming the mode.
+    let err = care(
+        &dm(2, 2, &[1.0, 0.0, 0.0, -2.0]),
+        &dm(2, 1, &[0.0, 0.0]),
+        &dm(2, 2, &[1.0, 1.0, 1.0, 1.0]),
+        &dm(1, 1, &[1.0]),
+    )
+    .unwrap_err();
+    assert!(matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9), "{err:?}");
+}
+
+#[test]
+fn carex_9_10_12() {
+    // Example 9: A = [[0, d], [0, 0]], B = [0; 1], Q = I: X = [[s/d, 1], [1, s]], s = √(1 + 2d).
+    for &d in &[1.0, 1e2, 1e4] {
+        let p = check_solution(
+            &dm(2, 2, &[0.0, d, 0.0, 0.0]),
+            &dm(2, 1, &[0.0, 1.0]),
+            &DMatrix::identity(2, 2),
+            &dm(1, 1, &[1.0]),
+        );
+        let s = (1.0 + 2.0 * d).sqrt();
+        assert!(rel_err(&p, &dm(2, 2, &[s / d, 1.0, 1.0, s])) < 1e-10, "d={d}");
+    }
+    // Example 10: A = [[1+d, 1], [1, 1+d]], B = R = I, Q = d² I (nearly undetectable).
+    for &d in &[1.0, 1e-2, 1e-4] {
+        let d1 = d + 1.0;
+        let p = check_solution(
+            &dm(2, 2, &[d1, 1.0, 1.0, d1]),
+            &DMatrix::identity(2, 2),
+            &(DMatrix::identity(2, 2) * (d * d)),
+            &DMatrix::identity(2, 2),
+        );
+        let x1 = (2.0 * d1 + (2.0 * d1 * d1 + 2.0).sqrt() + 2f64.sqrt() * d) / 2.0;
+        let x2 = x1 / (x1 - d1);
+        assert!(rel_err(&p, &dm(2, 2, &[x1, x2, x2, x1])) < 1e-9, "d={d}");
+    }
+    // Example 12: C = I − (2/3) ones (orthogonal), A = d C diag(1,2,3) C, B = I, R = d I,
+    // Q = C diag(1/d, 1, d) C; X = C diag(d² + √(1 + d⁴), 2d² + √(d + 4d⁴), 3d² + d√(1 + 9d²)) C.
+    for &d in &[1.0, 10.0, 100.0] {
+        let c = DMatrix::identity(3, 3) - DMatrix::from_element(3, 3, 2.0 / 3.0);
+        let a = &c * DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0, 2.0, 3.0])) * &c * d;
+        let q = &c * DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0 / d, 1.0, d])) * &c;
+        let q = (&q + q.transpose()) * 0.5;
+        let p = check_solution(&a, &DMatrix::identity(3, 3), &q, &(DMatrix::identity(3, 3) * d));
+        let dd = d * d;
+        let xd = DVector::from_row_slice(&[
+            dd + (1.0 + dd * dd).sqrt(),
+            2.0 * dd + (d + 4.0 * dd * dd).sqrt(),
+            3.0 * dd + d * (1.0 + 9.0 * dd).sqrt(),
+        ]);
+        let x = &c * DMatrix::from_diagonal(&xd) * &c;
+        assert!(rel_err(&p, &x) < 1e-10, "d={d}: {p} vs {x}");
+    }
+}
+
+#[test]
+fn carex_16_circulant() {
+    // Example 16: A = circulant tridiagonal (−2 on the diagonal, 1 off it and in the corners),
+    // B = Q = R = I. X is circulant with eigenvalues −2 + 2cos(2πk/n) + √(5 − 8cos + 4cos²),
+    // i.e. x_j = (1/n) Σ_k su_k cos(2πjk/n).
+    let n = 12;
+    let mut a = DMatrix::zeros(n, n);
+    for i in 0..n {
+        a[(i, i)] = -2.0;
+        a[(i, (i + 1) % n)] = 1.0;
+        a[((i + 1) % n, i)] = 1.0;
+    }
+    let p = check_solution(&a, &DMatrix::identity(n, n), &DMatrix::identity(n, n), &DMatrix::identity(n, n));
+    let su: Vec<f64> = (0..n)
+        .map(|k| {
+            let c = (2.0 * std::f64::consts::PI * k as f64 / n as f64).cos();
+            -2.0 + 2.0 * c + (5.0 - 8.0 * c + 4.0 * c * c).sqrt()
+        })
+        .collect();
+    let col: Vec<f64> = (0..n)
+        .map(|j| {
+            su.iter()
+                .enumerate()
+                .map(|(k, s)| s * (2.0 * std::f64::consts::PI * (j * k) as f64 / n as f64).cos())
+                .sum::<f64>()
+                / n as f64
+        })
+        .collect();
+    let x = DMatrix::from_fn(n, n, |i, j| col[(i + n - j) % n]);
+    assert!(rel_err(&p, &x) < 1e-12);
+}
+
+#[test]
+fn lyapunov_matches_kronecker() {
+    // Independent reference: (I ⊗ F + F ⊗ I) vec(X) = −vec(C).
+    let f = dm(3, 3, &[-1.0, 2.0, 0.0, -0.5, -3.0, 1.0, 0.0, 0.3, -0.2]);
+    let c = dm(3, 3, &[2.0, 0.5, 0.1, 0.5, 1.0, 0.0, 0.1, 0.0, 3.0]);
+    let x = lyapunov(&f, &c).unwrap();
+    let id = DMatrix::<f64>::identity(3, 3);
+    let kron = id.kronecker(&f) + f.kronecker(&id);
+    let vec_c = DVector::from_column_slice(c.as_slice());
+    let vx = kron.lu().solve(&(-vec_c)).unwrap();
+    let xref = DMatrix::from_column_slice(3, 3, vx.as_slice());
+    assert!(rel_err(&x, &xref) < 1e-12);
+}
+
+#[test]
+fn failure_cases_are_typed() {
+    let a = dm(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+    let b = dm(2, 1, &[0.0, 1.0]);
+    let q = DMatrix::identity(2, 2);
+    let r = dm(1, 1, &[1.0]);
+    // Non-symmetric Q.
+    let err = care(&a, &b, &dm(2, 2, &[1.0, 0.5, 0.0, 1.0]), &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::QNotSymmetric { .. }), "{err:?}");
+    // Indefinite Q.
+    let err = care(&a, &b, &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::QIndefinite { min_eigenvalue } if (min_eigenvalue + 1.0).abs() < 1e-12), "{err:?}");
+    // R not positive definite.
+    let err = care(&a, &b, &q, &dm(1, 1, &[0.0])).unwrap_err();
+    assert!(matches!(err, RiccatiError::RNotPositiveDefinite { .. }), "{err:?}");
+    let err = care(&a, &dm(2, 2, &[0.0, 0.0, 1.0, 0.0]), &q, &dm(2, 2, &[1.0, 2.0, 2.0, 1.0])).unwrap_err();
+    assert!(matches!(err, RiccatiError::RNotPositiveDefinite { .. }), "{err:?}");
+    // Not stabilizable: an unstable mode the input cannot reach.
+    let err = care(&dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &dm(2, 1, &[0.0, 1.0]), &q, &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9), "{err:?}");
+    // Not detectable: Q = 0 on a double integrator (modes at 0 unobservable through Q).
+    let err = care(&a, &b, &DMatrix::zeros(2, 2), &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::NotDetectable { .. }), "{err:?}");
+    // Wrong shape and non-finite data.
+    let err = care(&a, &dm(3, 1, &[0.0, 1.0, 0.0]), &q, &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::DimensionMismatch { name: "B", .. }), "{err:?}");
+    let err = care(&dm(2, 2, &[0.0, f64::NAN, 0.0, 0.0]), &b, &q, &r).unwrap_err();
+    assert!(matches!(err, RiccatiError::NonFinite { name: "A" }), "{err:?}");
+}
+
+fn random_problem() -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
+    (2usize..7, 1usize..4).prop_flat_map(|(n, m)| {
+        (Just(n), Just(m), proptest::collection::vec(-2.0f64..2.0, n * n + n * m + n * n + m * m))
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// Random (A, B) with Q = Cᵀ C + εI ≻ 0 and R = D Dᵀ + I: stabilizable with probability 1.
+    #[test]
+    fn random_problems_satisfy_the_properties((n, m, data) in random_problem()) {
+        let mut it = data.into_iter();
+        let mut take = |r: usize, c: usize| DMatrix::from_fn(r, c, |_, _| it.next().unwrap_or(0.0));
+        let a = take(n, n);
+        let b = take(n, m);
+        let cq = take(n, n);
+        let dr = take(m, m);
+        let q = cq.transpose() * &cq + DMatrix::identity(n, n) * 0.1;
+        let r = &dr * dr.transpose() + DMatrix::identity(m, m);
+        // Skip the measure-zero case of a nearly uncontrollable draw.
+        let mut ctrb = DMatrix::zeros(n, n * m);
+        let mut blk = b.clone();
+        for j in 0..n { ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk); blk = &a * blk; }
+        let sv = ctrb.singular_values();
+        prop_assume!(sv.min() > 1e-3 * sv.max());
+        let sol = care(&a, &b, &q, &r).expect("stabilizable and detectable");
+        prop_assert!(sol.residual < 1e-11, "residual {}", sol.residual);
+        prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
+        prop_assert!(sol.p.clone().cholesky().is_some(), "P not positive definite");
+        let ev = (&a - &b * &sol.k).complex_eigenvalues();
+        prop_assert!(ev.iter().all(|l| l.re < 0.0));
+    }
+}
+
+/// The paper's printed P12 and P22 (SPEC §2.4), rows/cols x, y, z, ψ, θ, φ.
+const PAPER_P12: [[f64; 6]; 6] = [
+    [53.0, 0.0, 0.0, 0.0, -447.0, 0.0],
+    [0.0, 45.0, 0.0, 0.0, 0.0, 316.0],
+    [0.0, 0.0, 1581.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 316.0, 0.0, 0.0],
+    [2783.0, 0.0, 0.0, 0.0, 46755.0, 0.0],
+    [0.0, 1734.0, 0.0, 0.0, 0.0, 27970.0],
+];
+const PAPER_P22: [[f64; 6]; 6] = [
+    [182.0, 0.0, 0.0, 0.0, -2113.0, 0.0],
+    [0.0, 143.0, 0.0, 0.0, 0.0, 1380.0],
+    [0.0, 0.0, 5628.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 3571.0, 0.0, 0.0],
+    [-2113.0, 0.0, 0.0, 0.0, 61160.0, 0.0],
+    [0.0, 1380.0, 0.0, 0.0, 0.0, 33450.0],
+];
+
+#[test]
+fn paper_case1_p_matches_printed_integers_except_two() {
+    let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
+    let d = design_lqr(&model, &Weights::paper_case1()).unwrap();
+    assert!(d.residual < 1e-12, "residual {}", d.residual);
+    // The paper's "P12" block is the upper-right block P[0:6, 6:12].
+    for i in 0..6 {
+        for j in 0..6 {
+            let p12 = d.p[(i, 6 + j)];
+            let p22 = d.p[(6 + i, 6 + j)];
+            assert!((p22 - PAPER_P22[i][j]).abs() <= 0.5,
+                "P22[{i}][{j}] = {p22}, printed {}", PAPER_P22[i][j]);
+            match (i, j) {
+                (4, 0) => {
+                    // Printed 2783: the computed entry is -2783 (the sign is lost in print).
+                    assert!((p12 + 2783.0).abs() <= 0.5, "P12[theta,x] = {p12}");
+                }
+                (5, 1) => {
+                    // Printed 1734: the computed entry is 1991.
+                    assert!((p12 - 1991.0).abs() <= 0.5, "P12[phi,y] = {p12}");
+                    assert!((p12 - PAPER_P12[i][j]).abs() > 200.0);
+                }
+                _ => assert!((p12 - PAPER_P12[i][j]).abs() <= 0.5,
+                    "P12[{i}][{j}] = {p12}, printed {}", PAPER_P12[i][j]),
+            }
+        }
+    }
+}
