@@ -122,9 +122,11 @@ impl EnergyBased {
             });
         }
         let design = design_lqr(&model, w)?;
-        let r_inv = w.r.try_inverse().ok_or(DesignError::Riccati(
-            RiccatiError::RNotPositiveDefinite { min_eigenvalue: 0.0 },
-        ))?;
+        let r_inv =
+            w.r.try_inverse()
+                .ok_or(DesignError::Riccati(RiccatiError::RNotPositiveDefinite {
+                    min_eigenvalue: 0.0,
+                }))?;
         Ok(EnergyBased {
             model,
             p: design.p,
@@ -164,7 +166,10 @@ impl Controller for EnergyBased {
         let e1: Vec6 = q - q_of(x_ref);
         let e2: Vec6 = qd_of(x) - qd_of(x_ref);
         let eps = self.energy_error(x, x_ref);
-        let w = e2 * (self.k_e * eps) + self.model.mass_matrix_solve(&q, &(self.p21 * e1 + self.p22 * e2))?;
+        let w = e2 * (self.k_e * eps)
+            + self
+                .model
+                .mass_matrix_solve(&q, &(self.p21 * e1 + self.p22 * e2))?;
         let du = -(self.r_inv * (self.model.input_matrix(&q).transpose() * w));
         Ok(self.model.hover_input() + du)
     }
@@ -187,7 +192,11 @@ pub struct LinearFeedback {
 impl LinearFeedback {
     /// A feedback with gain `K` and a name for outputs.
     pub fn new(name: impl Into<String>, model: &Quadrotor, k: Gain) -> LinearFeedback {
-        LinearFeedback { name: name.into(), hover: model.hover_input(), k }
+        LinearFeedback {
+            name: name.into(),
+            hover: model.hover_input(),
+            k,
+        }
     }
 
     /// LQR (SPEC §2.2): `K = R⁻¹ Bᵀ P` for the hover linearization.
@@ -196,8 +205,15 @@ impl LinearFeedback {
     }
 
     /// Pole placement by channel (SPEC §2.3).
-    pub fn pole_placement(model: &Quadrotor, poles: &ChannelPoles) -> Result<LinearFeedback, DesignError> {
-        Ok(Self::new("pole-placement", model, hover_pole_placement(model, poles)?))
+    pub fn pole_placement(
+        model: &Quadrotor,
+        poles: &ChannelPoles,
+    ) -> Result<LinearFeedback, DesignError> {
+        Ok(Self::new(
+            "pole-placement",
+            model,
+            hover_pole_placement(model, poles)?,
+        ))
     }
 
     /// The gain `K`.
@@ -232,7 +248,11 @@ pub struct ChannelPoles {
 impl Default for ChannelPoles {
     /// `z, ψ: {−1, −2}`; `x, y: {−0.8, −1.0, −1.2, −1.4}`.
     fn default() -> Self {
-        let r = |v: &[f64]| v.iter().map(|&re| Complex::new(re, 0.0)).collect::<Vec<_>>();
+        let r = |v: &[f64]| {
+            v.iter()
+                .map(|&re| Complex::new(re, 0.0))
+                .collect::<Vec<_>>()
+        };
         ChannelPoles {
             z: r(&[-1.0, -2.0]),
             psi: r(&[-1.0, -2.0]),
@@ -265,7 +285,8 @@ pub fn hover_pole_placement(model: &Quadrotor, poles: &ChannelPoles) -> Result<G
         let n = idx.len();
         let sub_a = DMatrix::from_fn(n, n, |i, j| a[(idx[i], idx[j])]);
         let sub_b = DVector::from_fn(n, |i, _| b[(idx[i], input)]);
-        let kc = ackermann(&sub_a, &sub_b, p).map_err(|source| DesignError::Place { channel, source })?;
+        let kc = ackermann(&sub_a, &sub_b, p)
+            .map_err(|source| DesignError::Place { channel, source })?;
         for (j, &col) in idx.iter().enumerate() {
             k[(input, col)] = kc[(0, j)];
         }

@@ -10,5 +10,14 @@
 #![warn(missing_docs)]
 
 pub mod control;
+pub mod integrate;
 pub mod linalg;
+pub mod metrics;
 pub mod model;
+pub mod output;
+pub mod paper;
+pub mod reference;
+pub mod runner;
+pub mod scenario;
+pub mod sim;
+pub mod wind;

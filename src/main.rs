@@ -1,1 +1,383 @@
-fn main() {}
+//! The `quadctl` command-line tool.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use quadctl::control::{ChannelPoles, Weights, design_lqr, hover_pole_placement};
+use quadctl::model::{Params, Quadrotor, ThrustModel};
+use quadctl::paper;
+use quadctl::runner;
+use quadctl::scenario::{LoadError, Scenario};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const EXIT_CODES: &str = "\
+EXIT CODES:
+  0  success
+  1  any other failure (for example an output folder that cannot be written)
+  2  bad input: a scenario or option is invalid; nothing was written
+  3  a simulation ended early (diverged or hit the singularity guard); its CSV up to that
+     point and a summary.json whose status says why and when were written";
+
+#[derive(Parser)]
+#[command(
+    name = "quadctl",
+    version,
+    about = "Quadrotor control research toolbox: the energy-based sub-optimal controller of Munoz, \
+             Santos, Castillo and Fantoni (ACC 2013), LQR and pole placement",
+    after_help = EXIT_CODES
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Table,
+    Json,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ThrustArg {
+    Paper,
+    RigidBody,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the LQR design for a set of weights: P12, P22, K, closed-loop poles, the Riccati
+    /// residual, and the paper's printed P12/P22 beside the computed ones.
+    #[command(after_help = EXIT_CODES)]
+    Gains {
+        /// Paper weights: case 1 (R = diag{1e4, 2e4, 4e4, 2e4}) or case 2 (R = 1e4 I).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2), conflicts_with = "scenario")]
+        case: u8,
+        /// Take the model and weights from a scenario file instead.
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
+        /// Thrust model for --case (a scenario file names its own).
+        #[arg(long, value_enum, default_value = "paper", conflicts_with = "scenario")]
+        thrust_model: ThrustArg,
+        /// Output format: a readable table, or one JSON object.
+        #[arg(long, value_enum, default_value = "table")]
+        format: Format,
+    },
+    /// Fly a scenario's controllers and write DIR/<controller>/trajectory.csv and summary.json.
+    #[command(after_help = EXIT_CODES)]
+    Run {
+        /// The scenario file (TOML; see docs/scenarios.md).
+        scenario: PathBuf,
+        /// Fly only this controller of the scenario.
+        #[arg(long, value_parser = ["energy", "lqr", "pole-placement"])]
+        controller: Option<String>,
+        /// Output folder (default: a new folder under results/).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Write into a non-empty output folder.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+/// An error with its exit code.
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+fn bad_input(error: anyhow::Error) -> Failure {
+    Failure { code: 2, error }
+}
+
+fn other(error: anyhow::Error) -> Failure {
+    Failure { code: 1, error }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Gains {
+            case,
+            scenario,
+            thrust_model,
+            format,
+        } => gains(case, scenario.as_deref(), thrust_model, format),
+        Command::Run {
+            scenario,
+            controller,
+            out,
+            force,
+        } => run(&scenario, controller.as_deref(), out, force),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn load_scenario(path: &Path) -> Result<Scenario, Failure> {
+    match Scenario::load(path) {
+        Ok((s, _)) => Ok(s),
+        Err(e @ LoadError::Io { .. }) => Err(bad_input(anyhow::Error::new(e))),
+        Err(LoadError::Scenario { path, error }) => {
+            Err(bad_input(anyhow::anyhow!("{path}: {error}")))
+        }
+    }
+}
+
+fn matrix_json<const R: usize, const C: usize>(
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> serde_json::Value {
+    (0..R)
+        .map(|i| (0..C).map(|j| m[(i, j)]).collect::<Vec<f64>>())
+        .collect::<Vec<_>>()
+        .into()
+}
+
+fn gains(
+    case: u8,
+    scenario: Option<&Path>,
+    thrust: ThrustArg,
+    format: Format,
+) -> Result<u8, Failure> {
+    let (model, weights, source) = match scenario {
+        Some(path) => {
+            let s = load_scenario(path)?;
+            (
+                s.model,
+                s.weights,
+                format!("scenario {} ({})", s.name(), path.display()),
+            )
+        }
+        None => {
+            let thrust_model = match thrust {
+                ThrustArg::Paper => ThrustModel::Paper,
+                ThrustArg::RigidBody => ThrustModel::RigidBody,
+            };
+            let model = Quadrotor::new(Params::PAPER, thrust_model).map_err(|e| other(e.into()))?;
+            let w = if case == 1 {
+                Weights::paper_case1()
+            } else {
+                Weights::paper_case2()
+            };
+            (model, w, format!("paper case {case} weights"))
+        }
+    };
+    let design = design_lqr(&model, &weights)
+        .map_err(|e| bad_input(anyhow::Error::new(e).context("LQR design failed")))?;
+    let pp = hover_pole_placement(&model, &ChannelPoles::default())
+        .map_err(|e| bad_input(anyhow::Error::new(e).context("pole placement failed")))?;
+    let p12 = design.p.fixed_view::<6, 6>(0, 6).into_owned();
+    let p22 = design.p.fixed_view::<6, 6>(6, 6).into_owned();
+    match format {
+        Format::Json => {
+            let poles: Vec<[f64; 2]> = design
+                .closed_loop_poles
+                .iter()
+                .map(|c| [c.re, c.im])
+                .collect();
+            let v = serde_json::json!({
+                "P": matrix_json(&design.p),
+                "P12": matrix_json(&p12),
+                "P22": matrix_json(&p22),
+                "K": matrix_json(&design.k),
+                "closed_loop_poles": poles,
+                "riccati_residual": design.residual,
+                "pole_placement_K": matrix_json(&pp),
+            });
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&v)
+                    .context("JSON")
+                    .map_err(other)?
+            );
+        }
+        Format::Table => print_gains_table(&source, &model, &design, &pp),
+    }
+    Ok(0)
+}
+
+fn print_gains_table(
+    source: &str,
+    model: &Quadrotor,
+    design: &quadctl::linalg::riccati::Lqr<12, 4>,
+    pp: &quadctl::control::Gain,
+) {
+    let p = &model.params;
+    println!("LQR design at hover for {source}");
+    println!(
+        "model: m = {} kg, Ixx = {}, Iyy = {}, Izz = {} kg m^2, g = {} m/s^2, thrust model {}",
+        p.mass,
+        p.ixx,
+        p.iyy,
+        p.izz,
+        p.g,
+        model.thrust_model.name()
+    );
+    println!("Riccati relative residual: {:.3e}\n", design.residual);
+    let cmp = paper::compare_p(&design.p);
+    for block in ["P12", "P22"] {
+        println!(
+            "{block} (rows/cols x, y, z, psi, theta, phi): computed [printed in the paper], * = disagrees"
+        );
+        for i in 0..6 {
+            let mut line = format!("  {:>5} ", paper::COORDS[i]);
+            for j in 0..6 {
+                let c = &cmp.iter().filter(|c| c.block == block).nth(i * 6 + j);
+                if let Some(c) = c {
+                    let flag = if c.agrees { ' ' } else { '*' };
+                    line.push_str(&format!("{:>10.1} [{:>6}]{flag}", c.computed, c.printed));
+                }
+            }
+            println!("{line}");
+        }
+        println!();
+    }
+    let bad: Vec<_> = cmp.iter().filter(|c| !c.agrees).collect();
+    if bad.is_empty() {
+        println!("every entry rounds to the printed integer\n");
+    } else {
+        for c in bad {
+            println!(
+                "disagrees: {}[{}, {}] computed {:.2}, printed {}, difference {:+.2}",
+                c.block, c.row, c.col, c.computed, c.printed, c.difference
+            );
+        }
+        println!();
+    }
+    let names = quadctl::model::STATE_NAMES;
+    for (title, k) in [
+        ("LQR gain K (u = -K x)", &design.k),
+        ("pole-placement gain K (SPEC 2.3 default poles)", pp),
+    ] {
+        println!("{title}, columns {}", names.join(" "));
+        for (i, input) in quadctl::model::INPUT_NAMES.iter().enumerate() {
+            let row: Vec<String> = (0..12).map(|j| format!("{:>9.4}", k[(i, j)])).collect();
+            println!("  {input:>9} {}", row.join(" "));
+        }
+        println!();
+    }
+    println!("closed-loop poles of A - B K (LQR):");
+    for c in &design.closed_loop_poles {
+        if c.im == 0.0 {
+            println!("  {:>10.5}", c.re);
+        } else {
+            println!("  {:>10.5} {:+.5}i", c.re, c.im);
+        }
+    }
+}
+
+fn default_out_dir(name: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let mut dir = PathBuf::from("results").join(format!("{name}-{secs}"));
+    let mut n = 1;
+    while dir.exists() {
+        dir = PathBuf::from("results").join(format!("{name}-{secs}-{n}"));
+        n += 1;
+    }
+    dir
+}
+
+fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(bad_input(anyhow::anyhow!(
+                "--out {}: exists and is not a folder",
+                dir.display()
+            )));
+        }
+        let non_empty = std::fs::read_dir(dir)
+            .with_context(|| format!("cannot read output folder {}", dir.display()))
+            .map_err(other)?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(bad_input(anyhow::anyhow!(
+                "--out {}: the folder is not empty; pass --force to write into it",
+                dir.display()
+            )));
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output folder {}", dir.display()))
+        .map_err(other)
+}
+
+fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Result<u8, Failure> {
+    let scenario = load_scenario(path)?;
+    if let Some(name) = only
+        && !scenario.file.controllers.iter().any(|c| c.name() == name)
+    {
+        {
+            let have: Vec<_> = scenario.file.controllers.iter().map(|c| c.name()).collect();
+            return Err(bad_input(anyhow::anyhow!(
+                "{}: --controller {name}: the scenario does not fly it (it has: {})",
+                path.display(),
+                have.join(", ")
+            )));
+        }
+    }
+    // Design every controller before writing anything: a design failure is bad input.
+    scenario
+        .controllers(only)
+        .map_err(|e| bad_input(anyhow::anyhow!("{}: {e}", path.display())))?;
+    let dir = out.unwrap_or_else(|| default_out_dir(scenario.name()));
+    check_out_dir(&dir, force)?;
+    let flights = runner::fly_all(&scenario, only).map_err(|e| bad_input(e.into()))?;
+    let mut early = false;
+    println!("scenario {} -> {}", scenario.name(), dir.display());
+    println!(
+        "{:<15} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>8}  status",
+        "controller",
+        "rows",
+        "rms_err_m",
+        "max_err_m",
+        "max_th_d",
+        "max_ph_d",
+        "max_du_N",
+        "max_tau",
+        "J",
+        "wall_s"
+    );
+    for f in &flights {
+        runner::write_flight(&dir, &scenario, f).map_err(|e| other(e.into()))?;
+        let m = &f.metrics;
+        let tau = m
+            .max_abs_torque
+            .psi
+            .max(m.max_abs_torque.theta)
+            .max(m.max_abs_torque.phi);
+        println!(
+            "{:<15} {:>8} {:>10.4} {:>10.4} {:>9.3} {:>9.3} {:>9.4} {:>10.4} {:>12.2} {:>8.3}  {}",
+            f.controller,
+            f.result.samples.len(),
+            m.rms_position_error,
+            m.max_position_error,
+            m.max_abs_angle_deg.theta,
+            m.max_abs_angle_deg.phi,
+            m.max_abs_thrust_deviation,
+            tau,
+            m.cost_j,
+            f.wall_time_s,
+            f.result.status.describe()
+        );
+        if let Some(g) = m.max_position_deviation_during_gust {
+            println!(
+                "{:<15} max position deviation during the gust: {g:.4} m",
+                ""
+            );
+        }
+        early |= !f.result.status.is_ok();
+    }
+    if early {
+        println!("a simulation ended early: see the status above and in summary.json");
+        return Ok(3);
+    }
+    Ok(0)
+}

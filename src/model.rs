@@ -55,7 +55,9 @@ pub enum ModelError {
         allowed: &'static str,
     },
     /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
-    #[error("pitch theta = {theta} rad is at the singularity |theta| = pi/2, where J(eta) is singular")]
+    #[error(
+        "pitch theta = {theta} rad is at the singularity |theta| = pi/2, where J(eta) is singular"
+    )]
     Singularity {
         /// The pitch angle found (rad).
         theta: f64,
@@ -87,7 +89,13 @@ pub struct Params {
 impl Params {
     /// The parameters that reproduce the paper's printed P matrices (SPEC §1):
     /// `m = 1 kg`, `Ixx = Iyy = Izz = 1 kg m²`, `g = 9.81 m/s²`.
-    pub const PAPER: Params = Params { mass: 1.0, ixx: 1.0, iyy: 1.0, izz: 1.0, g: 9.81 };
+    pub const PAPER: Params = Params {
+        mass: 1.0,
+        ixx: 1.0,
+        iyy: 1.0,
+        izz: 1.0,
+        g: 9.81,
+    };
 
     /// Checks that every parameter is positive and finite.
     pub fn validate(&self) -> Result<(), ModelError> {
@@ -166,7 +174,14 @@ impl Trig {
         let (s_psi, c_psi) = psi.sin_cos();
         let (s_th, c_th) = theta.sin_cos();
         let (s_ph, c_ph) = phi.sin_cos();
-        Trig { s_psi, c_psi, s_th, c_th, s_ph, c_ph }
+        Trig {
+            s_psi,
+            c_psi,
+            s_th,
+            c_th,
+            s_ph,
+            c_ph,
+        }
     }
 
     /// Sines and cosines of the angles in a generalized-coordinate vector `q`.
@@ -243,7 +258,10 @@ impl Quadrotor {
     /// A model with the given parameters and thrust model. Fails on invalid parameters.
     pub fn new(params: Params, thrust_model: ThrustModel) -> Result<Quadrotor, ModelError> {
         params.validate()?;
-        Ok(Quadrotor { params, thrust_model })
+        Ok(Quadrotor {
+            params,
+            thrust_model,
+        })
     }
 
     /// The rotational inertia `J(η)` (MODEL.md §1.2).
@@ -263,7 +281,8 @@ impl Quadrotor {
         for i in 0..3 {
             m[(i, i)] = self.params.mass;
         }
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia_eta(&Trig::of_q(q)));
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&self.inertia_eta(&Trig::of_q(q)));
         m
     }
 
@@ -281,12 +300,16 @@ impl Quadrotor {
         let cth2 = cth * cth;
         let c11 = ixx * thd * scth - iyy * thd * scth * sph2 - izz * thd * scth * cph2
             + dyz * phd * cth2 * spcp;
-        let c12 = ixx * psd * scth - 0.5 * ixx * phd * cth - iyy * psd * scth * sph2
+        let c12 = ixx * psd * scth
+            - 0.5 * ixx * phd * cth
+            - iyy * psd * scth * sph2
             - izz * psd * scth * cph2
             - dyz * thd * sth * spcp
             + 0.5 * dyz * phd * cth * c2ph;
         let c13 = -0.5 * ixx * thd * cth + dyz * psd * cth2 * spcp + 0.5 * dyz * thd * cth * c2ph;
-        let c21 = -ixx * psd * scth + 0.5 * ixx * phd * cth + iyy * psd * scth * sph2
+        let c21 = -ixx * psd * scth
+            + 0.5 * ixx * phd * cth
+            + iyy * psd * scth * sph2
             + izz * psd * scth * cph2
             + 0.5 * dyz * phd * cth * c2ph;
         let c22 = -dyz * phd * spcp;
@@ -364,7 +387,9 @@ impl Quadrotor {
         if out.iter().all(|v| v.is_finite()) {
             Ok(out)
         } else {
-            Err(ModelError::NonFinite { what: "acceleration" })
+            Err(ModelError::NonFinite {
+                what: "acceleration",
+            })
         }
     }
 
@@ -382,7 +407,13 @@ impl Quadrotor {
     /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0), SPEC §1 and
     /// MODEL.md §6, for this model's thrust model.
     pub fn linearize_hover(&self) -> (StateMatrix, LinInputMatrix) {
-        let Params { mass, ixx, iyy, izz, g } = self.params;
+        let Params {
+            mass,
+            ixx,
+            iyy,
+            izz,
+            g,
+        } = self.params;
         let mut a = StateMatrix::zeros();
         for i in 0..6 {
             a[(i, i + 6)] = 1.0;
@@ -451,7 +482,14 @@ impl Quadrotor {
         let rot = solve_inertia(&self.inertia_eta(&t), &Vector3::new(v[3], v[4], v[5]))
             .ok_or(ModelError::Singularity { theta: q[4] })?;
         let m = self.params.mass;
-        Ok(Vec6::new(v[0] / m, v[1] / m, v[2] / m, rot[0], rot[1], rot[2]))
+        Ok(Vec6::new(
+            v[0] / m,
+            v[1] / m,
+            v[2] / m,
+            rot[0],
+            rot[1],
+            rot[2],
+        ))
     }
 }
 
@@ -488,7 +526,13 @@ mod tests {
     #[test]
     fn structured_solve_matches_lu() {
         let model = Quadrotor::new(
-            Params { mass: 0.5, ixx: 0.007, iyy: 0.008, izz: 0.015, g: 9.81 },
+            Params {
+                mass: 0.5,
+                ixx: 0.007,
+                iyy: 0.008,
+                izz: 0.015,
+                g: 9.81,
+            },
             ThrustModel::Paper,
         )
         .unwrap();
@@ -503,7 +547,13 @@ mod tests {
     #[test]
     fn inertia_is_w_transpose_i_w() {
         let model = Quadrotor::new(
-            Params { mass: 0.5, ixx: 0.7, iyy: 0.8, izz: 1.5, g: 9.81 },
+            Params {
+                mass: 0.5,
+                ixx: 0.7,
+                iyy: 0.8,
+                izz: 1.5,
+                g: 9.81,
+            },
             ThrustModel::Paper,
         )
         .unwrap();
@@ -518,7 +568,10 @@ mod tests {
         let mut p = Params::PAPER;
         p.iyy = -1.0;
         let err = p.validate().unwrap_err();
-        assert!(matches!(err, ModelError::InvalidParameter { field: "iyy", .. }));
+        assert!(matches!(
+            err,
+            ModelError::InvalidParameter { field: "iyy", .. }
+        ));
         p.iyy = f64::NAN;
         assert!(p.validate().is_err());
     }
@@ -528,7 +581,9 @@ mod tests {
         let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
         let mut x = State::zeros();
         x[4] = std::f64::consts::FRAC_PI_2;
-        let err = model.qdd(&x, &model.hover_input(), &Vector3::zeros()).unwrap_err();
+        let err = model
+            .qdd(&x, &model.hover_input(), &Vector3::zeros())
+            .unwrap_err();
         assert!(matches!(err, ModelError::Singularity { .. }));
     }
 }

@@ -12,7 +12,12 @@ fn dm(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
 }
 
 /// Checks the properties every solution must have and returns the relative error to `x_ref`.
-fn check_solution(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> DMatrix<f64> {
+fn check_solution(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> DMatrix<f64> {
     let sol = care(a, b, q, r).expect("solvable problem");
     let g = b * r.clone().try_inverse().unwrap() * b.transpose();
     let res = care_residual(a, &g, q, &sol.p);
@@ -23,7 +28,7 @@ fn check_solution(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMat
     assert!(pmin >= -1e-10 * sol.p.amax(), "P indefinite: {pmin}");
     assert!(sol.closed_loop_poles.iter().all(|l| l.re < 0.0));
     let ac = a - b * &sol.k;
-    let ev = ac.complex_eigenvalues();
+    let ev = quadctl::linalg::eigenvalues(&ac);
     assert!(ev.iter().all(|l| l.re < 0.0));
     sol.p
 }
@@ -42,7 +47,16 @@ fn double_integrator_closed_form() {
         let rr = dm(1, 1, &[r]);
         let p = check_solution(&a, &b, &q, &rr);
         let s = (q2 + 2.0 * (q1 * r).sqrt()).sqrt();
-        let x = dm(2, 2, &[q1.sqrt() * s, (q1 * r).sqrt(), (q1 * r).sqrt(), r.sqrt() * s]);
+        let x = dm(
+            2,
+            2,
+            &[
+                q1.sqrt() * s,
+                (q1 * r).sqrt(),
+                (q1 * r).sqrt(),
+                r.sqrt() * s,
+            ],
+        );
         assert!(rel_err(&p, &x) < 1e-12, "q1={q1} q2={q2} r={r}: {p} vs {x}");
     }
 }
@@ -81,12 +95,26 @@ fn carex_7_approaching_unstabilizable() {
         let dd = d * d;
         let s = (1.0 + dd).sqrt();
         let s2 = 2.0 + s;
-        let x = dm(2, 2, &[(1.0 + s) / dd, 1.0 / s2, 1.0 / s2, (1.0 - dd / (s2 * s2)) / 4.0]);
+        let x = dm(
+            2,
+            2,
+            &[
+                (1.0 + s) / dd,
+                1.0 / s2,
+                1.0 / s2,
+                (1.0 - dd / (s2 * s2)) / 4.0,
+            ],
+        );
         // Each entry to relative accuracy (the (1,1) entry is 2e8 for d = 1e-4).
         for i in 0..2 {
             for j in 0..2 {
                 let e = (p[(i, j)] - x[(i, j)]).abs() / x[(i, j)].abs();
-                assert!(e < 1e-8, "d={d} entry ({i},{j}): {} vs {}", p[(i, j)], x[(i, j)]);
+                assert!(
+                    e < 1e-8,
+                    "d={d} entry ({i},{j}): {} vs {}",
+                    p[(i, j)],
+                    x[(i, j)]
+                );
             }
         }
     }
@@ -98,7 +126,10 @@ fn carex_7_approaching_unstabilizable() {
         &dm(1, 1, &[1.0]),
     )
     .unwrap_err();
-    assert!(matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9), "{err:?}");
+    assert!(
+        matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -112,7 +143,10 @@ fn carex_9_10_12() {
             &dm(1, 1, &[1.0]),
         );
         let s = (1.0 + 2.0 * d).sqrt();
-        assert!(rel_err(&p, &dm(2, 2, &[s / d, 1.0, 1.0, s])) < 1e-10, "d={d}");
+        assert!(
+            rel_err(&p, &dm(2, 2, &[s / d, 1.0, 1.0, s])) < 1e-10,
+            "d={d}"
+        );
     }
     // Example 10: A = [[1+d, 1], [1, 1+d]], B = R = I, Q = d² I (nearly undetectable).
     for &d in &[1.0, 1e-2, 1e-4] {
@@ -134,7 +168,12 @@ fn carex_9_10_12() {
         let a = &c * DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0, 2.0, 3.0])) * &c * d;
         let q = &c * DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0 / d, 1.0, d])) * &c;
         let q = (&q + q.transpose()) * 0.5;
-        let p = check_solution(&a, &DMatrix::identity(3, 3), &q, &(DMatrix::identity(3, 3) * d));
+        let p = check_solution(
+            &a,
+            &DMatrix::identity(3, 3),
+            &q,
+            &(DMatrix::identity(3, 3) * d),
+        );
         let dd = d * d;
         let xd = DVector::from_row_slice(&[
             dd + (1.0 + dd * dd).sqrt(),
@@ -158,7 +197,12 @@ fn carex_16_circulant() {
         a[(i, (i + 1) % n)] = 1.0;
         a[((i + 1) % n, i)] = 1.0;
     }
-    let p = check_solution(&a, &DMatrix::identity(n, n), &DMatrix::identity(n, n), &DMatrix::identity(n, n));
+    let p = check_solution(
+        &a,
+        &DMatrix::identity(n, n),
+        &DMatrix::identity(n, n),
+        &DMatrix::identity(n, n),
+    );
     let su: Vec<f64> = (0..n)
         .map(|k| {
             let c = (2.0 * std::f64::consts::PI * k as f64 / n as f64).cos();
@@ -203,28 +247,62 @@ fn failure_cases_are_typed() {
     assert!(matches!(err, RiccatiError::QNotSymmetric { .. }), "{err:?}");
     // Indefinite Q.
     let err = care(&a, &b, &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::QIndefinite { min_eigenvalue } if (min_eigenvalue + 1.0).abs() < 1e-12), "{err:?}");
+    assert!(
+        matches!(err, RiccatiError::QIndefinite { min_eigenvalue } if (min_eigenvalue + 1.0).abs() < 1e-12),
+        "{err:?}"
+    );
     // R not positive definite.
     let err = care(&a, &b, &q, &dm(1, 1, &[0.0])).unwrap_err();
-    assert!(matches!(err, RiccatiError::RNotPositiveDefinite { .. }), "{err:?}");
-    let err = care(&a, &dm(2, 2, &[0.0, 0.0, 1.0, 0.0]), &q, &dm(2, 2, &[1.0, 2.0, 2.0, 1.0])).unwrap_err();
-    assert!(matches!(err, RiccatiError::RNotPositiveDefinite { .. }), "{err:?}");
+    assert!(
+        matches!(err, RiccatiError::RNotPositiveDefinite { .. }),
+        "{err:?}"
+    );
+    let err = care(
+        &a,
+        &dm(2, 2, &[0.0, 0.0, 1.0, 0.0]),
+        &q,
+        &dm(2, 2, &[1.0, 2.0, 2.0, 1.0]),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, RiccatiError::RNotPositiveDefinite { .. }),
+        "{err:?}"
+    );
     // Not stabilizable: an unstable mode the input cannot reach.
-    let err = care(&dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &dm(2, 1, &[0.0, 1.0]), &q, &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9), "{err:?}");
+    let err = care(
+        &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]),
+        &dm(2, 1, &[0.0, 1.0]),
+        &q,
+        &r,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9),
+        "{err:?}"
+    );
     // Not detectable: Q = 0 on a double integrator (modes at 0 unobservable through Q).
     let err = care(&a, &b, &DMatrix::zeros(2, 2), &r).unwrap_err();
     assert!(matches!(err, RiccatiError::NotDetectable { .. }), "{err:?}");
     // Wrong shape and non-finite data.
     let err = care(&a, &dm(3, 1, &[0.0, 1.0, 0.0]), &q, &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::DimensionMismatch { name: "B", .. }), "{err:?}");
+    assert!(
+        matches!(err, RiccatiError::DimensionMismatch { name: "B", .. }),
+        "{err:?}"
+    );
     let err = care(&dm(2, 2, &[0.0, f64::NAN, 0.0, 0.0]), &b, &q, &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::NonFinite { name: "A" }), "{err:?}");
+    assert!(
+        matches!(err, RiccatiError::NonFinite { name: "A" }),
+        "{err:?}"
+    );
 }
 
 fn random_problem() -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
     (2usize..7, 1usize..4).prop_flat_map(|(n, m)| {
-        (Just(n), Just(m), proptest::collection::vec(-2.0f64..2.0, n * n + n * m + n * n + m * m))
+        (
+            Just(n),
+            Just(m),
+            proptest::collection::vec(-2.0f64..2.0, n * n + n * m + n * n + m * m),
+        )
     })
 }
 
@@ -251,7 +329,7 @@ proptest! {
         prop_assert!(sol.residual < 1e-11, "residual {}", sol.residual);
         prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
         prop_assert!(sol.p.clone().cholesky().is_some(), "P not positive definite");
-        let ev = (&a - &b * &sol.k).complex_eigenvalues();
+        let ev = quadctl::linalg::eigenvalues(&(&a - &b * &sol.k));
         prop_assert!(ev.iter().all(|l| l.re < 0.0));
     }
 }
@@ -284,8 +362,11 @@ fn paper_case1_p_matches_printed_integers_except_two() {
         for j in 0..6 {
             let p12 = d.p[(i, 6 + j)];
             let p22 = d.p[(6 + i, 6 + j)];
-            assert!((p22 - PAPER_P22[i][j]).abs() <= 0.5,
-                "P22[{i}][{j}] = {p22}, printed {}", PAPER_P22[i][j]);
+            assert!(
+                (p22 - PAPER_P22[i][j]).abs() <= 0.5,
+                "P22[{i}][{j}] = {p22}, printed {}",
+                PAPER_P22[i][j]
+            );
             match (i, j) {
                 (4, 0) => {
                     // Printed 2783: the computed entry is -2783 (the sign is lost in print).
@@ -296,8 +377,11 @@ fn paper_case1_p_matches_printed_integers_except_two() {
                     assert!((p12 - 1991.0).abs() <= 0.5, "P12[phi,y] = {p12}");
                     assert!((p12 - PAPER_P12[i][j]).abs() > 200.0);
                 }
-                _ => assert!((p12 - PAPER_P12[i][j]).abs() <= 0.5,
-                    "P12[{i}][{j}] = {p12}, printed {}", PAPER_P12[i][j]),
+                _ => assert!(
+                    (p12 - PAPER_P12[i][j]).abs() <= 0.5,
+                    "P12[{i}][{j}] = {p12}, printed {}",
+                    PAPER_P12[i][j]
+                ),
             }
         }
     }

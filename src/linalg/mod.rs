@@ -8,8 +8,38 @@ pub mod riccati;
 use nalgebra::{Complex, DMatrix};
 
 /// Eigenvalues of a real square matrix, sorted by real part then imaginary part.
+///
+/// Uses nalgebra's real Schur form with a bounded iteration count. Francis' QR can stall on
+/// exactly structured matrices (block-diagonal with repeated eigenvalues, for example); then the
+/// matrix is first transformed by a fixed orthogonal similarity, which keeps the eigenvalues
+/// and breaks the structure. Returns NaNs only if that also fails or `a` is not finite.
 pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
-    let mut ev: Vec<Complex<f64>> = a.clone().complex_eigenvalues().iter().copied().collect();
+    let n = a.nrows();
+    let nan = || vec![Complex::new(f64::NAN, f64::NAN); n];
+    if a.iter().any(|v| !v.is_finite()) {
+        return nan();
+    }
+    // A strict deflation tolerance first, then looser ones: nalgebra's test can fail to be met
+    // at f64::EPSILON on some matrices whose eigenvalues are well determined.
+    let try_schur = |m: &DMatrix<f64>| {
+        [f64::EPSILON, 1e-15, 1e-14, 1e-13].iter().find_map(|&eps| {
+            nalgebra::linalg::Schur::try_new(m.clone(), eps, 60 * n.max(10))
+                .map(|s| s.complex_eigenvalues())
+        })
+    };
+    let ev = try_schur(a).or_else(|| {
+        let mut seed = 0x0DD5_EED5_u64;
+        let r = DMatrix::<f64>::from_fn(n, n, |_, _| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        });
+        let q = r.qr().q();
+        try_schur(&(q.transpose() * a * &q))
+    });
+    let Some(ev) = ev else { return nan() };
+    let mut ev: Vec<Complex<f64>> = ev.iter().copied().collect();
     ev.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
     ev
 }
@@ -26,5 +56,32 @@ pub fn relative_asymmetry(a: &DMatrix<f64>) -> f64 {
 /// Smallest eigenvalue of the symmetric part of `a`.
 pub fn min_symmetric_eigenvalue(a: &DMatrix<f64>) -> f64 {
     let s = (a + a.transpose()) * 0.5;
-    s.symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min)
+    symmetric_eigenvalues(&s).map_or(f64::NAN, |e| {
+        e.iter().copied().fold(f64::INFINITY, f64::min)
+    })
+}
+
+/// Singular values with a bounded iteration count (`None` if the SVD did not converge).
+pub fn singular_values<T>(m: &DMatrix<T>) -> Option<nalgebra::DVector<f64>>
+where
+    T: nalgebra::ComplexField<RealField = f64>,
+{
+    let n = m.nrows().max(m.ncols()).max(10);
+    nalgebra::linalg::SVD::try_new(m.clone(), false, false, f64::EPSILON, 200 * n)
+        .map(|s| s.singular_values)
+}
+
+/// Smallest singular value, `0.0` when the SVD fails (treated as rank-deficient).
+pub fn min_singular_value<T>(m: &DMatrix<T>) -> f64
+where
+    T: nalgebra::ComplexField<RealField = f64>,
+{
+    singular_values(m).map_or(0.0, |s| s.iter().copied().fold(f64::INFINITY, f64::min))
+}
+
+/// Eigenvalues of a symmetric matrix with a bounded iteration count.
+pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Option<nalgebra::DVector<f64>> {
+    let n = m.nrows().max(10);
+    nalgebra::linalg::SymmetricEigen::try_new(m.clone(), f64::EPSILON, 200 * n)
+        .map(|e| e.eigenvalues)
 }

@@ -30,7 +30,9 @@ pub enum PlaceError {
         index: usize,
     },
     /// `(A, B)` is not controllable (to working precision).
-    #[error("(A, B) is not controllable: reciprocal condition of the controllability matrix {rcond:.3e}")]
+    #[error(
+        "(A, B) is not controllable: reciprocal condition of the controllability matrix {rcond:.3e}"
+    )]
     Uncontrollable {
         /// Reciprocal condition number found.
         rcond: f64,
@@ -90,7 +92,9 @@ fn characteristic_coefficients(poles: &[Complex<f64>]) -> Vec<f64> {
 }
 
 fn reciprocal_condition(m: &DMatrix<f64>) -> f64 {
-    let sv = m.clone().singular_values();
+    let Some(sv) = super::singular_values(m) else {
+        return 0.0;
+    };
     let max = sv.iter().copied().fold(0.0, f64::max);
     let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
     if max == 0.0 { 0.0 } else { min / max }
@@ -105,7 +109,10 @@ pub fn ackermann(
 ) -> Result<DMatrix<f64>, PlaceError> {
     let n = a.nrows();
     if poles.len() != n {
-        return Err(PlaceError::WrongCount { order: n, found: poles.len() });
+        return Err(PlaceError::WrongCount {
+            order: n,
+            found: poles.len(),
+        });
     }
     check_conjugates(poles)?;
     let mut ctrb = DMatrix::<f64>::zeros(n, n);
@@ -133,13 +140,23 @@ pub fn ackermann(
         .solve(&en)
         .ok_or(PlaceError::Uncontrollable { rcond })?;
     let k = DMatrix::from_row_slice(1, n, (y.transpose() * phi).as_slice());
-    verify(a, &DMatrix::from_column_slice(n, 1, b.as_slice()), &k, poles)?;
+    verify(
+        a,
+        &DMatrix::from_column_slice(n, 1, b.as_slice()),
+        &k,
+        poles,
+    )?;
     Ok(k)
 }
 
 /// Relative error of the placed poles: for each target, the distance to the nearest
 /// closed-loop eigenvalue over `max(|target|, 1)`. Returns the worst.
-pub fn pole_error(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+pub fn pole_error(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    k: &DMatrix<f64>,
+    poles: &[Complex<f64>],
+) -> f64 {
     let ev = super::eigenvalues(&(a - b * k));
     let mut used = vec![false; ev.len()];
     let mut worst: f64 = 0.0;
@@ -160,10 +177,33 @@ pub fn pole_error(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>, poles: &
     worst
 }
 
-fn verify(a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<(), PlaceError> {
+/// Relative tolerance on a simple placed pole.
+pub const POLE_TOLERANCE: f64 = 1e-8;
+
+fn verify(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    k: &DMatrix<f64>,
+    poles: &[Complex<f64>],
+) -> Result<(), PlaceError> {
+    // A pole of multiplicity μ is determined by any eigenvalue solver only to about tol^(1/μ).
+    let multiplicity = poles
+        .iter()
+        .map(|p| {
+            poles
+                .iter()
+                .filter(|q| (*q - p).norm() <= 1e-6 * p.norm().max(1.0))
+                .count()
+        })
+        .max()
+        .unwrap_or(1);
+    let tol = POLE_TOLERANCE.powf(1.0 / multiplicity as f64);
     let error = pole_error(a, b, k, poles);
-    // Repeated poles are only determined to about sqrt(eps) by any eigenvalue solver.
-    if error.is_finite() && error < 1e-6 { Ok(()) } else { Err(PlaceError::Inaccurate { error }) }
+    if error.is_finite() && error < tol {
+        Ok(())
+    } else {
+        Err(PlaceError::Inaccurate { error })
+    }
 }
 
 /// A small deterministic generator for the free parameters of the multi-input method.
@@ -179,17 +219,38 @@ fn splitmix(state: &mut u64) -> f64 {
 /// General pole placement for `(A, B)` with any number of inputs: `A − B K` gets the given
 /// poles. Single input uses [`ackermann`]. Multi-input uses the parametric eigenvector
 /// method: for each target `λᵢ` a direction `hᵢ`, eigenvector `vᵢ = (A − λᵢ I)⁻¹ B hᵢ`, and
-/// `K = −[h₁ … hₙ][v₁ … vₙ]⁻¹` (in real form for conjugate pairs). The directions are drawn
+/// `K = [h₁ … hₙ][v₁ … vₙ]⁻¹` (in real form for conjugate pairs). The directions are drawn
 /// from a fixed-seed generator; the best-conditioned of several draws is kept. Needs distinct
 /// poles that are not eigenvalues of `A`.
-pub fn place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<DMatrix<f64>, PlaceError> {
-    let n = a.nrows();
+pub fn place(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    poles: &[Complex<f64>],
+) -> Result<DMatrix<f64>, PlaceError> {
     let m = b.ncols();
     if m == 1 {
-        return ackermann(a, &b.column(0).into_owned(), poles);
+        // Ackermann, or the eigenvector method where it is more accurate (distinct poles).
+        let ack = ackermann(a, &b.column(0).into_owned(), poles);
+        if !matches!(ack, Err(PlaceError::Inaccurate { .. })) {
+            return ack;
+        }
+        return eigenvector_placement(a, b, poles).or(ack);
     }
+    eigenvector_placement(a, b, poles)
+}
+
+fn eigenvector_placement(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    poles: &[Complex<f64>],
+) -> Result<DMatrix<f64>, PlaceError> {
+    let n = a.nrows();
+    let m = b.ncols();
     if poles.len() != n {
-        return Err(PlaceError::WrongCount { order: n, found: poles.len() });
+        return Err(PlaceError::WrongCount {
+            order: n,
+            found: poles.len(),
+        });
     }
     check_conjugates(poles)?;
     let poles = &pair_conjugates(poles)[..];
@@ -207,8 +268,7 @@ pub fn place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> Resu
         ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk);
         blk = a * blk;
     }
-    let sv = ctrb.singular_values();
-    let rcond = sv.min() / sv.max().max(f64::MIN_POSITIVE);
+    let rcond = reciprocal_condition(&ctrb);
     if rcond < 1e-12 {
         return Err(PlaceError::Uncontrollable { rcond });
     }
@@ -225,7 +285,11 @@ pub fn place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> Resu
             let lam = poles[i];
             let hv = DVector::<Complex<f64>>::from_fn(m, |_, _| {
                 let re = splitmix(&mut seed);
-                let im = if lam.im != 0.0 { splitmix(&mut seed) } else { 0.0 };
+                let im = if lam.im != 0.0 {
+                    splitmix(&mut seed)
+                } else {
+                    0.0
+                };
                 Complex::new(re, im)
             });
             let mut shifted = ac.clone();
@@ -252,16 +316,20 @@ pub fn place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> Resu
         if !ok {
             return Err(PlaceError::Unsupported("a pole is an eigenvalue of A"));
         }
-        // (A − λI) v = B h  ⇒  (A − B K) v = λ v with K v = −h.
+        // (A − λI) v = B h  ⇒  (A − B K) v = λ v with K v = h.
         let rc = reciprocal_condition(&v);
-        let Some(vinv) = v.try_inverse() else { continue };
-        let k = -h * vinv;
+        let Some(vinv) = v.try_inverse() else {
+            continue;
+        };
+        let k = h * vinv;
         if best.as_ref().is_none_or(|(r, _)| rc > *r) {
             best = Some((rc, k));
         }
     }
     let Some((_, k)) = best else {
-        return Err(PlaceError::Unsupported("no invertible eigenvector basis found"));
+        return Err(PlaceError::Unsupported(
+            "no invertible eigenvector basis found",
+        ));
     };
     verify(a, b, &k, poles)?;
     Ok(k)
@@ -277,11 +345,13 @@ pub fn pair_conjugates(poles: &[Complex<f64>]) -> Vec<Complex<f64>> {
         }
         used[i] = true;
         out.push(poles[i]);
-        if poles[i].im != 0.0 {
-            if let Some(j) = (0..poles.len()).find(|&j| !used[j] && (poles[j] - poles[i].conj()).norm() <= 1e-12 * poles[i].norm().max(1.0)) {
-                used[j] = true;
-                out.push(poles[j]);
-            }
+        if poles[i].im != 0.0
+            && let Some(j) = (0..poles.len()).find(|&j| {
+                !used[j] && (poles[j] - poles[i].conj()).norm() <= 1e-12 * poles[i].norm().max(1.0)
+            })
+        {
+            used[j] = true;
+            out.push(poles[j]);
         }
     }
     out

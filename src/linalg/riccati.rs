@@ -20,7 +20,7 @@
 //!
 //! **Relative residual.** `‖Aᵀ P + P A − P G P + Q‖_F / (‖Q‖_F + 2‖Aᵀ P‖_F + ‖P G P‖_F)`.
 
-use super::{eigenvalues, min_symmetric_eigenvalue, relative_asymmetry};
+use super::{eigenvalues, min_singular_value, min_symmetric_eigenvalue, relative_asymmetry};
 use nalgebra::{Complex, DMatrix, SMatrix};
 use thiserror::Error;
 
@@ -82,7 +82,9 @@ pub enum RiccatiError {
         im: f64,
     },
     /// `(Q, A)` has an unobservable mode on or right of the imaginary axis.
-    #[error("(Q, A) is not detectable: the mode at {re:.6} {im:+.6}i is unobservable through Q and not stable")]
+    #[error(
+        "(Q, A) is not detectable: the mode at {re:.6} {im:+.6}i is unobservable through Q and not stable"
+    )]
     NotDetectable {
         /// Real part of the offending eigenvalue of `A`.
         re: f64,
@@ -183,7 +185,9 @@ pub fn check_weights(q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<(), RiccatiEr
     }
     let qmin = min_symmetric_eigenvalue(q);
     if qmin < -1e-12 * q.amax().max(f64::MIN_POSITIVE) {
-        return Err(RiccatiError::QIndefinite { min_eigenvalue: qmin });
+        return Err(RiccatiError::QIndefinite {
+            min_eigenvalue: qmin,
+        });
     }
     let asym = relative_asymmetry(r);
     if asym > SYMMETRY_TOL {
@@ -191,18 +195,29 @@ pub fn check_weights(q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<(), RiccatiEr
     }
     let rmin = min_symmetric_eigenvalue(r);
     if rmin <= 1e-14 * r.amax() || r.amax() == 0.0 {
-        return Err(RiccatiError::RNotPositiveDefinite { min_eigenvalue: rmin });
+        return Err(RiccatiError::RNotPositiveDefinite {
+            min_eigenvalue: rmin,
+        });
     }
     Ok(())
 }
 
 /// The relative CARE residual of a candidate `P` (see the module docs).
-pub fn care_residual(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+pub fn care_residual(
+    a: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> f64 {
     let atp = a.transpose() * p;
     let pgp = p * g * p;
     let res = &atp + atp.transpose() - &pgp + q;
     let denom = q.norm() + 2.0 * atp.norm() + pgp.norm();
-    if denom == 0.0 { 0.0 } else { res.norm() / denom }
+    if denom == 0.0 {
+        0.0
+    } else {
+        res.norm() / denom
+    }
 }
 
 /// Solves the CARE `Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0` for the stabilizing `P`.
@@ -228,14 +243,15 @@ pub fn care(
     let r_chol = r
         .clone()
         .cholesky()
-        .ok_or(RiccatiError::RNotPositiveDefinite { min_eigenvalue: min_symmetric_eigenvalue(&r) })?;
+        .ok_or(RiccatiError::RNotPositiveDefinite {
+            min_eigenvalue: min_symmetric_eigenvalue(&r),
+        })?;
     let rinv_bt = r_chol.solve(&b.transpose());
     let g = b * &rinv_bt;
     let g = (&g + g.transpose()) * 0.5;
 
-    let attempt = solve_by_sign(a, &g, &q).and_then(|(p, iters)| {
-        finish(a, b, &g, &q, &rinv_bt, p, iters)
-    });
+    let attempt =
+        solve_by_sign(a, &g, &q).and_then(|(p, iters)| finish(a, b, &g, &q, &rinv_bt, p, iters));
     match attempt {
         Ok(sol) => Ok(sol),
         Err(e) => Err(diagnose(a, b, &q).unwrap_or(e)),
@@ -243,7 +259,9 @@ pub fn care(
 }
 
 fn no_conv(reason: impl Into<String>) -> RiccatiError {
-    RiccatiError::NoConvergence { reason: reason.into() }
+    RiccatiError::NoConvergence {
+        reason: reason.into(),
+    }
 }
 
 /// The sign-function iteration on the Hamiltonian; returns an unpolished `P`.
@@ -344,7 +362,9 @@ fn finish(
         let ac = a - g * &p;
         // Newton-Kleinman: Acᵀ X + X Ac + Q + P G P = 0
         let rhs = q + &p * g * &p;
-        let Some(x) = lyapunov(&ac.transpose(), &rhs) else { break };
+        let Some(x) = lyapunov(&ac.transpose(), &rhs) else {
+            break;
+        };
         let x = (&x + x.transpose()) * 0.5;
         let r_new = care_residual(a, g, q, &x);
         if r_new < residual {
@@ -364,13 +384,17 @@ fn finish(
             bad.re, bad.im
         )));
     }
-    let pmin = p.symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min);
+    let pmin = min_symmetric_eigenvalue(&p);
     let pscale = p.amax().max(f64::MIN_POSITIVE);
     if pmin < -1e-9 * pscale {
-        return Err(no_conv(format!("P is indefinite (smallest eigenvalue {pmin:.3e})")));
+        return Err(no_conv(format!(
+            "P is indefinite (smallest eigenvalue {pmin:.3e})"
+        )));
     }
     if residual > 1e-8 {
-        return Err(no_conv(format!("relative residual {residual:.3e} is too large")));
+        return Err(no_conv(format!(
+            "relative residual {residual:.3e} is too large"
+        )));
     }
     Ok(CareSolution {
         positive_definite: pmin > 1e-12 * pscale,
@@ -436,9 +460,12 @@ fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<Ricc
                 mtx[(i, n + j)] = Complex::new(b[(i, j)], 0.0);
             }
         }
-        let smin = mtx.singular_values().iter().copied().fold(f64::INFINITY, f64::min);
+        let smin = min_singular_value(&mtx);
         if smin < 1e-7 * scale {
-            return Some(RiccatiError::NotStabilizable { re: lam.re, im: lam.im });
+            return Some(RiccatiError::NotStabilizable {
+                re: lam.re,
+                im: lam.im,
+            });
         }
         // Detectability: rank [A − λI; Q] = n.
         let qscale = q.norm() + a.norm() + 1.0;
@@ -450,9 +477,12 @@ fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<Ricc
             }
             mtx[(i, i)] -= lam;
         }
-        let smin = mtx.singular_values().iter().copied().fold(f64::INFINITY, f64::min);
+        let smin = min_singular_value(&mtx);
         if smin < 1e-7 * qscale {
-            return Some(RiccatiError::NotDetectable { re: lam.re, im: lam.im });
+            return Some(RiccatiError::NotDetectable {
+                re: lam.re,
+                im: lam.im,
+            });
         }
     }
     None
