@@ -17,6 +17,7 @@ pub mod model;
 pub mod output;
 pub mod paper;
 pub mod reference;
+pub mod report;
 pub mod runner;
 pub mod scenario;
 pub mod sim;

@@ -62,6 +62,24 @@ enum Command {
         #[arg(long, value_enum, default_value = "table")]
         format: Format,
     },
+    /// Reproduce the paper: both experiments with every controller, a K_E sweep, figures 2-11
+    /// (PNG and SVG), metrics.json, claims.json and a self-contained report.html.
+    #[command(after_help = EXIT_CODES)]
+    Reproduce {
+        /// Output folder (created; a folder holding an earlier quadctl result is replaced
+        /// file by file, any other non-empty folder needs --force).
+        #[arg(long, value_name = "DIR", default_value = "results")]
+        out: PathBuf,
+        /// Write into a non-empty folder that does not hold a quadctl result.
+        #[arg(long)]
+        force: bool,
+        /// Truncate every run at this many seconds (a quick look; the report says so).
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+        /// K_E values of the sweep, comma-separated (default 0,0.5,1,2,3,5,7.5,10,15,20,25,30).
+        #[arg(long, value_delimiter = ',', value_name = "LIST")]
+        sweep: Option<Vec<f64>>,
+    },
     /// Fly a scenario's controllers and write DIR/<controller>/trajectory.csv and summary.json.
     #[command(after_help = EXIT_CODES)]
     Run {
@@ -108,6 +126,7 @@ fn main() -> ExitCode {
             out,
             force,
         } => run(&scenario, controller.as_deref(), out, force),
+        Command::Reproduce { out, force, duration, sweep } => reproduce(out, force, duration, sweep),
     };
     match result {
         Ok(code) => ExitCode::from(code),
@@ -284,8 +303,11 @@ fn default_out_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The file that marks a folder as holding a quadctl result (so it may be replaced).
+const MARKER: &str = ".quadctl-output";
+
 fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
-    if dir.exists() {
+    if dir.exists() && !dir.join(MARKER).exists() {
         if !dir.is_dir() {
             return Err(bad_input(anyhow::anyhow!(
                 "--out {}: exists and is not a folder",
@@ -299,14 +321,39 @@ fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
             .is_some();
         if non_empty && !force {
             return Err(bad_input(anyhow::anyhow!(
-                "--out {}: the folder is not empty; pass --force to write into it",
+                "--out {}: the folder is not empty and holds no earlier quadctl result; pass --force to write into it",
                 dir.display()
             )));
         }
     }
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))
+        .map_err(other)?;
+    std::fs::write(dir.join(MARKER), "written by quadctl\n")
+        .with_context(|| format!("cannot write in output folder {}", dir.display()))
         .map_err(other)
+}
+
+fn reproduce(out: PathBuf, force: bool, duration: Option<f64>, sweep: Option<Vec<f64>>) -> Result<u8, Failure> {
+    use std::io::IsTerminal;
+    if let Some(d) = duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(bad_input(anyhow::anyhow!("--duration {d}: must be a positive number of seconds")));
+    }
+    let sweep = sweep.unwrap_or_else(|| quadctl::report::DEFAULT_SWEEP.to_vec());
+    if let Some(k) = sweep.iter().find(|k| !(k.is_finite() && **k >= 0.0)) {
+        return Err(bad_input(anyhow::anyhow!("--sweep {k}: K_E values must be finite and >= 0")));
+    }
+    check_out_dir(&out, force)?;
+    let opts = quadctl::report::Options { out: out.clone(), duration, sweep, progress: std::io::stderr().is_terminal() };
+    let outcome = quadctl::report::reproduce(&opts).map_err(|e| other(e.into()))?;
+    println!("wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s", out.display(), outcome.figures.len(), outcome.wall_time_s);
+    for c in &outcome.claims {
+        println!("  claim {}: {:<14} {}", c.id, c.verdict.text(), c.claim);
+    }
+    let early = outcome.cases.iter().flat_map(|c| &c.flights).any(|f| !f.result.status.is_ok());
+    Ok(if early { 3 } else { 0 })
 }
 
 fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Result<u8, Failure> {

@@ -1,0 +1,214 @@
+//! The paper's claims (SPEC §4) tested against measured numbers by stated rules.
+
+use serde::Serialize;
+
+/// A verdict computed from measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// The measurements support the claim by its rule.
+    Holds,
+    /// The measurements support part of the claim.
+    Partly,
+    /// The measurements contradict the claim.
+    DoesNotHold,
+}
+
+impl Verdict {
+    /// Human text.
+    pub fn text(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::Partly => "partly",
+            Verdict::DoesNotHold => "does not hold",
+        }
+    }
+}
+
+/// One measured quantity behind a verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct Measured {
+    /// What it is.
+    pub name: String,
+    /// Its value.
+    pub value: f64,
+    /// Unit.
+    pub unit: &'static str,
+}
+
+fn m(name: &str, value: f64, unit: &'static str) -> Measured {
+    Measured { name: name.to_string(), value, unit }
+}
+
+/// A row of the claims table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Claim {
+    /// Claim number in SPEC §4.
+    pub id: u8,
+    /// The claim.
+    pub claim: &'static str,
+    /// The rule that turns the measurements into a verdict.
+    pub rule: &'static str,
+    /// The measurements.
+    pub measured: Vec<Measured>,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// The numbers the rules need, taken from the runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ClaimInputs {
+    /// Case 1, energy-based: max |u − m g| (N).
+    pub c1_energy_thrust: f64,
+    /// Case 1, energy-based: max |τ| over the three axes (N·m).
+    pub c1_energy_torque: f64,
+    /// Case 1, pole placement: max |u − m g| (N).
+    pub c1_pp_thrust: f64,
+    /// Case 1, pole placement: max |τ| (N·m).
+    pub c1_pp_torque: f64,
+    /// Case 1, energy: max |θ|, max |φ|, max |ψ| (deg).
+    pub c1_energy_angles: [f64; 3],
+    /// Case 1, pole placement: max |θ|, max |φ|, max |ψ| (deg).
+    pub c1_pp_angles: [f64; 3],
+    /// Case 1 RMS position error, energy (m).
+    pub c1_energy_rms: f64,
+    /// Case 1 RMS position error, pole placement (m).
+    pub c1_pp_rms: f64,
+    /// Case 2 max position deviation before the gust, energy (m).
+    pub c2_energy_before: f64,
+    /// Case 2 max position deviation before the gust, LQR (m).
+    pub c2_lqr_before: f64,
+    /// Case 2 max position deviation during the gust, energy (m).
+    pub c2_energy_during: f64,
+    /// Case 2 max position deviation during the gust, LQR (m).
+    pub c2_lqr_during: f64,
+    /// P12/P22 entries that round to the printed integer.
+    pub p_entries_agreeing: usize,
+    /// P12/P22 entries compared.
+    pub p_entries_total: usize,
+}
+
+/// "Much smaller": at most half.
+pub const MUCH_SMALLER: f64 = 0.5;
+/// Yaw "stays at zero": below this (deg).
+pub const YAW_ZERO_DEG: f64 = 0.1;
+/// Relative margin for "larger/smaller" and "alike" comparisons.
+pub const MARGIN: f64 = 0.10;
+
+/// Evaluates the five claims of SPEC §4.
+pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
+    let mut out = Vec::new();
+
+    // 1. Inputs much smaller.
+    let thrust_ratio = c.c1_energy_thrust / c.c1_pp_thrust;
+    let torque_ratio = c.c1_energy_torque / c.c1_pp_torque;
+    let n_much = [thrust_ratio, torque_ratio].iter().filter(|r| **r <= MUCH_SMALLER).count();
+    let n_smaller = [thrust_ratio, torque_ratio].iter().filter(|r| **r < 1.0).count();
+    out.push(Claim {
+        id: 1,
+        claim: "Case 1: the energy-based controller's inputs are much smaller than the linear feedback's (Figs. 4 vs 7).",
+        rule: "holds if both peak |u - m g| and peak |tau| of the energy-based run are at most 0.5 x the pole-placement run's; partly if at least one is below 1 x; does not hold otherwise",
+        measured: vec![
+            m("energy: max |u - m g|", c.c1_energy_thrust, "N"),
+            m("pole placement: max |u - m g|", c.c1_pp_thrust, "N"),
+            m("energy: max |tau|", c.c1_energy_torque, "N m"),
+            m("pole placement: max |tau|", c.c1_pp_torque, "N m"),
+            m("thrust ratio energy / pole placement", thrust_ratio, ""),
+            m("torque ratio energy / pole placement", torque_ratio, ""),
+        ],
+        verdict: if n_much == 2 {
+            Verdict::Holds
+        } else if n_smaller >= 1 {
+            Verdict::Partly
+        } else {
+            Verdict::DoesNotHold
+        },
+    });
+
+    // 2. Smaller pitch/roll, yaw at zero.
+    let [te, pe, ye] = c.c1_energy_angles;
+    let [tp, pp, yp] = c.c1_pp_angles;
+    let smaller = usize::from(te < tp) + usize::from(pe < pp);
+    let yaw_zero = ye < YAW_ZERO_DEG;
+    out.push(Claim {
+        id: 2,
+        claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw stays at zero (Figs. 3 vs 6).",
+        rule: "holds if the energy-based peak |theta| and |phi| are both below the pole-placement ones and its peak |psi| is below 0.1 deg; partly if some but not all of these three hold; does not hold if none does",
+        measured: vec![
+            m("energy: max |theta|", te, "deg"),
+            m("pole placement: max |theta|", tp, "deg"),
+            m("energy: max |phi|", pe, "deg"),
+            m("pole placement: max |phi|", pp, "deg"),
+            m("energy: max |psi|", ye, "deg"),
+            m("pole placement: max |psi|", yp, "deg"),
+        ],
+        verdict: match (smaller, yaw_zero) {
+            (2, true) => Verdict::Holds,
+            (0, false) => Verdict::DoesNotHold,
+            _ => Verdict::Partly,
+        },
+    });
+
+    // 3. Linear feedback shows position errors.
+    let rms_ratio = c.c1_pp_rms / c.c1_energy_rms;
+    out.push(Claim {
+        id: 3,
+        claim: "Case 1: the linear feedback shows position errors (Fig. 5), i.e. it tracks the square worse than the energy-based controller.",
+        rule: "holds if the pole-placement RMS position error exceeds the energy-based one by more than 10 %; does not hold if it is more than 10 % smaller; partly in between",
+        measured: vec![
+            m("energy: RMS position error", c.c1_energy_rms, "m"),
+            m("pole placement: RMS position error", c.c1_pp_rms, "m"),
+            m("ratio pole placement / energy", rms_ratio, ""),
+        ],
+        verdict: if rms_ratio > 1.0 + MARGIN {
+            Verdict::Holds
+        } else if rms_ratio < 1.0 - MARGIN {
+            Verdict::DoesNotHold
+        } else {
+            Verdict::Partly
+        },
+    });
+
+    // 4. Alike before the gust; energy stays close under it, LQR does not.
+    let alike = (c.c2_energy_before - c.c2_lqr_before).abs() <= 0.1 + MARGIN * c.c2_lqr_before.max(c.c2_energy_before);
+    let gust_ratio = c.c2_energy_during / c.c2_lqr_during;
+    out.push(Claim {
+        id: 4,
+        claim: "Case 2: both controllers behave alike until the gust; under the gust LQR does not stay close to the set-point while the energy-based controller does (Figs. 9-11).",
+        rule: "holds if the pre-gust peak deviations agree within 0.1 m + 10 % and the energy-based peak deviation during the gust is at most 0.5 x LQR's; partly if the pre-gust runs agree and the energy-based deviation is more than 10 % below LQR's, or if only the gust comparison holds; does not hold otherwise",
+        measured: vec![
+            m("energy: max deviation before the gust", c.c2_energy_before, "m"),
+            m("LQR: max deviation before the gust", c.c2_lqr_before, "m"),
+            m("energy: max deviation during the gust", c.c2_energy_during, "m"),
+            m("LQR: max deviation during the gust", c.c2_lqr_during, "m"),
+            m("ratio energy / LQR during the gust", gust_ratio, ""),
+        ],
+        verdict: if alike && gust_ratio <= MUCH_SMALLER {
+            Verdict::Holds
+        } else if (alike && gust_ratio < 1.0 - MARGIN) || gust_ratio <= MUCH_SMALLER {
+            Verdict::Partly
+        } else {
+            Verdict::DoesNotHold
+        },
+    });
+
+    // 5. Printed P.
+    let frac = c.p_entries_agreeing as f64 / c.p_entries_total.max(1) as f64;
+    out.push(Claim {
+        id: 5,
+        claim: "The printed P12 and P22 are the Riccati solution for the case 1 weights (Sec. IV).",
+        rule: "holds if every entry of P12 and P22 rounds to the printed integer; partly if at least 90 % do; does not hold otherwise",
+        measured: vec![
+            m("entries agreeing", c.p_entries_agreeing as f64, ""),
+            m("entries compared", c.p_entries_total as f64, ""),
+        ],
+        verdict: if c.p_entries_agreeing == c.p_entries_total {
+            Verdict::Holds
+        } else if frac >= 0.9 {
+            Verdict::Partly
+        } else {
+            Verdict::DoesNotHold
+        },
+    });
+    out
+}
