@@ -126,7 +126,12 @@ fn main() -> ExitCode {
             out,
             force,
         } => run(&scenario, controller.as_deref(), out, force),
-        Command::Reproduce { out, force, duration, sweep } => reproduce(out, force, duration, sweep),
+        Command::Reproduce {
+            out,
+            force,
+            duration,
+            sweep,
+        } => reproduce(out, force, duration, sweep),
     };
     match result {
         Ok(code) => ExitCode::from(code),
@@ -334,25 +339,48 @@ fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
         .map_err(other)
 }
 
-fn reproduce(out: PathBuf, force: bool, duration: Option<f64>, sweep: Option<Vec<f64>>) -> Result<u8, Failure> {
+fn reproduce(
+    out: PathBuf,
+    force: bool,
+    duration: Option<f64>,
+    sweep: Option<Vec<f64>>,
+) -> Result<u8, Failure> {
     use std::io::IsTerminal;
     if let Some(d) = duration
         && !(d.is_finite() && d > 0.0)
     {
-        return Err(bad_input(anyhow::anyhow!("--duration {d}: must be a positive number of seconds")));
+        return Err(bad_input(anyhow::anyhow!(
+            "--duration {d}: must be a positive number of seconds"
+        )));
     }
     let sweep = sweep.unwrap_or_else(|| quadctl::report::DEFAULT_SWEEP.to_vec());
     if let Some(k) = sweep.iter().find(|k| !(k.is_finite() && **k >= 0.0)) {
-        return Err(bad_input(anyhow::anyhow!("--sweep {k}: K_E values must be finite and >= 0")));
+        return Err(bad_input(anyhow::anyhow!(
+            "--sweep {k}: K_E values must be finite and >= 0"
+        )));
     }
     check_out_dir(&out, force)?;
-    let opts = quadctl::report::Options { out: out.clone(), duration, sweep, progress: std::io::stderr().is_terminal() };
+    let opts = quadctl::report::Options {
+        out: out.clone(),
+        duration,
+        sweep,
+        progress: std::io::stderr().is_terminal(),
+    };
     let outcome = quadctl::report::reproduce(&opts).map_err(|e| other(e.into()))?;
-    println!("wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s", out.display(), outcome.figures.len(), outcome.wall_time_s);
+    println!(
+        "wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s",
+        out.display(),
+        outcome.figures.len(),
+        outcome.wall_time_s
+    );
     for c in &outcome.claims {
         println!("  claim {}: {:<14} {}", c.id, c.verdict.text(), c.claim);
     }
-    let early = outcome.cases.iter().flat_map(|c| &c.flights).any(|f| !f.result.status.is_ok());
+    let early = outcome
+        .cases
+        .iter()
+        .flat_map(|c| &c.flights)
+        .any(|f| !f.result.status.is_ok());
     Ok(if early { 3 } else { 0 })
 }
 

@@ -37,7 +37,11 @@ pub struct Measured {
 }
 
 fn m(name: &str, value: f64, unit: &'static str) -> Measured {
-    Measured { name: name.to_string(), value, unit }
+    Measured {
+        name: name.to_string(),
+        value,
+        unit,
+    }
 }
 
 /// A row of the claims table.
@@ -102,8 +106,14 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     // 1. Inputs much smaller.
     let thrust_ratio = c.c1_energy_thrust / c.c1_pp_thrust;
     let torque_ratio = c.c1_energy_torque / c.c1_pp_torque;
-    let n_much = [thrust_ratio, torque_ratio].iter().filter(|r| **r <= MUCH_SMALLER).count();
-    let n_smaller = [thrust_ratio, torque_ratio].iter().filter(|r| **r < 1.0).count();
+    let n_much = [thrust_ratio, torque_ratio]
+        .iter()
+        .filter(|r| **r <= MUCH_SMALLER)
+        .count();
+    let n_smaller = [thrust_ratio, torque_ratio]
+        .iter()
+        .filter(|r| **r < 1.0)
+        .count();
     out.push(Claim {
         id: 1,
         claim: "Case 1: the energy-based controller's inputs are much smaller than the linear feedback's (Figs. 4 vs 7).",
@@ -170,7 +180,8 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     });
 
     // 4. Alike before the gust; energy stays close under it, LQR does not.
-    let alike = (c.c2_energy_before - c.c2_lqr_before).abs() <= 0.1 + MARGIN * c.c2_lqr_before.max(c.c2_energy_before);
+    let alike = (c.c2_energy_before - c.c2_lqr_before).abs()
+        <= 0.1 + MARGIN * c.c2_lqr_before.max(c.c2_energy_before);
     let gust_ratio = c.c2_energy_during / c.c2_lqr_during;
     out.push(Claim {
         id: 4,
@@ -211,4 +222,89 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
         },
     });
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Inputs where every claim holds.
+    fn all_hold() -> ClaimInputs {
+        ClaimInputs {
+            c1_energy_thrust: 4.0,
+            c1_energy_torque: 0.5,
+            c1_pp_thrust: 60.0,
+            c1_pp_torque: 4.0,
+            c1_energy_angles: [12.0, 15.0, 0.01],
+            c1_pp_angles: [27.0, 29.0, 1.0],
+            c1_energy_rms: 5.0,
+            c1_pp_rms: 7.0,
+            c2_energy_before: 1.0,
+            c2_lqr_before: 1.05,
+            c2_energy_during: 2.0,
+            c2_lqr_during: 10.0,
+            p_entries_agreeing: 72,
+            p_entries_total: 72,
+        }
+    }
+
+    fn verdicts(c: &ClaimInputs) -> Vec<Verdict> {
+        evaluate(c).iter().map(|c| c.verdict).collect()
+    }
+
+    #[test]
+    fn every_claim_can_hold() {
+        assert_eq!(verdicts(&all_hold()), vec![Verdict::Holds; 5]);
+    }
+
+    #[test]
+    fn every_claim_can_fail() {
+        let c = ClaimInputs {
+            c1_energy_thrust: 70.0,
+            c1_energy_torque: 5.0,
+            c1_energy_angles: [30.0, 30.0, 2.0],
+            c1_energy_rms: 9.0,
+            c2_lqr_before: 5.0,
+            c2_energy_during: 10.0,
+            p_entries_agreeing: 40,
+            ..all_hold()
+        };
+        assert_eq!(verdicts(&c), vec![Verdict::DoesNotHold; 5]);
+    }
+
+    #[test]
+    fn every_claim_can_partly_hold() {
+        let c = ClaimInputs {
+            c1_energy_thrust: 40.0,              // smaller, not much smaller
+            c1_energy_angles: [12.0, 15.0, 0.5], // smaller angles, yaw not at zero
+            c1_pp_rms: 5.2,                      // within 10 %
+            c2_energy_during: 8.0,               // 20 % below LQR, alike before
+            p_entries_agreeing: 70,              // 70 of 72
+            ..all_hold()
+        };
+        assert_eq!(verdicts(&c), vec![Verdict::Partly; 5]);
+    }
+
+    #[test]
+    fn boundaries_of_the_rules() {
+        // Exactly half counts as much smaller.
+        let c = ClaimInputs {
+            c1_energy_thrust: 30.0,
+            c1_energy_torque: 2.0,
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[0].verdict, Verdict::Holds);
+        // A gust improvement without agreement before the gust is only partial.
+        let c = ClaimInputs {
+            c2_lqr_before: 3.0,
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[3].verdict, Verdict::Partly);
+        // NaN measurements never produce "holds".
+        let c = ClaimInputs {
+            c2_energy_during: f64::NAN,
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[3].verdict, Verdict::DoesNotHold);
+    }
 }

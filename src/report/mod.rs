@@ -24,7 +24,9 @@ pub const CASE1_TOML: &str = include_str!("../../scenarios/paper-case1-inspectio
 pub const CASE2_TOML: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 /// The default `K_E` sweep: 0 (= LQR at level attitude) to 30, a dozen values.
-pub const DEFAULT_SWEEP: [f64; 12] = [0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0];
+pub const DEFAULT_SWEEP: [f64; 12] = [
+    0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0,
+];
 
 /// Settings of a reproduction.
 #[derive(Debug, Clone)]
@@ -123,7 +125,10 @@ fn progress(on: bool, msg: &str) {
 }
 
 fn peak_torque(m: &Metrics) -> f64 {
-    m.max_abs_torque.psi.max(m.max_abs_torque.theta).max(m.max_abs_torque.phi)
+    m.max_abs_torque
+        .psi
+        .max(m.max_abs_torque.theta)
+        .max(m.max_abs_torque.phi)
 }
 
 /// Runs everything and writes `opts.out`.
@@ -131,10 +136,14 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
     if let Some(d) = opts.duration
         && !(d.is_finite() && d > 0.0)
     {
-        return Err(ReportError::Option(format!("--duration {d}: must be a positive number of seconds")));
+        return Err(ReportError::Option(format!(
+            "--duration {d}: must be a positive number of seconds"
+        )));
     }
     if opts.sweep.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
-        return Err(ReportError::Option("--sweep values must be finite and >= 0".into()));
+        return Err(ReportError::Option(
+            "--sweep values must be finite and >= 0".into(),
+        ));
     }
     let start = Instant::now();
     let s1 = load("paper-case1-inspection", CASE1_TOML, opts.duration)?;
@@ -161,8 +170,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         .collect::<Result<_, _>>()?;
     let mut cases = Vec::new();
     for (ci, (id, s)) in [("case1", s1), ("case2", s2)].into_iter().enumerate() {
-        let main: Vec<Flight> =
-            jobs[..n_main].iter().zip(&flights[..n_main]).filter(|(j, _)| j.0 == ci).map(|(_, f)| f.clone()).collect();
+        let main: Vec<Flight> = jobs[..n_main]
+            .iter()
+            .zip(&flights[..n_main])
+            .filter(|(j, _)| j.0 == ci)
+            .map(|(_, f)| f.clone())
+            .collect();
         let sweep = jobs[n_main..]
             .iter()
             .zip(&flights[n_main..])
@@ -173,18 +186,29 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
                     _ => f64::NAN,
                 },
                 cost_j: f.metrics.cost_j,
-                peak_angle_deg: f.metrics.max_abs_angle_deg.theta.max(f.metrics.max_abs_angle_deg.phi),
+                peak_angle_deg: f
+                    .metrics
+                    .max_abs_angle_deg
+                    .theta
+                    .max(f.metrics.max_abs_angle_deg.phi),
                 peak_thrust_deviation: f.metrics.max_abs_thrust_deviation,
                 peak_torque: peak_torque(&f.metrics),
                 rms_position_error: f.metrics.rms_position_error,
                 status: f.result.status.describe(),
             })
             .collect();
-        cases.push(Case { id, scenario: s, flights: main, sweep });
+        cases.push(Case {
+            id,
+            scenario: s,
+            flights: main,
+            sweep,
+        });
     }
     progress(opts.progress, "writing trajectories");
     cases.par_iter().try_for_each(|c| {
-        c.flights.par_iter().try_for_each(|f| runner::write_flight(&opts.out.join(c.id), &c.scenario, f))
+        c.flights
+            .par_iter()
+            .try_for_each(|f| runner::write_flight(&opts.out.join(c.id), &c.scenario, f))
     })?;
 
     // The P comparison on the case 1 design.
@@ -194,8 +218,10 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
 
     progress(opts.progress, "drawing figures");
     let figs = figures(&cases);
-    let svgs: Vec<String> =
-        figs.par_iter().map(|(f, _)| plots::render(f, &opts.out)).collect::<Result<_, _>>()?;
+    let svgs: Vec<String> = figs
+        .par_iter()
+        .map(|(f, _)| plots::render(f, &opts.out))
+        .collect::<Result<_, _>>()?;
 
     progress(opts.progress, "writing the report");
     let metrics = serde_json::json!({
@@ -217,18 +243,33 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
     });
     write_atomic(&opts.out.join("metrics.json"), to_json(&metrics).as_bytes())?;
     write_atomic(&opts.out.join("claims.json"), to_json(&claims).as_bytes())?;
-    let captions: Vec<(String, String)> = figs.iter().map(|(f, c)| (f.name.clone(), c.clone())).collect();
+    let captions: Vec<(String, String)> = figs
+        .iter()
+        .map(|(f, c)| (f.name.clone(), c.clone()))
+        .collect();
     let page = html::page(&html::PageInput {
         cases: &cases,
         claims: &claims,
         comparison: &comparison,
         residual: design.residual,
-        figures: &captions.iter().zip(&svgs).map(|((n, c), s)| (n.as_str(), c.as_str(), s.as_str())).collect::<Vec<_>>(),
+        figures: &captions
+            .iter()
+            .zip(&svgs)
+            .map(|((n, c), s)| (n.as_str(), c.as_str(), s.as_str()))
+            .collect::<Vec<_>>(),
         truncated: opts.duration,
     });
     write_atomic(&opts.out.join("report.html"), page.as_bytes())?;
-    write_atomic(&opts.out.join("summary.md"), html::summary_paragraph(&claims, &cases).as_bytes())?;
-    Ok(Outcome { cases, claims, figures: captions, wall_time_s: start.elapsed().as_secs_f64() })
+    write_atomic(
+        &opts.out.join("summary.md"),
+        html::summary_paragraph(&claims, &cases).as_bytes(),
+    )?;
+    Ok(Outcome {
+        cases,
+        claims,
+        figures: captions,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
 }
 
 fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
@@ -236,10 +277,24 @@ fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
 }
 
 fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
-    let nan = Metrics { rms_position_error: f64::NAN, ..Metrics::default() };
+    let nan = Metrics {
+        rms_position_error: f64::NAN,
+        ..Metrics::default()
+    };
     let get = |c: usize, n: &str| flight(&cases[c], n).map_or(nan.clone(), |f| f.metrics.clone());
-    let (e1, p1, e2, l2) = (get(0, "energy"), get(0, "pole-placement"), get(1, "energy"), get(1, "lqr"));
-    let ang = |m: &Metrics| [m.max_abs_angle_deg.theta, m.max_abs_angle_deg.phi, m.max_abs_angle_deg.psi];
+    let (e1, p1, e2, l2) = (
+        get(0, "energy"),
+        get(0, "pole-placement"),
+        get(1, "energy"),
+        get(1, "lqr"),
+    );
+    let ang = |m: &Metrics| {
+        [
+            m.max_abs_angle_deg.theta,
+            m.max_abs_angle_deg.phi,
+            m.max_abs_angle_deg.psi,
+        ]
+    };
     ClaimInputs {
         c1_energy_thrust: e1.max_abs_thrust_deviation,
         c1_energy_torque: peak_torque(&e1),
@@ -259,16 +314,32 @@ fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
 }
 
 fn series(label: &str, color: usize, dashed: bool, points: Vec<(f64, f64)>) -> Series {
-    Series { label: label.to_string(), color: PALETTE[color % PALETTE.len()], dashed, markers: false, points }
+    Series {
+        label: label.to_string(),
+        color: PALETTE[color % PALETTE.len()],
+        dashed,
+        markers: false,
+        points,
+    }
 }
 
 fn attitude_panel(f: &Flight, title: &str) -> Panel {
-    let col = |i: usize| f.result.samples.iter().map(|s| (s.t, s.x[i].to_degrees())).collect::<Vec<_>>();
+    let col = |i: usize| {
+        f.result
+            .samples
+            .iter()
+            .map(|s| (s.t, s.x[i].to_degrees()))
+            .collect::<Vec<_>>()
+    };
     Panel {
         title: title.to_string(),
         x_label: "time (s)".into(),
         y_label: "angle (deg)".into(),
-        series: vec![series("psi (yaw)", 0, false, col(3)), series("theta (pitch)", 1, false, col(4)), series("phi (roll)", 2, false, col(5))],
+        series: vec![
+            series("psi (yaw)", 0, false, col(3)),
+            series("theta (pitch)", 1, false, col(4)),
+            series("phi (roll)", 2, false, col(5)),
+        ],
     }
 }
 
@@ -279,7 +350,12 @@ fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
             title: "thrust deviation".into(),
             x_label: "time (s)".into(),
             y_label: "u - m g (N)".into(),
-            series: vec![series("u - m g", 0, false, s.iter().map(|r| (r.t, r.u[0] - hover)).collect())],
+            series: vec![series(
+                "u - m g",
+                0,
+                false,
+                s.iter().map(|r| (r.t, r.u[0] - hover)).collect(),
+            )],
         },
         Panel {
             title: "generalized torques".into(),
@@ -288,7 +364,12 @@ fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
             series: (1..4)
                 .map(|i| {
                     let name = ["", "tau_psi", "tau_theta", "tau_phi"][i];
-                    series(name, i - 1, false, s.iter().map(|r| (r.t, r.u[i])).collect())
+                    series(
+                        name,
+                        i - 1,
+                        false,
+                        s.iter().map(|r| (r.t, r.u[i])).collect(),
+                    )
                 })
                 .collect(),
         },
@@ -300,9 +381,20 @@ fn path3(label: &str, color: usize, dashed: bool, f: &Flight, reference: bool) -
         .result
         .samples
         .iter()
-        .map(|s| if reference { (s.x_ref[0], s.x_ref[1], s.x_ref[2]) } else { (s.x[0], s.x[1], s.x[2]) })
+        .map(|s| {
+            if reference {
+                (s.x_ref[0], s.x_ref[1], s.x_ref[2])
+            } else {
+                (s.x[0], s.x[1], s.x[2])
+            }
+        })
         .collect();
-    Path3 { label: label.to_string(), color: if reference { REFERENCE } else { PALETTE[color] }, dashed, points: pts }
+    Path3 {
+        label: label.to_string(),
+        color: if reference { REFERENCE } else { PALETTE[color] },
+        dashed,
+        points: pts,
+    }
 }
 
 fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
@@ -315,13 +407,31 @@ fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
         .map(|s| {
             let q = crate::model::q_of(&s.x);
             let e2 = crate::model::qd_of(&s.x) - crate::model::qd_of(&s.x_ref);
-            (s.t, 0.5 * e2.dot(&(model.mass_matrix(&q) * e2)) + mg * (s.x[2] - s.x_ref[2]))
+            (
+                s.t,
+                0.5 * e2.dot(&(model.mass_matrix(&q) * e2)) + mg * (s.x[2] - s.x_ref[2]),
+            )
         })
         .collect();
-    let v: Vec<(f64, f64)> = f.result.samples.iter().filter_map(|s| s.lyapunov.map(|v| (s.t, v))).collect();
+    let v: Vec<(f64, f64)> = f
+        .result
+        .samples
+        .iter()
+        .filter_map(|s| s.lyapunov.map(|v| (s.t, v)))
+        .collect();
     vec![
-        Panel { title: "energy error".into(), x_label: "time (s)".into(), y_label: "energy error (J)".into(), series: vec![series("energy error", 0, false, eps)] },
-        Panel { title: "Lyapunov function".into(), x_label: "time (s)".into(), y_label: "V".into(), series: vec![series("V", 1, false, v)] },
+        Panel {
+            title: "energy error".into(),
+            x_label: "time (s)".into(),
+            y_label: "energy error (J)".into(),
+            series: vec![series("energy error", 0, false, eps)],
+        },
+        Panel {
+            title: "Lyapunov function".into(),
+            x_label: "time (s)".into(),
+            y_label: "V".into(),
+            series: vec![series("V", 1, false, v)],
+        },
     ]
 }
 
@@ -339,7 +449,12 @@ fn position_error_panel(c: &Case) -> Panel {
                     .result
                     .samples
                     .iter()
-                    .map(|s| (s.t, (s.x.fixed_rows::<3>(0) - s.x_ref.fixed_rows::<3>(0)).norm()))
+                    .map(|s| {
+                        (
+                            s.t,
+                            (s.x.fixed_rows::<3>(0) - s.x_ref.fixed_rows::<3>(0)).norm(),
+                        )
+                    })
                     .collect();
                 series(&f.controller, i, i > 0, pts)
             })
@@ -348,9 +463,19 @@ fn position_error_panel(c: &Case) -> Panel {
 }
 
 fn sweep_panels(c: &Case) -> Vec<Panel> {
-    let pts = |g: &dyn Fn(&SweepPoint) -> f64| c.sweep.iter().map(|p| (p.k_e, g(p))).collect::<Vec<_>>();
+    let pts =
+        |g: &dyn Fn(&SweepPoint) -> f64| c.sweep.iter().map(|p| (p.k_e, g(p))).collect::<Vec<_>>();
     let lqr = |g: &dyn Fn(&SweepPoint) -> f64| {
-        let mut s = series("LQR (K_E = 0)", 1, false, c.sweep.iter().filter(|p| p.k_e == 0.0).map(|p| (p.k_e, g(p))).collect());
+        let mut s = series(
+            "LQR (K_E = 0)",
+            1,
+            false,
+            c.sweep
+                .iter()
+                .filter(|p| p.k_e == 0.0)
+                .map(|p| (p.k_e, g(p)))
+                .collect(),
+        );
         s.markers = true;
         s
     };
@@ -360,12 +485,20 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
         s
     };
     vec![
-        Panel { title: "cost".into(), x_label: "K_E".into(), y_label: "J".into(), series: vec![mk("energy-based", 0, &|p| p.cost_j), lqr(&|p| p.cost_j)] },
+        Panel {
+            title: "cost".into(),
+            x_label: "K_E".into(),
+            y_label: "J".into(),
+            series: vec![mk("energy-based", 0, &|p| p.cost_j), lqr(&|p| p.cost_j)],
+        },
         Panel {
             title: "peak angle".into(),
             x_label: "K_E".into(),
             y_label: "max |theta|, |phi| (deg)".into(),
-            series: vec![mk("energy-based", 0, &|p| p.peak_angle_deg), lqr(&|p| p.peak_angle_deg)],
+            series: vec![
+                mk("energy-based", 0, &|p| p.peak_angle_deg),
+                lqr(&|p| p.peak_angle_deg),
+            ],
         },
         Panel {
             title: "peak inputs".into(),
@@ -381,7 +514,11 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
 }
 
 fn fig(name: &str, title: &str, content: Content) -> Figure {
-    Figure { name: name.to_string(), title: title.to_string(), content }
+    Figure {
+        name: name.to_string(),
+        title: title.to_string(),
+        content,
+    }
 }
 
 /// The figures with their captions.
@@ -395,8 +532,13 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
             "Regenerates paper Fig. 2: 3D position of the building inspection with the energy-based controller (17); the reference is dashed.".to_string(),
         ));
         out.push((
-            fig("fig03_attitude_energy", "Case 1: attitude, energy-based controller", Content::Panels(vec![attitude_panel(e, "")])),
-            "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller.".to_string(),
+            fig(
+                "fig03_attitude_energy",
+                "Case 1: attitude, energy-based controller",
+                Content::Panels(vec![attitude_panel(e, "")]),
+            ),
+            "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller."
+                .to_string(),
         ));
         out.push((
             fig("fig04_inputs_energy", "Case 1: inputs, energy-based controller", Content::Panels(inputs_panels(e, hover1))),
@@ -409,7 +551,11 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
             "Regenerates paper Fig. 5: 3D position with the linear state feedback (pole placement, Ackermann's formula per channel); the reference is dashed.".to_string(),
         ));
         out.push((
-            fig("fig06_attitude_pole_placement", "Case 1: attitude, pole-placement feedback", Content::Panels(vec![attitude_panel(p, "")])),
+            fig(
+                "fig06_attitude_pole_placement",
+                "Case 1: attitude, pole-placement feedback",
+                Content::Panels(vec![attitude_panel(p, "")]),
+            ),
             "Regenerates paper Fig. 6: attitude (deg) with the linear state feedback.".to_string(),
         ));
         out.push((
@@ -418,7 +564,13 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
         ));
     }
     if let Some(e) = c2.flights.first() {
-        let w = |i: usize| e.result.samples.iter().map(|s| (s.t, s.wind[i])).collect::<Vec<_>>();
+        let w = |i: usize| {
+            e.result
+                .samples
+                .iter()
+                .map(|s| (s.t, s.wind[i]))
+                .collect::<Vec<_>>()
+        };
         out.push((
             fig("fig08_wind", "Case 2: wind", Content::Panels(vec![Panel {
                 title: String::new(),
@@ -435,11 +587,20 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
             "Regenerates paper Fig. 9: 3D position in the lateral gust, energy-based solid and LQR dashed; the set-point is (20, 20, 20) m.".to_string(),
         ));
         out.push((
-            fig("fig10_attitude_energy_case2", "Case 2: attitude, energy-based controller", Content::Panels(vec![attitude_panel(e, "")])),
-            "Regenerates paper Fig. 10: attitude in the gust with the energy-based controller.".to_string(),
+            fig(
+                "fig10_attitude_energy_case2",
+                "Case 2: attitude, energy-based controller",
+                Content::Panels(vec![attitude_panel(e, "")]),
+            ),
+            "Regenerates paper Fig. 10: attitude in the gust with the energy-based controller."
+                .to_string(),
         ));
         out.push((
-            fig("fig11_attitude_lqr_case2", "Case 2: attitude, LQR", Content::Panels(vec![attitude_panel(l, "")])),
+            fig(
+                "fig11_attitude_lqr_case2",
+                "Case 2: attitude, LQR",
+                Content::Panels(vec![attitude_panel(l, "")]),
+            ),
             "Regenerates paper Fig. 11: attitude in the gust with LQR.".to_string(),
         ));
     }

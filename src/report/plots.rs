@@ -148,7 +148,11 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
         return (-1.0, 1.0);
     }
     let span = hi - lo;
-    let pad = if span > 0.0 { 0.06 * span } else { 0.5 * lo.abs().max(1e-3) };
+    let pad = if span > 0.0 {
+        0.06 * span
+    } else {
+        0.5 * lo.abs().max(1e-3)
+    };
     (lo - pad, hi + pad)
 }
 
@@ -162,7 +166,11 @@ fn tick(v: f64, span: f64) -> String {
     if v.abs() >= 1e5 {
         return format!("{v:.3e}");
     }
-    let digits = if span > 0.0 { (1.0 - span.log10().floor()).clamp(0.0, 8.0) as usize } else { 2 };
+    let digits = if span > 0.0 {
+        (1.0 - span.log10().floor()).clamp(0.0, 8.0) as usize
+    } else {
+        2
+    };
     format!("{v:.digits$}")
 }
 
@@ -193,10 +201,16 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         .draw()
         .map_err(e2s)?;
     for s in &p.series {
-        let style = ShapeStyle { color: s.color.to_rgba(), filled: false, stroke_width: 2 };
+        let style = ShapeStyle {
+            color: s.color.to_rgba(),
+            filled: false,
+            stroke_width: 2,
+        };
         let pts = decimate(&s.points, 1500);
         let color = s.color;
-        let legend = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3));
+        let legend = move |(x, y): (i32, i32)| {
+            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+        };
         if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, style))
@@ -212,7 +226,10 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         }
         if s.markers {
             chart
-                .draw_series(pts.iter().map(|&(x, y)| Circle::new((x, y), 4, color.filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&(x, y)| Circle::new((x, y), 4, color.filled())),
+                )
                 .map_err(e2s)?;
         }
     }
@@ -281,11 +298,22 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, paths: &[Path3]) -
         .draw()
         .map_err(e2s)?;
     for p in paths {
-        let style = ShapeStyle { color: p.color.to_rgba(), filled: false, stroke_width: 2 };
+        let style = ShapeStyle {
+            color: p.color.to_rgba(),
+            filled: false,
+            stroke_width: 2,
+        };
         let color = p.color;
-        let legend = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3));
+        let legend = move |(x, y): (i32, i32)| {
+            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+        };
         let step = (p.points.len() / 3000).max(1);
-        let mut pts: Vec<(f64, f64, f64)> = p.points.iter().step_by(step).map(|&(x, y, z)| (x, z, y)).collect();
+        let mut pts: Vec<(f64, f64, f64)> = p
+            .points
+            .iter()
+            .step_by(step)
+            .map(|&(x, y, z)| (x, z, y))
+            .collect();
         if let Some(&(x, y, z)) = p.points.last() {
             pts.push((x, z, y));
         }
@@ -343,7 +371,10 @@ pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
     let mut svg = String::new();
     {
         let backend = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT));
-        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError { name: fig.name.clone(), reason })?;
+        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError {
+            name: fig.name.clone(),
+            reason,
+        })?;
     }
     Ok(svg)
 }
@@ -354,7 +385,10 @@ pub fn render_rgb(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     let mut buf = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
     {
         let backend = BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT));
-        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError { name: fig.name.clone(), reason })?;
+        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError {
+            name: fig.name.clone(),
+            reason,
+        })?;
     }
     Ok(buf)
 }
@@ -364,11 +398,22 @@ pub fn render_rgb(fig: &Figure) -> Result<Vec<u8>, PlotError> {
 pub fn render(fig: &Figure, dir: &Path) -> Result<String, PlotError> {
     let svg = render_svg(fig)?;
     let rgb = render_rgb(fig)?;
-    let png = encode_png(&rgb, WIDTH, HEIGHT).map_err(|reason| PlotError { name: fig.name.clone(), reason })?;
-    crate::output::write_atomic(&dir.join(format!("{}.png", fig.name)), &png)
-        .map_err(|e| PlotError { name: fig.name.clone(), reason: e.to_string() })?;
-    crate::output::write_atomic(&dir.join(format!("{}.svg", fig.name)), svg.as_bytes())
-        .map_err(|e| PlotError { name: fig.name.clone(), reason: e.to_string() })?;
+    let png = encode_png(&rgb, WIDTH, HEIGHT).map_err(|reason| PlotError {
+        name: fig.name.clone(),
+        reason,
+    })?;
+    crate::output::write_atomic(&dir.join(format!("{}.png", fig.name)), &png).map_err(|e| {
+        PlotError {
+            name: fig.name.clone(),
+            reason: e.to_string(),
+        }
+    })?;
+    crate::output::write_atomic(&dir.join(format!("{}.svg", fig.name)), svg.as_bytes()).map_err(
+        |e| PlotError {
+            name: fig.name.clone(),
+            reason: e.to_string(),
+        },
+    )?;
     Ok(svg)
 }
 
