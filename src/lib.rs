@@ -9,7 +9,9 @@
 //! - [`control`]: the three controllers (SPEC §2).
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod control;
+pub mod diagnostic;
 pub mod integrate;
 pub mod linalg;
 pub mod metrics;

@@ -13,8 +13,8 @@ use std::process::ExitCode;
 const EXIT_CODES: &str = "\
 EXIT CODES:
   0  success
-  1  any other failure (for example an output folder that cannot be written)
-  2  bad input: a scenario or option is invalid; nothing was written
+  1  any other failure (for example a disk that fills up while writing)
+  2  bad input: a scenario, option or output folder is invalid; nothing was written
   3  a simulation ended early (diverged or hit the singularity guard); its CSV up to that
      point and a summary.json whose status says why and when were written";
 
@@ -80,6 +80,14 @@ enum Command {
         #[arg(long, value_delimiter = ',', value_name = "LIST")]
         sweep: Option<Vec<f64>>,
     },
+    /// Measure speed on this machine: closed-loop steps per second per controller, one
+    /// control evaluation, the Riccati solve, and a whole case-1 run (release builds only give
+    /// meaningful numbers).
+    Bench {
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Fly a scenario's controllers and write DIR/<controller>/trajectory.csv and summary.json.
     #[command(after_help = EXIT_CODES)]
     Run {
@@ -126,6 +134,7 @@ fn main() -> ExitCode {
             out,
             force,
         } => run(&scenario, controller.as_deref(), out, force),
+        Command::Bench { json } => bench(json),
         Command::Reproduce {
             out,
             force,
@@ -136,18 +145,42 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => ExitCode::from(code),
         Err(f) => {
-            eprintln!("error: {:#}", f.error);
+            if f.error.downcast_ref::<Rendered>().is_some() {
+                eprintln!("error: {}", f.error);
+            } else {
+                eprintln!("error: {:#}", f.error);
+            }
             ExitCode::from(f.code)
         }
     }
 }
+
+/// A failure whose message is already rendered (printed as is).
+struct Rendered(String);
+
+impl std::fmt::Debug for Rendered {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::fmt::Display for Rendered {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Rendered {}
 
 fn load_scenario(path: &Path) -> Result<Scenario, Failure> {
     match Scenario::load(path) {
         Ok((s, _)) => Ok(s),
         Err(e @ LoadError::Io { .. }) => Err(bad_input(anyhow::Error::new(e))),
         Err(LoadError::Scenario { path, error }) => {
-            Err(bad_input(anyhow::anyhow!("{path}: {error}")))
+            let text = std::fs::read_to_string(&path).unwrap_or_default();
+            Err(bad_input(anyhow::Error::new(Rendered(
+                quadctl::diagnostic::render(&path, &text, &error),
+            ))))
         }
     }
 }
@@ -333,9 +366,68 @@ fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
     }
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))
-        .map_err(other)?;
+        .map_err(bad_input)?;
     std::fs::write(dir.join(MARKER), "written by quadctl\n")
         .with_context(|| format!("cannot write in output folder {}", dir.display()))
+        .map_err(bad_input)
+}
+
+fn bench(json: bool) -> Result<u8, Failure> {
+    let r = quadctl::bench::run();
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r)
+                .context("JSON")
+                .map_err(other)?
+        );
+        return Ok(0);
+    }
+    if cfg!(debug_assertions) {
+        println!("note: this is a debug build; build with --release for meaningful numbers");
+    }
+    println!("closed-loop RK4 steps (paper model, case 2 weights), single thread:");
+    println!(
+        "  {:<16} {:>14} {:>12} {:>16}",
+        "controller", "steps/s", "ns/step", "ns/step no wind"
+    );
+    for (name, sps) in &r.steps_per_second {
+        println!(
+            "  {:<16} {:>14.0} {:>12.1} {:>16.1}",
+            name, sps, r.ns_per_step[name], r.ns_per_step_no_wind[name]
+        );
+    }
+    println!(
+        "energy-based control evaluation: {:.1} ns",
+        r.energy_control_ns
+    );
+    println!("Riccati solve, 12 states:        {:.1} us", r.care_us);
+    println!(
+        "case-1 run, 25,000 steps:        {:.2} ms ({:.2} ms with CSV)",
+        r.case1_run_ms, r.case1_run_with_csv_ms
+    );
+    println!("cores:                           {}", r.cores);
+    Ok(0)
+}
+
+/// The marker left in an output folder while it is being written: a run that is killed leaves
+/// it behind, so the folder says it is incomplete.
+const INCOMPLETE: &str = "INCOMPLETE";
+
+fn mark_incomplete(dir: &Path) -> Result<PathBuf, Failure> {
+    let marker = dir.join(INCOMPLETE);
+    std::fs::write(
+        &marker,
+        "quadctl is writing this folder (or was interrupted while writing it): its contents are not a complete result.\n",
+    )
+    .with_context(|| format!("cannot write in output folder {}", dir.display()))
+    .map_err(other)?;
+    Ok(marker)
+}
+
+fn finish_incomplete(marker: &Path) -> Result<(), Failure> {
+    std::fs::remove_file(marker)
+        .with_context(|| format!("cannot remove {}", marker.display()))
         .map_err(other)
 }
 
@@ -360,6 +452,7 @@ fn reproduce(
         )));
     }
     check_out_dir(&out, force)?;
+    let incomplete = mark_incomplete(&out)?;
     let opts = quadctl::report::Options {
         out: out.clone(),
         duration,
@@ -367,6 +460,7 @@ fn reproduce(
         progress: std::io::stderr().is_terminal(),
     };
     let outcome = quadctl::report::reproduce(&opts).map_err(|e| other(e.into()))?;
+    finish_incomplete(&incomplete)?;
     println!(
         "wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s",
         out.display(),
@@ -404,6 +498,7 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
         .map_err(|e| bad_input(anyhow::anyhow!("{}: {e}", path.display())))?;
     let dir = out.unwrap_or_else(|| default_out_dir(scenario.name()));
     check_out_dir(&dir, force)?;
+    let incomplete = mark_incomplete(&dir)?;
     let flights = runner::fly_all(&scenario, only).map_err(|e| bad_input(e.into()))?;
     let mut early = false;
     println!("scenario {} -> {}", scenario.name(), dir.display());
@@ -450,6 +545,7 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
         }
         early |= !f.result.status.is_ok();
     }
+    finish_incomplete(&incomplete)?;
     if early {
         println!("a simulation ended early: see the status above and in summary.json");
         return Ok(3);

@@ -119,8 +119,20 @@ pub struct Summary {
     pub rows: usize,
     /// The metrics.
     pub metrics: Metrics,
-    /// Wall time of the simulation alone (s); varies between runs, excluded from reproducibility.
+    /// Where the wall time is recorded (`timing.json` beside this file): kept out of the summary
+    /// so that the same scenario, version and seed give a byte-identical summary.
+    pub timing_file: String,
+}
+
+/// The wall time of one run (`timing.json`): the only output that varies between runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    /// Wall time of the simulation alone (s).
     pub wall_time_s: f64,
+    /// Steps simulated.
+    pub steps: usize,
+    /// Steps per second.
+    pub steps_per_second: f64,
 }
 
 /// Serializes to pretty JSON (infallible for these types; errors become a JSON string).

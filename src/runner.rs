@@ -2,7 +2,7 @@
 
 use crate::control::DesignError;
 use crate::metrics::{self, Metrics};
-use crate::output::{Summary, WriteError, to_json, trajectory_csv, write_atomic};
+use crate::output::{Summary, Timing, WriteError, to_json, trajectory_csv, write_atomic};
 use crate::scenario::{ControllerSpec, Scenario};
 use crate::sim::{Plant, RunResult, simulate};
 use std::path::Path;
@@ -77,8 +77,11 @@ pub fn fly_all(scenario: &Scenario, only: Option<&str>) -> Result<Vec<Flight>, D
 pub fn summary(scenario: &Scenario, spec: Option<&ControllerSpec>, f: &Flight) -> Summary {
     let settings = match spec {
         Some(ControllerSpec::Energy { k_e }) => serde_json::json!({ "k_e": k_e }),
-        Some(ControllerSpec::PolePlacement { poles }) => {
-            let p = crate::scenario::poles_of("", poles).unwrap_or_default();
+        Some(ControllerSpec::PolePlacement {
+            poles,
+            allow_unstable,
+        }) => {
+            let p = crate::scenario::poles_of("", poles, *allow_unstable).unwrap_or_default();
             let fmt =
                 |v: &[nalgebra::Complex<f64>]| v.iter().map(|c| [c.re, c.im]).collect::<Vec<_>>();
             serde_json::json!({ "poles": { "z": fmt(&p.z), "psi": fmt(&p.psi), "x": fmt(&p.x), "y": fmt(&p.y) } })
@@ -100,11 +103,11 @@ pub fn summary(scenario: &Scenario, spec: Option<&ControllerSpec>, f: &Flight) -
         dt: scenario.sim.dt,
         rows: f.result.samples.len(),
         metrics: f.metrics.clone(),
-        wall_time_s: f.wall_time_s,
+        timing_file: "timing.json".to_string(),
     }
 }
 
-/// Writes `DIR/<controller>/trajectory.csv` and `DIR/<controller>/summary.json`.
+/// Writes `DIR/<controller>/trajectory.csv`, `summary.json` and `timing.json`.
 pub fn write_flight(dir: &Path, scenario: &Scenario, f: &Flight) -> Result<(), WriteError> {
     let spec = scenario
         .file
@@ -120,5 +123,20 @@ pub fn write_flight(dir: &Path, scenario: &Scenario, f: &Flight) -> Result<(), W
         &sub.join("summary.json"),
         to_json(&summary(scenario, spec, f)).as_bytes(),
     )?;
+    let steps = f
+        .result
+        .samples
+        .last()
+        .map_or(0, |s| (s.t / scenario.sim.dt).round() as usize);
+    let timing = Timing {
+        wall_time_s: f.wall_time_s,
+        steps,
+        steps_per_second: if f.wall_time_s > 0.0 {
+            steps as f64 / f.wall_time_s
+        } else {
+            0.0
+        },
+    };
+    write_atomic(&sub.join("timing.json"), to_json(&timing).as_bytes())?;
     Ok(())
 }

@@ -327,6 +327,9 @@ pub enum ControllerSpec {
         /// Desired poles (default SPEC §2.3).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         poles: Option<PolesSpec>,
+        /// Accept poles with non-negative real part (to study an unstable design on purpose).
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        allow_unstable: bool,
     },
 }
 
@@ -540,41 +543,47 @@ pub fn weights_of(w: &WeightsSpec) -> Result<Weights, ScenarioError> {
 }
 
 /// Channel poles of a `pole-placement` entry, validated.
-pub fn poles_of(key: &str, p: &Option<PolesSpec>) -> Result<ChannelPoles, ScenarioError> {
+pub fn poles_of(
+    key: &str,
+    p: &Option<PolesSpec>,
+    allow_unstable: bool,
+) -> Result<ChannelPoles, ScenarioError> {
     let Some(p) = p else {
         return Ok(ChannelPoles::default());
     };
-    let conv =
-        |name: &str, list: &[PoleSpec], n: usize| -> Result<Vec<Complex<f64>>, ScenarioError> {
-            let k = format!("{key}.poles.{name}");
-            if list.len() != n {
+    let conv = |name: &str,
+                list: &[PoleSpec],
+                n: usize|
+     -> Result<Vec<Complex<f64>>, ScenarioError> {
+        let k = format!("{key}.poles.{name}");
+        if list.len() != n {
+            return Err(invalid(
+                &k,
+                format!("{} poles", list.len()),
+                format!("{n} poles"),
+            ));
+        }
+        let v: Vec<Complex<f64>> = list.iter().map(|p| p.value()).collect();
+        for (i, c) in v.iter().enumerate() {
+            if !(c.re.is_finite() && c.im.is_finite()) {
                 return Err(invalid(
-                    &k,
-                    format!("{} poles", list.len()),
-                    format!("{n} poles"),
+                    format!("{k}[{i}]"),
+                    format!("{c}"),
+                    "finite values",
                 ));
             }
-            let v: Vec<Complex<f64>> = list.iter().map(|p| p.value()).collect();
-            for (i, c) in v.iter().enumerate() {
-                if !(c.re.is_finite() && c.im.is_finite()) {
-                    return Err(invalid(
-                        format!("{k}[{i}]"),
-                        format!("{c}"),
-                        "finite values",
-                    ));
-                }
-                if c.re >= 0.0 {
-                    return Err(invalid(
-                        format!("{k}[{i}]"),
-                        format!("{c}"),
-                        "a pole with negative real part",
-                    ));
-                }
+            if c.re >= 0.0 && !allow_unstable {
+                return Err(invalid(
+                    format!("{k}[{i}]"),
+                    format!("{c}"),
+                    "a pole with negative real part (set allow_unstable = true to fly an unstable design on purpose)",
+                ));
             }
-            check_conjugates(&v)
-                .map_err(|e| invalid(&k, e.to_string(), "complex poles in conjugate pairs"))?;
-            Ok(v)
-        };
+        }
+        check_conjugates(&v)
+            .map_err(|e| invalid(&k, e.to_string(), "complex poles in conjugate pairs"))?;
+        Ok(v)
+    };
     Ok(ChannelPoles {
         z: conv("z", &p.z, 2)?,
         psi: conv("psi", &p.psi, 2)?,
@@ -734,7 +743,7 @@ impl Scenario {
                 switch: c.switch,
             };
         }
-        validate_wind(&file.wind)?;
+        validate_wind(&file.wind, duration, dt)?;
         let aero = match file.aero {
             AeroSpec::None => Aero::None,
             AeroSpec::Quadratic { rho, cd_a } => Aero::Quadratic {
@@ -760,8 +769,11 @@ impl Scenario {
                 ControllerSpec::Energy { k_e } => {
                     non_negative(&format!("{key}.k_e"), *k_e)?;
                 }
-                ControllerSpec::PolePlacement { poles } => {
-                    poles_of(&key, poles)?;
+                ControllerSpec::PolePlacement {
+                    poles,
+                    allow_unstable,
+                } => {
+                    poles_of(&key, poles, *allow_unstable)?;
                 }
                 ControllerSpec::Lqr => {}
             }
@@ -862,21 +874,24 @@ impl Scenario {
                 Box::new(EnergyBased::new(self.model, &self.weights, *k_e)?)
             }
             ControllerSpec::Lqr => Box::new(LinearFeedback::lqr(&self.model, &self.weights)?),
-            ControllerSpec::PolePlacement { poles } => {
-                let p = poles_of(&format!("controllers[{i}]"), poles).map_err(|_| {
-                    DesignError::InvalidParameter {
+            ControllerSpec::PolePlacement {
+                poles,
+                allow_unstable,
+            } => {
+                let p = poles_of(&format!("controllers[{i}]"), poles, *allow_unstable).map_err(
+                    |_| DesignError::InvalidParameter {
                         field: "poles",
                         value: f64::NAN,
                         allowed: "valid poles",
-                    }
-                })?;
+                    },
+                )?;
                 Box::new(LinearFeedback::pole_placement(&self.model, &p)?)
             }
         })
     }
 }
 
-fn validate_wind(w: &WindSpec) -> Result<(), ScenarioError> {
+fn validate_wind(w: &WindSpec, duration: f64, dt: f64) -> Result<(), ScenarioError> {
     match w {
         WindSpec::None => {}
         WindSpec::Constant { velocity } => {
@@ -913,8 +928,19 @@ fn validate_wind(w: &WindSpec) -> Result<(), ScenarioError> {
                 positive(&format!("wind.length_scale[{i}]"), length_scale[i])?;
             }
             positive("wind.airspeed", *airspeed)?;
-            if let Some(h) = sample_time {
-                positive("wind.sample_time", *h)?;
+            let h = match sample_time {
+                Some(h) => positive("wind.sample_time", *h)?,
+                None => dt,
+            };
+            let samples = duration / h;
+            if samples > MAX_STEPS as f64 {
+                return Err(invalid(
+                    "wind.sample_time",
+                    h,
+                    format!(
+                        "at most {MAX_STEPS} turbulence samples over the run; this asks for {samples:.3e}"
+                    ),
+                ));
             }
         }
     }

@@ -161,7 +161,7 @@ pub fn simulate_into(
             };
         }
         if k.is_multiple_of(stride) || k == cfg.steps {
-            log.push(Sample {
+            let sample = Sample {
                 t,
                 x,
                 u,
@@ -169,7 +169,15 @@ pub fn simulate_into(
                 wind: plant.wind.velocity(t),
                 energy: plant.model.energy(&x),
                 lyapunov: controller.lyapunov(&x, &x_ref),
-            });
+            };
+            // Never log a non-finite number: an overflowing energy or V is a divergence.
+            if !(sample.energy.is_finite()
+                && sample.lyapunov.is_none_or(f64::is_finite)
+                && sample.wind.iter().all(|v| v.is_finite()))
+            {
+                return (Status::Diverged { t }, t, x);
+            }
+            log.push(sample);
         }
         if k == cfg.steps {
             break;
@@ -217,4 +225,21 @@ pub fn simulate(
         end_time,
         final_state,
     }
+}
+
+/// One closed-loop step: sample the controller at `(t, x)` against `x_ref`, then one RK4 step
+/// of `dt` with that input held. Returns the new state and the input used. The building block
+/// of [`simulate_into`] when the control period equals `dt`, exposed for benchmarks and custom
+/// loops.
+pub fn closed_loop_step(
+    plant: &Plant<'_>,
+    controller: &dyn Controller,
+    x: &State,
+    x_ref: &State,
+    t: f64,
+    dt: f64,
+) -> Result<(State, Input), ModelError> {
+    let u = controller.control(x, x_ref)?;
+    let next = rk4_step(|s, y| plant.derivative(s, y, &u), t, x, dt)?;
+    Ok((next, u))
 }

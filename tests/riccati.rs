@@ -307,7 +307,7 @@ fn random_problem() -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(256))]
     /// Random (A, B) with Q = Cᵀ C + εI ≻ 0 and R = D Dᵀ + I: stabilizable with probability 1.
     #[test]
     fn random_problems_satisfy_the_properties((n, m, data) in random_problem()) {
@@ -326,7 +326,15 @@ proptest! {
         let sv = ctrb.singular_values();
         prop_assume!(sv.min() > 1e-3 * sv.max());
         let sol = care(&a, &b, &q, &r).expect("stabilizable and detectable");
-        prop_assert!(sol.residual < 1e-11, "residual {}", sol.residual);
+        // The residual must be at round-off of its own evaluation: forming P G P commits
+        // errors of order eps |P|² |G|, which for a large P exceed eps |P G P|.
+        let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
+        let atp = a.transpose() * &sol.p;
+        let pgp = &sol.p * &g * &sol.p;
+        let denom = q.norm() + 2.0 * atp.norm() + pgp.norm();
+        let natural = q.norm() + 2.0 * a.norm() * sol.p.norm() + sol.p.norm().powi(2) * g.norm();
+        prop_assert!(sol.residual * denom < 1e-13 * natural, "residual {} (scale ratio {})", sol.residual, natural / denom);
+        prop_assert!(sol.residual < 1e-9, "residual {}", sol.residual);
         prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
         prop_assert!(sol.p.clone().cholesky().is_some(), "P not positive definite");
         let ev = quadctl::linalg::eigenvalues(&(&a - &b * &sol.k));

@@ -108,7 +108,7 @@ pub fn ackermann(
     poles: &[Complex<f64>],
 ) -> Result<DMatrix<f64>, PlaceError> {
     let n = a.nrows();
-    if poles.len() != n {
+    if poles.len() != n || n == 0 || a.ncols() != n || b.len() != n {
         return Err(PlaceError::WrongCount {
             order: n,
             found: poles.len(),

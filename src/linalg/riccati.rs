@@ -231,8 +231,8 @@ pub fn care(
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
 ) -> Result<CareSolution, RiccatiError> {
-    let n = a.nrows();
-    let m = b.ncols();
+    let n = a.nrows().max(1);
+    let m = b.ncols().max(1);
     check_shape("A", a, n, n)?;
     check_shape("B", b, n, m)?;
     check_shape("Q", q, n, n)?;
@@ -343,6 +343,9 @@ fn solve_by_sign(
     Ok(((&p + p.transpose()) * 0.5, iters))
 }
 
+/// A Lyapunov solver `F X + X Fᵀ + C = 0`.
+type LyapunovSolver = fn(&DMatrix<f64>, &DMatrix<f64>) -> Option<DMatrix<f64>>;
+
 /// Newton-Kleinman polish and the final checks.
 fn finish(
     a: &DMatrix<f64>,
@@ -355,23 +358,32 @@ fn finish(
 ) -> Result<CareSolution, RiccatiError> {
     let mut residual = care_residual(a, g, q, &p);
     let mut newton_steps = 0;
-    for _ in 0..4 {
+    // Newton-Kleinman: Acᵀ X + X Ac + Q + P G P = 0. The sign-function Lyapunov solver is
+    // fast; where it stalls above round-off, the Kronecker (dense LU) solve takes over for
+    // small n, which is backward stable.
+    for _ in 0..6 {
         if residual < 1e-15 {
             break;
         }
         let ac = a - g * &p;
-        // Newton-Kleinman: Acᵀ X + X Ac + Q + P G P = 0
         let rhs = q + &p * g * &p;
-        let Some(x) = lyapunov(&ac.transpose(), &rhs) else {
-            break;
-        };
-        let x = (&x + x.transpose()) * 0.5;
-        let r_new = care_residual(a, g, q, &x);
-        if r_new < residual {
-            p = x;
-            residual = r_new;
-            newton_steps += 1;
-        } else {
+        let mut improved = false;
+        let solvers: [LyapunovSolver; 2] = [lyapunov, lyapunov_kronecker];
+        for solve in solvers {
+            let Some(x) = solve(&ac.transpose(), &rhs) else {
+                continue;
+            };
+            let x = (&x + x.transpose()) * 0.5;
+            let r_new = care_residual(a, g, q, &x);
+            if r_new < 0.5 * residual {
+                p = x;
+                residual = r_new;
+                newton_steps += 1;
+                improved = true;
+                break;
+            }
+        }
+        if !improved {
             break;
         }
     }
@@ -439,6 +451,22 @@ pub fn lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     // Accept when the iterate reached -I to working precision.
     let id = DMatrix::<f64>::identity(n, n);
     ((&fk + id).norm() < 1e-10).then(|| ck * 0.5)
+}
+
+/// Solves `F X + X Fᵀ + C = 0` through the Kronecker form `(I ⊗ F + F ⊗ I) vec X = −vec C`
+/// by dense LU (backward stable; `O(n⁶)`, used for `n <= 20` only, else `None`).
+pub fn lyapunov_kronecker(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = f.nrows();
+    if n > 20 {
+        return None;
+    }
+    let id = DMatrix::<f64>::identity(n, n);
+    let kron = id.kronecker(f) + f.kronecker(&id);
+    let rhs = -nalgebra::DVector::from_column_slice(c.as_slice());
+    let v = kron.lu().solve(&rhs)?;
+    v.iter()
+        .all(|x| x.is_finite())
+        .then(|| DMatrix::from_column_slice(n, n, v.as_slice()))
 }
 
 /// PBH diagnosis of a failed solve: which precondition fails, if any.

@@ -1,0 +1,77 @@
+//! `cargo bench`: closed-loop steps per controller with and without wind, one energy-based
+//! control evaluation, the 12-state Riccati solve, and a whole case-1 run.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use quadctl::bench::{bench_state, bench_wind, paper_controllers};
+use quadctl::control::{Weights, design_lqr};
+use quadctl::scenario::Scenario;
+use quadctl::sim::{Plant, closed_loop_step, simulate};
+use quadctl::wind::{Aero, Wind};
+use std::hint::black_box;
+
+fn steps(c: &mut Criterion) {
+    let (model, controllers) = paper_controllers();
+    let (wind, aero) = bench_wind();
+    let still = Plant {
+        model: &model,
+        wind: &Wind::None,
+        aero: &Aero::None,
+    };
+    let windy = Plant {
+        model: &model,
+        wind: &wind,
+        aero: &aero,
+    };
+    let (x, r) = bench_state();
+    for (name, ctrl) in &controllers {
+        for (label, plant) in [("no wind", &still), ("gust", &windy)] {
+            c.bench_function(&format!("closed-loop step/{name}/{label}"), |b| {
+                b.iter(|| closed_loop_step(plant, ctrl.as_ref(), black_box(&x), &r, 120.0, 0.01))
+            });
+        }
+    }
+    if let Some((_, energy)) = controllers.iter().find(|(n, _)| *n == "energy") {
+        c.bench_function("energy control evaluation", |b| {
+            b.iter(|| energy.control(black_box(&x), &r))
+        });
+    }
+}
+
+fn riccati(c: &mut Criterion) {
+    let (model, _) = paper_controllers();
+    let w = Weights::paper_case1();
+    c.bench_function("riccati 12-state (paper case 1)", |b| {
+        b.iter(|| design_lqr(black_box(&model), &w))
+    });
+}
+
+fn case1(c: &mut Criterion) {
+    let Ok(s) = Scenario::from_toml(quadctl::report::CASE1_TOML) else {
+        return;
+    };
+    let Ok(mut ctrls) = s.controllers(Some("energy")) else {
+        return;
+    };
+    let Some(ctrl) = ctrls.pop() else { return };
+    let plant = Plant {
+        model: &s.model,
+        wind: &Wind::None,
+        aero: &s.aero,
+    };
+    let mut g = c.benchmark_group("case-1 run");
+    g.sample_size(20);
+    g.bench_function("25,000 steps, log in memory", |b| {
+        b.iter(|| simulate(&plant, ctrl.as_ref(), &s.reference, &s.x0, &s.sim))
+    });
+    g.bench_function("25,000 steps and CSV text", |b| {
+        b.iter(|| {
+            quadctl::output::trajectory_csv(
+                &simulate(&plant, ctrl.as_ref(), &s.reference, &s.x0, &s.sim).samples,
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, steps, riccati, case1);
+criterion_main!(benches);

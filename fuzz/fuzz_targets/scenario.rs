@@ -1,0 +1,17 @@
+//! Fuzzes the scenario parser and validator, and the error rendering: any input must give a
+//! scenario or a typed error, never a panic.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    match quadctl::scenario::Scenario::from_toml(text) {
+        Ok(s) => {
+            let _ = s.controllers(None);
+        }
+        Err(e) => {
+            let _ = quadctl::diagnostic::render("fuzz.toml", text, &e);
+        }
+    }
+});

@@ -1,0 +1,169 @@
+//! Rendering scenario errors with their place in the file: `FILE:LINE:COL`, the key, what was
+//! found and what is allowed, and the offending line underlined (miette).
+
+use crate::scenario::ScenarioError;
+use miette::{Diagnostic, GraphicalReportHandler, GraphicalTheme, NamedSource, SourceSpan};
+use std::ops::Range;
+use toml::de::{DeTable, DeValue};
+
+#[derive(Debug, thiserror::Error, Diagnostic)]
+#[error("{message}")]
+struct ScenarioDiagnostic {
+    #[source_code]
+    src: NamedSource<String>,
+    #[label("{label}")]
+    span: SourceSpan,
+    label: String,
+    message: String,
+    #[help]
+    help: Option<String>,
+}
+
+/// One step of a key path: a table key or an array index.
+#[derive(Debug, Clone, PartialEq)]
+enum Seg {
+    Key(String),
+    Index(usize),
+}
+
+fn parse_path(path: &str) -> Vec<Seg> {
+    let mut out = Vec::new();
+    for part in path.split('.') {
+        let mut rest = part;
+        if let Some(i) = rest.find('[') {
+            if i > 0 {
+                out.push(Seg::Key(rest[..i].to_string()));
+            }
+            rest = &rest[i..];
+            while let Some(stripped) = rest.strip_prefix('[') {
+                let Some(end) = stripped.find(']') else { break };
+                if let Ok(n) = stripped[..end].parse() {
+                    out.push(Seg::Index(n));
+                }
+                rest = &stripped[end + 1..];
+            }
+        } else if !rest.is_empty() {
+            out.push(Seg::Key(rest.to_string()));
+        }
+    }
+    out
+}
+
+/// The byte span of the value at a dotted key path (`controllers[1].k_e`), or of the deepest
+/// part of the path that exists (for a missing key, the table that lacks it).
+pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
+    let doc = DeTable::parse(text).ok()?;
+    let mut best: Option<Range<usize>> = None;
+    let mut table: Option<&DeTable<'_>> = Some(doc.get_ref());
+    let mut array: Option<&toml::de::DeArray<'_>> = None;
+    for seg in parse_path(path) {
+        let value = match (&seg, table, array) {
+            (Seg::Key(k), Some(t), _) => t
+                .iter()
+                .find(|(key, _)| key.get_ref().as_ref() == k.as_str())
+                .map(|(key, v)| {
+                    best = Some(key.span());
+                    v
+                }),
+            (Seg::Index(i), _, Some(a)) => a.get(*i),
+            _ => None,
+        };
+        let Some(v) = value else { break };
+        best = Some(v.span());
+        table = None;
+        array = None;
+        match v.get_ref() {
+            DeValue::Table(t) => table = Some(t),
+            DeValue::Array(a) => array = Some(a),
+            _ => {}
+        }
+    }
+    best
+}
+
+/// The dotted key path of the innermost value whose span contains `span` (for parser errors
+/// that give a span but not the key).
+pub fn key_at(text: &str, span: &Range<usize>) -> Option<String> {
+    let doc = DeTable::parse(text).ok()?;
+    let inside = |s: Range<usize>| s.start <= span.start && span.end <= s.end && s.end > s.start;
+    // Depth-first: the deepest key whose value (or key) span holds the error span. Table
+    // values opened by a `[header]` do not span their contents, so every child is searched.
+    fn search(v: &DeValue<'_>, inside: &dyn Fn(Range<usize>) -> bool) -> Option<String> {
+        match v {
+            DeValue::Table(t) => t.iter().find_map(|(k, val)| {
+                let name = k.get_ref().to_string();
+                match search(val.get_ref(), inside) {
+                    Some(rest) if rest.starts_with('[') => Some(format!("{name}{rest}")),
+                    Some(rest) => Some(format!("{name}.{rest}")),
+                    None if inside(val.span()) || inside(k.span()) => Some(name),
+                    None => None,
+                }
+            }),
+            DeValue::Array(a) => {
+                a.iter()
+                    .enumerate()
+                    .find_map(|(i, val)| match search(val.get_ref(), inside) {
+                        Some(rest) if rest.starts_with('[') => Some(format!("[{i}]{rest}")),
+                        Some(rest) => Some(format!("[{i}].{rest}")),
+                        None if inside(val.span()) => Some(format!("[{i}]")),
+                        None => None,
+                    })
+            }
+            _ => None,
+        }
+    }
+    search(&DeValue::Table(doc.get_ref().clone()), &inside)
+}
+
+/// 1-based line and column of a byte offset.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = text.get(..offset).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let col = before
+        .rfind('\n')
+        .map_or(before.chars().count(), |i| before[i + 1..].chars().count())
+        + 1;
+    (line, col)
+}
+
+/// Renders a scenario error: a first line `FILE:LINE:COL: key: message`, then the file
+/// excerpt with the offending value underlined.
+pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
+    let (span, key, message, help) = match err {
+        ScenarioError::Parse { message, span } => {
+            let key = span.as_ref().and_then(|s| key_at(text, s));
+            (span.clone(), key, message.trim().to_string(), None)
+        }
+        ScenarioError::Invalid {
+            key,
+            found,
+            allowed,
+        } => (
+            span_of(text, key),
+            Some(key.clone()),
+            format!("found {found}; allowed: {allowed}"),
+            Some(format!("allowed: {allowed}")),
+        ),
+    };
+    let span = span.unwrap_or(0..0);
+    let (line, col) = line_col(text, span.start);
+    let key_text = key
+        .as_deref()
+        .map(|k| format!("`{k}`: "))
+        .unwrap_or_default();
+    let headline = format!("{path}:{line}:{col}: {key_text}{message}");
+    let diag = ScenarioDiagnostic {
+        src: NamedSource::new(path, text.to_string()),
+        span: (span.start, span.end.saturating_sub(span.start)).into(),
+        label: key.map_or_else(|| "here".to_string(), |k| format!("`{k}`")),
+        message: headline.clone(),
+        help,
+    };
+    let mut out = String::new();
+    let handler = GraphicalReportHandler::new_themed(GraphicalTheme::unicode_nocolor());
+    if handler.render_report(&mut out, &diag).is_err() {
+        out = headline;
+    }
+    out
+}

@@ -1,0 +1,89 @@
+//! The simulation loop allocates nothing: a counting global allocator watches 1,000 steps of
+//! each controller, with wind and drag, logging into a pre-sized buffer.
+
+use quadctl::bench::{bench_state, paper_controllers};
+use quadctl::reference::Reference;
+use quadctl::sim::{Plant, SimConfig, log_len, simulate_into};
+use quadctl::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn the_hot_loop_allocates_nothing() {
+    let (model, controllers) = paper_controllers();
+    let dryden = Wind::Dryden(Box::new(Dryden::new(
+        &DrydenParams {
+            mean: nalgebra::Vector3::new(1.0, 2.0, 0.0),
+            sigma: nalgebra::Vector3::new(1.0, 1.0, 0.5),
+            length_scale: nalgebra::Vector3::new(50.0, 50.0, 10.0),
+            airspeed: 5.0,
+            sample_time: 0.01,
+            seed: 1,
+        },
+        20.0,
+    )));
+    let gust = Wind::Gust(Gust {
+        onset: 1.0,
+        ..Gust::paper()
+    });
+    let aero = Aero::Quadratic {
+        rho: 1.225,
+        cd_a: 0.2,
+    };
+    let (x0, _) = bench_state();
+    let reference = Reference::paper_case1();
+    let cfg = SimConfig {
+        dt: 0.01,
+        control_every: 1,
+        steps: 1000,
+        log_stride: 1,
+        singularity_guard: 85f64.to_radians(),
+    };
+    for wind in [&gust, &dryden] {
+        let plant = Plant {
+            model: &model,
+            wind,
+            aero: &aero,
+        };
+        for (name, c) in &controllers {
+            let mut log = Vec::with_capacity(log_len(&cfg));
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let (status, _, _) = simulate_into(&plant, c.as_ref(), &reference, &x0, &cfg, &mut log);
+            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            assert!(status.is_ok(), "{name}: {status:?}");
+            assert_eq!(log.len(), 1001);
+            assert_eq!(
+                after - before,
+                0,
+                "{name}: {} allocations in 1,000 steps",
+                after - before
+            );
+        }
+    }
+    // The counter works: a fresh Vec allocates.
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let v: Vec<u64> = Vec::with_capacity(10);
+    std::hint::black_box(&v);
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
+}

@@ -1,0 +1,572 @@
+//! The command-line tool: bad input by error class (exit code 2, the key and the line named,
+//! nothing written), early ends (exit 3), reproducibility, and interrupted runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_quadctl"))
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadctl-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run_file(dir: &Path, text: &str, extra: &[&str]) -> (Output, PathBuf) {
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(extra)
+        .output()
+        .unwrap();
+    (o, out)
+}
+
+/// The 1-based line of the first occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> usize {
+    let at = text
+        .find(needle)
+        .unwrap_or_else(|| panic!("{needle:?} not in the mutated file"));
+    text[..at].matches('\n').count() + 1
+}
+
+/// Replaces `from` by `to` in `base`, runs it, and checks: exit code 2, stderr names the key
+/// and the line `needle` is on, and nothing was written.
+fn expect_bad(tag: &str, base: &str, from: &str, to: &str, key: &str, needle: &str) {
+    assert!(base.contains(from), "{tag}: {from:?} not in the base file");
+    let text = base.replacen(from, to, 1);
+    let dir = temp(tag);
+    let (o, out) = run_file(&dir, &text, &[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{tag}: exit code; stderr:\n{stderr}"
+    );
+    assert!(
+        stderr.contains(key),
+        "{tag}: stderr does not name {key:?}:\n{stderr}"
+    );
+    let line = line_of(&text, needle);
+    assert!(
+        stderr.contains(&format!("scenario.toml:{line}:")),
+        "{tag}: stderr does not name line {line}:\n{stderr}"
+    );
+    assert!(!out.exists(), "{tag}: something was written on exit code 2");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn syntax_error() {
+    expect_bad(
+        "syntax",
+        CASE1,
+        "dt = 0.01",
+        "dt = = 0.01",
+        "dt",
+        "dt = = 0.01",
+    );
+}
+
+#[test]
+fn unknown_key() {
+    expect_bad(
+        "unknown",
+        CASE1,
+        "log_stride = 1",
+        "log_strid = 1",
+        "log_strid",
+        "log_strid",
+    );
+}
+
+#[test]
+fn wrong_type() {
+    expect_bad(
+        "type",
+        CASE1,
+        "mass = 1.0",
+        "mass = \"heavy\"",
+        "vehicle.mass",
+        "mass = \"heavy\"",
+    );
+}
+
+#[test]
+fn missing_required_key() {
+    // A missing key is reported at the table that lacks it.
+    expect_bad(
+        "missing",
+        CASE1,
+        "duration = 250.0\n",
+        "",
+        "duration",
+        "[simulation]",
+    );
+}
+
+#[test]
+fn non_positive_or_non_finite_parameters() {
+    for (tag, from, to, key) in [
+        ("mass0", "mass = 1.0", "mass = 0.0", "vehicle.mass"),
+        ("massneg", "mass = 1.0", "mass = -2.0", "vehicle.mass"),
+        ("ixx", "ixx = 1.0", "ixx = -1.0", "vehicle.ixx"),
+        ("izz", "izz = 1.0", "izz = nan", "vehicle.izz"),
+        ("g", "g = 9.81", "g = inf", "vehicle.g"),
+        ("dt", "dt = 0.01", "dt = 0.0", "simulation.dt"),
+        (
+            "period",
+            "control_period = 0.01",
+            "control_period = -0.01",
+            "simulation.control_period",
+        ),
+        (
+            "duration",
+            "duration = 250.0",
+            "duration = 0.0",
+            "simulation.duration",
+        ),
+    ] {
+        let needle = to.to_string();
+        expect_bad(tag, CASE1, from, to, key, &needle);
+    }
+}
+
+#[test]
+fn control_period_not_a_multiple_of_dt() {
+    expect_bad(
+        "multiple",
+        CASE1,
+        "control_period = 0.01",
+        "control_period = 0.015",
+        "simulation.control_period",
+        "control_period = 0.015",
+    );
+}
+
+#[test]
+fn waypoints_not_increasing_or_outside_the_run() {
+    expect_bad(
+        "order",
+        CASE1,
+        "[[70.0, 40.0], [110.0, 30.0]",
+        "[[70.0, 40.0], [60.0, 30.0]",
+        "reference.z.steps[1][0]",
+        "[[70.0, 40.0], [60.0, 30.0]",
+    );
+    expect_bad(
+        "outside",
+        CASE1,
+        "[180.0, 0.0]]\nswitch = \"after\"",
+        "[300.0, 0.0]]\nswitch = \"after\"",
+        "reference.z.steps[2][0]",
+        "[300.0, 0.0]]",
+    );
+}
+
+#[test]
+fn bad_weights() {
+    expect_bad(
+        "qneg",
+        CASE1,
+        "q_diag = [5.0, 5.0, 250.0",
+        "q_diag = [5.0, -5.0, 250.0",
+        "weights.q_diag",
+        "q_diag = [5.0, -5.0",
+    );
+    expect_bad(
+        "rzero",
+        CASE1,
+        "r_diag = [10000.0,",
+        "r_diag = [0.0,",
+        "weights.r_diag",
+        "r_diag = [0.0,",
+    );
+    expect_bad(
+        "rsize",
+        CASE1,
+        "r_diag = [10000.0, 20000.0, 40000.0, 20000.0]",
+        "r_diag = [10000.0, 20000.0, 40000.0]",
+        "weights.r_diag",
+        "r_diag = [10000.0, 20000.0, 40000.0]",
+    );
+    let full_r = "r = [[1.0, 2.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]";
+    expect_bad(
+        "rasym",
+        CASE1,
+        "r_diag = [10000.0, 20000.0, 40000.0, 20000.0]",
+        full_r,
+        "weights.r",
+        full_r,
+    );
+}
+
+#[test]
+fn bad_poles() {
+    expect_bad(
+        "unstable",
+        CASE1,
+        "z = [-1.0, -2.0]",
+        "z = [1.0, -2.0]",
+        "controllers[1].poles.z[0]",
+        "z = [1.0, -2.0]",
+    );
+    expect_bad(
+        "conj",
+        CASE1,
+        "z = [-1.0, -2.0]",
+        "z = [[-1.0, 0.5], -2.0]",
+        "controllers[1].poles.z",
+        "z = [[-1.0, 0.5], -2.0]",
+    );
+}
+
+#[test]
+fn initial_pitch_at_the_guard() {
+    expect_bad(
+        "theta",
+        CASE1,
+        "attitude = [0.0, 0.0, 0.0]",
+        "attitude = [0.0, 1.5, 0.0]",
+        "initial.attitude[1]",
+        "attitude = [0.0, 1.5, 0.0]",
+    );
+}
+
+#[test]
+fn nan_or_inf_anywhere() {
+    expect_bad(
+        "nanpos",
+        CASE1,
+        "position = [0.0, 0.0, 0.0]",
+        "position = [nan, 0.0, 0.0]",
+        "initial.position[0]",
+        "position = [nan",
+    );
+    expect_bad(
+        "infwind",
+        CASE2,
+        "peak = 4.5",
+        "peak = inf",
+        "wind.peak",
+        "peak = inf",
+    );
+    expect_bad(
+        "nanq",
+        CASE1,
+        "q_diag = [5.0, 5.0, 250.0",
+        "q_diag = [5.0, nan, 250.0",
+        "weights.q_diag[1]",
+        "q_diag = [5.0, nan",
+    );
+}
+
+#[test]
+fn run_too_long_for_memory_is_refused_with_the_estimate() {
+    let dir = temp("huge");
+    let text = CASE1.replace("duration = 250.0", "duration = 1.0e9");
+    let (o, out) = run_file(&dir, &text, &[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("simulation.duration") && stderr.contains("steps"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!(
+            "scenario.toml:{}:",
+            line_of(&text, "duration = 1.0e9")
+        )),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+    // The log size: a long run with stride 1 needs more memory than allowed.
+    let text = CASE1.replace("duration = 250.0", "duration = 1.5e6");
+    let (o, _) = run_file(&dir, &text, &[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("GiB"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_file_and_unwritable_output() {
+    let o = bin()
+        .args(["run", "/nonexistent/scenario.toml"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr.contains("/nonexistent/scenario.toml") && stderr.contains("No such file"),
+        "{stderr}"
+    );
+    let dir = temp("unwritable");
+    let file = dir.join("s.toml");
+    std::fs::write(&file, CASE1).unwrap();
+    let blocker = dir.join("a-file");
+    std::fs::write(&blocker, "x").unwrap();
+    let o = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(blocker.join("sub"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("a-file/sub") && stderr.contains("Not a directory"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn non_empty_output_needs_force() {
+    let dir = temp("force");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let file = dir.join("s.toml");
+    std::fs::write(&file, CASE2.replace("duration = 250.0", "duration = 1.0")).unwrap();
+    let o = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert!(!out.join("energy").exists());
+    let o = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .arg("--force")
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.join("energy/trajectory.csv").exists());
+    assert!(!out.join("INCOMPLETE").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn same_scenario_gives_byte_identical_outputs_at_any_thread_count() {
+    let dir = temp("repro");
+    let file = dir.join("s.toml");
+    // Dryden turbulence exercises the seed.
+    let text = CASE2.replace(
+        "[wind]\nkind = \"gust\"\nonset = 100.0\nrise_time = 10.0\nhold_time = 40.0\nfall_time = 10.0\npeak = 4.5\ndirection = [0.0, 1.0, 0.0]",
+        "[wind]\nkind = \"dryden\"\nmean = [0.0, 2.0, 0.0]\nsigma = [1.0, 1.0, 0.5]\nlength_scale = [50.0, 50.0, 10.0]\nairspeed = 5.0",
+    ).replace("duration = 250.0", "duration = 60.0").replace("seed = 0", "seed = 42");
+    assert!(text.contains("dryden"));
+    std::fs::write(&file, &text).unwrap();
+    let mut outs = Vec::new();
+    for (i, threads) in ["1", "2", "2"].iter().enumerate() {
+        let out = dir.join(format!("out{i}"));
+        let o = bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .arg("run")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        outs.push(out);
+    }
+    for c in ["energy", "lqr"] {
+        for f in ["trajectory.csv", "summary.json"] {
+            let a = read(&outs[0].join(c).join(f));
+            for o in &outs[1..] {
+                assert!(
+                    a == read(&o.join(c).join(f)),
+                    "{c}/{f} differs between runs"
+                );
+            }
+        }
+        let summary: serde_json::Value =
+            serde_json::from_slice(&read(&outs[0].join(c).join("summary.json"))).unwrap();
+        assert_eq!(summary["seed"], 42);
+        assert!(summary["scenario_hash"].as_str().unwrap().len() == 16);
+        assert!(summary["quadctl_version"].is_string());
+    }
+    // Another seed gives another run.
+    let out = dir.join("other");
+    std::fs::write(&file, text.replace("seed = 42", "seed = 43")).unwrap();
+    let o = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert!(
+        read(&out.join("energy/trajectory.csv")) != read(&outs[0].join("energy/trajectory.csv"))
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unstable_configurations_end_early_with_a_status_and_no_nan_rows() {
+    let cases = [
+        ("hugeke", CASE2.replace("k_e = 3.0", "k_e = 1.0e9")),
+        (
+            "plusone",
+            CASE1
+                .replace(
+                    "x = [-0.8, -1.0, -1.2, -1.4]",
+                    "x = [1.0, -1.0, -1.2, -1.4]",
+                )
+                .replace(
+                    "kind = \"pole-placement\"",
+                    "kind = \"pole-placement\"\nallow_unstable = true",
+                ),
+        ),
+        (
+            "far",
+            CASE2.replace(
+                "euler_rates = [0.0, 0.0, 0.0]",
+                "euler_rates = [0.0, 40.0, 0.0]",
+            ),
+        ),
+    ];
+    for (tag, text) in cases {
+        let dir = temp(tag);
+        let (o, out) = run_file(&dir, &text, &[]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(
+            o.status.code(),
+            Some(3),
+            "{tag}: {stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(stdout.contains("ended early"), "{tag}: {stdout}");
+        let mut early = 0;
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let sub = entry.unwrap().path();
+            if !sub.is_dir() {
+                continue;
+            }
+            let summary: serde_json::Value =
+                serde_json::from_slice(&read(&sub.join("summary.json"))).unwrap();
+            let kind = summary["status"]["kind"].as_str().unwrap().to_string();
+            let csv = String::from_utf8(read(&sub.join("trajectory.csv"))).unwrap();
+            for line in csv.lines().skip(1) {
+                assert!(
+                    !line.contains("NaN") && !line.contains("inf"),
+                    "{tag}: non-finite row {line}"
+                );
+            }
+            if kind != "ok" {
+                early += 1;
+                assert!(
+                    ["diverged", "singularity"].contains(&kind.as_str()),
+                    "{tag}: {kind}"
+                );
+                let t = summary["status"]["t"].as_f64().unwrap();
+                assert!((0.0..250.0).contains(&t));
+                let last_t: f64 = csv
+                    .lines()
+                    .last()
+                    .unwrap()
+                    .split(',')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                assert!(last_t <= t + 1e-9, "{tag}: rows past the stop");
+            }
+        }
+        assert!(early >= 1, "{tag}: no run ended early");
+        assert!(!out.join("INCOMPLETE").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn a_killed_run_leaves_no_complete_looking_output() {
+    let dir = temp("kill");
+    let file = dir.join("s.toml");
+    // A long run: 2e7 steps, logged every 10.
+    let text = CASE2
+        .replace("duration = 250.0", "duration = 200000.0")
+        .replace("log_stride = 1", "log_stride = 10");
+    std::fs::write(&file, text).unwrap();
+    for delay_ms in [300u64, 1500, 4000] {
+        let out = dir.join(format!("out{delay_ms}"));
+        let mut child = bin()
+            .arg("run")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = Command::new("kill")
+            .arg("-TERM")
+            .arg(child.id().to_string())
+            .status();
+        let status = child.wait().unwrap();
+        if status.success() {
+            continue; // finished before the signal: a complete result is fine
+        }
+        assert!(
+            out.join("INCOMPLETE").exists(),
+            "an interrupted folder must be marked incomplete"
+        );
+        for c in ["energy", "lqr"] {
+            let csv = out.join(c).join("trajectory.csv");
+            if csv.exists() {
+                // Renamed into place only when complete: the last row is the final time.
+                let text = std::fs::read_to_string(&csv).unwrap();
+                let last_t: f64 = text
+                    .lines()
+                    .last()
+                    .unwrap()
+                    .split(',')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                assert_eq!(last_t, 200000.0, "truncated {c} CSV under the final name");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,106 @@
+//! Random mutations of the shipped scenario files never panic the parser and validator: the
+//! result is always a scenario or a typed error, and an error renders with its place.
+
+use proptest::prelude::*;
+use quadctl::scenario::Scenario;
+
+const FILES: [&str; 2] = [
+    include_str!("../scenarios/paper-case1-inspection.toml"),
+    include_str!("../scenarios/paper-case2-wind-gust.toml"),
+];
+
+#[derive(Debug, Clone)]
+enum Mutation {
+    DeleteLine(usize),
+    DuplicateLine(usize),
+    ReplaceValue(usize, String),
+    InsertBytes(usize, Vec<u8>),
+    Truncate(usize),
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    let values = prop_oneof![
+        Just("nan".to_string()),
+        Just("-inf".to_string()),
+        Just("0".to_string()),
+        Just("-1.0".to_string()),
+        Just("1e308".to_string()),
+        Just("\"text\"".to_string()),
+        Just("true".to_string()),
+        Just("[]".to_string()),
+        Just("[1.0, [2.0]]".to_string()),
+        Just("{ a = 1 }".to_string()),
+        Just("1979-05-27".to_string()),
+        Just("18446744073709551615".to_string()),
+        Just("-5".to_string()),
+        (-1e6f64..1e6).prop_map(|v| format!("{v}")),
+    ];
+    prop_oneof![
+        (0usize..200).prop_map(Mutation::DeleteLine),
+        (0usize..200).prop_map(Mutation::DuplicateLine),
+        (0usize..200, values).prop_map(|(l, v)| Mutation::ReplaceValue(l, v)),
+        (0usize..10_000, proptest::collection::vec(any::<u8>(), 1..8))
+            .prop_map(|(at, b)| Mutation::InsertBytes(at, b)),
+        (0usize..10_000).prop_map(Mutation::Truncate),
+    ]
+}
+
+fn apply(text: &str, m: &Mutation) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    let n = lines.len().max(1);
+    match m {
+        Mutation::DeleteLine(l) => lines
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != l % n)
+            .map(|(_, s)| *s)
+            .collect::<Vec<_>>()
+            .join("\n"),
+        Mutation::DuplicateLine(l) => {
+            let mut v: Vec<&str> = lines.clone();
+            let i = l % n;
+            v.insert(i, lines[i]);
+            v.join("\n")
+        }
+        Mutation::ReplaceValue(l, val) => lines
+            .iter()
+            .enumerate()
+            .map(|(i, s)| match (i == l % n, s.find('=')) {
+                (true, Some(eq)) => format!("{} {val}", &s[..=eq]),
+                _ => s.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n"),
+        Mutation::InsertBytes(at, b) => {
+            let mut bytes = text.as_bytes().to_vec();
+            let at = at % (bytes.len() + 1);
+            bytes.splice(at..at, b.iter().copied());
+            String::from_utf8_lossy(&bytes).into_owned()
+        }
+        Mutation::Truncate(at) => {
+            let bytes = text.as_bytes();
+            String::from_utf8_lossy(&bytes[..at % (bytes.len() + 1)]).into_owned()
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #[test]
+    fn mutated_scenarios_parse_or_fail_cleanly(which in 0usize..2, muts in proptest::collection::vec(mutation(), 1..4)) {
+        let mut text = FILES[which].to_string();
+        for m in &muts {
+            text = apply(&text, m);
+        }
+        match Scenario::from_toml(&text) {
+            Ok(s) => {
+                // A valid scenario builds its controllers or says why not, never panics.
+                let _ = s.controllers(None);
+            }
+            Err(e) => {
+                let rendered = quadctl::diagnostic::render("mutated.toml", &text, &e);
+                prop_assert!(rendered.contains("mutated.toml:"), "{rendered}");
+            }
+        }
+    }
+}
