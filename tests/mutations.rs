@@ -58,8 +58,9 @@ fn apply(text: &str, m: &Mutation) -> String {
             .join("\n"),
         Mutation::DuplicateLine(l) => {
             let mut v: Vec<&str> = lines.clone();
-            let i = l % n;
-            v.insert(i, lines[i]);
+            if let Some(line) = lines.get(l % n) {
+                v.insert(l % n, line);
+            }
             v.join("\n")
         }
         Mutation::ReplaceValue(l, val) => lines
