@@ -114,8 +114,44 @@ pub struct BenchReport {
     pub case1_run_ms: f64,
     /// The same run plus writing its CSV to a string (ms).
     pub case1_run_with_csv_ms: f64,
+    /// The 24-run `K_E` sweep of `reproduce` on one thread (ms).
+    pub sweep_ms_1_thread: f64,
+    /// The same sweep on all cores (ms).
+    pub sweep_ms_all_cores: f64,
+    /// `sweep_ms_1_thread / sweep_ms_all_cores`.
+    pub sweep_speedup: f64,
     /// Cores available.
     pub cores: usize,
+}
+
+/// Times the `K_E` sweep of `reproduce` (both cases, the default values) on a pool of
+/// `threads` threads (ms, best of 3).
+pub fn time_sweep(threads: usize) -> f64 {
+    use crate::scenario::ControllerSpec;
+    use rayon::prelude::*;
+    let scenarios: Vec<Scenario> = [crate::report::CASE1_TOML, crate::report::CASE2_TOML]
+        .iter()
+        .filter_map(|t| Scenario::from_toml(t).ok())
+        .collect();
+    let jobs: Vec<(usize, ControllerSpec)> = (0..scenarios.len())
+        .flat_map(|i| {
+            crate::report::DEFAULT_SWEEP
+                .iter()
+                .map(move |&k_e| (i, ControllerSpec::Energy { k_e }))
+        })
+        .collect();
+    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+        return f64::NAN;
+    };
+    best_of(3, || {
+        pool.install(|| {
+            let v: Vec<_> = jobs
+                .par_iter()
+                .map(|(i, spec)| crate::runner::fly(&scenarios[*i], 0, spec).ok())
+                .collect();
+            black_box(v);
+        })
+    }) * 1e3
 }
 
 /// Measures everything (a few seconds).
@@ -195,7 +231,13 @@ pub fn run() -> BenchReport {
         }
         Err(_) => (f64::NAN, f64::NAN),
     };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let sweep_ms_1_thread = time_sweep(1);
+    let sweep_ms_all_cores = time_sweep(cores);
     BenchReport {
+        sweep_ms_1_thread,
+        sweep_ms_all_cores,
+        sweep_speedup: sweep_ms_1_thread / sweep_ms_all_cores,
         steps_per_second: sps,
         ns_per_step: ns,
         ns_per_step_no_wind: ns_still,
@@ -203,6 +245,6 @@ pub fn run() -> BenchReport {
         care_us,
         case1_run_ms,
         case1_run_with_csv_ms,
-        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        cores,
     }
 }

@@ -5,7 +5,7 @@
 
 use crate::linalg::place::{PlaceError, ackermann};
 use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
-use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Vec6, q_of, qd_of};
+use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Trig, Vec6, q_of, qd_of};
 use nalgebra::{Complex, DMatrix, DVector, Matrix4, SMatrix};
 use thiserror::Error;
 
@@ -149,10 +149,13 @@ impl EnergyBased {
 
     /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)` (eq. (12)).
     pub fn energy_error(&self, x: &State, x_ref: &State) -> f64 {
-        let q = q_of(x);
+        self.energy_error_trig(&Trig::new(x[3], x[4], x[5]), x, x_ref)
+    }
+
+    fn energy_error_trig(&self, t: &Trig, x: &State, x_ref: &State) -> f64 {
         let e2 = qd_of(x) - qd_of(x_ref);
         let par = self.model.params;
-        0.5 * e2.dot(&(self.model.mass_matrix(&q) * e2)) + par.mass * par.g * (x[2] - x_ref[2])
+        self.model.kinetic(t, &e2) + par.mass * par.g * (x[2] - x_ref[2])
     }
 }
 
@@ -162,15 +165,19 @@ impl Controller for EnergyBased {
     }
 
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
-        let q = q_of(x);
-        let e1: Vec6 = q - q_of(x_ref);
+        // The angles' sines and cosines once; M(q) and B(q) by their structure.
+        let t = Trig::new(x[3], x[4], x[5]);
+        let e1: Vec6 = q_of(x) - q_of(x_ref);
         let e2: Vec6 = qd_of(x) - qd_of(x_ref);
-        let eps = self.energy_error(x, x_ref);
+        let eps = self.energy_error_trig(&t, x, x_ref);
         let w = e2 * (self.k_e * eps)
             + self
                 .model
-                .mass_matrix_solve(&q, &(self.p21 * e1 + self.p22 * e2))?;
-        let du = -(self.r_inv * (self.model.input_matrix(&q).transpose() * w));
+                .mass_matrix_solve_trig(&t, x[4], &(self.p21 * e1 + self.p22 * e2))?;
+        let d = self.model.thrust_direction(&t);
+        let bt_w =
+            nalgebra::Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
+        let du = -(self.r_inv * bt_w);
         Ok(self.model.hover_input() + du)
     }
 

@@ -10,6 +10,17 @@ use quadctl::scenario::{LoadError, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// `println!` that ends the program quietly when stdout is closed (`quadctl gains | head`).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        if writeln!(out, $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 const EXIT_CODES: &str = "\
 EXIT CODES:
   0  success
@@ -245,7 +256,7 @@ fn gains(
                 "riccati_residual": design.residual,
                 "pole_placement_K": matrix_json(&pp),
             });
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string_pretty(&v)
                     .context("JSON")
@@ -264,8 +275,8 @@ fn print_gains_table(
     pp: &quadctl::control::Gain,
 ) {
     let p = &model.params;
-    println!("LQR design at hover for {source}");
-    println!(
+    outln!("LQR design at hover for {source}");
+    outln!(
         "model: m = {} kg, Ixx = {}, Iyy = {}, Izz = {} kg m^2, g = {} m/s^2, thrust model {}",
         p.mass,
         p.ixx,
@@ -274,10 +285,10 @@ fn print_gains_table(
         p.g,
         model.thrust_model.name()
     );
-    println!("Riccati relative residual: {:.3e}\n", design.residual);
+    outln!("Riccati relative residual: {:.3e}\n", design.residual);
     let cmp = paper::compare_p(&design.p);
     for block in ["P12", "P22"] {
-        println!(
+        outln!(
             "{block} (rows/cols x, y, z, psi, theta, phi): computed [printed in the paper], * = disagrees"
         );
         for i in 0..6 {
@@ -289,40 +300,45 @@ fn print_gains_table(
                     line.push_str(&format!("{:>10.1} [{:>6}]{flag}", c.computed, c.printed));
                 }
             }
-            println!("{line}");
+            outln!("{line}");
         }
-        println!();
+        outln!();
     }
     let bad: Vec<_> = cmp.iter().filter(|c| !c.agrees).collect();
     if bad.is_empty() {
-        println!("every entry rounds to the printed integer\n");
+        outln!("every entry rounds to the printed integer\n");
     } else {
         for c in bad {
-            println!(
+            outln!(
                 "disagrees: {}[{}, {}] computed {:.2}, printed {}, difference {:+.2}",
-                c.block, c.row, c.col, c.computed, c.printed, c.difference
+                c.block,
+                c.row,
+                c.col,
+                c.computed,
+                c.printed,
+                c.difference
             );
         }
-        println!();
+        outln!();
     }
     let names = quadctl::model::STATE_NAMES;
     for (title, k) in [
         ("LQR gain K (u = -K x)", &design.k),
         ("pole-placement gain K (SPEC 2.3 default poles)", pp),
     ] {
-        println!("{title}, columns {}", names.join(" "));
+        outln!("{title}, columns {}", names.join(" "));
         for (i, input) in quadctl::model::INPUT_NAMES.iter().enumerate() {
             let row: Vec<String> = (0..12).map(|j| format!("{:>9.4}", k[(i, j)])).collect();
-            println!("  {input:>9} {}", row.join(" "));
+            outln!("  {input:>9} {}", row.join(" "));
         }
-        println!();
+        outln!();
     }
-    println!("closed-loop poles of A - B K (LQR):");
+    outln!("closed-loop poles of A - B K (LQR):");
     for c in &design.closed_loop_poles {
         if c.im == 0.0 {
-            println!("  {:>10.5}", c.re);
+            outln!("  {:>10.5}", c.re);
         } else {
-            println!("  {:>10.5} {:+.5}i", c.re, c.im);
+            outln!("  {:>10.5} {:+.5}i", c.re, c.im);
         }
     }
 }
@@ -375,7 +391,7 @@ fn check_out_dir(dir: &Path, force: bool) -> Result<(), Failure> {
 fn bench(json: bool) -> Result<u8, Failure> {
     let r = quadctl::bench::run();
     if json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&r)
                 .context("JSON")
@@ -384,29 +400,43 @@ fn bench(json: bool) -> Result<u8, Failure> {
         return Ok(0);
     }
     if cfg!(debug_assertions) {
-        println!("note: this is a debug build; build with --release for meaningful numbers");
+        outln!("note: this is a debug build; build with --release for meaningful numbers");
     }
-    println!("closed-loop RK4 steps (paper model, case 2 weights), single thread:");
-    println!(
+    outln!("closed-loop RK4 steps (paper model, case 2 weights), single thread:");
+    outln!(
         "  {:<16} {:>14} {:>12} {:>16}",
-        "controller", "steps/s", "ns/step", "ns/step no wind"
+        "controller",
+        "steps/s",
+        "ns/step",
+        "ns/step no wind"
     );
     for (name, sps) in &r.steps_per_second {
-        println!(
+        outln!(
             "  {:<16} {:>14.0} {:>12.1} {:>16.1}",
-            name, sps, r.ns_per_step[name], r.ns_per_step_no_wind[name]
+            name,
+            sps,
+            r.ns_per_step[name],
+            r.ns_per_step_no_wind[name]
         );
     }
-    println!(
+    outln!(
         "energy-based control evaluation: {:.1} ns",
         r.energy_control_ns
     );
-    println!("Riccati solve, 12 states:        {:.1} us", r.care_us);
-    println!(
+    outln!("Riccati solve, 12 states:        {:.1} us", r.care_us);
+    outln!(
         "case-1 run, 25,000 steps:        {:.2} ms ({:.2} ms with CSV)",
-        r.case1_run_ms, r.case1_run_with_csv_ms
+        r.case1_run_ms,
+        r.case1_run_with_csv_ms
     );
-    println!("cores:                           {}", r.cores);
+    outln!(
+        "K_E sweep, 24 runs:              {:.1} ms on 1 thread, {:.1} ms on {} ({:.2}x)",
+        r.sweep_ms_1_thread,
+        r.sweep_ms_all_cores,
+        r.cores,
+        r.sweep_speedup
+    );
+    outln!("cores:                           {}", r.cores);
     Ok(0)
 }
 
@@ -461,14 +491,14 @@ fn reproduce(
     };
     let outcome = quadctl::report::reproduce(&opts).map_err(|e| other(e.into()))?;
     finish_incomplete(&incomplete)?;
-    println!(
+    outln!(
         "wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s",
         out.display(),
         outcome.figures.len(),
         outcome.wall_time_s
     );
     for c in &outcome.claims {
-        println!("  claim {}: {:<14} {}", c.id, c.verdict.text(), c.claim);
+        outln!("  claim {}: {:<14} {}", c.id, c.verdict.text(), c.claim);
     }
     let early = outcome
         .cases
@@ -501,8 +531,8 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
     let incomplete = mark_incomplete(&dir)?;
     let flights = runner::fly_all(&scenario, only).map_err(|e| bad_input(e.into()))?;
     let mut early = false;
-    println!("scenario {} -> {}", scenario.name(), dir.display());
-    println!(
+    outln!("scenario {} -> {}", scenario.name(), dir.display());
+    outln!(
         "{:<15} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>8}  status",
         "controller",
         "rows",
@@ -523,7 +553,7 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
             .psi
             .max(m.max_abs_torque.theta)
             .max(m.max_abs_torque.phi);
-        println!(
+        outln!(
             "{:<15} {:>8} {:>10.4} {:>10.4} {:>9.3} {:>9.3} {:>9.4} {:>10.4} {:>12.2} {:>8.3}  {}",
             f.controller,
             f.result.samples.len(),
@@ -538,7 +568,7 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
             f.result.status.describe()
         );
         if let Some(g) = m.max_position_deviation_during_gust {
-            println!(
+            outln!(
                 "{:<15} max position deviation during the gust: {g:.4} m",
                 ""
             );
@@ -547,7 +577,7 @@ fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Re
     }
     finish_incomplete(&incomplete)?;
     if early {
-        println!("a simulation ended early: see the status above and in summary.json");
+        outln!("a simulation ended early: see the status above and in summary.json");
         return Ok(3);
     }
     Ok(0)

@@ -363,9 +363,38 @@ impl Quadrotor {
 
     /// The total energy `E = ½ q̇ᵀ M q̇ + m g z` (J).
     pub fn energy(&self, x: &State) -> f64 {
-        let q = q_of(x);
-        let qd = qd_of(x);
-        0.5 * qd.dot(&(self.mass_matrix(&q) * qd)) + self.params.mass * self.params.g * q[2]
+        let t = Trig::new(x[3], x[4], x[5]);
+        self.kinetic(&t, &qd_of(x)) + self.params.mass * self.params.g * x[2]
+    }
+
+    /// `½ vᵀ M(q) v` for a generalized velocity `v`, with the angles' sines and cosines given.
+    pub fn kinetic(&self, t: &Trig, v: &Vec6) -> f64 {
+        let rot = Vector3::new(v[3], v[4], v[5]);
+        0.5 * (self.params.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            + rot.dot(&(self.inertia_eta(t) * rot)))
+    }
+
+    /// `M(q)⁻¹ v` with the angles' sines and cosines given (see [`Quadrotor::mass_matrix_solve`]).
+    pub fn mass_matrix_solve_trig(
+        &self,
+        t: &Trig,
+        theta: f64,
+        v: &Vec6,
+    ) -> Result<Vec6, ModelError> {
+        if t.c_th.abs() < SINGULAR_COS_THETA {
+            return Err(ModelError::Singularity { theta });
+        }
+        let rot = solve_inertia(&self.inertia_eta(t), &Vector3::new(v[3], v[4], v[5]))
+            .ok_or(ModelError::Singularity { theta })?;
+        let m = self.params.mass;
+        Ok(Vec6::new(
+            v[0] / m,
+            v[1] / m,
+            v[2] / m,
+            rot[0],
+            rot[1],
+            rot[2],
+        ))
     }
 
     /// The generalized accelerations `q̈` for input `u` and external force `f_ext` (N, inertial).

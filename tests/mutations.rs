@@ -105,3 +105,24 @@ proptest! {
         }
     }
 }
+
+/// Every input the fuzzer ever crashed on (committed under `tests/fuzz-crashes/`) now parses
+/// or fails with a typed error.
+#[test]
+fn fuzz_crash_inputs_are_handled() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-crashes");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().is_some_and(|e| e == "md") {
+            continue;
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        if let Err(e) = Scenario::from_toml(&text) {
+            let _ = quadctl::diagnostic::render("crash.toml", &text, &e);
+        }
+    }
+}

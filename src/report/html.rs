@@ -32,6 +32,8 @@ pub fn esc(s: &str) -> String {
 fn g(v: f64) -> String {
     if v.is_nan() {
         "n/a".into()
+    } else if v.fract() == 0.0 && v.abs() < 1e9 {
+        format!("{v:.0}")
     } else if v != 0.0 && (v.abs() >= 1e5 || v.abs() < 1e-3) {
         format!("{v:.4e}")
     } else {
@@ -42,7 +44,7 @@ fn g(v: f64) -> String {
 const STYLE: &str = "body{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\
 table{border-collapse:collapse;margin:1em 0;font-size:0.92em}th,td{border:1px solid #ccc;padding:4px 8px;text-align:right;vertical-align:top}\
 th{background:#f2f2f2}td.l,th.l{text-align:left}.holds{background:#d9f2d9}.partly{background:#fff2cc}.does-not-hold{background:#f8d7d7}\
-figure{margin:2em 0}figure svg{max-width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:0.95em;color:#444}\
+figure{margin:2em 0}figure svg{max-width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:0.95em;color:#444}td.m{min-width:17em}\
 .bad{background:#f8d7d7}code{background:#f4f4f4;padding:0 3px}";
 
 /// The report page.
@@ -117,7 +119,7 @@ pub fn page(p: &PageInput<'_>) -> String {
         };
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l {class}\"><strong>{}</strong></td></tr>",
+            "<tr><td>{}</td><td class=\"l\">{}</td><td class=\"l m\">{}</td><td class=\"l\">{}</td><td class=\"l {class}\"><strong>{}</strong></td></tr>",
             c.id,
             esc(c.claim),
             measured.join("<br>"),
