@@ -7,6 +7,25 @@
 //! - [`model`]: the Euler-Lagrange quadrotor (SPEC §1).
 //! - [`linalg`]: Riccati/LQR, Lyapunov and pole placement.
 //! - [`control`]: the three controllers (SPEC §2).
+//! - [`sim`], [`wind`], [`reference`], [`scenario`], [`metrics`]: the closed-loop simulator.
+//! - [`report`]: `quadctl reproduce`.
+//!
+//! ```
+//! use quadctl::control::{Controller, EnergyBased, LinearFeedback, Weights};
+//! use quadctl::model::{Params, Quadrotor, State, ThrustModel};
+//!
+//! let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
+//! let w = Weights::paper_case1();
+//! // With K_E = 0, at level attitude, the energy-based law is LQR (SPEC §2.1).
+//! let energy = EnergyBased::new(model, &w, 0.0).unwrap();
+//! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
+//! let mut x = State::zeros();
+//! x[0] = 1.0;
+//! x[8] = -0.5;
+//! let r = State::zeros();
+//! let du = energy.control(&x, &r).unwrap() - lqr.control(&x, &r).unwrap();
+//! assert!(du.amax() < 1e-12);
+//! ```
 #![warn(missing_docs)]
 
 pub mod bench;

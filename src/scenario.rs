@@ -190,6 +190,81 @@ pub struct ReferenceSpec {
     /// φ (rad).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub phi: Option<ChannelSpec>,
+    /// Alternative to the `x`, `y`, `z`, `psi` schedules: `[[t, x, y, z, psi], ...]`, each held
+    /// until the next; the first at `t = 0`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waypoints: Option<Vec<[f64; 5]>>,
+    /// The switch convention of `waypoints` (default `at`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch: Option<Switch>,
+}
+
+/// Turns `reference.waypoints` into per-coordinate schedules of x, y, z, ψ, after checking
+/// the times (first at 0, strictly increasing, within the run) and values.
+fn waypoint_channels(
+    rs: &ReferenceSpec,
+    duration: f64,
+) -> Result<Option<[ChannelSpec; 4]>, ScenarioError> {
+    let Some(wps) = &rs.waypoints else {
+        if rs.switch.is_some() {
+            return Err(invalid(
+                "reference.switch",
+                "given without waypoints",
+                "`switch` only with `waypoints` (each coordinate schedule has its own)",
+            ));
+        }
+        return Ok(None);
+    };
+    if rs.x.is_some() || rs.y.is_some() || rs.z.is_some() || rs.psi.is_some() {
+        return Err(invalid(
+            "reference.waypoints",
+            "waypoints and [reference.x|y|z|psi] schedules",
+            "either `waypoints` or per-coordinate schedules for x, y, z, psi, not both",
+        ));
+    }
+    let Some(first) = wps.first() else {
+        return Err(invalid(
+            "reference.waypoints",
+            "an empty list",
+            "at least one waypoint [t, x, y, z, psi]",
+        ));
+    };
+    let mut last = f64::NEG_INFINITY;
+    for (j, w) in wps.iter().enumerate() {
+        for (i, v) in w.iter().enumerate() {
+            finite(&format!("reference.waypoints[{j}][{i}]"), *v)?;
+        }
+        let key = format!("reference.waypoints[{j}][0]");
+        if j == 0 && w[0] != 0.0 {
+            return Err(invalid(
+                &key,
+                w[0],
+                "0: the first waypoint holds from the start of the run",
+            ));
+        }
+        if w[0] <= last {
+            return Err(invalid(
+                &key,
+                w[0],
+                format!("a time after the previous waypoint's {last} s (times must increase)"),
+            ));
+        }
+        if w[0] > duration {
+            return Err(invalid(
+                &key,
+                w[0],
+                format!("a time within the run, 0 to {duration} s"),
+            ));
+        }
+        last = w[0];
+    }
+    let switch = rs.switch.unwrap_or_default();
+    let chan = |i: usize| ChannelSpec {
+        initial: first[i],
+        steps: wps.iter().skip(1).map(|w| [w[0], w[i]]).collect(),
+        switch,
+    };
+    Ok(Some([chan(1), chan(2), chan(3), chan(4)]))
 }
 
 /// `[wind]`: the air velocity profile.
@@ -694,11 +769,17 @@ impl Scenario {
         ]);
 
         let rs = &file.reference;
+        let from_waypoints = waypoint_channels(rs, duration)?;
+        let wp = |i: usize| from_waypoints.as_ref().map(|c| c[i].clone());
+        let (cx, cy, cz, cpsi) = match &from_waypoints {
+            Some(_) => (wp(0), wp(1), wp(2), wp(3)),
+            None => (rs.x.clone(), rs.y.clone(), rs.z.clone(), rs.psi.clone()),
+        };
         let chans = [
-            ("x", &rs.x),
-            ("y", &rs.y),
-            ("z", &rs.z),
-            ("psi", &rs.psi),
+            ("x", &cx),
+            ("y", &cy),
+            ("z", &cz),
+            ("psi", &cpsi),
             ("theta", &rs.theta),
             ("phi", &rs.phi),
         ];

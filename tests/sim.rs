@@ -375,3 +375,46 @@ fn shipped_paper_scenarios_run_to_the_end() {
         }
     }
 }
+
+#[test]
+fn waypoints_equal_per_coordinate_schedules() {
+    let base = std::fs::read_to_string("scenarios/paper-case2-wind-gust.toml").unwrap();
+    let channels = "[reference.x]\ninitial = 20.0\n\n[reference.y]\ninitial = 20.0\n\n[reference.z]\ninitial = 20.0\n";
+    assert!(base.contains(channels));
+    let per_coord = base.replace(
+        channels,
+        "[reference.x]\ninitial = 0.0\nsteps = [[20.0, 30.0], [110.0, 0.0]]\nswitch = \"after\"\n\n[reference.z]\ninitial = 20.0\nsteps = [[70.0, 40.0]]\nswitch = \"after\"\n\n[reference.psi]\ninitial = 0.0\nsteps = [[110.0, 0.5]]\nswitch = \"after\"\n",
+    );
+    let waypoints = base.replace(
+        channels,
+        "[reference]\nswitch = \"after\"\nwaypoints = [[0.0, 0.0, 0.0, 20.0, 0.0], [20.0, 30.0, 0.0, 20.0, 0.0], [70.0, 30.0, 0.0, 40.0, 0.0], [110.0, 0.0, 0.0, 40.0, 0.5]]\n",
+    );
+    let a = Scenario::from_toml(&per_coord).unwrap();
+    let b = Scenario::from_toml(&waypoints).unwrap();
+    for k in 0..25_001 {
+        let t = k as f64 * 0.01;
+        assert_eq!(a.reference.state(t), b.reference.state(t), "t = {t}");
+    }
+    assert_eq!(
+        b.reference.state(20.0)[0],
+        0.0,
+        "`after`: the old value holds at the switch instant"
+    );
+    // The waypoints round-trip, and the two forms cannot be mixed.
+    let f = ScenarioFile::parse(&waypoints).unwrap();
+    assert_eq!(ScenarioFile::parse(&f.to_toml().unwrap()).unwrap(), f);
+    let mixed = waypoints.replace(
+        "[reference]\n",
+        "[reference.x]\ninitial = 1.0\n\n[reference]\n",
+    );
+    assert!(Scenario::from_toml(&mixed).is_err());
+    let late = waypoints.replace(
+        "[[0.0, 0.0, 0.0, 20.0, 0.0],",
+        "[[5.0, 0.0, 0.0, 20.0, 0.0],",
+    );
+    let err = Scenario::from_toml(&late).unwrap_err();
+    assert!(
+        err.to_string().contains("reference.waypoints[0][0]"),
+        "{err}"
+    );
+}

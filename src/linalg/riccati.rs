@@ -133,6 +133,19 @@ pub struct Lqr<const N: usize, const M: usize> {
 
 /// LQR on fixed-size matrices: solves the CARE for `(A, B, Q, R)` and returns `K`, `P`, the
 /// closed-loop poles and the residual. See [`care`] for the algorithm and errors.
+///
+/// ```
+/// use nalgebra::{Matrix1, Matrix2, Vector2};
+/// use quadctl::linalg::riccati::lqr;
+/// // The double integrator with Q = I, R = 1: K = [1, √3].
+/// let a = Matrix2::new(0.0, 1.0, 0.0, 0.0);
+/// let b = Vector2::new(0.0, 1.0);
+/// let d = lqr(&a, &b, &Matrix2::identity(), &Matrix1::new(1.0)).unwrap();
+/// assert!((d.k[(0, 0)] - 1.0).abs() < 1e-12);
+/// assert!((d.k[(0, 1)] - 3f64.sqrt()).abs() < 1e-12);
+/// assert!(d.residual < 1e-14);
+/// assert!(d.closed_loop_poles.iter().all(|l| l.re < 0.0));
+/// ```
 pub fn lqr<const N: usize, const M: usize>(
     a: &SMatrix<f64, N, N>,
     b: &SMatrix<f64, N, M>,
