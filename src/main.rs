@@ -6,7 +6,7 @@ use quadctl::control::{ChannelPoles, Weights, design_lqr, hover_pole_placement};
 use quadctl::model::{Params, Quadrotor, ThrustModel};
 use quadctl::paper;
 use quadctl::runner;
-use quadctl::scenario::{LoadError, Scenario};
+use quadctl::scenario::{ControllerSpec, LoadError, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -99,12 +99,13 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Fly a scenario's controllers and write DIR/<controller>/trajectory.csv and summary.json.
+    /// Fly a scenario's controllers and write DIR/<controller>/trajectory.csv, summary.json and
+    /// timing.json (see docs/outputs.md).
     #[command(after_help = EXIT_CODES)]
     Run {
         /// The scenario file (TOML; see docs/scenarios.md).
         scenario: PathBuf,
-        /// Fly only this controller of the scenario.
+        /// Fly only this controller (with its default settings if the scenario does not list it).
         #[arg(long, value_parser = ["energy", "lqr", "pole-placement"])]
         controller: Option<String>,
         /// Output folder (default: a new folder under results/).
@@ -509,18 +510,26 @@ fn reproduce(
 }
 
 fn run(path: &Path, only: Option<&str>, out: Option<PathBuf>, force: bool) -> Result<u8, Failure> {
-    let scenario = load_scenario(path)?;
+    let mut scenario = load_scenario(path)?;
     if let Some(name) = only
         && !scenario.file.controllers.iter().any(|c| c.name() == name)
     {
-        {
-            let have: Vec<_> = scenario.file.controllers.iter().map(|c| c.name()).collect();
-            return Err(bad_input(anyhow::anyhow!(
-                "{}: --controller {name}: the scenario does not fly it (it has: {})",
-                path.display(),
-                have.join(", ")
-            )));
-        }
+        // Not in the file: fly it with its defaults on the scenario's model and weights.
+        let spec = match name {
+            "energy" => ControllerSpec::Energy {
+                k_e: quadctl::control::EnergyBased::DEFAULT_K_E,
+            },
+            "lqr" => ControllerSpec::Lqr,
+            _ => ControllerSpec::PolePlacement {
+                poles: None,
+                allow_unstable: false,
+            },
+        };
+        eprintln!(
+            "note: {} does not list `{name}`; flying it with its default settings",
+            path.display()
+        );
+        scenario.file.controllers.push(spec);
     }
     // Design every controller before writing anything: a design failure is bad input.
     scenario

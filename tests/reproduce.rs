@@ -91,10 +91,10 @@ fn shortened_reproduce_writes_every_file() {
         3
     );
     for (case, ctrls) in [
-        ("case1", ["energy", "pole-placement"]),
-        ("case2", ["energy", "lqr"]),
+        ("case1", &["energy", "pole-placement", "lqr"][..]),
+        ("case2", &["energy", "lqr"][..]),
     ] {
-        for c in ctrls {
+        for &c in ctrls {
             let dir = out.join(case).join(c);
             let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
             assert_eq!(csv.lines().count(), 1 + 3001, "{case}/{c}");

@@ -103,7 +103,7 @@ pub fn page(p: &PageInput<'_>) -> String {
             s.hash
         );
     }
-    h.push_str("</table>\n<p>Pole placement uses SPEC 2.3's poles (z, psi: {-1, -2}; x, y: {-0.8, -1.0, -1.2, -1.4}); the paper gives none. K_E is not given in the paper either; the sweep below shows its effect. Case 2's gust shape and drag (rho = 1.225 kg/m&sup3;, CdA = 0.2 m&sup2;) are SPEC's reconstruction.</p>\n");
+    h.push_str("</table>\n<p>Case 1 also flies LQR on the same weights (not in the paper) so that the energy term's effect can be told apart from the baseline's gains. Pole placement uses SPEC 2.3's poles (z, psi: {-1, -2}; x, y: {-0.8, -1.0, -1.2, -1.4}); the paper gives none. K_E is not given in the paper either; the sweep below shows its effect. Case 2's gust shape and drag (rho = 1.225 kg/m&sup3;, CdA = 0.2 m&sup2;) are SPEC's reconstruction.</p>\n");
 
     h.push_str("<h2>Claims of the paper against the measurements</h2>\n<table><tr><th>#</th><th class=\"l\">claim</th><th class=\"l\">measured</th><th class=\"l\">rule</th><th class=\"l\">verdict</th></tr>\n");
     for c in p.claims {

@@ -146,7 +146,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         ));
     }
     let start = Instant::now();
-    let s1 = load("paper-case1-inspection", CASE1_TOML, opts.duration)?;
+    let mut s1 = load("paper-case1-inspection", CASE1_TOML, opts.duration)?;
+    // Beyond the paper: LQR on the same weights flies case 1 too, to separate the effect of the
+    // energy term from that of the baseline's gains.
+    if !s1.file.controllers.iter().any(|c| c.name() == "lqr") {
+        s1.file.controllers.push(ControllerSpec::Lqr);
+    }
     let s2 = load("paper-case2-wind-gust", CASE2_TOML, opts.duration)?;
     progress(opts.progress, "flying both cases and the K_E sweep");
     // One job list: every controller of both cases, and the sweep; run in parallel, results
