@@ -504,21 +504,7 @@ impl Quadrotor {
 
     /// `M(q)⁻¹ v`, using the block structure of `M`. Fails at the singularity.
     pub fn mass_matrix_solve(&self, q: &Vec6, v: &Vec6) -> Result<Vec6, ModelError> {
-        let t = Trig::of_q(q);
-        if t.c_th.abs() < SINGULAR_COS_THETA {
-            return Err(ModelError::Singularity { theta: q[4] });
-        }
-        let rot = solve_inertia(&self.inertia_eta(&t), &Vector3::new(v[3], v[4], v[5]))
-            .ok_or(ModelError::Singularity { theta: q[4] })?;
-        let m = self.params.mass;
-        Ok(Vec6::new(
-            v[0] / m,
-            v[1] / m,
-            v[2] / m,
-            rot[0],
-            rot[1],
-            rot[2],
-        ))
+        self.mass_matrix_solve_trig(&Trig::of_q(q), q[4], v)
     }
 }
 

@@ -18,6 +18,20 @@ fn temp(tag: &str) -> PathBuf {
     d
 }
 
+/// `quadctl run FILE --out OUT` with `RAYON_NUM_THREADS` set if given.
+fn run_to(file: &Path, out: &Path, threads: Option<&str>) -> Output {
+    let mut cmd = bin();
+    if let Some(t) = threads {
+        cmd.env("RAYON_NUM_THREADS", t);
+    }
+    cmd.arg("run")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn run_file(dir: &Path, text: &str, extra: &[&str]) -> (Output, PathBuf) {
     let file = dir.join("scenario.toml");
     std::fs::write(&file, text).unwrap();
@@ -341,13 +355,7 @@ fn non_empty_output_needs_force() {
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let file = dir.join("s.toml");
     std::fs::write(&file, CASE2.replace("duration = 250.0", "duration = 1.0")).unwrap();
-    let o = bin()
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = run_to(&file, &out, None);
     assert_eq!(
         o.status.code(),
         Some(2),
@@ -393,14 +401,7 @@ fn same_scenario_gives_byte_identical_outputs_at_any_thread_count() {
     let mut outs = Vec::new();
     for (i, threads) in ["1", "2", "2"].iter().enumerate() {
         let out = dir.join(format!("out{i}"));
-        let o = bin()
-            .env("RAYON_NUM_THREADS", threads)
-            .arg("run")
-            .arg(&file)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = run_to(&file, &out, Some(threads));
         assert_eq!(
             o.status.code(),
             Some(0),
