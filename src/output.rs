@@ -55,10 +55,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     Ok(())
 }
 
-/// Formats a float in the shortest form that parses back to the same value.
+/// Appends a float in the shortest form that parses back to the same value (Ryu; about three
+/// times faster than `Display`, which dominated the cost of writing a run).
 fn num(out: &mut String, v: f64) {
-    use std::fmt::Write as _;
-    let _ = write!(out, "{v}");
+    if v.is_finite() {
+        out.push_str(ryu::Buffer::new().format_finite(v));
+    } else {
+        use std::fmt::Write as _;
+        let _ = write!(out, "{v}");
+    }
 }
 
 /// The trajectory as CSV text with [`CSV_HEADER`].
