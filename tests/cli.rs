@@ -544,8 +544,8 @@ fn a_killed_run_leaves_no_complete_looking_output() {
             .arg(child.id().to_string())
             .status();
         let status = child.wait().unwrap();
-        if status.success() {
-            continue; // finished before the signal: a complete result is fine
+        if status.success() || !out.exists() {
+            continue; // finished before the signal, or killed before writing anything: fine
         }
         assert!(
             out.join("INCOMPLETE").exists(),
