@@ -188,12 +188,9 @@ fn load_scenario(path: &Path) -> Result<Scenario, Failure> {
     match Scenario::load(path) {
         Ok((s, _)) => Ok(s),
         Err(e @ LoadError::Io { .. }) => Err(bad_input(anyhow::Error::new(e))),
-        Err(LoadError::Scenario { path, error }) => {
-            let text = std::fs::read_to_string(&path).unwrap_or_default();
-            Err(bad_input(anyhow::Error::new(Rendered(
-                quadctl::diagnostic::render(&path, &text, &error),
-            ))))
-        }
+        Err(LoadError::Scenario { path, text, error }) => Err(bad_input(anyhow::Error::new(
+            Rendered(quadctl::diagnostic::render(&path, &text, &error)),
+        ))),
     }
 }
 

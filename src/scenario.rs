@@ -670,14 +670,17 @@ pub fn poles_of(
 impl Scenario {
     /// Parses and validates scenario text.
     pub fn from_toml(text: &str) -> Result<Scenario, ScenarioError> {
-        let file = ScenarioFile::parse(text)?;
-        let mut s = Scenario::from_file(file)?;
-        s.hash = fnv1a_hex(text);
-        Ok(s)
+        Scenario::validate(ScenarioFile::parse(text)?, fnv1a_hex(text))
     }
 
     /// Validates a parsed file.
     pub fn from_file(file: ScenarioFile) -> Result<Scenario, ScenarioError> {
+        let hash = fnv1a_hex(&file.to_toml().unwrap_or_default());
+        Scenario::validate(file, hash)
+    }
+
+    /// Validates a parsed file; `hash` identifies its text.
+    fn validate(file: ScenarioFile, hash: String) -> Result<Scenario, ScenarioError> {
         let v = &file.vehicle;
         let params = Params {
             mass: positive("vehicle.mass", v.mass)?,
@@ -871,7 +874,6 @@ impl Scenario {
             return Err(invalid("name", "\"\"", "a non-empty name"));
         }
         let seed = s.seed;
-        let hash = fnv1a_hex(&file.to_toml().unwrap_or_default());
         Ok(Scenario {
             file,
             model,
@@ -891,9 +893,10 @@ impl Scenario {
             path: path.display().to_string(),
             reason: e.to_string(),
         })?;
-        let s = Scenario::from_toml(&text).map_err(|e| LoadError::Scenario {
+        let s = Scenario::from_toml(&text).map_err(|error| LoadError::Scenario {
             path: path.display().to_string(),
-            error: e,
+            text: text.clone(),
+            error,
         })?;
         Ok((s, text))
     }
@@ -1087,6 +1090,8 @@ pub enum LoadError {
     Scenario {
         /// The path.
         path: String,
+        /// The file's text (for rendering the error in place).
+        text: String,
         /// What is wrong.
         error: ScenarioError,
     },

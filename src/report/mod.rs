@@ -15,7 +15,7 @@ use claims::{Claim, ClaimInputs};
 use plots::{Content, Figure, PALETTE, Panel, Path3, REFERENCE, Series};
 use rayon::prelude::*;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// The shipped case 1 scenario text.
@@ -628,9 +628,4 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
         }
     }
     out
-}
-
-/// Output path helper for callers.
-pub fn case_dir(out: &Path, case: &str, controller: &str) -> PathBuf {
-    out.join(case).join(controller)
 }
