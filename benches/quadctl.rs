@@ -5,8 +5,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use quadctl::bench::{bench_state, bench_wind, paper_controllers};
 use quadctl::control::{Weights, design_lqr};
 use quadctl::scenario::Scenario;
+use quadctl::sim::wind::{Aero, Wind};
 use quadctl::sim::{Plant, closed_loop_step, simulate};
-use quadctl::wind::{Aero, Wind};
 use std::hint::black_box;
 
 fn steps(c: &mut Criterion) {
@@ -46,7 +46,7 @@ fn riccati(c: &mut Criterion) {
 }
 
 fn case1(c: &mut Criterion) {
-    let Ok(s) = Scenario::from_toml(quadctl::report::CASE1_TOML) else {
+    let Ok(s) = Scenario::from_toml(quadctl::reproduce::CASE1_TOML) else {
         return;
     };
     let Ok(mut ctrls) = s.controllers(Some("energy")) else {

@@ -4,8 +4,8 @@
 use crate::control::{ChannelPoles, Controller, EnergyBased, LinearFeedback, Weights, design_lqr};
 use crate::model::{Params, Quadrotor, State, ThrustModel};
 use crate::scenario::Scenario;
+use crate::sim::wind::{Aero, Gust, Wind};
 use crate::sim::{Plant, closed_loop_step, simulate};
-use crate::wind::{Aero, Gust, Wind};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::hint::black_box;
@@ -129,13 +129,13 @@ pub struct BenchReport {
 pub fn time_sweep(threads: usize) -> f64 {
     use crate::scenario::ControllerSpec;
     use rayon::prelude::*;
-    let scenarios: Vec<Scenario> = [crate::report::CASE1_TOML, crate::report::CASE2_TOML]
+    let scenarios: Vec<Scenario> = [crate::reproduce::CASE1_TOML, crate::reproduce::CASE2_TOML]
         .iter()
         .filter_map(|t| Scenario::from_toml(t).ok())
         .collect();
     let jobs: Vec<(usize, ControllerSpec)> = (0..scenarios.len())
         .flat_map(|i| {
-            crate::report::DEFAULT_SWEEP
+            crate::reproduce::DEFAULT_SWEEP
                 .iter()
                 .map(move |&k_e| (i, ControllerSpec::Energy { k_e }))
         })
@@ -205,32 +205,32 @@ pub fn run() -> BenchReport {
         }
     }) / solves as f64
         * 1e6;
-    let (case1_run_ms, case1_run_with_csv_ms) = match Scenario::from_toml(crate::report::CASE1_TOML)
-    {
-        Ok(s) => {
-            let c = s.controllers(Some("energy")).ok().and_then(|mut v| v.pop());
-            match c {
-                Some(c) => {
-                    let plant = Plant {
-                        model: &s.model,
-                        wind: &Wind::None,
-                        aero: &s.aero,
-                    };
-                    let run = || simulate(&plant, c.as_ref(), &s.reference, &s.x0, &s.sim);
-                    let a = best_of(5, || {
-                        black_box(run());
-                    });
-                    let b = best_of(5, || {
-                        let r = run();
-                        black_box(crate::output::trajectory_csv(&r.samples));
-                    });
-                    (a * 1e3, b * 1e3)
+    let (case1_run_ms, case1_run_with_csv_ms) =
+        match Scenario::from_toml(crate::reproduce::CASE1_TOML) {
+            Ok(s) => {
+                let c = s.controllers(Some("energy")).ok().and_then(|mut v| v.pop());
+                match c {
+                    Some(c) => {
+                        let plant = Plant {
+                            model: &s.model,
+                            wind: &Wind::None,
+                            aero: &s.aero,
+                        };
+                        let run = || simulate(&plant, c.as_ref(), &s.reference, &s.x0, &s.sim);
+                        let a = best_of(5, || {
+                            black_box(run());
+                        });
+                        let b = best_of(5, || {
+                            let r = run();
+                            black_box(crate::output::trajectory_csv(&r.samples));
+                        });
+                        (a * 1e3, b * 1e3)
+                    }
+                    None => (f64::NAN, f64::NAN),
                 }
-                None => (f64::NAN, f64::NAN),
             }
-        }
-        Err(_) => (f64::NAN, f64::NAN),
-    };
+            Err(_) => (f64::NAN, f64::NAN),
+        };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let sweep_ms_1_thread = time_sweep(1);
     let sweep_ms_all_cores = time_sweep(cores);

@@ -30,16 +30,13 @@
 
 pub mod bench;
 pub mod control;
-pub mod diagnostic;
-pub mod integrate;
 pub mod linalg;
-pub mod metrics;
 pub mod model;
 pub mod output;
 pub mod paper;
-pub mod reference;
 pub mod report;
+pub mod reproduce;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
-pub mod wind;
+pub mod validate;

@@ -1,9 +1,9 @@
 //! Flying a scenario's controllers and writing their results.
 
 use crate::control::DesignError;
-use crate::metrics::{self, Metrics};
 use crate::output::{Summary, Timing, WriteError, to_json, trajectory_csv, write_atomic};
 use crate::scenario::{ControllerSpec, Scenario};
+use crate::sim::metrics::{self, Metrics};
 use crate::sim::{Plant, RunResult, simulate};
 use std::path::Path;
 use std::time::Instant;

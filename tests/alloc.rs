@@ -2,9 +2,9 @@
 //! each controller, with wind and drag, logging into a pre-sized buffer.
 
 use quadctl::bench::{bench_state, paper_controllers};
-use quadctl::reference::Reference;
+use quadctl::sim::reference::Reference;
+use quadctl::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use quadctl::sim::{Plant, SimConfig, log_len, simulate_into};
-use quadctl::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -2,10 +2,10 @@
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use proptest::prelude::*;
-use quadctl::integrate::rk4_step;
 use quadctl::model::{
     Input, Mat6, Params, Quadrotor, State, ThrustModel, Trig, Vec6, euler_rate_matrix, q_of, qd_of,
 };
+use quadctl::sim::integrate::rk4_step;
 
 fn model(params: Params, thrust: ThrustModel) -> Quadrotor {
     Quadrotor::new(params, thrust).unwrap()

@@ -99,7 +99,7 @@ proptest! {
                 let _ = s.controllers(None);
             }
             Err(e) => {
-                let rendered = quadctl::diagnostic::render("mutated.toml", &text, &e);
+                let rendered = quadctl::scenario::diagnostic::render("mutated.toml", &text, &e);
                 prop_assert!(rendered.contains("mutated.toml:"), "{rendered}");
             }
         }
@@ -122,7 +122,7 @@ fn fuzz_crash_inputs_are_handled() {
         let bytes = std::fs::read(&path).unwrap();
         let text = String::from_utf8_lossy(&bytes);
         if let Err(e) = Scenario::from_toml(&text) {
-            let _ = quadctl::diagnostic::render("crash.toml", &text, &e);
+            let _ = quadctl::scenario::diagnostic::render("crash.toml", &text, &e);
         }
     }
 }

@@ -1,6 +1,6 @@
 //! `quadctl reproduce` end to end, shortened.
 
-use quadctl::report::{Options, reproduce};
+use quadctl::reproduce::{Options, reproduce};
 use std::path::PathBuf;
 
 fn temp_dir(tag: &str) -> PathBuf {

@@ -3,10 +3,10 @@
 use nalgebra::Vector3;
 use quadctl::control::{ChannelPoles, Controller, EnergyBased, LinearFeedback, Weights};
 use quadctl::model::{Input, ModelError, Params, Quadrotor, State, ThrustModel};
-use quadctl::reference::Reference;
 use quadctl::scenario::{Scenario, ScenarioFile};
+use quadctl::sim::reference::Reference;
+use quadctl::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind, WindField};
 use quadctl::sim::{Plant, SimConfig, Status, simulate};
-use quadctl::wind::{Aero, Dryden, DrydenParams, Gust, Wind, WindField};
 
 /// A constant open-loop input.
 struct Constant(Input);

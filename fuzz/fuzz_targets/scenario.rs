@@ -11,7 +11,7 @@ fuzz_target!(|data: &[u8]| {
             let _ = s.controllers(None);
         }
         Err(e) => {
-            let _ = quadctl::diagnostic::render("fuzz.toml", text, &e);
+            let _ = quadctl::scenario::diagnostic::render("fuzz.toml", text, &e);
         }
     }
 });

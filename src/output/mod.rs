@@ -3,7 +3,7 @@
 //! Every file is written to a temporary name in its target folder and renamed into place when
 //! complete, so a reader never sees a truncated file under the final name.
 
-use crate::metrics::Metrics;
+use crate::sim::metrics::Metrics;
 use crate::sim::{Sample, Status};
 use serde::Serialize;
 use std::io::Write;

@@ -1,13 +1,15 @@
 //! Scenario files (TOML): one file describes a whole experiment. The schema is documented in
 //! `docs/scenarios.md`; every table denies unknown keys.
 
+pub mod diagnostic;
+
 use crate::control::{ChannelPoles, Controller, DesignError, EnergyBased, LinearFeedback, Weights};
 use crate::linalg::place::check_conjugates;
 use crate::linalg::riccati::check_weights;
 use crate::model::{Params, Quadrotor, State, StateMatrix, ThrustModel};
-use crate::reference::{Reference, StepSchedule, Switch};
 use crate::sim::SimConfig;
-use crate::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
+use crate::sim::reference::{Reference, StepSchedule, Switch};
+use crate::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use nalgebra::{Complex, DMatrix, Matrix4, Vector3};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;

@@ -2,7 +2,7 @@
 
 use super::Case;
 use super::claims::{Claim, Verdict};
-use crate::paper::Comparison;
+use crate::paper::printed::Comparison;
 use std::fmt::Write;
 
 /// Everything the page shows.
@@ -141,7 +141,7 @@ pub fn page(p: &PageInput<'_>) -> String {
             let _ = write!(h, "<th>{}</th>", esc(&f.controller));
         }
         h.push_str("</tr>\n");
-        type Getter = fn(&crate::metrics::Metrics) -> Option<f64>;
+        type Getter = fn(&crate::sim::metrics::Metrics) -> Option<f64>;
         let rows: [(&str, Getter); 13] = [
             ("RMS position error (m)", |m| Some(m.rms_position_error)),
             ("max position error (m)", |m| Some(m.max_position_error)),
@@ -202,11 +202,11 @@ pub fn page(p: &PageInput<'_>) -> String {
     );
     for block in ["P12", "P22"] {
         let _ = write!(h, "<h3>{block}</h3><table><tr><th></th>");
-        for c in crate::paper::COORDS {
+        for c in crate::paper::printed::COORDS {
             let _ = write!(h, "<th>{c}</th>");
         }
         h.push_str("</tr>\n");
-        for (i, row) in crate::paper::COORDS.iter().enumerate() {
+        for (i, row) in crate::paper::printed::COORDS.iter().enumerate() {
             let _ = write!(h, "<tr><th>{row}</th>");
             for c in p
                 .comparison

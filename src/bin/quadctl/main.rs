@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use quadctl::control::{ChannelPoles, Weights, design_lqr, hover_pole_placement};
 use quadctl::model::{Params, Quadrotor, ThrustModel};
-use quadctl::paper;
+use quadctl::paper::printed as paper;
 use quadctl::runner;
 use quadctl::scenario::{ControllerSpec, LoadError, Scenario};
 use std::path::{Path, PathBuf};
@@ -189,7 +189,7 @@ fn load_scenario(path: &Path) -> Result<Scenario, Failure> {
         Ok((s, _)) => Ok(s),
         Err(e @ LoadError::Io { .. }) => Err(bad_input(anyhow::Error::new(e))),
         Err(LoadError::Scenario { path, text, error }) => Err(bad_input(anyhow::Error::new(
-            Rendered(quadctl::diagnostic::render(&path, &text, &error)),
+            Rendered(quadctl::scenario::diagnostic::render(&path, &text, &error)),
         ))),
     }
 }
@@ -473,7 +473,7 @@ fn reproduce(
             "--duration {d}: must be a positive number of seconds"
         )));
     }
-    let sweep = sweep.unwrap_or_else(|| quadctl::report::DEFAULT_SWEEP.to_vec());
+    let sweep = sweep.unwrap_or_else(|| quadctl::reproduce::DEFAULT_SWEEP.to_vec());
     if let Some(k) = sweep.iter().find(|k| !(k.is_finite() && **k >= 0.0)) {
         return Err(bad_input(anyhow::anyhow!(
             "--sweep {k}: K_E values must be finite and >= 0"
@@ -481,13 +481,13 @@ fn reproduce(
     }
     check_out_dir(&out, force)?;
     let incomplete = mark_incomplete(&out)?;
-    let opts = quadctl::report::Options {
+    let opts = quadctl::reproduce::Options {
         out: out.clone(),
         duration,
         sweep,
         progress: std::io::stderr().is_terminal(),
     };
-    let outcome = quadctl::report::reproduce(&opts).map_err(|e| other(e.into()))?;
+    let outcome = quadctl::reproduce::reproduce(&opts).map_err(|e| other(e.into()))?;
     finish_incomplete(&incomplete)?;
     outln!(
         "wrote {} ({} figures, report.html, claims.json, metrics.json) in {:.2} s",

@@ -7,11 +7,16 @@
 //! stops early with a [`Status`] when the state is not finite, `|θ|` passes the singularity
 //! guard, or the model or controller fails.
 
+pub mod integrate;
+pub mod metrics;
+pub mod reference;
+pub mod wind;
+
 use crate::control::Controller;
-use crate::integrate::rk4_step;
 use crate::model::{Input, ModelError, Quadrotor, State};
-use crate::reference::Reference;
-use crate::wind::{AeroForce, WindField};
+use crate::sim::integrate::rk4_step;
+use crate::sim::reference::Reference;
+use crate::sim::wind::{AeroForce, WindField};
 use nalgebra::Vector3;
 use serde::Serialize;
 

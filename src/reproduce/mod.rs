@@ -1,0 +1,630 @@
+//! `quadctl reproduce`: both experiments of the paper with every controller they compare,
+//! a `K_E` sweep, the figures, the claims checked, and a self-contained HTML report.
+
+pub mod claims;
+pub mod html;
+
+use crate::control::design_lqr;
+use crate::output::{WriteError, to_json, write_atomic};
+use crate::paper::printed as paper;
+use crate::report::plots::{self, Content, Figure, PALETTE, Panel, Path3, REFERENCE, Series};
+use crate::runner::{self, Flight};
+use crate::scenario::{ControllerSpec, Scenario, ScenarioError};
+use crate::sim::metrics::Metrics;
+use claims::{Claim, ClaimInputs};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The shipped case 1 scenario text.
+pub const CASE1_TOML: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+/// The shipped case 2 scenario text.
+pub const CASE2_TOML: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
+
+/// The default `K_E` sweep: 0 (= LQR at level attitude) to 30, a dozen values.
+pub const DEFAULT_SWEEP: [f64; 12] = [
+    0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0,
+];
+
+/// Settings of a reproduction.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Truncate every run at this time (s), for a quick look or tests.
+    pub duration: Option<f64>,
+    /// `K_E` values of the sweep.
+    pub sweep: Vec<f64>,
+    /// Print progress to stderr.
+    pub progress: bool,
+}
+
+/// Why a reproduction failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A shipped scenario is invalid (a bug).
+    #[error("shipped scenario {name}: {error}")]
+    Scenario {
+        /// Which.
+        name: &'static str,
+        /// What.
+        error: ScenarioError,
+    },
+    /// A controller could not be designed.
+    #[error("controller design failed: {0}")]
+    Design(#[from] crate::control::DesignError),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plots::PlotError),
+    /// A file could not be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// An option is out of range.
+    #[error("{0}")]
+    Option(String),
+}
+
+/// One case: its scenario and flights.
+pub struct Case {
+    /// `case1` or `case2`.
+    pub id: &'static str,
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Flights of its controllers, in the scenario's order.
+    pub flights: Vec<Flight>,
+    /// The `K_E` sweep of the energy-based controller.
+    pub sweep: Vec<SweepPoint>,
+}
+
+/// One point of the `K_E` sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepPoint {
+    /// The energy gain.
+    pub k_e: f64,
+    /// Cost `J`.
+    pub cost_j: f64,
+    /// Peak `max(|θ|, |φ|)` (deg).
+    pub peak_angle_deg: f64,
+    /// Peak `|u − m g|` (N).
+    pub peak_thrust_deviation: f64,
+    /// Peak `|τ|` over the axes (N·m).
+    pub peak_torque: f64,
+    /// RMS position error (m).
+    pub rms_position_error: f64,
+    /// Status.
+    pub status: String,
+}
+
+/// What a reproduction produced.
+pub struct Outcome {
+    /// The two cases.
+    pub cases: Vec<Case>,
+    /// The claims table.
+    pub claims: Vec<Claim>,
+    /// Figure file stems with captions.
+    pub figures: Vec<(String, String)>,
+    /// Wall time (s).
+    pub wall_time_s: f64,
+}
+
+fn load(name: &'static str, text: &str, duration: Option<f64>) -> Result<Scenario, ReportError> {
+    let mut s = Scenario::from_toml(text).map_err(|error| ReportError::Scenario { name, error })?;
+    if let Some(d) = duration {
+        let steps = (d / s.sim.dt).round() as usize;
+        s.sim.steps = steps.min(s.sim.steps).max(1);
+    }
+    Ok(s)
+}
+
+fn progress(on: bool, msg: &str) {
+    if on {
+        eprintln!("quadctl reproduce: {msg}");
+    }
+}
+
+fn peak_torque(m: &Metrics) -> f64 {
+    m.max_abs_torque
+        .psi
+        .max(m.max_abs_torque.theta)
+        .max(m.max_abs_torque.phi)
+}
+
+/// Runs everything and writes `opts.out`.
+pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
+    if let Some(d) = opts.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(ReportError::Option(format!(
+            "--duration {d}: must be a positive number of seconds"
+        )));
+    }
+    if opts.sweep.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
+        return Err(ReportError::Option(
+            "--sweep values must be finite and >= 0".into(),
+        ));
+    }
+    let start = Instant::now();
+    let mut s1 = load("paper-case1-inspection", CASE1_TOML, opts.duration)?;
+    // Beyond the paper: LQR on the same weights flies case 1 too, to separate the effect of the
+    // energy term from that of the baseline's gains.
+    if !s1.file.controllers.iter().any(|c| c.name() == "lqr") {
+        s1.file.controllers.push(ControllerSpec::Lqr);
+    }
+    let s2 = load("paper-case2-wind-gust", CASE2_TOML, opts.duration)?;
+    progress(opts.progress, "flying both cases and the K_E sweep");
+    // One job list: every controller of both cases, and the sweep; run in parallel, results
+    // keyed by index so they do not depend on scheduling.
+    let mut jobs: Vec<(usize, ControllerSpec)> = Vec::new();
+    for (ci, s) in [&s1, &s2].iter().enumerate() {
+        for c in &s.file.controllers {
+            jobs.push((ci, c.clone()));
+        }
+    }
+    let n_main = jobs.len();
+    for ci in 0..2 {
+        for &k_e in &opts.sweep {
+            jobs.push((ci, ControllerSpec::Energy { k_e }));
+        }
+    }
+    let scenarios = [&s1, &s2];
+    let flights: Vec<Flight> = jobs
+        .par_iter()
+        .map(|(ci, spec)| runner::fly(scenarios[*ci], 0, spec))
+        .collect::<Result<_, _>>()?;
+    let mut cases = Vec::new();
+    for (ci, (id, s)) in [("case1", s1), ("case2", s2)].into_iter().enumerate() {
+        let main: Vec<Flight> = jobs[..n_main]
+            .iter()
+            .zip(&flights[..n_main])
+            .filter(|(j, _)| j.0 == ci)
+            .map(|(_, f)| f.clone())
+            .collect();
+        let sweep = jobs[n_main..]
+            .iter()
+            .zip(&flights[n_main..])
+            .filter(|(j, _)| j.0 == ci)
+            .map(|(j, f)| SweepPoint {
+                k_e: match j.1 {
+                    ControllerSpec::Energy { k_e } => k_e,
+                    _ => f64::NAN,
+                },
+                cost_j: f.metrics.cost_j,
+                peak_angle_deg: f
+                    .metrics
+                    .max_abs_angle_deg
+                    .theta
+                    .max(f.metrics.max_abs_angle_deg.phi),
+                peak_thrust_deviation: f.metrics.max_abs_thrust_deviation,
+                peak_torque: peak_torque(&f.metrics),
+                rms_position_error: f.metrics.rms_position_error,
+                status: f.result.status.describe(),
+            })
+            .collect();
+        cases.push(Case {
+            id,
+            scenario: s,
+            flights: main,
+            sweep,
+        });
+    }
+    progress(opts.progress, "writing trajectories");
+    cases.par_iter().try_for_each(|c| {
+        c.flights
+            .par_iter()
+            .try_for_each(|f| runner::write_flight(&opts.out.join(c.id), &c.scenario, f))
+    })?;
+
+    // The P comparison on the case 1 design.
+    let design = design_lqr(&cases[0].scenario.model, &cases[0].scenario.weights)?;
+    let comparison = paper::compare_p(&design.p);
+    let claims = claims::evaluate(&claim_inputs(&cases, &comparison));
+
+    progress(opts.progress, "drawing figures");
+    let figs = figures(&cases);
+    let svgs: Vec<String> = figs
+        .par_iter()
+        .map(|(f, _)| plots::render(f, &opts.out))
+        .collect::<Result<_, _>>()?;
+
+    progress(opts.progress, "writing the report");
+    let metrics = serde_json::json!({
+        "quadctl_version": env!("CARGO_PKG_VERSION"),
+        "cases": cases.iter().map(|c| serde_json::json!({
+            "id": c.id,
+            "scenario": c.scenario.name(),
+            "scenario_hash": c.scenario.hash,
+            "duration_s": c.scenario.duration(),
+            "controllers": c.flights.iter().map(|f| serde_json::json!({
+                "controller": f.controller,
+                "status": f.result.status,
+                "metrics": f.metrics,
+            })).collect::<Vec<_>>(),
+            "k_e_sweep": c.sweep,
+        })).collect::<Vec<_>>(),
+        "riccati_residual_case1": design.residual,
+        "p_comparison": comparison,
+    });
+    write_atomic(&opts.out.join("metrics.json"), to_json(&metrics).as_bytes())?;
+    write_atomic(&opts.out.join("claims.json"), to_json(&claims).as_bytes())?;
+    let captions: Vec<(String, String)> = figs
+        .iter()
+        .map(|(f, c)| (f.name.clone(), c.clone()))
+        .collect();
+    let page = html::page(&html::PageInput {
+        cases: &cases,
+        claims: &claims,
+        comparison: &comparison,
+        residual: design.residual,
+        figures: &captions
+            .iter()
+            .zip(&svgs)
+            .map(|((n, c), s)| (n.as_str(), c.as_str(), s.as_str()))
+            .collect::<Vec<_>>(),
+        truncated: opts.duration,
+    });
+    write_atomic(&opts.out.join("report.html"), page.as_bytes())?;
+    write_atomic(
+        &opts.out.join("summary.md"),
+        html::summary_paragraph(&claims, &cases).as_bytes(),
+    )?;
+    Ok(Outcome {
+        cases,
+        claims,
+        figures: captions,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
+    c.flights.iter().find(|f| f.controller == name)
+}
+
+fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
+    let nan = Metrics {
+        rms_position_error: f64::NAN,
+        ..Metrics::default()
+    };
+    let get = |c: usize, n: &str| flight(&cases[c], n).map_or(nan.clone(), |f| f.metrics.clone());
+    let (e1, p1, e2, l2) = (
+        get(0, "energy"),
+        get(0, "pole-placement"),
+        get(1, "energy"),
+        get(1, "lqr"),
+    );
+    let ang = |m: &Metrics| {
+        [
+            m.max_abs_angle_deg.theta,
+            m.max_abs_angle_deg.phi,
+            m.max_abs_angle_deg.psi,
+        ]
+    };
+    ClaimInputs {
+        c1_energy_thrust: e1.max_abs_thrust_deviation,
+        c1_energy_torque: peak_torque(&e1),
+        c1_pp_thrust: p1.max_abs_thrust_deviation,
+        c1_pp_torque: peak_torque(&p1),
+        c1_energy_angles: ang(&e1),
+        c1_pp_angles: ang(&p1),
+        c1_energy_rms: e1.rms_position_error,
+        c1_pp_rms: p1.rms_position_error,
+        c2_energy_before: e2.max_position_deviation_before_gust.unwrap_or(f64::NAN),
+        c2_lqr_before: l2.max_position_deviation_before_gust.unwrap_or(f64::NAN),
+        c2_energy_during: e2.max_position_deviation_during_gust.unwrap_or(f64::NAN),
+        c2_lqr_during: l2.max_position_deviation_during_gust.unwrap_or(f64::NAN),
+        p_entries_agreeing: cmp.iter().filter(|c| c.agrees).count(),
+        p_entries_total: cmp.len(),
+    }
+}
+
+fn series(label: &str, color: usize, dashed: bool, points: Vec<(f64, f64)>) -> Series {
+    Series {
+        label: label.to_string(),
+        color: PALETTE[color % PALETTE.len()],
+        dashed,
+        markers: false,
+        points,
+    }
+}
+
+fn attitude_panel(f: &Flight, title: &str) -> Panel {
+    let col = |i: usize| {
+        f.result
+            .samples
+            .iter()
+            .map(|s| (s.t, s.x[i].to_degrees()))
+            .collect::<Vec<_>>()
+    };
+    Panel {
+        title: title.to_string(),
+        x_label: "time (s)".into(),
+        y_label: "angle (deg)".into(),
+        series: vec![
+            series("psi (yaw)", 0, false, col(3)),
+            series("theta (pitch)", 1, false, col(4)),
+            series("phi (roll)", 2, false, col(5)),
+        ],
+    }
+}
+
+fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
+    let s = &f.result.samples;
+    vec![
+        Panel {
+            title: "thrust deviation".into(),
+            x_label: "time (s)".into(),
+            y_label: "u - m g (N)".into(),
+            series: vec![series(
+                "u - m g",
+                0,
+                false,
+                s.iter().map(|r| (r.t, r.u[0] - hover)).collect(),
+            )],
+        },
+        Panel {
+            title: "generalized torques".into(),
+            x_label: "time (s)".into(),
+            y_label: "torque (N m)".into(),
+            series: (1..4)
+                .map(|i| {
+                    let name = ["", "tau_psi", "tau_theta", "tau_phi"][i];
+                    series(
+                        name,
+                        i - 1,
+                        false,
+                        s.iter().map(|r| (r.t, r.u[i])).collect(),
+                    )
+                })
+                .collect(),
+        },
+    ]
+}
+
+fn path3(label: &str, color: usize, dashed: bool, f: &Flight, reference: bool) -> Path3 {
+    let pts = f
+        .result
+        .samples
+        .iter()
+        .map(|s| {
+            if reference {
+                (s.x_ref[0], s.x_ref[1], s.x_ref[2])
+            } else {
+                (s.x[0], s.x[1], s.x[2])
+            }
+        })
+        .collect();
+    Path3 {
+        label: label.to_string(),
+        color: if reference { REFERENCE } else { PALETTE[color] },
+        dashed,
+        points: pts,
+    }
+}
+
+fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
+    let model = &c.scenario.model;
+    let mg = model.params.mass * model.params.g;
+    let eps: Vec<(f64, f64)> = f
+        .result
+        .samples
+        .iter()
+        .map(|s| {
+            let q = crate::model::q_of(&s.x);
+            let e2 = crate::model::qd_of(&s.x) - crate::model::qd_of(&s.x_ref);
+            (
+                s.t,
+                0.5 * e2.dot(&(model.mass_matrix(&q) * e2)) + mg * (s.x[2] - s.x_ref[2]),
+            )
+        })
+        .collect();
+    let v: Vec<(f64, f64)> = f
+        .result
+        .samples
+        .iter()
+        .filter_map(|s| s.lyapunov.map(|v| (s.t, v)))
+        .collect();
+    vec![
+        Panel {
+            title: "energy error".into(),
+            x_label: "time (s)".into(),
+            y_label: "energy error (J)".into(),
+            series: vec![series("energy error", 0, false, eps)],
+        },
+        Panel {
+            title: "Lyapunov function".into(),
+            x_label: "time (s)".into(),
+            y_label: "V".into(),
+            series: vec![series("V", 1, false, v)],
+        },
+    ]
+}
+
+fn position_error_panel(c: &Case) -> Panel {
+    Panel {
+        title: String::new(),
+        x_label: "time (s)".into(),
+        y_label: "|p - p_ref| (m)".into(),
+        series: c
+            .flights
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let pts = f
+                    .result
+                    .samples
+                    .iter()
+                    .map(|s| {
+                        (
+                            s.t,
+                            (s.x.fixed_rows::<3>(0) - s.x_ref.fixed_rows::<3>(0)).norm(),
+                        )
+                    })
+                    .collect();
+                series(&f.controller, i, i > 0, pts)
+            })
+            .collect(),
+    }
+}
+
+fn sweep_panels(c: &Case) -> Vec<Panel> {
+    let pts =
+        |g: &dyn Fn(&SweepPoint) -> f64| c.sweep.iter().map(|p| (p.k_e, g(p))).collect::<Vec<_>>();
+    let lqr = |g: &dyn Fn(&SweepPoint) -> f64| {
+        let mut s = series(
+            "LQR (K_E = 0)",
+            1,
+            false,
+            c.sweep
+                .iter()
+                .filter(|p| p.k_e == 0.0)
+                .map(|p| (p.k_e, g(p)))
+                .collect(),
+        );
+        s.markers = true;
+        s
+    };
+    let mk = |label: &str, color: usize, g: &dyn Fn(&SweepPoint) -> f64| {
+        let mut s = series(label, color, false, pts(g));
+        s.markers = true;
+        s
+    };
+    vec![
+        Panel {
+            title: "cost".into(),
+            x_label: "K_E".into(),
+            y_label: "J".into(),
+            series: vec![mk("energy-based", 0, &|p| p.cost_j), lqr(&|p| p.cost_j)],
+        },
+        Panel {
+            title: "peak angle".into(),
+            x_label: "K_E".into(),
+            y_label: "max |theta|, |phi| (deg)".into(),
+            series: vec![
+                mk("energy-based", 0, &|p| p.peak_angle_deg),
+                lqr(&|p| p.peak_angle_deg),
+            ],
+        },
+        Panel {
+            title: "peak inputs".into(),
+            x_label: "K_E".into(),
+            y_label: "peak input (N, N m)".into(),
+            series: vec![
+                mk("max |u - m g| (N)", 0, &|p| p.peak_thrust_deviation),
+                mk("max |tau| (N m)", 2, &|p| p.peak_torque),
+                lqr(&|p| p.peak_thrust_deviation),
+            ],
+        },
+    ]
+}
+
+fn fig(name: &str, title: &str, content: Content) -> Figure {
+    Figure {
+        name: name.to_string(),
+        title: title.to_string(),
+        content,
+    }
+}
+
+/// The figures with their captions.
+pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
+    let mut out = Vec::new();
+    let (c1, c2) = (&cases[0], &cases[1]);
+    let hover1 = c1.scenario.model.params.hover_thrust();
+    if let Some(e) = flight(c1, "energy") {
+        out.push((
+            fig("fig02_position_3d_energy", "Case 1: position, energy-based controller", Content::Position3d(vec![path3("energy-based", 0, false, e, false), path3("reference", 0, true, e, true)])),
+            "Regenerates paper Fig. 2: 3D position of the building inspection with the energy-based controller (17); the reference is dashed.".to_string(),
+        ));
+        out.push((
+            fig(
+                "fig03_attitude_energy",
+                "Case 1: attitude, energy-based controller",
+                Content::Panels(vec![attitude_panel(e, "")]),
+            ),
+            "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller."
+                .to_string(),
+        ));
+        out.push((
+            fig("fig04_inputs_energy", "Case 1: inputs, energy-based controller", Content::Panels(inputs_panels(e, hover1))),
+            "Regenerates paper Fig. 4: thrust deviation u - m g (N) and the generalized torques (N m) with the energy-based controller.".to_string(),
+        ));
+    }
+    if let Some(p) = flight(c1, "pole-placement") {
+        out.push((
+            fig("fig05_position_3d_pole_placement", "Case 1: position, pole-placement feedback", Content::Position3d(vec![path3("pole placement", 1, false, p, false), path3("reference", 0, true, p, true)])),
+            "Regenerates paper Fig. 5: 3D position with the linear state feedback (pole placement, Ackermann's formula per channel); the reference is dashed.".to_string(),
+        ));
+        out.push((
+            fig(
+                "fig06_attitude_pole_placement",
+                "Case 1: attitude, pole-placement feedback",
+                Content::Panels(vec![attitude_panel(p, "")]),
+            ),
+            "Regenerates paper Fig. 6: attitude (deg) with the linear state feedback.".to_string(),
+        ));
+        out.push((
+            fig("fig07_inputs_pole_placement", "Case 1: inputs, pole-placement feedback", Content::Panels(inputs_panels(p, hover1))),
+            "Regenerates paper Fig. 7: thrust deviation and torques with the linear state feedback.".to_string(),
+        ));
+    }
+    if let Some(e) = c2.flights.first() {
+        let w = |i: usize| {
+            e.result
+                .samples
+                .iter()
+                .map(|s| (s.t, s.wind[i]))
+                .collect::<Vec<_>>()
+        };
+        out.push((
+            fig("fig08_wind", "Case 2: wind", Content::Panels(vec![Panel {
+                title: String::new(),
+                x_label: "time (s)".into(),
+                y_label: "wind speed (m/s)".into(),
+                series: vec![series("wind y (lateral)", 0, false, w(1)), series("wind x", 1, true, w(0))],
+            }])),
+            "Regenerates paper Fig. 8: the lateral wind gust (1-cosine rise and fall; the shape is SPEC's reconstruction).".to_string(),
+        ));
+    }
+    if let (Some(e), Some(l)) = (flight(c2, "energy"), flight(c2, "lqr")) {
+        out.push((
+            fig("fig09_position_3d_case2", "Case 2: position in the gust, energy-based (solid) and LQR (dashed)", Content::Position3d(vec![path3("energy-based", 0, false, e, false), path3("LQR", 1, true, l, false)])),
+            "Regenerates paper Fig. 9: 3D position in the lateral gust, energy-based solid and LQR dashed; the set-point is (20, 20, 20) m.".to_string(),
+        ));
+        out.push((
+            fig(
+                "fig10_attitude_energy_case2",
+                "Case 2: attitude, energy-based controller",
+                Content::Panels(vec![attitude_panel(e, "")]),
+            ),
+            "Regenerates paper Fig. 10: attitude in the gust with the energy-based controller."
+                .to_string(),
+        ));
+        out.push((
+            fig(
+                "fig11_attitude_lqr_case2",
+                "Case 2: attitude, LQR",
+                Content::Panels(vec![attitude_panel(l, "")]),
+            ),
+            "Regenerates paper Fig. 11: attitude in the gust with LQR.".to_string(),
+        ));
+    }
+    for (c, label) in [(c1, "Case 1"), (c2, "Case 2")] {
+        if let Some(e) = flight(c, "energy") {
+            out.push((
+                fig(&format!("ext_energy_lyapunov_{}", c.id), &format!("{label}: energy error and Lyapunov function, energy-based controller"), Content::Panels(energy_lyapunov(c, e))),
+                format!("Beyond the paper ({label}): the energy error of eq. (12) and the Lyapunov candidate V of eq. (10) along the energy-based run."),
+            ));
+        }
+        out.push((
+            fig(&format!("ext_position_error_{}", c.id), &format!("{label}: position error"), Content::Panels(vec![position_error_panel(c)])),
+            format!("Beyond the paper ({label}): Euclidean position error against time for both controllers."),
+        ));
+        if !c.sweep.is_empty() {
+            out.push((
+                fig(&format!("ext_ke_sweep_{}", c.id), &format!("{label}: K_E sweep of the energy-based controller"), Content::Panels(sweep_panels(c))),
+                format!("Beyond the paper ({label}): cost J, peak angle and peak inputs against K_E; K_E = 0 is LQR at level attitude (marked)."),
+            ));
+        }
+    }
+    out
+}

@@ -1,0 +1,107 @@
+//! Field checks shared by every parameter type. A parameter type's `validate` names keys
+//! relative to its own table (`peak`); the scenario layer prefixes the table (`wind.peak`)
+//! with [`Invalid::within`], so each rule is written once, next to the type it constrains.
+
+use nalgebra::Vector3;
+use thiserror::Error;
+
+/// A value outside what its key allows.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("`{key}` = {found}: {allowed}")]
+pub struct Invalid {
+    /// Key path, relative to the table being validated (`peak`, `rotor_positions[2][0]`).
+    pub key: String,
+    /// What was found, as text.
+    pub found: String,
+    /// What is allowed.
+    pub allowed: String,
+}
+
+impl Invalid {
+    /// An error for `key`.
+    pub fn new(
+        key: impl Into<String>,
+        found: impl std::fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Invalid {
+        Invalid {
+            key: key.into(),
+            found: found.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+
+    /// The same error with `table` put in front of its key (`wind` + `peak` = `wind.peak`).
+    pub fn within(mut self, table: &str) -> Invalid {
+        if !table.is_empty() {
+            self.key = if self.key.is_empty() {
+                table.to_string()
+            } else if self.key.starts_with('[') {
+                format!("{table}{}", self.key)
+            } else {
+                format!("{table}.{}", self.key)
+            };
+        }
+        self
+    }
+}
+
+/// `v` if finite.
+pub fn finite(key: &str, v: f64) -> Result<f64, Invalid> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Invalid::new(key, v, "a finite number"))
+    }
+}
+
+/// `v` if finite and `> 0`.
+pub fn positive(key: &str, v: f64) -> Result<f64, Invalid> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Invalid::new(key, v, "a positive finite number"))
+    }
+}
+
+/// `v` if finite and `>= 0`.
+pub fn non_negative(key: &str, v: f64) -> Result<f64, Invalid> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(Invalid::new(key, v, "a finite number >= 0"))
+    }
+}
+
+/// A 3-vector whose entries are all finite.
+pub fn finite3(key: &str, v: &[f64; 3]) -> Result<Vector3<f64>, Invalid> {
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{key}[{i}]"), *x)?;
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn within_prefixes_keys_and_indices() {
+        assert_eq!(Invalid::new("peak", 1, "x").within("wind").key, "wind.peak");
+        assert_eq!(
+            Invalid::new("[2].k_e", 1, "x").within("controllers").key,
+            "controllers[2].k_e"
+        );
+        assert_eq!(Invalid::new("", 1, "x").within("wind").key, "wind");
+    }
+
+    #[test]
+    fn nan_fails_every_check() {
+        assert!(finite("a", f64::NAN).is_err());
+        assert!(positive("a", f64::NAN).is_err());
+        assert!(non_negative("a", f64::NAN).is_err());
+        assert!(positive("a", 0.0).is_err());
+        assert!(non_negative("a", -1e-300).is_err());
+        assert!(non_negative("a", 0.0).is_ok());
+    }
+}
