@@ -6,7 +6,7 @@ use quadctl::bench::{bench_state, bench_wind, paper_controllers};
 use quadctl::control::{Weights, design_lqr};
 use quadctl::scenario::Scenario;
 use quadctl::sim::wind::{Aero, Wind};
-use quadctl::sim::{Plant, closed_loop_step, simulate};
+use quadctl::sim::{Plant, closed_loop_step};
 use std::hint::black_box;
 
 fn steps(c: &mut Criterion) {
@@ -49,26 +49,16 @@ fn case1(c: &mut Criterion) {
     let Ok(s) = Scenario::from_toml(quadctl::reproduce::CASE1_TOML) else {
         return;
     };
-    let Ok(mut ctrls) = s.controllers(Some("energy")) else {
+    let Some(design) = s.select(Some("energy")).first().map(|d| (*d).clone()) else {
         return;
-    };
-    let Some(ctrl) = ctrls.pop() else { return };
-    let plant = Plant {
-        model: &s.model,
-        wind: &Wind::None,
-        aero: &s.aero,
     };
     let mut g = c.benchmark_group("case-1 run");
     g.sample_size(20);
     g.bench_function("25,000 steps, log in memory", |b| {
-        b.iter(|| simulate(&plant, ctrl.as_ref(), &s.reference, &s.x0, &s.sim))
+        b.iter(|| quadctl::runner::fly(&s, &design))
     });
     g.bench_function("25,000 steps and CSV text", |b| {
-        b.iter(|| {
-            quadctl::output::trajectory_csv(
-                &simulate(&plant, ctrl.as_ref(), &s.reference, &s.x0, &s.sim).samples,
-            )
-        })
+        b.iter(|| quadctl::output::trajectory_csv(&quadctl::runner::fly(&s, &design).samples))
     });
     g.finish();
 }

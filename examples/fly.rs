@@ -3,7 +3,7 @@
 
 use quadctl::control::{Controller, EnergyBased, LinearFeedback, Weights};
 use quadctl::model::{Params, Quadrotor, State, ThrustModel};
-use quadctl::sim::metrics;
+use quadctl::sim::metrics::Accumulator;
 use quadctl::sim::reference::Reference;
 use quadctl::sim::wind::{Aero, Gust, Wind};
 use quadctl::sim::{Plant, SimConfig, simulate};
@@ -46,17 +46,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         singularity_guard: 85f64.to_radians(),
     };
     for c in &controllers {
-        let run = simulate(&plant, c.as_ref(), &reference, &State::zeros(), &cfg);
-        let m = metrics::compute(
-            &run.samples,
-            &weights,
-            &model.hover_input(),
-            Some((10.0, 20.0, 80.0)),
-        );
+        // Metrics are accumulated at every step; the gust window is (settle, start, end).
+        let acc = Accumulator::new(&weights, &model.hover_input(), Some((10.0, 20.0, 80.0)));
+        let run = simulate(&plant, c.as_ref(), &reference, &State::zeros(), &cfg, acc);
+        let m = &run.outcome.metrics;
         println!(
             "{:<8} {:<40} rms error {:.3} m, max deviation in the gust {:.3} m, J {:.1}",
-            c.name(),
-            run.status.describe(),
+            c.kind().name(),
+            run.outcome.status.describe(),
             m.rms_position_error,
             m.max_position_deviation_during_gust.unwrap_or(f64::NAN),
             m.cost_j

@@ -127,17 +127,26 @@ pub struct BenchReport {
 /// Times the `K_E` sweep of `reproduce` (both cases, the default values) on a pool of
 /// `threads` threads (ms, best of 3).
 pub fn time_sweep(threads: usize) -> f64 {
-    use crate::scenario::ControllerSpec;
+    use crate::control::{ControllerConfig, KeMode};
     use rayon::prelude::*;
     let scenarios: Vec<Scenario> = [crate::reproduce::CASE1_TOML, crate::reproduce::CASE2_TOML]
         .iter()
         .filter_map(|t| Scenario::from_toml(t).ok())
         .collect();
-    let jobs: Vec<(usize, ControllerSpec)> = (0..scenarios.len())
-        .flat_map(|i| {
+    let jobs: Vec<(usize, crate::control::Design)> = scenarios
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| {
             crate::reproduce::DEFAULT_SWEEP
                 .iter()
-                .map(move |&k_e| (i, ControllerSpec::Energy { k_e }))
+                .filter_map(move |&k_e| {
+                    let c = ControllerConfig::Energy {
+                        label: None,
+                        k_e,
+                        k_e_mode: KeMode::Plain,
+                    };
+                    c.design(s.model(), s.weights()).ok().map(|d| (i, d))
+                })
         })
         .collect();
     let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
@@ -147,7 +156,7 @@ pub fn time_sweep(threads: usize) -> f64 {
         pool.install(|| {
             let v: Vec<_> = jobs
                 .par_iter()
-                .map(|(i, spec)| crate::runner::fly(&scenarios[*i], 0, spec).ok())
+                .map(|(i, d)| crate::runner::fly(&scenarios[*i], d))
                 .collect();
             black_box(v);
         })
@@ -208,15 +217,27 @@ pub fn run() -> BenchReport {
     let (case1_run_ms, case1_run_with_csv_ms) =
         match Scenario::from_toml(crate::reproduce::CASE1_TOML) {
             Ok(s) => {
-                let c = s.controllers(Some("energy")).ok().and_then(|mut v| v.pop());
+                let c = s
+                    .select(Some("energy"))
+                    .first()
+                    .map(|d| d.controller.clone());
                 match c {
                     Some(c) => {
                         let plant = Plant {
-                            model: &s.model,
+                            model: s.model(),
                             wind: &Wind::None,
-                            aero: &s.aero,
+                            aero: s.aero(),
                         };
-                        let run = || simulate(&plant, c.as_ref(), &s.reference, &s.x0, &s.sim);
+                        let run = || {
+                            simulate(
+                                &plant,
+                                c.as_ref(),
+                                s.reference(),
+                                s.x0(),
+                                s.sim(),
+                                crate::runner::accumulator(&s),
+                            )
+                        };
                         let a = best_of(5, || {
                             black_box(run());
                         });

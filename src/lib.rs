@@ -27,6 +27,10 @@
 //! assert!(du.amax() < 1e-12);
 //! ```
 #![warn(missing_docs)]
+// Checks are written so that NaN fails them (`!(x > 0.0)` rejects NaN, `x <= 0.0` would not).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Errors carry the file text and key paths for their diagnostics; they are on the cold path.
+#![allow(clippy::result_large_err)]
 
 pub mod bench;
 pub mod control;

@@ -1,133 +1,131 @@
-//! Flying a scenario's controllers and writing their results.
+//! Flying a scenario's designed controllers and writing their results.
 
-use crate::control::DesignError;
-use crate::output::{Summary, Timing, WriteError, to_json, trajectory_csv, write_atomic};
-use crate::scenario::{ControllerSpec, Scenario};
-use crate::sim::metrics::{self, Metrics};
-use crate::sim::{Plant, RunResult, simulate};
-use std::path::Path;
+use crate::control::Design;
+use crate::output::{
+    ControllerSettings, CsvSink, OutputDir, OutputError, Summary, Timing, metrics_json, to_json,
+};
+use crate::scenario::Scenario;
+use crate::sim::metrics::Accumulator;
+use crate::sim::{Outcome, Plant, Sample, SampleSink, log_len, simulate_into};
 use std::time::Instant;
 
 /// One controller's flight of a scenario.
 #[derive(Debug, Clone)]
 pub struct Flight {
-    /// Controller name.
-    pub controller: String,
-    /// The run.
-    pub result: RunResult,
-    /// Its metrics.
-    pub metrics: Metrics,
+    /// The controller's label.
+    pub label: String,
+    /// How it ended, with its metrics.
+    pub outcome: Outcome,
+    /// The logged samples when the flight was kept in memory (empty when streamed to a file).
+    pub samples: Vec<Sample>,
     /// Wall time of the simulation (s).
     pub wall_time_s: f64,
 }
 
-/// Flies one controller spec of the scenario.
-pub fn fly(
-    scenario: &Scenario,
-    index: usize,
-    spec: &ControllerSpec,
-) -> Result<Flight, DesignError> {
-    let controller = scenario.build_controller(index, spec)?;
-    let wind = scenario.wind();
-    let plant = Plant {
-        model: &scenario.model,
-        wind: &wind,
-        aero: &scenario.aero,
-    };
-    let start = Instant::now();
-    let result = simulate(
-        &plant,
-        controller.as_ref(),
-        &scenario.reference,
-        &scenario.x0,
-        &scenario.sim,
-    );
-    let wall_time_s = start.elapsed().as_secs_f64();
-    let metrics = metrics::compute(
-        &result.samples,
-        &scenario.weights,
-        &scenario.model.hover_input(),
+/// The metrics accumulator of a scenario.
+pub fn accumulator(scenario: &Scenario) -> Accumulator {
+    Accumulator::new(
+        scenario.weights(),
+        &scenario.model().hover_input(),
         scenario.gust_window(),
-    );
-    Ok(Flight {
-        controller: controller.name().to_string(),
-        result,
-        metrics,
-        wall_time_s,
-    })
+    )
 }
 
-/// Flies the scenario's controllers (all, or only the one named), in parallel.
-pub fn fly_all(scenario: &Scenario, only: Option<&str>) -> Result<Vec<Flight>, DesignError> {
+/// Flies one design of the scenario into `sink`.
+pub fn fly_into<S: SampleSink>(
+    scenario: &Scenario,
+    design: &Design,
+    sink: &mut S,
+) -> Result<(Outcome, f64), S::Error> {
+    let plant = Plant {
+        model: scenario.model(),
+        wind: scenario.wind(),
+        aero: scenario.aero(),
+    };
+    let start = Instant::now();
+    let outcome = simulate_into(
+        &plant,
+        design.controller.as_ref(),
+        scenario.reference(),
+        scenario.x0(),
+        scenario.sim(),
+        accumulator(scenario),
+        sink,
+    )?;
+    Ok((outcome, start.elapsed().as_secs_f64()))
+}
+
+/// Flies one design, keeping every logged sample in memory.
+pub fn fly(scenario: &Scenario, design: &Design) -> Flight {
+    let mut samples = Vec::with_capacity(log_len(scenario.sim()));
+    let (outcome, wall_time_s) = match fly_into(scenario, design, &mut samples) {
+        Ok(r) => r,
+        Err(never) => match never {},
+    };
+    Flight {
+        label: design.label.clone(),
+        outcome,
+        samples,
+        wall_time_s,
+    }
+}
+
+/// Flies the designs `only` selects (by label or kind; all for `None`) in parallel, in memory.
+pub fn fly_all(scenario: &Scenario, only: Option<&str>) -> Vec<Flight> {
     use rayon::prelude::*;
-    let specs: Vec<(usize, &ControllerSpec)> = scenario
-        .file
-        .controllers
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| only.is_none_or(|n| n == c.name()))
-        .collect();
-    specs
+    scenario
+        .select(only)
         .par_iter()
-        .map(|(i, c)| fly(scenario, *i, c))
+        .map(|d| fly(scenario, d))
         .collect()
 }
 
 /// The summary of a flight.
-pub fn summary(scenario: &Scenario, spec: Option<&ControllerSpec>, f: &Flight) -> Summary {
-    let settings = match spec {
-        Some(ControllerSpec::Energy { k_e }) => serde_json::json!({ "k_e": k_e }),
-        Some(ControllerSpec::PolePlacement {
-            poles,
-            allow_unstable,
-        }) => {
-            let p = crate::scenario::poles_of("", poles, *allow_unstable).unwrap_or_default();
-            let fmt =
-                |v: &[nalgebra::Complex<f64>]| v.iter().map(|c| [c.re, c.im]).collect::<Vec<_>>();
-            serde_json::json!({ "poles": { "z": fmt(&p.z), "psi": fmt(&p.psi), "x": fmt(&p.x), "y": fmt(&p.y) } })
-        }
-        _ => serde_json::json!({}),
+pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
+    let (metrics, undefined_metrics) = metrics_json(&f.outcome.metrics);
+    let bound = design.controller.damping_bound();
+    let k_e_effective = design.controller.energy_gain();
+    let warnings = match bound {
+        Some(_) => scenario.damping_warning().into_iter().collect(),
+        None => Vec::new(),
     };
     Summary {
         scenario: scenario.name().to_string(),
-        scenario_hash: scenario.hash.clone(),
-        seed: scenario.seed,
+        scenario_hash: scenario.hash().to_string(),
+        seed: scenario.seed(),
         quadctl_version: env!("CARGO_PKG_VERSION").to_string(),
-        controller: f.controller.clone(),
-        controller_settings: settings,
-        thrust_model: scenario.model.thrust_model.name().to_string(),
-        status: f.result.status,
-        status_message: f.result.status.describe(),
-        end_time: f.result.end_time,
-        final_state: f.result.final_state.iter().copied().collect(),
-        dt: scenario.sim.dt,
-        rows: f.result.samples.len(),
-        metrics: f.metrics.clone(),
+        controller: f.label.clone(),
+        kind: design.config.kind(),
+        controller_settings: ControllerSettings::of(&design.config, k_e_effective),
+        thrust_model: scenario.model().thrust_model.name().to_string(),
+        status: f.outcome.status,
+        status_message: f.outcome.status.describe(),
+        end_time: f.outcome.end_time,
+        final_state: f.outcome.final_state.iter().copied().collect(),
+        dt: scenario.sim().dt,
+        rows: f.outcome.rows,
+        metrics,
+        undefined_metrics,
+        energy_damping_bound_m: bound.filter(|b| b.is_finite()),
+        warnings,
         timing_file: "timing.json".to_string(),
     }
 }
 
-/// Writes `DIR/<controller>/trajectory.csv`, `summary.json` and `timing.json`.
-pub fn write_flight(dir: &Path, scenario: &Scenario, f: &Flight) -> Result<(), WriteError> {
-    let spec = scenario
-        .file
-        .controllers
-        .iter()
-        .find(|c| c.name() == f.controller);
-    let sub = dir.join(&f.controller);
-    write_atomic(
-        &sub.join("trajectory.csv"),
-        trajectory_csv(&f.result.samples).as_bytes(),
+/// Writes `LABEL/summary.json` and `LABEL/timing.json` of a flight.
+pub fn write_summary(
+    dir: &OutputDir,
+    base: &str,
+    scenario: &Scenario,
+    design: &Design,
+    f: &Flight,
+) -> Result<(), OutputError> {
+    let label = format!("{base}{}", f.label);
+    dir.write(
+        &format!("{label}/summary.json"),
+        to_json(&summary(scenario, design, f)).as_bytes(),
     )?;
-    write_atomic(
-        &sub.join("summary.json"),
-        to_json(&summary(scenario, spec, f)).as_bytes(),
-    )?;
-    let steps = f
-        .result
-        .samples
-        .last()
-        .map_or(0, |s| (s.t / scenario.sim.dt).round() as usize);
+    let steps = (f.outcome.end_time / scenario.sim().dt).round() as usize;
     let timing = Timing {
         wall_time_s: f.wall_time_s,
         steps,
@@ -137,6 +135,75 @@ pub fn write_flight(dir: &Path, scenario: &Scenario, f: &Flight) -> Result<(), W
             0.0
         },
     };
-    write_atomic(&sub.join("timing.json"), to_json(&timing).as_bytes())?;
-    Ok(())
+    dir.write(&format!("{label}/timing.json"), to_json(&timing).as_bytes())
+}
+
+/// Writes a flight held in memory: `LABEL/trajectory.csv`, `summary.json`, `timing.json`.
+pub fn write_flight(
+    dir: &OutputDir,
+    scenario: &Scenario,
+    design: &Design,
+    f: &Flight,
+) -> Result<(), OutputError> {
+    write_flight_in(dir, "", scenario, design, f)
+}
+
+/// [`write_flight`] under the subfolder `base` of `dir` (`""` for the folder itself).
+pub fn write_flight_in(
+    dir: &OutputDir,
+    base: &str,
+    scenario: &Scenario,
+    design: &Design,
+    f: &Flight,
+) -> Result<(), OutputError> {
+    let base = if base.is_empty() {
+        String::new()
+    } else {
+        format!("{base}/")
+    };
+    let mut file = dir.create(&format!("{base}{}/trajectory.csv", f.label))?;
+    let path = file.writer().target().display().to_string();
+    let ioe = |e: std::io::Error| OutputError::Io {
+        path: path.clone(),
+        reason: e.to_string(),
+    };
+    let mut sink = CsvSink::new(std::io::Write::by_ref(file.writer())).map_err(ioe)?;
+    for s in &f.samples {
+        sink.push(s).map_err(ioe)?;
+    }
+    drop(sink);
+    file.commit()?;
+    write_summary(dir, &base, scenario, design, f)
+}
+
+/// Flies one design straight into `LABEL/trajectory.csv` (streamed: memory does not grow with
+/// the run), then writes its summary and timing.
+pub fn fly_to_dir(
+    dir: &OutputDir,
+    scenario: &Scenario,
+    design: &Design,
+) -> Result<Flight, OutputError> {
+    let mut file = dir.create(&format!("{}/trajectory.csv", design.label))?;
+    let path = file.writer().target().display().to_string();
+    let ioe = |e: std::io::Error| OutputError::Io {
+        path: path.clone(),
+        reason: e.to_string(),
+    };
+    let mut sink = CsvSink::new(std::io::Write::by_ref(file.writer())).map_err(ioe)?;
+    let (outcome, wall_time_s) = fly_into(scenario, design, &mut sink).map_err(ioe)?;
+    drop(sink);
+    file.commit()?;
+    let f = Flight {
+        label: design.label.clone(),
+        outcome,
+        samples: Vec::new(),
+        wall_time_s,
+    };
+    write_summary(dir, "", scenario, design, &f)?;
+    Ok(f)
+}
+
+/// An upper bound of the bytes a run of `scenario` writes per controller.
+pub fn bytes_per_flight(scenario: &Scenario) -> u64 {
+    log_len(scenario.sim()) as u64 * crate::output::CSV_ROW_BYTES + 64 * 1024
 }

@@ -81,6 +81,52 @@ pub fn finite3(key: &str, v: &[f64; 3]) -> Result<Vector3<f64>, Invalid> {
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
+/// Serde: a list of numbers of exactly `N` entries (a longer or shorter list is an error at
+/// its place in the file, never silently cut).
+pub fn exact<'de, D, const N: usize>(d: D) -> Result<[f64; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    use serde::Deserialize;
+    let v = Vec::<f64>::deserialize(d)?;
+    to_array(v)
+}
+
+fn to_array<E: serde::de::Error, const N: usize>(v: Vec<f64>) -> Result<[f64; N], E> {
+    let n = v.len();
+    v.try_into()
+        .map_err(|_| E::invalid_length(n, &format!("a list of exactly {N} numbers").as_str()))
+}
+
+/// Serde: a list of rows, each of exactly `N` numbers.
+pub fn exact_rows<'de, D, const N: usize>(d: D) -> Result<Vec<[f64; N]>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    use serde::Deserialize;
+    let rows = Vec::<Vec<f64>>::deserialize(d)?;
+    rows.into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let n = r.len();
+            r.try_into().map_err(|_| {
+                serde::de::Error::invalid_length(
+                    n,
+                    &format!("row {i}: a list of exactly {N} numbers").as_str(),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Serde: an optional [`exact_rows`].
+pub fn exact_rows_opt<'de, D, const N: usize>(d: D) -> Result<Option<Vec<[f64; N]>>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    exact_rows(d).map(Some)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -2,6 +2,8 @@
 //! each controller, with wind and drag, logging into a pre-sized buffer.
 
 use quadctl::bench::{bench_state, paper_controllers};
+use quadctl::control::Weights;
+use quadctl::sim::metrics::Accumulator;
 use quadctl::sim::reference::Reference;
 use quadctl::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use quadctl::sim::{Plant, SimConfig, log_len, simulate_into};
@@ -60,6 +62,10 @@ fn the_hot_loop_allocates_nothing() {
         log_stride: 1,
         singularity_guard: 85f64.to_radians(),
     };
+    // All three controllers were built (a failed design would silently shrink the loop).
+    let names: Vec<&str> = controllers.iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, ["energy", "lqr", "pole-placement"]);
+    let mut flown = 0;
     for wind in [&gust, &dryden] {
         let plant = Plant {
             model: &model,
@@ -68,10 +74,13 @@ fn the_hot_loop_allocates_nothing() {
         };
         for (name, c) in &controllers {
             let mut log = Vec::with_capacity(log_len(&cfg));
+            let acc = Accumulator::new(&Weights::paper_case2(), &model.hover_input(), None);
             let before = ALLOCATIONS.load(Ordering::SeqCst);
-            let (status, _, _) = simulate_into(&plant, c.as_ref(), &reference, &x0, &cfg, &mut log);
+            let outcome = simulate_into(&plant, c.as_ref(), &reference, &x0, &cfg, acc, &mut log);
             let after = ALLOCATIONS.load(Ordering::SeqCst);
-            assert!(status.is_ok(), "{name}: {status:?}");
+            let Ok(outcome) = outcome;
+            assert!(outcome.status.is_ok(), "{name}: {:?}", outcome.status);
+            flown += 1;
             assert_eq!(log.len(), 1001);
             assert_eq!(
                 after - before,
@@ -81,6 +90,7 @@ fn the_hot_loop_allocates_nothing() {
             );
         }
     }
+    assert_eq!(flown, 6);
     // The counter works: a fresh Vec allocates.
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let v: Vec<u64> = Vec::with_capacity(10);

@@ -305,12 +305,17 @@ fn run_too_long_for_memory_is_refused_with_the_estimate() {
         "{stderr}"
     );
     assert!(!out.exists());
-    // The log size: a long run with stride 1 needs more memory than allowed.
+    // Rows stream to disk, so memory does not limit a run; the disk does: a CSV larger than
+    // the free space is refused with the estimate before anything is written.
     let text = CASE1.replace("duration = 250.0", "duration = 1.5e6");
-    let (o, _) = run_file(&dir, &text, &[]);
+    let (o, out) = run_file(&dir, &text, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("GiB"), "{stderr}");
+    assert!(stderr.contains("MB are needed"), "{stderr}");
+    assert!(
+        !out.exists(),
+        "nothing is written when the disk check fails"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -95,8 +95,9 @@ proptest! {
         }
         match Scenario::from_toml(&text) {
             Ok(s) => {
-                // A valid scenario builds its controllers or says why not, never panics.
-                let _ = s.controllers(None);
+                // A valid scenario has designed every controller it lists.
+                prop_assert_eq!(s.designs().len(), s.controllers().len());
+                prop_assert!(!s.designs().is_empty());
             }
             Err(e) => {
                 let rendered = quadctl::scenario::diagnostic::render("mutated.toml", &text, &e);
@@ -111,18 +112,25 @@ proptest! {
 #[test]
 fn fuzz_crash_inputs_are_handled() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-crashes");
-    let Ok(entries) = std::fs::read_dir(&dir) else {
-        return;
-    };
+    // The folder is part of the repository (its README explains it): a missing folder is a
+    // broken checkout, not a pass.
+    let entries = std::fs::read_dir(&dir).expect("tests/fuzz-crashes exists");
+    let mut replayed = 0usize;
+    let mut seen_readme = false;
     for entry in entries.flatten() {
         let path = entry.path();
         if path.extension().is_some_and(|e| e == "md") {
+            seen_readme = true;
             continue;
         }
+        replayed += 1;
         let bytes = std::fs::read(&path).unwrap();
         let text = String::from_utf8_lossy(&bytes);
         if let Err(e) = Scenario::from_toml(&text) {
-            let _ = quadctl::scenario::diagnostic::render("crash.toml", &text, &e);
+            let r = quadctl::scenario::diagnostic::render("crash.toml", &text, &e);
+            assert!(r.contains("crash.toml"), "{r}");
         }
     }
+    assert!(seen_readme, "tests/fuzz-crashes/README.md is missing");
+    eprintln!("replayed {replayed} fuzz crash inputs");
 }

@@ -18,6 +18,8 @@ fn shortened_reproduce_writes_every_file() {
         duration: Some(30.0),
         sweep: vec![0.0, 3.0, 10.0],
         progress: false,
+        force: false,
+        overrides: Vec::new(),
     })
     .unwrap();
     let mut expected: Vec<String> = [

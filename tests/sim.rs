@@ -1,7 +1,9 @@
 //! The simulator, wind, references and scenario files.
 
 use nalgebra::Vector3;
-use quadctl::control::{ChannelPoles, Controller, EnergyBased, LinearFeedback, Weights};
+use quadctl::control::{
+    ChannelPoles, Controller, ControllerKind, EnergyBased, LinearFeedback, Weights,
+};
 use quadctl::model::{Input, ModelError, Params, Quadrotor, State, ThrustModel};
 use quadctl::scenario::{Scenario, ScenarioFile};
 use quadctl::sim::reference::Reference;
@@ -11,12 +13,21 @@ use quadctl::sim::{Plant, SimConfig, Status, simulate};
 /// A constant open-loop input.
 struct Constant(Input);
 impl Controller for Constant {
-    fn name(&self) -> &str {
-        "constant"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Lqr
     }
     fn control(&self, _x: &State, _r: &State) -> Result<Input, ModelError> {
         Ok(self.0)
     }
+}
+
+/// A metrics accumulator with the paper's case 2 weights around the paper's hover.
+fn acc() -> quadctl::sim::metrics::Accumulator {
+    quadctl::sim::metrics::Accumulator::new(
+        &Weights::paper_case2(),
+        &Input::new(9.81, 0.0, 0.0, 0.0),
+        None,
+    )
 }
 
 fn cfg(dt: f64, duration: f64) -> SimConfig {
@@ -67,7 +78,11 @@ fn rk4_error_shrinks_by_sixteen_when_dt_halves() {
     let ctrl = Constant(Input::new(10.5, 0.01, -0.02, 0.015));
     let x0 = smooth_initial();
     let r = Reference::default();
-    let end = |dt: f64| simulate(&plant, &ctrl, &r, &x0, &cfg(dt, 2.0)).final_state;
+    let end = |dt: f64| {
+        simulate(&plant, &ctrl, &r, &x0, &cfg(dt, 2.0), acc())
+            .outcome
+            .final_state
+    };
     let reference = end(0.000625);
     let e1 = (end(0.04) - reference).norm();
     let e2 = (end(0.02) - reference).norm();
@@ -106,14 +121,14 @@ fn every_controller_holds_hover_at_the_set_point() {
             aero: &Aero::None,
         };
         for c in &controllers {
-            let run = simulate(&plant, c.as_ref(), &r, &x0, &cfg(0.01, 100.0));
-            assert_eq!(run.status, Status::Ok);
+            let run = simulate(&plant, c.as_ref(), &r, &x0, &cfg(0.01, 100.0), acc());
+            assert_eq!(run.outcome.status, Status::Ok);
             let worst = run
                 .samples
                 .iter()
                 .map(|s| (s.x - x0).amax())
                 .fold(0.0, f64::max);
-            assert!(worst < 1e-9, "{} on {thrust:?}: drift {worst:e}", c.name());
+            assert!(worst < 1e-9, "{} on {thrust:?}: drift {worst:e}", c.kind());
         }
     }
 }
@@ -138,7 +153,14 @@ fn free_flight_energy_drift_is_at_rk4_error_level() {
     };
     // Round-off scale: the largest energy term met along the run.
     let drift = |ctrl: &Constant, x0: &State, dt: f64| {
-        let run = simulate(&plant, ctrl, &Reference::default(), x0, &cfg(dt, 10.0));
+        let run = simulate(
+            &plant,
+            ctrl,
+            &Reference::default(),
+            x0,
+            &cfg(dt, 10.0),
+            acc(),
+        );
         let e0 = run.samples[0].energy;
         let scale = run
             .samples
@@ -199,6 +221,7 @@ fn time_is_k_dt_and_the_controller_is_held_between_samples() {
         &Reference::paper_case1(),
         &State::zeros(),
         &config,
+        acc(),
     );
     for (k, s) in run.samples.iter().enumerate() {
         assert_eq!(s.t, k as f64 * 0.01);
@@ -347,8 +370,8 @@ y = [-0.8, -1.0, -1.2, -1.4]
     let again = ScenarioFile::parse(&parsed.to_toml().unwrap()).unwrap();
     assert_eq!(parsed, again);
     let s = Scenario::from_file(parsed).unwrap();
-    assert_eq!(s.sim.control_every, 4);
-    assert_eq!(s.sim.steps, 2000);
+    assert_eq!(s.sim().control_every, 4);
+    assert_eq!(s.sim().steps, 2000);
 }
 
 #[test]
@@ -357,20 +380,20 @@ fn shipped_paper_scenarios_run_to_the_end() {
         "scenarios/paper-case1-inspection.toml",
         "scenarios/paper-case2-wind-gust.toml",
     ] {
-        let (s, _) = Scenario::load(std::path::Path::new(path)).unwrap();
+        let s = Scenario::load(std::path::Path::new(path), &[]).unwrap();
         assert_eq!(s.duration(), 250.0);
-        let flights = quadctl::runner::fly_all(&s, None).unwrap();
+        let flights = quadctl::runner::fly_all(&s, None);
         assert_eq!(flights.len(), 2);
         for f in flights {
-            assert_eq!(f.result.status, Status::Ok, "{path} {}", f.controller);
-            assert_eq!(f.result.samples.len(), 25001);
-            assert_eq!(f.result.samples.last().unwrap().t, 250.0);
+            assert_eq!(f.outcome.status, Status::Ok, "{path} {}", f.label);
+            assert_eq!(f.samples.len(), 25001);
+            assert_eq!(f.samples.last().unwrap().t, 250.0);
             // Every controller ends at its final set-point.
             assert!(
-                f.metrics.final_position_error < 1e-3,
+                f.outcome.metrics.final_position_error < 1e-3,
                 "{path} {}: {}",
-                f.controller,
-                f.metrics.final_position_error
+                f.label,
+                f.outcome.metrics.final_position_error
             );
         }
     }
@@ -393,10 +416,10 @@ fn waypoints_equal_per_coordinate_schedules() {
     let b = Scenario::from_toml(&waypoints).unwrap();
     for k in 0..25_001 {
         let t = k as f64 * 0.01;
-        assert_eq!(a.reference.state(t), b.reference.state(t), "t = {t}");
+        assert_eq!(a.reference().state(t), b.reference().state(t), "t = {t}");
     }
     assert_eq!(
-        b.reference.state(20.0)[0],
+        b.reference().state(20.0)[0],
         0.0,
         "`after`: the old value holds at the switch instant"
     );

@@ -3,6 +3,10 @@
 //! Every controller returns the full input `u = [m g, 0, 0, 0] + δu` for the error
 //! `x̄ = x − x_ref` (`x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`).
 
+pub mod config;
+
+pub use config::{ControllerConfig, ControllerKind, Design, KeMode, PoleSpec, PolesSpec};
+
 use crate::linalg::place::{PlaceError, ackermann};
 use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
 use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Trig, Vec6, q_of, qd_of};
@@ -26,6 +30,9 @@ pub enum DesignError {
         /// The failure.
         source: PlaceError,
     },
+    /// The pole-placement poles are invalid.
+    #[error("poles: {0}")]
+    Poles(crate::validate::Invalid),
     /// A parameter of the controller is out of range.
     #[error("controller parameter `{field}` = {value} is invalid: {allowed}")]
     InvalidParameter {
@@ -40,12 +47,21 @@ pub enum DesignError {
 
 /// A state-feedback controller: `u = κ(x, x_ref)`, evaluated at each sample.
 pub trait Controller: Send + Sync {
-    /// A short identifier (`energy`, `lqr`, `pole-placement`), used for output folders.
-    fn name(&self) -> &str;
+    /// The control law.
+    fn kind(&self) -> ControllerKind;
     /// The full input for state `x` and reference `x_ref`.
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError>;
     /// The controller's Lyapunov value at `(x, x_ref)`, where it defines one.
     fn lyapunov(&self, _x: &State, _x_ref: &State) -> Option<f64> {
+        None
+    }
+    /// For the energy-based law, the largest altitude error below the set-point (m) for which
+    /// the vertical damping stays positive ([`EnergyBased::damping_bound`]).
+    fn damping_bound(&self) -> Option<f64> {
+        None
+    }
+    /// For the energy-based law, the energy gain `K_E` in force.
+    fn energy_gain(&self) -> Option<f64> {
         None
     }
 }
@@ -90,7 +106,46 @@ pub fn design_lqr(model: &Quadrotor, w: &Weights) -> Result<Lqr<12, 4>, DesignEr
     Ok(lqr(&a, &b, &w.q, &w.r)?)
 }
 
-/// The energy-based sub-optimal controller of SPEC §2.1 (paper eqs. (10)-(18), Remark 1):
+/// Wraps an angle difference to `(−π, π]`; a value already in range is returned unchanged
+/// (to the bit).
+#[inline]
+pub fn wrap_angle(d: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if d > -PI && d <= PI {
+        return d;
+    }
+    let w = d.rem_euclid(TAU);
+    if w > PI { w - TAU } else { w }
+}
+
+/// The state and reference seen by a law designed at `ψ = 0`, for the `rigid-body` thrust
+/// model flying at the reference heading `ψ_ref` (docs/model.md §4.6): positions and velocities
+/// rotated by `Rz(−ψ_ref)`, yaw measured from `ψ_ref`. With that thrust model the design at
+/// `ψ = 0` applied in this frame equals the design at `ψ_ref`, so every law is invariant to the
+/// yaw set-point. The `paper` thrust model is yaw-independent and is never transformed; a zero
+/// heading is the identity and is skipped.
+#[inline]
+fn heading_frame(model: &Quadrotor, x: &State, x_ref: &State) -> Option<(State, State)> {
+    let psi_r = x_ref[3];
+    if model.thrust_model != crate::model::ThrustModel::RigidBody || psi_r == 0.0 {
+        return None;
+    }
+    let (s, c) = psi_r.sin_cos();
+    let rot = |v: &State| {
+        let mut o = *v;
+        for base in [0usize, 6] {
+            let (a, b) = (v[base], v[base + 1]);
+            o[base] = c * a + s * b;
+            o[base + 1] = -s * a + c * b;
+        }
+        o[3] = v[3] - psi_r;
+        o
+    };
+    Some((rot(x), rot(x_ref)))
+}
+
+/// The energy-based sub-optimal controller of docs/model.md §4.1 (paper eqs. (10)-(18),
+/// Remark 1):
 ///
 /// ```text
 /// ε̄  = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)
@@ -98,6 +153,9 @@ pub fn design_lqr(model: &Quadrotor, w: &Weights) -> Result<Lqr<12, 4>, DesignEr
 /// δu = −R⁻¹ B(q)ᵀ w
 /// V  = ½ K_E ε̄² + ½ x̄ᵀ P x̄
 /// ```
+///
+/// The yaw error is wrapped to `(−π, π]`; with the `rigid-body` thrust model the law works in
+/// the reference heading's frame (docs/model.md §4.6).
 #[derive(Debug, Clone)]
 pub struct EnergyBased {
     model: Quadrotor,
@@ -106,14 +164,26 @@ pub struct EnergyBased {
     p22: SMatrix<f64, 6, 6>,
     r_inv: Matrix4<f64>,
     k_e: f64,
+    vertical_gain: f64,
 }
 
 impl EnergyBased {
     /// The default energy gain `K_E` (the paper gives none).
     pub const DEFAULT_K_E: f64 = 3.0;
 
-    /// Builds the controller from the Riccati solution `P` of the model's hover linearization.
+    /// Builds the controller from the Riccati solution `P` of the model's hover linearization,
+    /// with the paper's plain gain `K_E = k_e`.
     pub fn new(model: Quadrotor, w: &Weights, k_e: f64) -> Result<EnergyBased, DesignError> {
+        Self::with_mode(model, w, k_e, KeMode::Plain)
+    }
+
+    /// Builds the controller with `k_e` read as `mode` says ([`KeMode`]).
+    pub fn with_mode(
+        model: Quadrotor,
+        w: &Weights,
+        k_e: f64,
+        mode: KeMode,
+    ) -> Result<EnergyBased, DesignError> {
         if !(k_e.is_finite() && k_e >= 0.0) {
             return Err(DesignError::InvalidParameter {
                 field: "k_e",
@@ -127,6 +197,20 @@ impl EnergyBased {
                 .ok_or(DesignError::Riccati(RiccatiError::RNotPositiveDefinite {
                     min_eigenvalue: 0.0,
                 }))?;
+        // The LQR gain on the vertical velocity error (thrust row, ż column).
+        let vertical_gain = design.k[(0, 8)];
+        let scale = model.params.mass * model.params.g * r_inv[(0, 0)];
+        let k_e = match mode {
+            KeMode::Plain => k_e,
+            KeMode::Normalized => k_e * vertical_gain / scale,
+        };
+        if !k_e.is_finite() {
+            return Err(DesignError::InvalidParameter {
+                field: "k_e",
+                value: k_e,
+                allowed: "a normalized k_e whose K_E is finite",
+            });
+        }
         Ok(EnergyBased {
             model,
             p: design.p,
@@ -134,10 +218,11 @@ impl EnergyBased {
             p22: design.p.fixed_view::<6, 6>(6, 6).into_owned(),
             r_inv,
             k_e,
+            vertical_gain,
         })
     }
 
-    /// The energy gain `K_E`.
+    /// The energy gain `K_E` in force (after normalization, if any).
     pub fn k_e(&self) -> f64 {
         self.k_e
     }
@@ -145,6 +230,18 @@ impl EnergyBased {
     /// The Riccati solution `P` used.
     pub fn p(&self) -> &StateMatrix {
         &self.p
+    }
+
+    /// The largest altitude error below the set-point (m) for which the closed loop's vertical
+    /// damping stays positive near level attitude (docs/model.md §4.5):
+    /// `k_ż / (K_E m g (R⁻¹)₀₀)`, with `k_ż` the LQR gain on `ż`. Infinite when `K_E = 0`.
+    pub fn damping_bound(&self) -> f64 {
+        let den = self.k_e * self.model.params.mass * self.model.params.g * self.r_inv[(0, 0)];
+        if den > 0.0 {
+            self.vertical_gain / den
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)` (eq. (12)).
@@ -157,17 +254,12 @@ impl EnergyBased {
         let par = self.model.params;
         self.model.kinetic(t, &e2) + par.mass * par.g * (x[2] - x_ref[2])
     }
-}
 
-impl Controller for EnergyBased {
-    fn name(&self) -> &str {
-        "energy"
-    }
-
-    fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
+    fn control_in_frame(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
         // The angles' sines and cosines once; M(q) and B(q) by their structure.
         let t = Trig::new(x[3], x[4], x[5]);
-        let e1: Vec6 = q_of(x) - q_of(x_ref);
+        let mut e1: Vec6 = q_of(x) - q_of(x_ref);
+        e1[3] = wrap_angle(e1[3]);
         let e2: Vec6 = qd_of(x) - qd_of(x_ref);
         let eps = self.energy_error_trig(&t, x, x_ref);
         let w = e2 * (self.k_e * eps)
@@ -181,43 +273,83 @@ impl Controller for EnergyBased {
         Ok(self.model.hover_input() + du)
     }
 
-    fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
-        let e = x - x_ref;
+    fn lyapunov_in_frame(&self, x: &State, x_ref: &State) -> f64 {
+        let mut e = x - x_ref;
+        e[3] = wrap_angle(e[3]);
         let eps = self.energy_error(x, x_ref);
-        Some(0.5 * self.k_e * eps * eps + 0.5 * e.dot(&(self.p * e)))
+        0.5 * self.k_e * eps * eps + 0.5 * e.dot(&(self.p * e))
     }
 }
 
-/// A linear state feedback `u = [m g, 0, 0, 0] − K x̄` (LQR or pole placement).
-#[derive(Debug, Clone)]
-pub struct LinearFeedback {
-    name: String,
-    hover: Input,
-    k: Gain,
-}
+impl Controller for EnergyBased {
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Energy
+    }
 
-impl LinearFeedback {
-    /// A feedback with gain `K` and a name for outputs.
-    pub fn new(name: impl Into<String>, model: &Quadrotor, k: Gain) -> LinearFeedback {
-        LinearFeedback {
-            name: name.into(),
-            hover: model.hover_input(),
-            k,
+    fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
+        match heading_frame(&self.model, x, x_ref) {
+            Some((xf, rf)) => self.control_in_frame(&xf, &rf),
+            None => self.control_in_frame(x, x_ref),
         }
     }
 
-    /// LQR (SPEC §2.2): `K = R⁻¹ Bᵀ P` for the hover linearization.
-    pub fn lqr(model: &Quadrotor, w: &Weights) -> Result<LinearFeedback, DesignError> {
-        Ok(Self::new("lqr", model, design_lqr(model, w)?.k))
+    fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
+        Some(match heading_frame(&self.model, x, x_ref) {
+            Some((xf, rf)) => self.lyapunov_in_frame(&xf, &rf),
+            None => self.lyapunov_in_frame(x, x_ref),
+        })
     }
 
-    /// Pole placement by channel (SPEC §2.3).
+    fn damping_bound(&self) -> Option<f64> {
+        Some(EnergyBased::damping_bound(self))
+    }
+
+    fn energy_gain(&self) -> Option<f64> {
+        Some(self.k_e)
+    }
+}
+
+/// A linear state feedback `u = [m g, 0, 0, 0] − K x̄` (LQR or pole placement), with the yaw
+/// error wrapped to `(−π, π]` and, for the `rigid-body` thrust model, in the reference
+/// heading's frame (docs/model.md §4.6).
+#[derive(Debug, Clone)]
+pub struct LinearFeedback {
+    kind: ControllerKind,
+    model: Quadrotor,
+    hover: Input,
+    k: Gain,
+    /// The Riccati solution of an LQR design (its Lyapunov function is `x̄ᵀ P x̄`).
+    p: Option<StateMatrix>,
+}
+
+impl LinearFeedback {
+    /// A feedback with gain `K`, flown as `kind`, without a Lyapunov function.
+    pub fn new(kind: ControllerKind, model: &Quadrotor, k: Gain) -> LinearFeedback {
+        LinearFeedback {
+            kind,
+            model: *model,
+            hover: model.hover_input(),
+            k,
+            p: None,
+        }
+    }
+
+    /// LQR (docs/model.md §4.2): `K = R⁻¹ Bᵀ P` for the hover linearization; its Lyapunov
+    /// function is `V = x̄ᵀ P x̄`.
+    pub fn lqr(model: &Quadrotor, w: &Weights) -> Result<LinearFeedback, DesignError> {
+        let d = design_lqr(model, w)?;
+        let mut f = Self::new(ControllerKind::Lqr, model, d.k);
+        f.p = Some(d.p);
+        Ok(f)
+    }
+
+    /// Pole placement by channel (docs/model.md §4.3).
     pub fn pole_placement(
         model: &Quadrotor,
         poles: &ChannelPoles,
     ) -> Result<LinearFeedback, DesignError> {
         Ok(Self::new(
-            "pole-placement",
+            ControllerKind::PolePlacement,
             model,
             hover_pole_placement(model, poles)?,
         ))
@@ -227,15 +359,30 @@ impl LinearFeedback {
     pub fn gain(&self) -> &Gain {
         &self.k
     }
+
+    fn error(&self, x: &State, x_ref: &State) -> State {
+        let mut e = match heading_frame(&self.model, x, x_ref) {
+            Some((xf, rf)) => xf - rf,
+            None => x - x_ref,
+        };
+        e[3] = wrap_angle(e[3]);
+        e
+    }
 }
 
 impl Controller for LinearFeedback {
-    fn name(&self) -> &str {
-        &self.name
+    fn kind(&self) -> ControllerKind {
+        self.kind
     }
 
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
-        Ok(self.hover - self.k * (x - x_ref))
+        Ok(self.hover - self.k * self.error(x, x_ref))
+    }
+
+    fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
+        let p = self.p.as_ref()?;
+        let e = self.error(x, x_ref);
+        Some(e.dot(&(p * e)))
     }
 }
 

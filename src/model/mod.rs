@@ -129,6 +129,87 @@ impl Default for Params {
     }
 }
 
+fn default_mass() -> f64 {
+    Params::PAPER.mass
+}
+fn default_ixx() -> f64 {
+    Params::PAPER.ixx
+}
+fn default_iyy() -> f64 {
+    Params::PAPER.iyy
+}
+fn default_izz() -> f64 {
+    Params::PAPER.izz
+}
+fn default_g() -> f64 {
+    Params::PAPER.g
+}
+
+/// `[vehicle]`: the physical parameters and the thrust model, as written in a scenario file
+/// (every key defaults to the paper's reconstruction, [`Params::PAPER`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// Mass (kg).
+    #[serde(default = "default_mass")]
+    pub mass: f64,
+    /// `Ixx` (kg m²).
+    #[serde(default = "default_ixx")]
+    pub ixx: f64,
+    /// `Iyy` (kg m²).
+    #[serde(default = "default_iyy")]
+    pub iyy: f64,
+    /// `Izz` (kg m²).
+    #[serde(default = "default_izz")]
+    pub izz: f64,
+    /// Gravity (m/s²).
+    #[serde(default = "default_g")]
+    pub g: f64,
+    /// `paper` or `rigid-body`.
+    #[serde(default)]
+    pub thrust_model: ThrustModel,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        VehicleConfig::of(&Quadrotor {
+            params: Params::PAPER,
+            thrust_model: ThrustModel::Paper,
+        })
+    }
+}
+
+impl VehicleConfig {
+    /// The table that describes `model`.
+    pub fn of(model: &Quadrotor) -> VehicleConfig {
+        let p = model.params;
+        VehicleConfig {
+            mass: p.mass,
+            ixx: p.ixx,
+            iyy: p.iyy,
+            izz: p.izz,
+            g: p.g,
+            thrust_model: model.thrust_model,
+        }
+    }
+
+    /// The validated model; keys relative to `[vehicle]`.
+    pub fn validate(&self) -> Result<Quadrotor, crate::validate::Invalid> {
+        use crate::validate::positive;
+        let params = Params {
+            mass: positive("mass", self.mass)?,
+            ixx: positive("ixx", self.ixx)?,
+            iyy: positive("iyy", self.iyy)?,
+            izz: positive("izz", self.izz)?,
+            g: positive("g", self.g)?,
+        };
+        Ok(Quadrotor {
+            params,
+            thrust_model: self.thrust_model,
+        })
+    }
+}
+
 /// How the thrust `u` acts on the translational coordinates (SPEC §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-use std::path::Path;
+
 use std::sync::Once;
 
 /// Width of every figure (px).
@@ -393,28 +393,30 @@ pub fn render_rgb(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     Ok(buf)
 }
 
-/// Renders a figure to `dir/<name>.png` (atomically) and returns the SVG text, which the
-/// caller writes (it is also inlined in the report).
-pub fn render(fig: &Figure, dir: &Path) -> Result<String, PlotError> {
+/// A figure rendered both ways from the same data.
+#[derive(Debug, Clone)]
+pub struct Rendered {
+    /// The figure's file stem.
+    pub name: String,
+    /// The SVG text (also inlined in reports).
+    pub svg: String,
+    /// The PNG bytes.
+    pub png: Vec<u8>,
+}
+
+/// Renders a figure as SVG and PNG; the caller writes them.
+pub fn render(fig: &Figure) -> Result<Rendered, PlotError> {
     let svg = render_svg(fig)?;
     let rgb = render_rgb(fig)?;
     let png = encode_png(&rgb, WIDTH, HEIGHT).map_err(|reason| PlotError {
         name: fig.name.clone(),
         reason,
     })?;
-    crate::output::write_atomic(&dir.join(format!("{}.png", fig.name)), &png).map_err(|e| {
-        PlotError {
-            name: fig.name.clone(),
-            reason: e.to_string(),
-        }
-    })?;
-    crate::output::write_atomic(&dir.join(format!("{}.svg", fig.name)), svg.as_bytes()).map_err(
-        |e| PlotError {
-            name: fig.name.clone(),
-            reason: e.to_string(),
-        },
-    )?;
-    Ok(svg)
+    Ok(Rendered {
+        name: fig.name.clone(),
+        svg,
+        png,
+    })
 }
 
 fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {

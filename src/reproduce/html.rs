@@ -71,16 +71,17 @@ pub fn page(p: &PageInput<'_>) -> String {
     h.push_str("<h2>What was run</h2>\n<table><tr><th class=\"l\">case</th><th class=\"l\">scenario</th><th class=\"l\">description</th><th>duration (s)</th><th>dt (s)</th><th class=\"l\">model</th><th class=\"l\">weights</th><th class=\"l\">controllers</th><th class=\"l\">hash</th></tr>\n");
     for c in p.cases {
         let s = &c.scenario;
-        let par = s.model.params;
-        let q: Vec<String> = (0..12).map(|i| g(s.weights.q[(i, i)])).collect();
-        let r: Vec<String> = (0..4).map(|i| g(s.weights.r[(i, i)])).collect();
+        let par = s.model().params;
+        let q: Vec<String> = (0..12).map(|i| g(s.weights().q[(i, i)])).collect();
+        let r: Vec<String> = (0..4).map(|i| g(s.weights().r[(i, i)])).collect();
         let ctrls: Vec<String> = s
-            .file
-            .controllers
+            .controllers()
             .iter()
             .map(|c| match c {
-                crate::scenario::ControllerSpec::Energy { k_e } => format!("energy (K_E = {k_e})"),
-                other => other.name().to_string(),
+                crate::control::ControllerConfig::Energy { k_e, .. } => {
+                    format!("{} (K_E = {k_e})", c.label())
+                }
+                other => other.label().to_string(),
             })
             .collect();
         let _ = writeln!(
@@ -88,19 +89,19 @@ pub fn page(p: &PageInput<'_>) -> String {
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td class=\"l\">m = {} kg, Ixx = {}, Iyy = {}, Izz = {} kg m&sup2;, g = {} m/s&sup2;, thrust model {}</td><td class=\"l\">Q = diag{{{}}}<br>R = diag{{{}}}</td><td class=\"l\">{}</td><td class=\"l\"><code>{}</code></td></tr>",
             c.id,
             esc(s.name()),
-            esc(&s.file.description),
+            esc(s.description()),
             s.duration(),
-            s.sim.dt,
+            s.sim().dt,
             par.mass,
             par.ixx,
             par.iyy,
             par.izz,
             par.g,
-            s.model.thrust_model.name(),
+            s.model().thrust_model.name(),
             q.join(", "),
             r.join(", "),
             esc(&ctrls.join(", ")),
-            s.hash
+            s.hash()
         );
     }
     h.push_str("</table>\n<p>Case 1 also flies LQR on the same weights (not in the paper) so that the energy term's effect can be told apart from the baseline's gains. Pole placement uses SPEC 2.3's poles (z, psi: {-1, -2}; x, y: {-0.8, -1.0, -1.2, -1.4}); the paper gives none. K_E is not given in the paper either; the sweep below shows its effect. Case 2's gust shape and drag (rho = 1.225 kg/m&sup3;, CdA = 0.2 m&sup2;) are SPEC's reconstruction.</p>\n");
@@ -138,7 +139,7 @@ pub fn page(p: &PageInput<'_>) -> String {
             esc(c.scenario.name())
         );
         for f in &c.flights {
-            let _ = write!(h, "<th>{}</th>", esc(&f.controller));
+            let _ = write!(h, "<th>{}</th>", esc(&f.label));
         }
         h.push_str("</tr>\n");
         type Getter = fn(&crate::sim::metrics::Metrics) -> Option<f64>;
@@ -162,18 +163,22 @@ pub fn page(p: &PageInput<'_>) -> String {
             }),
         ];
         for (name, get) in rows {
-            if c.flights.iter().all(|f| get(&f.metrics).is_none()) {
+            if c.flights.iter().all(|f| get(&f.outcome.metrics).is_none()) {
                 continue;
             }
             let _ = write!(h, "<tr><td class=\"l\">{name}</td>");
             for f in &c.flights {
-                let _ = write!(h, "<td>{}</td>", get(&f.metrics).map_or("n/a".into(), g));
+                let _ = write!(
+                    h,
+                    "<td>{}</td>",
+                    get(&f.outcome.metrics).map_or("n/a".into(), g)
+                );
             }
             h.push_str("</tr>\n");
         }
         let _ = write!(h, "<tr><td class=\"l\">status</td>");
         for f in &c.flights {
-            let _ = write!(h, "<td>{}</td>", esc(&f.result.status.describe()));
+            let _ = write!(h, "<td>{}</td>", esc(&f.outcome.status.describe()));
         }
         h.push_str("</tr>\n</table>\n");
         if !c.sweep.is_empty() {

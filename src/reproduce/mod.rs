@@ -5,11 +5,12 @@ pub mod claims;
 pub mod html;
 
 use crate::control::design_lqr;
-use crate::output::{WriteError, to_json, write_atomic};
+use crate::control::{ControllerConfig, ControllerKind, Design, KeMode};
+use crate::output::{OutputDir, OutputError, to_json};
 use crate::paper::printed as paper;
 use crate::report::plots::{self, Content, Figure, PALETTE, Panel, Path3, REFERENCE, Series};
 use crate::runner::{self, Flight};
-use crate::scenario::{ControllerSpec, Scenario, ScenarioError};
+use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::metrics::Metrics;
 use claims::{Claim, ClaimInputs};
 use rayon::prelude::*;
@@ -38,6 +39,10 @@ pub struct Options {
     pub sweep: Vec<f64>,
     /// Print progress to stderr.
     pub progress: bool,
+    /// Write into a non-empty folder that holds no earlier quadctl result.
+    pub force: bool,
+    /// Overrides applied to both paper scenarios before validation.
+    pub overrides: Vec<crate::scenario::Override>,
 }
 
 /// Why a reproduction failed.
@@ -59,7 +64,7 @@ pub enum ReportError {
     Plot(#[from] plots::PlotError),
     /// A file could not be written.
     #[error(transparent)]
-    Write(#[from] WriteError),
+    Write(#[from] OutputError),
     /// An option is out of range.
     #[error("{0}")]
     Option(String),
@@ -71,7 +76,9 @@ pub struct Case {
     pub id: &'static str,
     /// The scenario.
     pub scenario: Scenario,
-    /// Flights of its controllers, in the scenario's order.
+    /// Its designed controllers, in the scenario's order.
+    pub designs: Vec<Design>,
+    /// Flights of its controllers, in the same order.
     pub flights: Vec<Flight>,
     /// The `K_E` sweep of the energy-based controller.
     pub sweep: Vec<SweepPoint>,
@@ -94,6 +101,8 @@ pub struct SweepPoint {
     pub rms_position_error: f64,
     /// Status.
     pub status: String,
+    /// Whether the run ended before its final time.
+    pub ended_early: bool,
 }
 
 /// What a reproduction produced.
@@ -108,13 +117,23 @@ pub struct Outcome {
     pub wall_time_s: f64,
 }
 
-fn load(name: &'static str, text: &str, duration: Option<f64>) -> Result<Scenario, ReportError> {
-    let mut s = Scenario::from_toml(text).map_err(|error| ReportError::Scenario { name, error })?;
-    if let Some(d) = duration {
-        let steps = (d / s.sim.dt).round() as usize;
-        s.sim.steps = steps.min(s.sim.steps).max(1);
+fn load(
+    name: &'static str,
+    text: &str,
+    duration: Option<f64>,
+    overrides: &[crate::scenario::Override],
+) -> Result<Scenario, ReportError> {
+    let s = crate::scenario::load::from_text(text, overrides)
+        .map_err(|error| ReportError::Scenario { name, error })?;
+    match duration {
+        // Shorten only: a duration beyond the run's own leaves it as it is.
+        Some(d) if d < s.duration() => {
+            let steps = ((d / s.sim().dt).round() as usize).max(1);
+            s.with_duration(steps as f64 * s.sim().dt)
+                .map_err(|error| ReportError::Scenario { name, error })
+        }
+        _ => Ok(s),
     }
-    Ok(s)
 }
 
 fn progress(on: bool, msg: &str) {
@@ -145,108 +164,157 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         ));
     }
     let start = Instant::now();
-    let mut s1 = load("paper-case1-inspection", CASE1_TOML, opts.duration)?;
+    let dir = OutputDir::open(&opts.out, opts.force)?;
+    let s1 = load(
+        "paper-case1-inspection",
+        CASE1_TOML,
+        opts.duration,
+        &opts.overrides,
+    )?;
     // Beyond the paper: LQR on the same weights flies case 1 too, to separate the effect of the
     // energy term from that of the baseline's gains.
-    if !s1.file.controllers.iter().any(|c| c.name() == "lqr") {
-        s1.file.controllers.push(ControllerSpec::Lqr);
-    }
-    let s2 = load("paper-case2-wind-gust", CASE2_TOML, opts.duration)?;
+    let s1 = if s1
+        .controllers()
+        .iter()
+        .any(|c| c.kind() == ControllerKind::Lqr)
+    {
+        s1
+    } else {
+        s1.with_controller(ControllerKind::Lqr.default_config())
+            .map_err(|error| ReportError::Scenario {
+                name: "paper-case1-inspection",
+                error,
+            })?
+    };
+    let s2 = load(
+        "paper-case2-wind-gust",
+        CASE2_TOML,
+        opts.duration,
+        &opts.overrides,
+    )?;
+    let truncated = [&s1, &s2].iter().any(|s| {
+        opts.duration
+            .is_some_and(|d| d < s.file().simulation.duration)
+    });
     progress(opts.progress, "flying both cases and the K_E sweep");
     // One job list: every controller of both cases, and the sweep; run in parallel, results
     // keyed by index so they do not depend on scheduling.
-    let mut jobs: Vec<(usize, ControllerSpec)> = Vec::new();
-    for (ci, s) in [&s1, &s2].iter().enumerate() {
-        for c in &s.file.controllers {
-            jobs.push((ci, c.clone()));
+    let scenarios = [&s1, &s2];
+    let mut jobs: Vec<(usize, Design)> = Vec::new();
+    for (ci, s) in scenarios.iter().enumerate() {
+        for d in s.designs() {
+            jobs.push((ci, d.clone()));
         }
     }
     let n_main = jobs.len();
-    for ci in 0..2 {
+    for (ci, s) in scenarios.iter().enumerate() {
         for &k_e in &opts.sweep {
-            jobs.push((ci, ControllerSpec::Energy { k_e }));
+            let c = ControllerConfig::Energy {
+                label: Some(format!("energy-k_e-{k_e}")),
+                k_e,
+                k_e_mode: KeMode::Plain,
+            };
+            jobs.push((ci, c.design(s.model(), s.weights())?));
         }
     }
-    let scenarios = [&s1, &s2];
     let flights: Vec<Flight> = jobs
         .par_iter()
-        .map(|(ci, spec)| runner::fly(scenarios[*ci], 0, spec))
-        .collect::<Result<_, _>>()?;
+        .map(|(ci, d)| runner::fly(scenarios[*ci], d))
+        .collect();
     let mut cases = Vec::new();
     for (ci, (id, s)) in [("case1", s1), ("case2", s2)].into_iter().enumerate() {
-        let main: Vec<Flight> = jobs[..n_main]
+        let main: Vec<(Design, Flight)> = jobs[..n_main]
             .iter()
             .zip(&flights[..n_main])
             .filter(|(j, _)| j.0 == ci)
-            .map(|(_, f)| f.clone())
+            .map(|(j, f)| (j.1.clone(), f.clone()))
             .collect();
         let sweep = jobs[n_main..]
             .iter()
             .zip(&flights[n_main..])
             .filter(|(j, _)| j.0 == ci)
-            .map(|(j, f)| SweepPoint {
-                k_e: match j.1 {
-                    ControllerSpec::Energy { k_e } => k_e,
-                    _ => f64::NAN,
-                },
-                cost_j: f.metrics.cost_j,
-                peak_angle_deg: f
-                    .metrics
-                    .max_abs_angle_deg
-                    .theta
-                    .max(f.metrics.max_abs_angle_deg.phi),
-                peak_thrust_deviation: f.metrics.max_abs_thrust_deviation,
-                peak_torque: peak_torque(&f.metrics),
-                rms_position_error: f.metrics.rms_position_error,
-                status: f.result.status.describe(),
+            .map(|(j, f)| {
+                let m = &f.outcome.metrics;
+                SweepPoint {
+                    k_e: j.1.controller.energy_gain().unwrap_or(f64::NAN),
+                    cost_j: m.cost_j,
+                    peak_angle_deg: m.max_abs_angle_deg.theta.max(m.max_abs_angle_deg.phi),
+                    peak_thrust_deviation: m.max_abs_thrust_deviation,
+                    peak_torque: peak_torque(m),
+                    rms_position_error: m.rms_position_error,
+                    status: f.outcome.status.describe(),
+                    ended_early: !f.outcome.status.is_ok(),
+                }
             })
             .collect();
+        let (designs, flights): (Vec<Design>, Vec<Flight>) = main.into_iter().unzip();
         cases.push(Case {
             id,
             scenario: s,
-            flights: main,
+            designs,
+            flights,
             sweep,
         });
     }
     progress(opts.progress, "writing trajectories");
+    for c in &cases {
+        dir.write(
+            &format!("{}/scenario.toml", c.id),
+            c.scenario.to_toml().as_bytes(),
+        )?;
+    }
     cases.par_iter().try_for_each(|c| {
-        c.flights
+        c.designs
             .par_iter()
-            .try_for_each(|f| runner::write_flight(&opts.out.join(c.id), &c.scenario, f))
+            .zip(&c.flights)
+            .try_for_each(|(d, f)| runner::write_flight_in(&dir, c.id, &c.scenario, d, f))
     })?;
 
     // The P comparison on the case 1 design.
-    let design = design_lqr(&cases[0].scenario.model, &cases[0].scenario.weights)?;
+    let design = design_lqr(cases[0].scenario.model(), cases[0].scenario.weights())?;
     let comparison = paper::compare_p(&design.p);
     let claims = claims::evaluate(&claim_inputs(&cases, &comparison));
 
     progress(opts.progress, "drawing figures");
     let figs = figures(&cases);
-    let svgs: Vec<String> = figs
+    let rendered: Vec<plots::Rendered> = figs
         .par_iter()
-        .map(|(f, _)| plots::render(f, &opts.out))
+        .map(|(f, _)| plots::render(f))
         .collect::<Result<_, _>>()?;
+    for r in &rendered {
+        dir.write(&format!("{}.png", r.name), &r.png)?;
+        dir.write(&format!("{}.svg", r.name), r.svg.as_bytes())?;
+    }
 
     progress(opts.progress, "writing the report");
-    let metrics = serde_json::json!({
-        "quadctl_version": env!("CARGO_PKG_VERSION"),
-        "cases": cases.iter().map(|c| serde_json::json!({
-            "id": c.id,
-            "scenario": c.scenario.name(),
-            "scenario_hash": c.scenario.hash,
-            "duration_s": c.scenario.duration(),
-            "controllers": c.flights.iter().map(|f| serde_json::json!({
-                "controller": f.controller,
-                "status": f.result.status,
-                "metrics": f.metrics,
-            })).collect::<Vec<_>>(),
-            "k_e_sweep": c.sweep,
-        })).collect::<Vec<_>>(),
-        "riccati_residual_case1": design.residual,
-        "p_comparison": comparison,
-    });
-    write_atomic(&opts.out.join("metrics.json"), to_json(&metrics).as_bytes())?;
-    write_atomic(&opts.out.join("claims.json"), to_json(&claims).as_bytes())?;
+    let metrics = MetricsFile {
+        quadctl_version: env!("CARGO_PKG_VERSION"),
+        cases: cases
+            .iter()
+            .map(|c| CaseMetrics {
+                id: c.id,
+                scenario: c.scenario.name().to_string(),
+                scenario_hash: c.scenario.hash().to_string(),
+                duration_s: c.scenario.duration(),
+                controllers: c
+                    .flights
+                    .iter()
+                    .zip(&c.designs)
+                    .map(|(f, d)| ControllerMetrics {
+                        controller: f.label.clone(),
+                        kind: d.config.kind(),
+                        status: f.outcome.status,
+                        metrics: f.outcome.metrics.clone(),
+                    })
+                    .collect(),
+                k_e_sweep: c.sweep.clone(),
+            })
+            .collect(),
+        riccati_residual_case1: design.residual,
+        p_comparison: comparison.clone(),
+    };
+    dir.write("metrics.json", to_json(&metrics).as_bytes())?;
+    dir.write("claims.json", to_json(&claims).as_bytes())?;
     let captions: Vec<(String, String)> = figs
         .iter()
         .map(|(f, c)| (f.name.clone(), c.clone()))
@@ -258,16 +326,17 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         residual: design.residual,
         figures: &captions
             .iter()
-            .zip(&svgs)
-            .map(|((n, c), s)| (n.as_str(), c.as_str(), s.as_str()))
+            .zip(&rendered)
+            .map(|((n, c), r)| (n.as_str(), c.as_str(), r.svg.as_str()))
             .collect::<Vec<_>>(),
-        truncated: opts.duration,
+        truncated: if truncated { opts.duration } else { None },
     });
-    write_atomic(&opts.out.join("report.html"), page.as_bytes())?;
-    write_atomic(
-        &opts.out.join("summary.md"),
+    dir.write("report.html", page.as_bytes())?;
+    dir.write(
+        "summary.md",
         html::summary_paragraph(&claims, &cases).as_bytes(),
     )?;
+    dir.finish()?;
     Ok(Outcome {
         cases,
         claims,
@@ -276,8 +345,51 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
     })
 }
 
+/// `metrics.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricsFile {
+    /// quadctl version.
+    pub quadctl_version: &'static str,
+    /// Per case.
+    pub cases: Vec<CaseMetrics>,
+    /// Relative residual of the case 1 Riccati solution.
+    pub riccati_residual_case1: f64,
+    /// The computed P12/P22 against the printed ones.
+    pub p_comparison: Vec<paper::Comparison>,
+}
+
+/// One case in `metrics.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseMetrics {
+    /// `case1` or `case2`.
+    pub id: &'static str,
+    /// Scenario name.
+    pub scenario: String,
+    /// Hash of the scenario text flown (`<id>/scenario.toml`).
+    pub scenario_hash: String,
+    /// Duration of the runs (s).
+    pub duration_s: f64,
+    /// Per controller.
+    pub controllers: Vec<ControllerMetrics>,
+    /// The `K_E` sweep.
+    pub k_e_sweep: Vec<SweepPoint>,
+}
+
+/// One controller of a case in `metrics.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerMetrics {
+    /// Label.
+    pub controller: String,
+    /// Control law.
+    pub kind: ControllerKind,
+    /// How the run ended.
+    pub status: crate::sim::Status,
+    /// Metrics.
+    pub metrics: Metrics,
+}
+
 fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
-    c.flights.iter().find(|f| f.controller == name)
+    c.flights.iter().find(|f| f.label == name)
 }
 
 fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
@@ -285,7 +397,8 @@ fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
         rms_position_error: f64::NAN,
         ..Metrics::default()
     };
-    let get = |c: usize, n: &str| flight(&cases[c], n).map_or(nan.clone(), |f| f.metrics.clone());
+    let get =
+        |c: usize, n: &str| flight(&cases[c], n).map_or(nan.clone(), |f| f.outcome.metrics.clone());
     let (e1, p1, e2, l2) = (
         get(0, "energy"),
         get(0, "pole-placement"),
@@ -329,8 +442,7 @@ fn series(label: &str, color: usize, dashed: bool, points: Vec<(f64, f64)>) -> S
 
 fn attitude_panel(f: &Flight, title: &str) -> Panel {
     let col = |i: usize| {
-        f.result
-            .samples
+        f.samples
             .iter()
             .map(|s| (s.t, s.x[i].to_degrees()))
             .collect::<Vec<_>>()
@@ -348,7 +460,7 @@ fn attitude_panel(f: &Flight, title: &str) -> Panel {
 }
 
 fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
-    let s = &f.result.samples;
+    let s = &f.samples;
     vec![
         Panel {
             title: "thrust deviation".into(),
@@ -382,7 +494,6 @@ fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
 
 fn path3(label: &str, color: usize, dashed: bool, f: &Flight, reference: bool) -> Path3 {
     let pts = f
-        .result
         .samples
         .iter()
         .map(|s| {
@@ -402,10 +513,9 @@ fn path3(label: &str, color: usize, dashed: bool, f: &Flight, reference: bool) -
 }
 
 fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
-    let model = &c.scenario.model;
+    let model = &c.scenario.model();
     let mg = model.params.mass * model.params.g;
     let eps: Vec<(f64, f64)> = f
-        .result
         .samples
         .iter()
         .map(|s| {
@@ -418,7 +528,6 @@ fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
         })
         .collect();
     let v: Vec<(f64, f64)> = f
-        .result
         .samples
         .iter()
         .filter_map(|s| s.lyapunov.map(|v| (s.t, v)))
@@ -450,7 +559,6 @@ fn position_error_panel(c: &Case) -> Panel {
             .enumerate()
             .map(|(i, f)| {
                 let pts = f
-                    .result
                     .samples
                     .iter()
                     .map(|s| {
@@ -460,7 +568,7 @@ fn position_error_panel(c: &Case) -> Panel {
                         )
                     })
                     .collect();
-                series(&f.controller, i, i > 0, pts)
+                series(&f.label, i, i > 0, pts)
             })
             .collect(),
     }
@@ -529,7 +637,7 @@ fn fig(name: &str, title: &str, content: Content) -> Figure {
 pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     let mut out = Vec::new();
     let (c1, c2) = (&cases[0], &cases[1]);
-    let hover1 = c1.scenario.model.params.hover_thrust();
+    let hover1 = c1.scenario.model().params.hover_thrust();
     if let Some(e) = flight(c1, "energy") {
         out.push((
             fig("fig02_position_3d_energy", "Case 1: position, energy-based controller", Content::Position3d(vec![path3("energy-based", 0, false, e, false), path3("reference", 0, true, e, true)])),
@@ -569,8 +677,7 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     }
     if let Some(e) = c2.flights.first() {
         let w = |i: usize| {
-            e.result
-                .samples
+            e.samples
                 .iter()
                 .map(|s| (s.t, s.wind[i]))
                 .collect::<Vec<_>>()

@@ -127,12 +127,56 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// Renders a scenario error: a first line `FILE:LINE:COL: key: message`, then the file
-/// excerpt with the offending value underlined.
+/// The widest excerpt of a line shown under a diagnostic (characters either side of the span).
+const WINDOW: usize = 60;
+
+/// The line holding `span` cut to a window around it, with the span's range inside the window:
+/// a diagnostic on a long line (a one-line list of thousands of waypoints) shows only the part
+/// around the error.
+fn excerpt(text: &str, span: &Range<usize>) -> (String, Range<usize>) {
+    let start = span.start.min(text.len());
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+    let line = &text[line_start..line_end];
+    let s0 = start - line_start;
+    let s1 = (span.end.min(line_end).max(start)) - line_start;
+    // Character-safe window bounds.
+    let floor = |mut i: usize| {
+        while i > 0 && !line.is_char_boundary(i) {
+            i -= 1;
+        }
+        i
+    };
+    let ceil = |mut i: usize| {
+        while i < line.len() && !line.is_char_boundary(i) {
+            i += 1;
+        }
+        i
+    };
+    let w0 = floor(s0.saturating_sub(WINDOW));
+    let w1 = ceil((s1.max(s0 + 1) + WINDOW).min(line.len()));
+    let s1 = s1.min(w1).min(s0 + 2 * WINDOW);
+    let (pre, post) = (
+        if w0 > 0 { "…" } else { "" },
+        if w1 < line.len() { "…" } else { "" },
+    );
+    let shown = format!("{pre}{}{post}", &line[w0..w1]);
+    let off = pre.len();
+    (shown, (s0 - w0 + off)..(s1 - w0 + off))
+}
+
+/// Renders a scenario error: a first line `FILE:LINE:COL: key: message`, then the line with
+/// the offending value underlined (cut to a window around it on long lines). Errors in an
+/// override name the override instead of a place in the file.
 pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
     let (span, key, message, help) = match err {
         ScenarioError::Parse { message, span } => {
             let key = span.as_ref().and_then(|s| key_at(text, s));
+            let key = match (&key, missing_field(message)) {
+                // A missing key is reported where it should be, named in full.
+                (None, Some(field)) => Some(field),
+                _ => key,
+            };
             (span.clone(), key, message.trim().to_string(), None)
         }
         ScenarioError::Invalid {
@@ -145,6 +189,18 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
             format!("found {found}; allowed: {allowed}"),
             Some(format!("allowed: {allowed}")),
         ),
+        ScenarioError::Override(e) => return format!("{path}: {e}"),
+        ScenarioError::InOverride { set, error } => {
+            let inner = match error.as_ref() {
+                ScenarioError::Invalid {
+                    key,
+                    found,
+                    allowed,
+                } => format!("`{key}` = {found}: allowed: {allowed}"),
+                other => other.to_string(),
+            };
+            return format!("{path}: --set {set}: {inner}");
+        }
     };
     let span = span.unwrap_or(0..0);
     let (line, col) = line_col(text, span.start);
@@ -153,9 +209,13 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
         .map(|k| format!("`{k}`: "))
         .unwrap_or_default();
     let headline = format!("{path}:{line}:{col}: {key_text}{message}");
+    let (shown, local) = excerpt(text, &span);
+    // Blank lines before the excerpt keep the renderer's line numbers those of the file.
+    let pad = line.saturating_sub(1);
+    let src = format!("{}{shown}", "\n".repeat(pad));
     let diag = ScenarioDiagnostic {
-        src: NamedSource::new(path, text.to_string()),
-        span: (span.start, span.end.saturating_sub(span.start)).into(),
+        src: NamedSource::new(path, src),
+        span: (local.start + pad, local.end.saturating_sub(local.start)).into(),
         label: key.map_or_else(|| "here".to_string(), |k| format!("`{k}`")),
         message: headline.clone(),
         help,
@@ -166,4 +226,10 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
         out = headline;
     }
     out
+}
+
+/// The field named by a serde "missing field `x`" message.
+pub fn missing_field(message: &str) -> Option<String> {
+    let rest = message.split("missing field `").nth(1)?;
+    Some(rest.split('`').next()?.to_string())
 }

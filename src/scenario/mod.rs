@@ -1,26 +1,66 @@
 //! Scenario files (TOML): one file describes a whole experiment. The schema is documented in
 //! `docs/scenarios.md`; every table denies unknown keys.
+//!
+//! - [`schema`]: the file as written ([`ScenarioFile`]), made of the domain types' own tables;
+//! - [`overrides`]: `--set KEY=VALUE` edits of the document before validation;
+//! - [`load`]: reading a file (size cap, encoding), parsing, overrides, diagnostics;
+//! - [`diagnostic`]: rendering an error at its place in the file;
+//! - this module: the validated [`Scenario`], which holds only validated domain values and the
+//!   designed controllers, and never changes after validation (the `with_*` methods return a
+//!   new, re-validated scenario).
+//!
+//! ```
+//! use quadctl::scenario::Scenario;
+//!
+//! let text = r#"
+//! name = "hover"
+//! [simulation]
+//! dt = 0.01
+//! control_period = 0.02
+//! duration = 5.0
+//! [reference.z]
+//! initial = 1.0
+//! [weights]
+//! q_diag = [5, 5, 250, 5, 50, 50, 5, 5, 5, 5, 5, 5]
+//! r_diag = [1e4, 1e4, 1e4, 1e4]
+//! [[controllers]]
+//! kind = "energy"
+//! label = "ke0"
+//! k_e = 0.0
+//! [[controllers]]
+//! kind = "energy"
+//! "#;
+//! let s = Scenario::from_toml(text).unwrap();
+//! assert_eq!(s.sim().steps, 500);
+//! assert_eq!(s.sim().control_every, 2);
+//! let labels: Vec<&str> = s.designs().iter().map(|d| d.label.as_str()).collect();
+//! assert_eq!(labels, ["ke0", "energy"]);
+//! // A bad value is named by its key path.
+//! let err = Scenario::from_toml(&text.replace("duration = 5.0", "duration = -5.0")).unwrap_err();
+//! assert!(err.to_string().contains("simulation.duration"));
+//! ```
 
 pub mod diagnostic;
+pub mod load;
+pub mod overrides;
+pub mod schema;
 
-use crate::control::{ChannelPoles, Controller, DesignError, EnergyBased, LinearFeedback, Weights};
-use crate::linalg::place::check_conjugates;
-use crate::linalg::riccati::check_weights;
-use crate::model::{Params, Quadrotor, State, StateMatrix, ThrustModel};
+pub use load::LoadError;
+pub use overrides::{KeyPath, Override, OverrideError};
+pub use schema::ScenarioFile;
+
+use crate::control::{ControllerConfig, Design, DesignError, Weights};
+use crate::model::{Quadrotor, State};
 use crate::sim::SimConfig;
-use crate::sim::reference::{Reference, StepSchedule, Switch};
-use crate::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
-use nalgebra::{Complex, DMatrix, Matrix4, Vector3};
-use serde::{Deserialize, Serialize};
+use crate::sim::metrics::GustWindow;
+use crate::sim::reference::{Reference, ReferenceConfig};
+use crate::sim::wind::{Aero, Wind};
+use crate::validate::Invalid;
 use std::ops::Range;
+use std::sync::Arc;
 use thiserror::Error;
 
-/// The largest number of integration steps a scenario may ask for.
-pub const MAX_STEPS: u64 = 200_000_000;
-/// The largest in-memory log a scenario may ask for (bytes).
-pub const MAX_LOG_BYTES: u64 = 4 << 30;
-
-/// An error in a scenario file.
+/// An error in a scenario.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ScenarioError {
     /// TOML syntax, an unknown key, a wrong type or a missing key (from the parser).
@@ -28,7 +68,7 @@ pub enum ScenarioError {
     Parse {
         /// The parser's message.
         message: String,
-        /// Byte range in the file, where known.
+        /// Byte range in the text, where known.
         span: Option<Range<usize>>,
     },
     /// A value is out of its allowed range.
@@ -41,457 +81,38 @@ pub enum ScenarioError {
         /// What is allowed.
         allowed: String,
     },
-}
-
-fn invalid(
-    key: impl Into<String>,
-    found: impl std::fmt::Display,
-    allowed: impl Into<String>,
-) -> ScenarioError {
-    ScenarioError::Invalid {
-        key: key.into(),
-        found: found.to_string(),
-        allowed: allowed.into(),
-    }
-}
-
-fn default_mass() -> f64 {
-    Params::PAPER.mass
-}
-fn default_inertia() -> f64 {
-    1.0
-}
-fn default_g() -> f64 {
-    Params::PAPER.g
-}
-fn default_one() -> usize {
-    1
-}
-fn default_guard() -> f64 {
-    85.0
-}
-fn default_k_e() -> f64 {
-    EnergyBased::DEFAULT_K_E
-}
-fn default_rho() -> f64 {
-    1.225
-}
-fn default_cd_a() -> f64 {
-    0.2
-}
-
-/// `[vehicle]`: physical parameters and thrust model (defaults: the paper's reconstruction).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VehicleSpec {
-    /// Mass (kg).
-    #[serde(default = "default_mass")]
-    pub mass: f64,
-    /// `Ixx` (kg m²).
-    #[serde(default = "default_inertia")]
-    pub ixx: f64,
-    /// `Iyy` (kg m²).
-    #[serde(default = "default_inertia")]
-    pub iyy: f64,
-    /// `Izz` (kg m²).
-    #[serde(default = "default_inertia")]
-    pub izz: f64,
-    /// Gravity (m/s²).
-    #[serde(default = "default_g")]
-    pub g: f64,
-    /// `paper` or `rigid-body`.
-    #[serde(default)]
-    pub thrust_model: ThrustModel,
-}
-
-impl Default for VehicleSpec {
-    fn default() -> Self {
-        VehicleSpec {
-            mass: 1.0,
-            ixx: 1.0,
-            iyy: 1.0,
-            izz: 1.0,
-            g: 9.81,
-            thrust_model: ThrustModel::Paper,
-        }
-    }
-}
-
-/// `[simulation]`: numerics of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimulationSpec {
-    /// RK4 step (s).
-    pub dt: f64,
-    /// Controller sample period (s), a whole multiple of `dt`.
-    pub control_period: f64,
-    /// Final time (s).
-    pub duration: f64,
-    /// Log every this many steps.
-    #[serde(default = "default_one")]
-    pub log_stride: usize,
-    /// Stop when `|θ|` exceeds this (deg).
-    #[serde(default = "default_guard")]
-    pub singularity_guard_deg: f64,
-    /// Seed of random wind.
-    #[serde(default)]
-    pub seed: u64,
-}
-
-/// `[initial]`: the initial state (default: at rest at the origin, level).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct InitialSpec {
-    /// `[x, y, z]` (m).
-    #[serde(default)]
-    pub position: [f64; 3],
-    /// `[ψ, θ, φ]` (rad).
-    #[serde(default)]
-    pub attitude: [f64; 3],
-    /// `[ẋ, ẏ, ż]` (m/s).
-    #[serde(default)]
-    pub velocity: [f64; 3],
-    /// `[ψ̇, θ̇, φ̇]` (rad/s).
-    #[serde(default)]
-    pub euler_rates: [f64; 3],
-}
-
-/// One coordinate's step schedule in `[reference.<coord>]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ChannelSpec {
-    /// Value before the first step (m or rad).
-    pub initial: f64,
-    /// `[[time_s, value], ...]`, strictly increasing times within the run.
-    #[serde(default)]
-    pub steps: Vec<[f64; 2]>,
-    /// `at` (a step at T applies for t >= T) or `after` (for t > T).
-    #[serde(default)]
-    pub switch: Switch,
-}
-
-/// `[reference]`: per-coordinate schedules; a coordinate not given is held at 0.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct ReferenceSpec {
-    /// x (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub x: Option<ChannelSpec>,
-    /// y (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub y: Option<ChannelSpec>,
-    /// z (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub z: Option<ChannelSpec>,
-    /// ψ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub psi: Option<ChannelSpec>,
-    /// θ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub theta: Option<ChannelSpec>,
-    /// φ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub phi: Option<ChannelSpec>,
-    /// Alternative to the `x`, `y`, `z`, `psi` schedules: `[[t, x, y, z, psi], ...]`, each held
-    /// until the next; the first at `t = 0`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub waypoints: Option<Vec<[f64; 5]>>,
-    /// The switch convention of `waypoints` (default `at`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub switch: Option<Switch>,
-}
-
-/// Turns `reference.waypoints` into per-coordinate schedules of x, y, z, ψ, after checking
-/// the times (first at 0, strictly increasing, within the run) and values.
-fn waypoint_channels(
-    rs: &ReferenceSpec,
-    duration: f64,
-) -> Result<Option<[ChannelSpec; 4]>, ScenarioError> {
-    let Some(wps) = &rs.waypoints else {
-        if rs.switch.is_some() {
-            return Err(invalid(
-                "reference.switch",
-                "given without waypoints",
-                "`switch` only with `waypoints` (each coordinate schedule has its own)",
-            ));
-        }
-        return Ok(None);
-    };
-    if rs.x.is_some() || rs.y.is_some() || rs.z.is_some() || rs.psi.is_some() {
-        return Err(invalid(
-            "reference.waypoints",
-            "waypoints and [reference.x|y|z|psi] schedules",
-            "either `waypoints` or per-coordinate schedules for x, y, z, psi, not both",
-        ));
-    }
-    let Some(first) = wps.first() else {
-        return Err(invalid(
-            "reference.waypoints",
-            "an empty list",
-            "at least one waypoint [t, x, y, z, psi]",
-        ));
-    };
-    let mut last = f64::NEG_INFINITY;
-    for (j, w) in wps.iter().enumerate() {
-        for (i, v) in w.iter().enumerate() {
-            finite(&format!("reference.waypoints[{j}][{i}]"), *v)?;
-        }
-        let key = format!("reference.waypoints[{j}][0]");
-        if j == 0 && w[0] != 0.0 {
-            return Err(invalid(
-                &key,
-                w[0],
-                "0: the first waypoint holds from the start of the run",
-            ));
-        }
-        if w[0] <= last {
-            return Err(invalid(
-                &key,
-                w[0],
-                format!("a time after the previous waypoint's {last} s (times must increase)"),
-            ));
-        }
-        if w[0] > duration {
-            return Err(invalid(
-                &key,
-                w[0],
-                format!("a time within the run, 0 to {duration} s"),
-            ));
-        }
-        last = w[0];
-    }
-    let switch = rs.switch.unwrap_or_default();
-    let chan = |i: usize| ChannelSpec {
-        initial: first[i],
-        steps: wps.iter().skip(1).map(|w| [w[0], w[i]]).collect(),
-        switch,
-    };
-    Ok(Some([chan(1), chan(2), chan(3), chan(4)]))
-}
-
-/// `[wind]`: the air velocity profile.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum WindSpec {
-    /// Still air.
-    #[default]
-    None,
-    /// Constant air velocity.
-    Constant {
-        /// `[vx, vy, vz]` (m/s).
-        velocity: [f64; 3],
-    },
-    /// 1-cosine gust.
-    Gust {
-        /// Start of the rise (s).
-        onset: f64,
-        /// Rise duration (s).
-        rise_time: f64,
-        /// Duration at the peak (s).
-        hold_time: f64,
-        /// Fall duration (s).
-        fall_time: f64,
-        /// Peak speed (m/s).
-        peak: f64,
-        /// Direction (normalized).
-        direction: [f64; 3],
-    },
-    /// Steady wind plus Dryden turbulence.
-    Dryden {
-        /// Steady wind (m/s).
-        #[serde(default)]
-        mean: [f64; 3],
-        /// RMS per axis (m/s).
-        sigma: [f64; 3],
-        /// Scale length per axis (m).
-        length_scale: [f64; 3],
-        /// Reference airspeed for the time scale (m/s).
-        airspeed: f64,
-        /// Grid step of the generated turbulence (s); default: the simulation's `dt`.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        sample_time: Option<f64>,
+    /// An override cannot be applied.
+    #[error(transparent)]
+    Override(#[from] OverrideError),
+    /// An override made the scenario invalid.
+    #[error("--set {set}: {error}")]
+    InOverride {
+        /// The override as given.
+        set: String,
+        /// What is wrong.
+        error: Box<ScenarioError>,
     },
 }
 
-/// `[aero]`: the force of the air on the vehicle.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum AeroSpec {
-    /// No aerodynamic force.
-    #[default]
-    None,
-    /// `F = ½ ρ C_d A |v_w − v| (v_w − v)`.
-    Quadratic {
-        /// ρ (kg/m³).
-        #[serde(default = "default_rho")]
-        rho: f64,
-        /// `C_d A` (m²).
-        #[serde(default = "default_cd_a")]
-        cd_a: f64,
-    },
-    /// `F = c (v_w − v)`.
-    Linear {
-        /// c (N s/m).
-        coefficient: f64,
-    },
-}
-
-/// `[weights]`: `Q` and `R`, each as a diagonal or a full matrix (exactly one of each).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WeightsSpec {
-    /// Diagonal of Q (12 entries).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub q_diag: Option<Vec<f64>>,
-    /// Full Q (12 rows of 12).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub q: Option<Vec<Vec<f64>>>,
-    /// Diagonal of R (4 entries).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub r_diag: Option<Vec<f64>>,
-    /// Full R (4 rows of 4).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub r: Option<Vec<Vec<f64>>>,
-}
-
-/// A pole: a real number or `[re, im]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum PoleSpec {
-    /// A real pole.
-    Real(f64),
-    /// A complex pole `[re, im]` (its conjugate must be listed too).
-    Complex([f64; 2]),
-}
-
-impl PoleSpec {
-    fn value(self) -> Complex<f64> {
+impl ScenarioError {
+    /// The key path the error is about, where known.
+    pub fn key(&self) -> Option<&str> {
         match self {
-            PoleSpec::Real(re) => Complex::new(re, 0.0),
-            PoleSpec::Complex([re, im]) => Complex::new(re, im),
+            ScenarioError::Invalid { key, .. } => Some(key),
+            ScenarioError::InOverride { error, .. } => error.key(),
+            _ => None,
         }
     }
 }
 
-/// `poles` of a pole-placement controller, per channel (defaults: SPEC §2.3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PolesSpec {
-    /// `(z, ż)`: 2 poles.
-    pub z: Vec<PoleSpec>,
-    /// `(ψ, ψ̇)`: 2 poles.
-    pub psi: Vec<PoleSpec>,
-    /// `(x, θ, ẋ, θ̇)`: 4 poles.
-    pub x: Vec<PoleSpec>,
-    /// `(y, φ, ẏ, φ̇)`: 4 poles.
-    pub y: Vec<PoleSpec>,
-}
-
-/// One `[[controllers]]` entry.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum ControllerSpec {
-    /// The energy-based sub-optimal controller.
-    Energy {
-        /// The energy gain `K_E` (>= 0).
-        #[serde(default = "default_k_e")]
-        k_e: f64,
-    },
-    /// LQR.
-    Lqr,
-    /// Pole placement by channel.
-    PolePlacement {
-        /// Desired poles (default SPEC §2.3).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        poles: Option<PolesSpec>,
-        /// Accept poles with non-negative real part (to study an unstable design on purpose).
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        allow_unstable: bool,
-    },
-}
-
-impl ControllerSpec {
-    /// The controller's name (`energy`, `lqr`, `pole-placement`).
-    pub fn name(&self) -> &'static str {
-        match self {
-            ControllerSpec::Energy { .. } => "energy",
-            ControllerSpec::Lqr => "lqr",
-            ControllerSpec::PolePlacement { .. } => "pole-placement",
+impl From<Invalid> for ScenarioError {
+    fn from(e: Invalid) -> Self {
+        ScenarioError::Invalid {
+            key: e.key,
+            found: e.found,
+            allowed: e.allowed,
         }
     }
-}
-
-/// The file as written: the serde image of a scenario file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScenarioFile {
-    /// Name (used in outputs).
-    pub name: String,
-    /// Free text.
-    #[serde(default)]
-    pub description: String,
-    /// Vehicle.
-    #[serde(default)]
-    pub vehicle: VehicleSpec,
-    /// Numerics.
-    pub simulation: SimulationSpec,
-    /// Initial state.
-    #[serde(default)]
-    pub initial: InitialSpec,
-    /// Reference.
-    #[serde(default)]
-    pub reference: ReferenceSpec,
-    /// Wind profile.
-    #[serde(default)]
-    pub wind: WindSpec,
-    /// Aerodynamic force.
-    #[serde(default)]
-    pub aero: AeroSpec,
-    /// Weights.
-    pub weights: WeightsSpec,
-    /// Controllers to fly.
-    pub controllers: Vec<ControllerSpec>,
-}
-
-impl ScenarioFile {
-    /// Parses TOML text (syntax, unknown keys, types, missing keys).
-    pub fn parse(text: &str) -> Result<ScenarioFile, ScenarioError> {
-        toml::from_str(text).map_err(|e: toml::de::Error| ScenarioError::Parse {
-            message: e.message().to_string(),
-            span: e.span(),
-        })
-    }
-
-    /// Writes the scenario as TOML.
-    pub fn to_toml(&self) -> Result<String, ScenarioError> {
-        toml::to_string(self).map_err(|e| ScenarioError::Parse {
-            message: e.to_string(),
-            span: None,
-        })
-    }
-}
-
-/// A validated scenario, ready to fly.
-#[derive(Debug, Clone)]
-pub struct Scenario {
-    /// The file it came from (as parsed).
-    pub file: ScenarioFile,
-    /// The model.
-    pub model: Quadrotor,
-    /// The numerics.
-    pub sim: SimConfig,
-    /// The initial state.
-    pub x0: State,
-    /// The reference.
-    pub reference: Reference,
-    /// The aerodynamic force model.
-    pub aero: Aero,
-    /// The weights.
-    pub weights: Weights,
-    /// The wind seed.
-    pub seed: u64,
-    /// FNV-1a 64 hash of the file text, hex.
-    pub hash: String,
 }
 
 /// FNV-1a 64-bit hash of a text, as 16 hex digits.
@@ -504,92 +125,58 @@ pub fn fnv1a_hex(text: &str) -> String {
     format!("{h:016x}")
 }
 
-fn finite(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(invalid(key, v, "a finite number"))
+/// A validated scenario, ready to fly: validated domain values and the designed controllers.
+#[derive(Clone)]
+pub struct Scenario {
+    file: ScenarioFile,
+    text: Arc<str>,
+    hash: String,
+    model: Quadrotor,
+    sim: SimConfig,
+    x0: State,
+    reference: Reference,
+    wind: Arc<Wind>,
+    aero: Aero,
+    weights: Weights,
+    designs: Vec<Design>,
+    damping_bound: Option<f64>,
+    largest_climb: f64,
+}
+
+impl std::fmt::Debug for Scenario {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scenario")
+            .field("name", &self.file.name)
+            .field("hash", &self.hash)
+            .field("model", &self.model)
+            .field("sim", &self.sim)
+            .field("controllers", &self.file.controllers)
+            .finish_non_exhaustive()
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(key, v, "a positive finite number"))
-    }
+fn within(e: Invalid, table: &str) -> ScenarioError {
+    e.within(table).into()
 }
 
-fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(key, v, "a finite number >= 0"))
-    }
-}
-
-fn finite3(key: &str, v: &[f64; 3]) -> Result<Vector3<f64>, ScenarioError> {
-    for (i, x) in v.iter().enumerate() {
-        finite(&format!("{key}[{i}]"), *x)?;
-    }
-    Ok(Vector3::new(v[0], v[1], v[2]))
-}
-
-fn matrix<const N: usize>(
-    key_diag: &str,
-    key_full: &str,
-    diag: &Option<Vec<f64>>,
-    full: &Option<Vec<Vec<f64>>>,
-) -> Result<DMatrix<f64>, ScenarioError> {
-    match (diag, full) {
-        (Some(_), Some(_)) => Err(invalid(
-            key_full,
-            "both given",
-            format!("exactly one of `{key_diag}` and `{key_full}`"),
-        )),
-        (None, None) => Err(invalid(
-            key_diag,
-            "missing",
-            format!("exactly one of `{key_diag}` ({N} entries) and `{key_full}` ({N}x{N})"),
-        )),
-        (Some(d), None) => {
-            if d.len() != N {
-                return Err(invalid(
-                    key_diag,
-                    format!("{} entries", d.len()),
-                    format!("{N} entries"),
-                ));
-            }
-            for (i, v) in d.iter().enumerate() {
-                finite(&format!("{key_diag}[{i}]"), *v)?;
-            }
-            Ok(DMatrix::from_diagonal(
-                &nalgebra::DVector::from_column_slice(d),
-            ))
-        }
-        (None, Some(rows)) => {
-            if rows.len() != N || rows.iter().any(|r| r.len() != N) {
-                let shape = format!(
-                    "{} rows of lengths {:?}",
-                    rows.len(),
-                    rows.iter().map(Vec::len).collect::<Vec<_>>()
-                );
-                return Err(invalid(key_full, shape, format!("{N} rows of {N} entries")));
-            }
-            for (i, r) in rows.iter().enumerate() {
-                for (j, v) in r.iter().enumerate() {
-                    finite(&format!("{key_full}[{i}][{j}]"), *v)?;
-                }
-            }
-            Ok(DMatrix::from_fn(N, N, |i, j| rows[i][j]))
+/// The key to blame for a design failure: an extreme vehicle parameter, else the weight
+/// matrix the error points at, else the controller entry.
+fn design_key(file: &ScenarioFile, index: usize, e: &DesignError) -> String {
+    use crate::linalg::riccati::RiccatiError as R;
+    let extreme = |v: f64| !(1e-12..=1e12).contains(&v.abs());
+    let v = &file.vehicle;
+    for (k, x) in [
+        ("mass", v.mass),
+        ("ixx", v.ixx),
+        ("iyy", v.iyy),
+        ("izz", v.izz),
+        ("g", v.g),
+    ] {
+        if extreme(x) {
+            return format!("vehicle.{k}");
         }
     }
-}
-
-/// Validates the weights of a file into [`Weights`].
-pub fn weights_of(w: &WeightsSpec) -> Result<Weights, ScenarioError> {
-    let q = matrix::<12>("weights.q_diag", "weights.q", &w.q_diag, &w.q)?;
-    let r = matrix::<4>("weights.r_diag", "weights.r", &w.r_diag, &w.r)?;
+    let w = &file.weights;
     let qkey = if w.q.is_some() {
         "weights.q"
     } else {
@@ -600,307 +187,169 @@ pub fn weights_of(w: &WeightsSpec) -> Result<Weights, ScenarioError> {
     } else {
         "weights.r_diag"
     };
-    use crate::linalg::riccati::RiccatiError as E;
-    check_weights(&q, &r).map_err(|e| match e {
-        E::QNotSymmetric { .. } | E::QIndefinite { .. } => invalid(
-            qkey,
-            e.to_string(),
-            "a symmetric positive semi-definite 12x12 matrix",
-        ),
-        _ => invalid(
-            rkey,
-            e.to_string(),
-            "a symmetric positive definite 4x4 matrix",
-        ),
-    })?;
-    Ok(Weights {
-        q: StateMatrix::from_fn(|i, j| q[(i, j)]),
-        r: Matrix4::from_fn(|i, j| r[(i, j)]),
-    })
-}
-
-/// Channel poles of a `pole-placement` entry, validated.
-pub fn poles_of(
-    key: &str,
-    p: &Option<PolesSpec>,
-    allow_unstable: bool,
-) -> Result<ChannelPoles, ScenarioError> {
-    let Some(p) = p else {
-        return Ok(ChannelPoles::default());
-    };
-    let conv = |name: &str,
-                list: &[PoleSpec],
-                n: usize|
-     -> Result<Vec<Complex<f64>>, ScenarioError> {
-        let k = format!("{key}.poles.{name}");
-        if list.len() != n {
-            return Err(invalid(
-                &k,
-                format!("{} poles", list.len()),
-                format!("{n} poles"),
-            ));
-        }
-        let v: Vec<Complex<f64>> = list.iter().map(|p| p.value()).collect();
-        for (i, c) in v.iter().enumerate() {
-            if !(c.re.is_finite() && c.im.is_finite()) {
-                return Err(invalid(
-                    format!("{k}[{i}]"),
-                    format!("{c}"),
-                    "finite values",
-                ));
-            }
-            if c.re >= 0.0 && !allow_unstable {
-                return Err(invalid(
-                    format!("{k}[{i}]"),
-                    format!("{c}"),
-                    "a pole with negative real part (set allow_unstable = true to fly an unstable design on purpose)",
-                ));
-            }
-        }
-        check_conjugates(&v)
-            .map_err(|e| invalid(&k, e.to_string(), "complex poles in conjugate pairs"))?;
-        Ok(v)
-    };
-    Ok(ChannelPoles {
-        z: conv("z", &p.z, 2)?,
-        psi: conv("psi", &p.psi, 2)?,
-        x: conv("x", &p.x, 4)?,
-        y: conv("y", &p.y, 4)?,
-    })
+    let r_extreme = w.r_diag.iter().flatten().any(|x| *x != 0.0 && extreme(*x))
+        || w.r
+            .iter()
+            .flatten()
+            .flatten()
+            .any(|x| *x != 0.0 && extreme(*x));
+    let q_extreme = w.q_diag.iter().flatten().any(|x| *x != 0.0 && extreme(*x))
+        || w.q
+            .iter()
+            .flatten()
+            .flatten()
+            .any(|x| *x != 0.0 && extreme(*x));
+    match e {
+        DesignError::Place { channel, .. } => format!("controllers[{index}].poles.{channel}"),
+        DesignError::Poles(inv) => format!("controllers[{index}].{}", inv.key),
+        DesignError::InvalidParameter { field, .. } => format!("controllers[{index}].{field}"),
+        DesignError::Riccati(R::RNotPositiveDefinite { .. }) => rkey.to_string(),
+        DesignError::Riccati(R::QIndefinite { .. } | R::QNotSymmetric { .. }) => qkey.to_string(),
+        DesignError::Riccati(R::NotDetectable { .. }) => qkey.to_string(),
+        _ if r_extreme => rkey.to_string(),
+        _ if q_extreme => qkey.to_string(),
+        _ => format!("controllers[{index}]"),
+    }
 }
 
 impl Scenario {
     /// Parses and validates scenario text.
     pub fn from_toml(text: &str) -> Result<Scenario, ScenarioError> {
-        Scenario::validate(ScenarioFile::parse(text)?, fnv1a_hex(text))
+        load::from_text(text, &[])
     }
 
-    /// Validates a parsed file.
-    pub fn from_file(file: ScenarioFile) -> Result<Scenario, ScenarioError> {
-        let hash = fnv1a_hex(&file.to_toml().unwrap_or_default());
-        Scenario::validate(file, hash)
-    }
-
-    /// Validates a parsed file; `hash` identifies its text.
-    fn validate(file: ScenarioFile, hash: String) -> Result<Scenario, ScenarioError> {
-        let v = &file.vehicle;
-        let params = Params {
-            mass: positive("vehicle.mass", v.mass)?,
-            ixx: positive("vehicle.ixx", v.ixx)?,
-            iyy: positive("vehicle.iyy", v.iyy)?,
-            izz: positive("vehicle.izz", v.izz)?,
-            g: positive("vehicle.g", v.g)?,
-        };
-        let model = Quadrotor {
-            params,
-            thrust_model: v.thrust_model,
-        };
-        let s = &file.simulation;
-        let dt = positive("simulation.dt", s.dt)?;
-        let period = positive("simulation.control_period", s.control_period)?;
-        let duration = positive("simulation.duration", s.duration)?;
-        let ratio = period / dt;
-        let every = ratio.round();
-        if every < 1.0 || (ratio - every).abs() > 1e-9 * ratio.max(1.0) {
-            return Err(invalid(
-                "simulation.control_period",
-                period,
-                format!("a whole multiple of simulation.dt = {dt} s (found {ratio} times dt)"),
-            ));
+    /// Validates a parsed file; `text` is the TOML it was read from (kept for
+    /// [`Scenario::to_toml`] and hashed).
+    pub fn validate(file: ScenarioFile, text: &str) -> Result<Scenario, ScenarioError> {
+        if file.name.trim().is_empty() {
+            return Err(Invalid::new("name", "\"\"", "a non-empty name").into());
         }
-        let steps_f = (duration / dt).round();
-        if (duration / dt - steps_f).abs() > 1e-6 * steps_f.max(1.0) {
-            return Err(invalid(
-                "simulation.duration",
-                duration,
-                format!("a whole multiple of simulation.dt = {dt} s"),
-            ));
-        }
-        if steps_f > MAX_STEPS as f64 {
-            return Err(invalid(
-                "simulation.duration",
-                duration,
-                format!("at most {MAX_STEPS} steps of dt; this asks for {steps_f:.3e} steps"),
-            ));
-        }
-        let steps = steps_f as usize;
-        if s.log_stride == 0 {
-            return Err(invalid("simulation.log_stride", 0, "a whole number >= 1"));
-        }
-        let rows = (steps / s.log_stride + 2) as u64;
-        let bytes = rows * std::mem::size_of::<crate::sim::Sample>() as u64;
-        if bytes > MAX_LOG_BYTES {
-            return Err(invalid(
-                "simulation.log_stride",
-                s.log_stride,
-                format!(
-                    "a log that fits in memory: {rows} rows need about {:.1} GiB (limit {} GiB); raise log_stride or shorten the run",
-                    bytes as f64 / (1u64 << 30) as f64,
-                    MAX_LOG_BYTES >> 30
-                ),
-            ));
-        }
-        let guard_deg = s.singularity_guard_deg;
-        if !(guard_deg.is_finite() && guard_deg > 0.0 && guard_deg < 90.0) {
-            return Err(invalid(
-                "simulation.singularity_guard_deg",
-                guard_deg,
-                "a number in (0, 90) degrees",
-            ));
-        }
-        let guard = guard_deg.to_radians();
-        let sim = SimConfig {
-            dt,
-            control_every: every as usize,
-            steps,
-            log_stride: s.log_stride,
-            singularity_guard: guard,
-        };
-
-        let ini = &file.initial;
-        let p = finite3("initial.position", &ini.position)?;
-        let a = finite3("initial.attitude", &ini.attitude)?;
-        let vel = finite3("initial.velocity", &ini.velocity)?;
-        let r = finite3("initial.euler_rates", &ini.euler_rates)?;
-        if a[1].abs() >= guard {
-            return Err(invalid(
-                "initial.attitude[1]",
-                a[1],
-                format!("|theta| below the singularity guard {guard_deg} deg ({guard:.4} rad)"),
-            ));
-        }
-        let x0 = State::from_column_slice(&[
-            p[0], p[1], p[2], a[0], a[1], a[2], vel[0], vel[1], vel[2], r[0], r[1], r[2],
-        ]);
-
-        let rs = &file.reference;
-        let from_waypoints = waypoint_channels(rs, duration)?;
-        let wp = |i: usize| from_waypoints.as_ref().map(|c| c[i].clone());
-        let (cx, cy, cz, cpsi) = match &from_waypoints {
-            Some(_) => (wp(0), wp(1), wp(2), wp(3)),
-            None => (rs.x.clone(), rs.y.clone(), rs.z.clone(), rs.psi.clone()),
-        };
-        let chans = [
-            ("x", &cx),
-            ("y", &cy),
-            ("z", &cz),
-            ("psi", &cpsi),
-            ("theta", &rs.theta),
-            ("phi", &rs.phi),
-        ];
-        let mut reference = Reference::default();
-        for (i, (name, spec)) in chans.iter().enumerate() {
-            let Some(c) = spec else { continue };
-            let key = format!("reference.{name}");
-            finite(&format!("{key}.initial"), c.initial)?;
-            let mut last = f64::NEG_INFINITY;
-            for (j, st) in c.steps.iter().enumerate() {
-                let tk = format!("{key}.steps[{j}][0]");
-                let t = finite(&tk, st[0])?;
-                finite(&format!("{key}.steps[{j}][1]"), st[1])?;
-                if t <= last {
-                    return Err(invalid(
-                        &tk,
-                        t,
-                        format!("a time after the previous step's {last} s (times must increase)"),
-                    ));
-                }
-                if t < 0.0 || t > duration {
-                    return Err(invalid(
-                        &tk,
-                        t,
-                        format!("a time within the run, 0 to {duration} s"),
-                    ));
-                }
-                last = t;
-            }
-            if *name == "theta"
-                && (c.initial.abs() >= guard || c.steps.iter().any(|s| s[1].abs() >= guard))
-            {
-                return Err(invalid(
-                    &key,
-                    "a pitch reference",
-                    "|theta_ref| below the singularity guard",
-                ));
-            }
-            reference.channels[i] = StepSchedule {
-                initial: c.initial,
-                steps: c.steps.iter().map(|s| (s[0], s[1])).collect(),
-                switch: c.switch,
-            };
-        }
-        validate_wind(&file.wind, duration, dt)?;
-        let aero = match file.aero {
-            AeroSpec::None => Aero::None,
-            AeroSpec::Quadratic { rho, cd_a } => Aero::Quadratic {
-                rho: non_negative("aero.rho", rho)?,
-                cd_a: non_negative("aero.cd_a", cd_a)?,
-            },
-            AeroSpec::Linear { coefficient } => Aero::Linear {
-                coefficient: non_negative("aero.coefficient", coefficient)?,
-            },
-        };
-        let weights = weights_of(&file.weights)?;
+        let model = file.vehicle.validate().map_err(|e| within(e, "vehicle"))?;
+        let sim = file
+            .simulation
+            .validate()
+            .map_err(|e| within(e, "simulation"))?;
+        let duration = sim.steps as f64 * sim.dt;
+        let x0 = file
+            .initial
+            .validate(sim.singularity_guard)
+            .map_err(|e| within(e, "initial"))?;
+        let reference = file
+            .reference
+            .validate(duration, sim.singularity_guard)
+            .map_err(|e| within(e, "reference"))?;
+        file.wind
+            .validate(duration, sim.dt)
+            .map_err(|e| within(e, "wind"))?;
+        let aero = file.aero.validate().map_err(|e| within(e, "aero"))?;
+        let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;
         if file.controllers.is_empty() {
-            return Err(invalid(
+            return Err(Invalid::new(
                 "controllers",
                 "an empty list",
                 "at least one [[controllers]] entry",
-            ));
+            )
+            .into());
         }
-        let mut names = Vec::new();
+        let mut designs: Vec<Design> = Vec::with_capacity(file.controllers.len());
         for (i, c) in file.controllers.iter().enumerate() {
             let key = format!("controllers[{i}]");
-            match c {
-                ControllerSpec::Energy { k_e } => {
-                    non_negative(&format!("{key}.k_e"), *k_e)?;
-                }
-                ControllerSpec::PolePlacement {
-                    poles,
-                    allow_unstable,
-                } => {
-                    poles_of(&key, poles, *allow_unstable)?;
-                }
-                ControllerSpec::Lqr => {}
+            c.validate().map_err(|e| within(e, &key))?;
+            if let Some(j) = designs.iter().position(|d| d.label == c.label()) {
+                return Err(Invalid::new(
+                    format!("{key}.label"),
+                    format!("{:?}", c.label()),
+                    format!(
+                        "a label no other entry has (controllers[{j}] is labelled {:?} too; give one a `label`)",
+                        c.label()
+                    ),
+                )
+                .into());
             }
-            if names.contains(&c.name()) {
-                return Err(invalid(
-                    format!("{key}.kind"),
-                    c.name(),
-                    "each controller kind at most once per scenario",
-                ));
-            }
-            names.push(c.name());
+            let d = c.design(&model, &weights).map_err(|e| {
+                ScenarioError::from(Invalid::new(
+                    design_key(&file, i, &e),
+                    "a design that fails",
+                    format!("a controller that can be designed: {e}"),
+                ))
+            })?;
+            designs.push(d);
         }
-        if file.name.trim().is_empty() {
-            return Err(invalid("name", "\"\"", "a non-empty name"));
-        }
-        let seed = s.seed;
+        let wind = Arc::new(file.wind.build(duration, sim.dt, file.simulation.seed));
+        let damping_bound = designs
+            .iter()
+            .filter_map(|d| d.controller.damping_bound())
+            .reduce(f64::min);
+        let largest_climb = ReferenceConfig::largest_climb(&reference, x0[2]);
         Ok(Scenario {
+            hash: fnv1a_hex(text),
+            text: Arc::from(text),
             file,
             model,
             sim,
             x0,
             reference,
+            wind,
             aero,
             weights,
-            seed,
-            hash,
+            designs,
+            damping_bound,
+            largest_climb,
         })
     }
 
-    /// Reads and validates a scenario file.
-    pub fn load(path: &std::path::Path) -> Result<(Scenario, String), LoadError> {
-        let text = std::fs::read_to_string(path).map_err(|e| LoadError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
+    /// Reads and validates a scenario file with overrides applied ([`load::load`]).
+    pub fn load(path: &std::path::Path, overrides: &[Override]) -> Result<Scenario, LoadError> {
+        load::load(path, overrides)
+    }
+
+    /// A new scenario with `overrides` applied to this one's document and validated again.
+    pub fn with_overrides(&self, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+        load::from_text(&self.text, overrides)
+    }
+
+    /// A new scenario that also flies `c` (validated again).
+    pub fn with_controller(&self, c: ControllerConfig) -> Result<Scenario, ScenarioError> {
+        let mut f = self.file.clone();
+        f.controllers.push(c);
+        Self::from_file(f)
+    }
+
+    /// A new scenario flying only the entries `keep` selects (validated again).
+    pub fn with_controllers(
+        &self,
+        keep: impl Fn(&ControllerConfig) -> bool,
+    ) -> Result<Scenario, ScenarioError> {
+        let mut f = self.file.clone();
+        f.controllers.retain(keep);
+        Self::from_file(f)
+    }
+
+    /// A new scenario whose runs end at `duration` (s), a whole multiple of `dt`.
+    pub fn with_duration(&self, duration: f64) -> Result<Scenario, ScenarioError> {
+        let mut f = self.file.clone();
+        f.simulation.duration = duration;
+        Self::from_file(f)
+    }
+
+    /// Validates a file built in code (its TOML text is generated for hashing and output).
+    pub fn from_file(file: ScenarioFile) -> Result<Scenario, ScenarioError> {
+        let text = toml::to_string(&file).map_err(|e| ScenarioError::Parse {
+            message: e.to_string(),
+            span: None,
         })?;
-        let s = Scenario::from_toml(&text).map_err(|error| LoadError::Scenario {
-            path: path.display().to_string(),
-            text: text.clone(),
-            error,
-        })?;
-        Ok((s, text))
+        Scenario::validate(file, &text)
+    }
+
+    /// The TOML this scenario was validated from (the file as given, or the document after
+    /// overrides): writing it beside results lets any result folder be re-run as it stands.
+    pub fn to_toml(&self) -> &str {
+        &self.text
+    }
+
+    /// The validated file (a copy of the configuration).
+    pub fn file(&self) -> &ScenarioFile {
+        &self.file
     }
 
     /// The scenario's name.
@@ -908,193 +357,104 @@ impl Scenario {
         &self.file.name
     }
 
+    /// Its description.
+    pub fn description(&self) -> &str {
+        &self.file.description
+    }
+
+    /// FNV-1a 64 hash of [`Scenario::to_toml`], hex.
+    pub fn hash(&self) -> &str {
+        &self.hash
+    }
+
+    /// The model (the design model, and the plant flown).
+    pub fn model(&self) -> &Quadrotor {
+        &self.model
+    }
+
+    /// The numerics.
+    pub fn sim(&self) -> &SimConfig {
+        &self.sim
+    }
+
+    /// The initial state.
+    pub fn x0(&self) -> &State {
+        &self.x0
+    }
+
+    /// The reference.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// The wind field, built once (Dryden turbulence from the seed).
+    pub fn wind(&self) -> &Wind {
+        &self.wind
+    }
+
+    /// The aerodynamic force model.
+    pub fn aero(&self) -> &Aero {
+        &self.aero
+    }
+
+    /// The weights.
+    pub fn weights(&self) -> &Weights {
+        &self.weights
+    }
+
+    /// The seed of everything random.
+    pub fn seed(&self) -> u64 {
+        self.file.simulation.seed
+    }
+
+    /// The controller entries, in file order.
+    pub fn controllers(&self) -> &[ControllerConfig] {
+        &self.file.controllers
+    }
+
+    /// The designed controllers, in file order.
+    pub fn designs(&self) -> &[Design] {
+        &self.designs
+    }
+
+    /// The designs `name` selects (by label or by kind), all of them for `None`.
+    pub fn select(&self, name: Option<&str>) -> Vec<&Design> {
+        self.designs
+            .iter()
+            .filter(|d| name.is_none_or(|n| d.config.matches(n)))
+            .collect()
+    }
+
     /// The final time (s).
     pub fn duration(&self) -> f64 {
         self.sim.steps as f64 * self.sim.dt
     }
 
-    /// The wind field for this scenario (Dryden turbulence generated from the seed).
-    pub fn wind(&self) -> Wind {
-        build_wind(&self.file.wind, self.duration(), self.sim.dt, self.seed)
+    /// The gust window `(settle, start, end)` if the wind is a gust.
+    pub fn gust_window(&self) -> Option<GustWindow> {
+        self.file.wind.gust_window()
     }
 
-    /// The gust window `(settle, start, end)` if the wind is a gust: `settle` is half the
-    /// onset (the "before the gust" comparison window starts there).
-    pub fn gust_window(&self) -> Option<(f64, f64, f64)> {
-        match &self.file.wind {
-            WindSpec::Gust {
-                onset,
-                rise_time,
-                hold_time,
-                fall_time,
-                ..
-            } => Some((
-                0.5 * onset,
-                *onset,
-                onset + rise_time + hold_time + fall_time,
-            )),
-            _ => None,
-        }
+    /// The smallest damping bound of the energy-based entries (m), where there are any
+    /// (docs/model.md §4.5).
+    pub fn damping_bound(&self) -> Option<f64> {
+        self.damping_bound
     }
 
-    /// Builds the controllers the scenario names (all of them, or only `only`).
-    pub fn controllers(&self, only: Option<&str>) -> Result<Vec<Box<dyn Controller>>, DesignError> {
-        let mut out: Vec<Box<dyn Controller>> = Vec::new();
-        for (i, c) in self.file.controllers.iter().enumerate() {
-            if only.is_some_and(|n| n != c.name()) {
-                continue;
-            }
-            out.push(self.build_controller(i, c)?);
-        }
-        Ok(out)
+    /// The largest upward step of the altitude set-point (m), from the initial altitude on.
+    pub fn largest_climb(&self) -> f64 {
+        self.largest_climb
     }
 
-    /// Builds one controller spec on this scenario's model and weights.
-    pub fn build_controller(
-        &self,
-        i: usize,
-        c: &ControllerSpec,
-    ) -> Result<Box<dyn Controller>, DesignError> {
-        Ok(match c {
-            ControllerSpec::Energy { k_e } => {
-                Box::new(EnergyBased::new(self.model, &self.weights, *k_e)?)
-            }
-            ControllerSpec::Lqr => Box::new(LinearFeedback::lqr(&self.model, &self.weights)?),
-            ControllerSpec::PolePlacement {
-                poles,
-                allow_unstable,
-            } => {
-                let p = poles_of(&format!("controllers[{i}]"), poles, *allow_unstable).map_err(
-                    |_| DesignError::InvalidParameter {
-                        field: "poles",
-                        value: f64::NAN,
-                        allowed: "valid poles",
-                    },
-                )?;
-                Box::new(LinearFeedback::pole_placement(&self.model, &p)?)
-            }
+    /// A warning when the reference climbs further than an energy-based entry keeps its
+    /// vertical damping positive.
+    pub fn damping_warning(&self) -> Option<String> {
+        let bound = self.damping_bound?;
+        (self.largest_climb > bound).then(|| {
+            format!(
+                "the altitude set-point climbs {:.3} m in one step, beyond the {:.3} m up to which the energy-based law keeps its vertical damping positive (docs/model.md §4.5): expect it to lose damping or diverge while far below the set-point; lower k_e or use k_e_mode = \"normalized\"",
+                self.largest_climb, bound
+            )
         })
     }
-}
-
-fn validate_wind(w: &WindSpec, duration: f64, dt: f64) -> Result<(), ScenarioError> {
-    match w {
-        WindSpec::None => {}
-        WindSpec::Constant { velocity } => {
-            finite3("wind.velocity", velocity)?;
-        }
-        WindSpec::Gust {
-            onset,
-            rise_time,
-            hold_time,
-            fall_time,
-            peak,
-            direction,
-        } => {
-            non_negative("wind.onset", *onset)?;
-            positive("wind.rise_time", *rise_time)?;
-            non_negative("wind.hold_time", *hold_time)?;
-            positive("wind.fall_time", *fall_time)?;
-            finite("wind.peak", *peak)?;
-            let d = finite3("wind.direction", direction)?;
-            if d.norm() == 0.0 {
-                return Err(invalid("wind.direction", "[0, 0, 0]", "a non-zero vector"));
-            }
-        }
-        WindSpec::Dryden {
-            mean,
-            sigma,
-            length_scale,
-            airspeed,
-            sample_time,
-        } => {
-            finite3("wind.mean", mean)?;
-            for i in 0..3 {
-                non_negative(&format!("wind.sigma[{i}]"), sigma[i])?;
-                positive(&format!("wind.length_scale[{i}]"), length_scale[i])?;
-            }
-            positive("wind.airspeed", *airspeed)?;
-            let h = match sample_time {
-                Some(h) => positive("wind.sample_time", *h)?,
-                None => dt,
-            };
-            let samples = duration / h;
-            if samples > MAX_STEPS as f64 {
-                return Err(invalid(
-                    "wind.sample_time",
-                    h,
-                    format!(
-                        "at most {MAX_STEPS} turbulence samples over the run; this asks for {samples:.3e}"
-                    ),
-                ));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Builds the wind field of a validated spec.
-pub fn build_wind(w: &WindSpec, duration: f64, dt: f64, seed: u64) -> Wind {
-    match w {
-        WindSpec::None => Wind::None,
-        WindSpec::Constant { velocity } => Wind::Constant(Vector3::from_column_slice(velocity)),
-        WindSpec::Gust {
-            onset,
-            rise_time,
-            hold_time,
-            fall_time,
-            peak,
-            direction,
-        } => {
-            let d = Vector3::from_column_slice(direction);
-            Wind::Gust(Gust {
-                onset: *onset,
-                rise_time: *rise_time,
-                hold_time: *hold_time,
-                fall_time: *fall_time,
-                peak: *peak,
-                direction: d / d.norm(),
-            })
-        }
-        WindSpec::Dryden {
-            mean,
-            sigma,
-            length_scale,
-            airspeed,
-            sample_time,
-        } => Wind::Dryden(Box::new(Dryden::new(
-            &DrydenParams {
-                mean: Vector3::from_column_slice(mean),
-                sigma: Vector3::from_column_slice(sigma),
-                length_scale: Vector3::from_column_slice(length_scale),
-                airspeed: *airspeed,
-                sample_time: sample_time.unwrap_or(dt),
-                seed,
-            },
-            duration,
-        ))),
-    }
-}
-
-/// A scenario that could not be loaded.
-#[derive(Debug, Error)]
-pub enum LoadError {
-    /// The file could not be read.
-    #[error("cannot read scenario file {path}: {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The OS reason.
-        reason: String,
-    },
-    /// The file is not a valid scenario.
-    #[error("invalid scenario file {path}: {error}")]
-    Scenario {
-        /// The path.
-        path: String,
-        /// The file's text (for rendering the error in place).
-        text: String,
-        /// What is wrong.
-        error: ScenarioError,
-    },
 }

@@ -17,8 +17,10 @@ use crate::model::{Input, ModelError, Quadrotor, State};
 use crate::sim::integrate::rk4_step;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
+use crate::validate::{Invalid, finite3, positive};
+use metrics::{Accumulator, Metrics};
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -101,17 +103,13 @@ pub struct Sample {
     pub lyapunov: Option<f64>,
 }
 
-/// The outcome of a run: the log, why it ended, and the final state.
+/// A run kept in memory: the log and the outcome.
 #[derive(Debug, Clone)]
 pub struct RunResult {
     /// Logged samples.
     pub samples: Vec<Sample>,
-    /// Why the run ended.
-    pub status: Status,
-    /// Time of the last valid state (s).
-    pub end_time: f64,
-    /// The last state reached (the offending one for an early stop where it is finite).
-    pub final_state: State,
+    /// How it ended, with its metrics.
+    pub outcome: Outcome,
 }
 
 /// The system being flown: model, wind field and aerodynamic force.
@@ -139,97 +137,190 @@ pub fn log_len(cfg: &SimConfig) -> usize {
     cfg.steps / stride + 1 + usize::from(!cfg.steps.is_multiple_of(stride))
 }
 
-/// Flies `controller` on `plant` from `x0` following `reference`; appends samples to `log`
-/// (cleared first; reserve [`log_len`] to keep the loop free of allocation).
-pub fn simulate_into(
+/// Where the logged samples of a run go: a vector in memory, a CSV file written as the run
+/// goes, a decimating recorder, or nowhere.
+pub trait SampleSink {
+    /// Why a sample could not be taken (for example a full disk).
+    type Error;
+    /// Takes one logged sample.
+    fn push(&mut self, s: &Sample) -> Result<(), Self::Error>;
+}
+
+impl SampleSink for Vec<Sample> {
+    type Error = std::convert::Infallible;
+    #[inline]
+    fn push(&mut self, s: &Sample) -> Result<(), Self::Error> {
+        Vec::push(self, *s);
+        Ok(())
+    }
+}
+
+/// A sink that drops every sample (metrics only).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Discard;
+
+impl SampleSink for Discard {
+    type Error = std::convert::Infallible;
+    #[inline]
+    fn push(&mut self, _s: &Sample) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// How a run ended, with its metrics (accumulated at every step, whatever was logged).
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Why the run ended.
+    pub status: Status,
+    /// Time of the last valid state (s).
+    pub end_time: f64,
+    /// The last state reached (the offending one for an early stop where it is finite).
+    pub final_state: State,
+    /// The metrics.
+    pub metrics: Metrics,
+    /// Number of samples logged.
+    pub rows: usize,
+}
+
+/// Flies `controller` on `plant` from `x0` following `reference`, feeding the logged samples to
+/// `sink` and the metrics accumulator `acc` at every step. On an early stop the last finite
+/// state is logged too. A sink error ends the run and is returned.
+pub fn simulate_into<S: SampleSink>(
     plant: &Plant<'_>,
     controller: &dyn Controller,
     reference: &Reference,
     x0: &State,
     cfg: &SimConfig,
-    log: &mut Vec<Sample>,
-) -> (Status, f64, State) {
-    log.clear();
+    mut acc: Accumulator,
+    sink: &mut S,
+) -> Result<Outcome, S::Error> {
     let dt = cfg.dt;
     let every = cfg.control_every.max(1);
     let stride = cfg.log_stride.max(1);
     let mut x = *x0;
     let mut u = plant.model.hover_input();
     let mut x_ref = reference.state(0.0);
+    let mut rows = 0usize;
+    let mut last_logged: Option<usize> = None;
+    let log = |sink: &mut S,
+               rows: &mut usize,
+               t: f64,
+               x: &State,
+               u: &Input,
+               x_ref: &State|
+     -> Result<bool, S::Error> {
+        let sample = Sample {
+            t,
+            x: *x,
+            u: *u,
+            x_ref: *x_ref,
+            wind: plant.wind.velocity(t),
+            energy: plant.model.energy(x),
+            lyapunov: controller.lyapunov(x, x_ref),
+        };
+        // Never log a non-finite number: an overflowing energy or V is a divergence.
+        if !(sample.energy.is_finite()
+            && sample.lyapunov.is_none_or(f64::is_finite)
+            && sample.wind.iter().all(|v| v.is_finite()))
+        {
+            return Ok(false);
+        }
+        sink.push(&sample)?;
+        *rows += 1;
+        Ok(true)
+    };
+    let done = |status: Status, end_time: f64, final_state: State, acc: &Accumulator, rows| {
+        Ok(Outcome {
+            status,
+            end_time,
+            final_state,
+            metrics: acc.finish(),
+            rows,
+        })
+    };
     for k in 0..=cfg.steps {
         let t = k as f64 * dt;
         if k.is_multiple_of(every) {
             x_ref = reference.state(t);
             u = match controller.control(&x, &x_ref) {
                 Ok(u) if u.iter().all(|v| v.is_finite()) => u,
-                _ => return (Status::ControllerFailed { t }, t, x),
+                _ => {
+                    if last_logged != Some(k) {
+                        log(sink, &mut rows, t, &x, &u, &x_ref)?;
+                    }
+                    return done(Status::ControllerFailed { t }, t, x, &acc, rows);
+                }
             };
+            if let Some(v) = controller.lyapunov(&x, &x_ref)
+                && v.is_finite()
+            {
+                acc.lyapunov(v);
+            }
         }
         if k.is_multiple_of(stride) || k == cfg.steps {
-            let sample = Sample {
-                t,
-                x,
-                u,
-                x_ref,
-                wind: plant.wind.velocity(t),
-                energy: plant.model.energy(&x),
-                lyapunov: controller.lyapunov(&x, &x_ref),
-            };
-            // Never log a non-finite number: an overflowing energy or V is a divergence.
-            if !(sample.energy.is_finite()
-                && sample.lyapunov.is_none_or(f64::is_finite)
-                && sample.wind.iter().all(|v| v.is_finite()))
-            {
-                return (Status::Diverged { t }, t, x);
+            if !log(sink, &mut rows, t, &x, &u, &x_ref)? {
+                return done(Status::Diverged { t }, t, x, &acc, rows);
             }
-            log.push(sample);
+            last_logged = Some(k);
         }
+        acc.step(t, if k == 0 { 0.0 } else { dt }, &x, &u, &x_ref);
         if k == cfg.steps {
             break;
         }
-        let next = match rk4_step(|s, y| plant.derivative(s, y, &u), t, &x, dt) {
-            Ok(n) => n,
-            Err(ModelError::Singularity { theta }) => {
-                return (Status::Singularity { t, theta }, t, x);
+        let next = rk4_step(|s, y| plant.derivative(s, y, &u), t, &x, dt);
+        let next = match next {
+            Ok(n) if n.iter().all(|v| v.is_finite()) => n,
+            Ok(_) | Err(_) => {
+                if last_logged != Some(k) {
+                    log(sink, &mut rows, t, &x, &u, &x_ref)?;
+                }
+                let status = match next {
+                    Err(ModelError::Singularity { theta }) => Status::Singularity { t, theta },
+                    _ => Status::Diverged { t },
+                };
+                return done(status, t, x, &acc, rows);
             }
-            Err(_) => return (Status::Diverged { t }, t, x),
         };
-        if !next.iter().all(|v| v.is_finite()) {
-            return (Status::Diverged { t }, t, x);
-        }
         let t_next = (k + 1) as f64 * dt;
         if next[4].abs() > cfg.singularity_guard {
-            return (
+            // The state past the guard is finite: it is the last state, logged and measured.
+            if last_logged != Some(k) {
+                log(sink, &mut rows, t, &x, &u, &x_ref)?;
+            }
+            if log(sink, &mut rows, t_next, &next, &u, &x_ref)? {
+                acc.step(t_next, dt, &next, &u, &x_ref);
+            }
+            return done(
                 Status::Singularity {
                     t: t_next,
                     theta: next[4],
                 },
                 t_next,
                 next,
+                &acc,
+                rows,
             );
         }
         x = next;
     }
-    (Status::Ok, cfg.steps as f64 * dt, x)
+    done(Status::Ok, cfg.steps as f64 * dt, x, &acc, rows)
 }
 
-/// [`simulate_into`] with a fresh log.
+/// [`simulate_into`] with every logged sample kept in memory.
 pub fn simulate(
     plant: &Plant<'_>,
     controller: &dyn Controller,
     reference: &Reference,
     x0: &State,
     cfg: &SimConfig,
+    acc: Accumulator,
 ) -> RunResult {
     let mut samples = Vec::with_capacity(log_len(cfg));
-    let (status, end_time, final_state) =
-        simulate_into(plant, controller, reference, x0, cfg, &mut samples);
-    RunResult {
-        samples,
-        status,
-        end_time,
-        final_state,
-    }
+    let outcome = match simulate_into(plant, controller, reference, x0, cfg, acc, &mut samples) {
+        Ok(o) => o,
+        Err(never) => match never {},
+    };
+    RunResult { samples, outcome }
 }
 
 /// One closed-loop step: sample the controller at `(t, x)` against `x_ref`, then one RK4 step
@@ -247,4 +338,145 @@ pub fn closed_loop_step(
     let u = controller.control(x, x_ref)?;
     let next = rk4_step(|s, y| plant.derivative(s, y, &u), t, x, dt)?;
     Ok((next, u))
+}
+
+/// The largest number of integration steps a run may ask for.
+pub const MAX_STEPS: u64 = 200_000_000;
+
+/// Whether `value` is a whole multiple `n ≥ 1` of `dt`, to a millionth of a step (an absolute
+/// tolerance in time, plus the rounding of `n · dt` itself).
+fn whole_multiple(value: f64, dt: f64) -> Option<u64> {
+    let n = (value / dt).round();
+    if !(n >= 1.0) || n > MAX_STEPS as f64 * 2.0 {
+        return None;
+    }
+    let err = (n * dt - value).abs();
+    let tol = 1e-6 * dt + 4.0 * f64::EPSILON * value.abs();
+    (err <= tol).then_some(n as u64)
+}
+
+fn default_guard_deg() -> f64 {
+    85.0
+}
+
+fn default_stride() -> usize {
+    1
+}
+
+/// `[simulation]`: the numerics of a run, as written in a scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    /// RK4 step (s).
+    pub dt: f64,
+    /// Controller sample period (s), a whole multiple of `dt`.
+    pub control_period: f64,
+    /// Final time (s), a whole multiple of `dt`.
+    pub duration: f64,
+    /// Log every this many steps (default 1; the first and last states are always logged).
+    #[serde(default = "default_stride")]
+    pub log_stride: usize,
+    /// Stop when `|θ|` exceeds this (deg; default 85).
+    #[serde(default = "default_guard_deg")]
+    pub singularity_guard_deg: f64,
+    /// Seed of everything random in the run (turbulence, sensor noise; default 0).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl SimulationConfig {
+    /// The validated numerics; keys relative to `[simulation]`.
+    pub fn validate(&self) -> Result<SimConfig, Invalid> {
+        let dt = positive("dt", self.dt)?;
+        let period = positive("control_period", self.control_period)?;
+        let duration = positive("duration", self.duration)?;
+        let every = whole_multiple(period, dt).ok_or_else(|| {
+            Invalid::new(
+                "control_period",
+                period,
+                format!(
+                    "a whole multiple of dt = {dt} s (found {} times dt)",
+                    period / dt
+                ),
+            )
+        })?;
+        let steps_f = (duration / dt).round();
+        if steps_f > MAX_STEPS as f64 {
+            return Err(Invalid::new(
+                "duration",
+                duration,
+                format!("at most {MAX_STEPS} steps of dt; this asks for {steps_f:.3e} steps"),
+            ));
+        }
+        let steps = whole_multiple(duration, dt).ok_or_else(|| {
+            Invalid::new(
+                "duration",
+                duration,
+                format!(
+                    "a whole multiple of dt = {dt} s (found {} times dt)",
+                    duration / dt
+                ),
+            )
+        })?;
+        if self.log_stride == 0 {
+            return Err(Invalid::new("log_stride", 0, "a whole number >= 1"));
+        }
+        let guard_deg = self.singularity_guard_deg;
+        if !(guard_deg > 0.0 && guard_deg < 90.0) {
+            return Err(Invalid::new(
+                "singularity_guard_deg",
+                guard_deg,
+                "a number in (0, 90) degrees",
+            ));
+        }
+        Ok(SimConfig {
+            dt,
+            control_every: every as usize,
+            steps: steps as usize,
+            log_stride: self.log_stride,
+            singularity_guard: guard_deg.to_radians(),
+        })
+    }
+}
+
+/// `[initial]`: the initial state (default: at rest at the origin, level).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct InitialConfig {
+    /// `[x, y, z]` (m).
+    #[serde(default, deserialize_with = "crate::validate::exact")]
+    pub position: [f64; 3],
+    /// `[ψ, θ, φ]` (rad).
+    #[serde(default, deserialize_with = "crate::validate::exact")]
+    pub attitude: [f64; 3],
+    /// `[ẋ, ẏ, ż]` (m/s).
+    #[serde(default, deserialize_with = "crate::validate::exact")]
+    pub velocity: [f64; 3],
+    /// `[ψ̇, θ̇, φ̇]` (rad/s).
+    #[serde(default, deserialize_with = "crate::validate::exact")]
+    pub euler_rates: [f64; 3],
+}
+
+impl InitialConfig {
+    /// The initial state; `|θ|` must be below `guard` (rad). Keys relative to `[initial]`.
+    pub fn validate(&self, guard: f64) -> Result<State, Invalid> {
+        let p = finite3("position", &self.position)?;
+        let a = finite3("attitude", &self.attitude)?;
+        let v = finite3("velocity", &self.velocity)?;
+        let r = finite3("euler_rates", &self.euler_rates)?;
+        if !(a[1].abs() < guard) {
+            return Err(Invalid::new(
+                "attitude[1]",
+                a[1],
+                format!(
+                    "|theta| below the singularity guard {:.4} rad ({} deg)",
+                    guard,
+                    guard.to_degrees()
+                ),
+            ));
+        }
+        Ok(State::from_column_slice(&[
+            p[0], p[1], p[2], a[0], a[1], a[2], v[0], v[1], v[2], r[0], r[1], r[2],
+        ]))
+    }
 }

@@ -1,0 +1,473 @@
+//! Controller configurations: the `[[controllers]]` entries of a scenario file, validated, and
+//! the designs built from them. One source of truth for each controller's keys, defaults and
+//! rules.
+
+use super::{ChannelPoles, Controller, DesignError, EnergyBased, LinearFeedback, Weights};
+use crate::linalg::place::check_conjugates;
+use crate::model::Quadrotor;
+use crate::validate::Invalid;
+use nalgebra::Complex;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The three control laws, by the name used in scenario files, on the command line and in
+/// outputs.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The energy-based sub-optimal controller (docs/model.md §4.1).
+    Energy,
+    /// LQR on the hover linearization (docs/model.md §4.2).
+    Lqr,
+    /// Linear state feedback by pole placement per channel (docs/model.md §4.3).
+    PolePlacement,
+}
+
+impl ControllerKind {
+    /// Every kind, in a fixed order.
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::Energy,
+        ControllerKind::Lqr,
+        ControllerKind::PolePlacement,
+    ];
+
+    /// The name in files and outputs: `energy`, `lqr`, `pole-placement`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Energy => "energy",
+            ControllerKind::Lqr => "lqr",
+            ControllerKind::PolePlacement => "pole-placement",
+        }
+    }
+
+    /// The kind's entry with every setting at its default, labelled by the kind.
+    pub fn default_config(self) -> ControllerConfig {
+        match self {
+            ControllerKind::Energy => ControllerConfig::Energy {
+                label: None,
+                k_e: EnergyBased::DEFAULT_K_E,
+                k_e_mode: KeMode::Plain,
+            },
+            ControllerKind::Lqr => ControllerConfig::Lqr { label: None },
+            ControllerKind::PolePlacement => ControllerConfig::PolePlacement {
+                label: None,
+                poles: None,
+                allow_unstable: false,
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How the `k_e` of an energy-based entry is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KeMode {
+    /// `K_E = k_e`, the paper's gain (units 1/(J s), as in eq. (10)).
+    #[default]
+    Plain,
+    /// `K_E = k_e · k_ż / (m g (R⁻¹)₀₀)` with `k_ż` the design's vertical velocity gain: `k_e`
+    /// is then the reciprocal of the altitude error (m) up to which the vertical damping stays
+    /// positive (docs/model.md §4.5), so one value suits any vehicle.
+    Normalized,
+}
+
+impl KeMode {
+    fn is_plain(&self) -> bool {
+        *self == KeMode::Plain
+    }
+}
+
+/// A pole: a real number or `[re, im]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PoleSpec {
+    /// A real pole.
+    Real(f64),
+    /// A complex pole `[re, im]` (its conjugate must be listed too).
+    Complex([f64; 2]),
+}
+
+impl PoleSpec {
+    /// The pole as a complex number.
+    pub fn value(self) -> Complex<f64> {
+        match self {
+            PoleSpec::Real(re) => Complex::new(re, 0.0),
+            PoleSpec::Complex([re, im]) => Complex::new(re, im),
+        }
+    }
+}
+
+/// `[controllers.poles]` of a pole-placement entry, per channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolesSpec {
+    /// `(z, ż)`: 2 poles.
+    pub z: Vec<PoleSpec>,
+    /// `(ψ, ψ̇)`: 2 poles.
+    pub psi: Vec<PoleSpec>,
+    /// `(x, θ, ẋ, θ̇)`: 4 poles.
+    pub x: Vec<PoleSpec>,
+    /// `(y, φ, ẏ, φ̇)`: 4 poles.
+    pub y: Vec<PoleSpec>,
+}
+
+impl PolesSpec {
+    /// Validated channel poles; keys relative to the poles table (`x[2]`).
+    pub fn channel_poles(&self, allow_unstable: bool) -> Result<ChannelPoles, Invalid> {
+        let conv = |name: &str,
+                    list: &[PoleSpec],
+                    n: usize|
+         -> Result<Vec<Complex<f64>>, Invalid> {
+            if list.len() != n {
+                return Err(Invalid::new(
+                    name,
+                    format!("{} poles", list.len()),
+                    format!("{n} poles"),
+                ));
+            }
+            let v: Vec<Complex<f64>> = list.iter().map(|p| p.value()).collect();
+            for (i, c) in v.iter().enumerate() {
+                if !(c.re.is_finite() && c.im.is_finite()) {
+                    return Err(Invalid::new(format!("{name}[{i}]"), c, "finite values"));
+                }
+                if !(c.re < 0.0) && !allow_unstable {
+                    return Err(Invalid::new(
+                        format!("{name}[{i}]"),
+                        c,
+                        "a pole with negative real part (set allow_unstable = true to fly an unstable design on purpose)",
+                    ));
+                }
+            }
+            check_conjugates(&v)
+                .map_err(|e| Invalid::new(name, e, "complex poles in conjugate pairs"))?;
+            Ok(v)
+        };
+        Ok(ChannelPoles {
+            z: conv("z", &self.z, 2)?,
+            psi: conv("psi", &self.psi, 2)?,
+            x: conv("x", &self.x, 4)?,
+            y: conv("y", &self.y, 4)?,
+        })
+    }
+}
+
+fn default_k_e() -> f64 {
+    EnergyBased::DEFAULT_K_E
+}
+
+/// One `[[controllers]]` entry: a control law, its settings and its label.
+///
+/// The label (default: the kind's name) names the output folder and every table column of the
+/// flight; labels are unique within a scenario, so a scenario may fly one kind several times.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ControllerConfig {
+    /// The energy-based sub-optimal controller.
+    Energy {
+        /// Label (default `energy`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        label: Option<String>,
+        /// The energy gain `K_E` (>= 0; default 3).
+        #[serde(default = "default_k_e")]
+        k_e: f64,
+        /// How `k_e` is read (default `plain`, the paper's gain).
+        #[serde(default, skip_serializing_if = "KeMode::is_plain")]
+        k_e_mode: KeMode,
+    },
+    /// LQR.
+    Lqr {
+        /// Label (default `lqr`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        label: Option<String>,
+    },
+    /// Pole placement by channel.
+    PolePlacement {
+        /// Label (default `pole-placement`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        label: Option<String>,
+        /// Desired poles (default [`ChannelPoles::default`]).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        poles: Option<PolesSpec>,
+        /// Accept poles with non-negative real part (to study an unstable design on purpose).
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        allow_unstable: bool,
+    },
+}
+
+/// The longest label allowed.
+pub const MAX_LABEL_LEN: usize = 64;
+
+/// Checks a label used as a folder and column name: 1 to 64 characters from `A-Z a-z 0-9 . _ -`,
+/// not starting with `.` or `-`.
+pub fn check_label(key: &str, label: &str) -> Result<(), Invalid> {
+    let ok_chars = label
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
+    if label.is_empty()
+        || label.len() > MAX_LABEL_LEN
+        || !ok_chars
+        || label.starts_with('.')
+        || label.starts_with('-')
+    {
+        return Err(Invalid::new(
+            key,
+            format!("{label:?}"),
+            format!(
+                "1 to {MAX_LABEL_LEN} characters from A-Z a-z 0-9 . _ -, not starting with . or - (it names a folder)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl ControllerConfig {
+    /// The control law.
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            ControllerConfig::Energy { .. } => ControllerKind::Energy,
+            ControllerConfig::Lqr { .. } => ControllerKind::Lqr,
+            ControllerConfig::PolePlacement { .. } => ControllerKind::PolePlacement,
+        }
+    }
+
+    /// The label: the one given, else the kind's name.
+    pub fn label(&self) -> &str {
+        let l = match self {
+            ControllerConfig::Energy { label, .. }
+            | ControllerConfig::Lqr { label }
+            | ControllerConfig::PolePlacement { label, .. } => label,
+        };
+        l.as_deref().unwrap_or(self.kind().name())
+    }
+
+    /// Whether `name` selects this entry: its label, or its kind's name.
+    pub fn matches(&self, name: &str) -> bool {
+        self.label() == name || self.kind().name() == name
+    }
+
+    /// Checks every setting; keys relative to the entry (`k_e`, `poles.x[1]`).
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_label("label", self.label())?;
+        match self {
+            ControllerConfig::Energy { k_e, .. } => {
+                crate::validate::non_negative("k_e", *k_e)?;
+            }
+            ControllerConfig::Lqr { .. } => {}
+            ControllerConfig::PolePlacement {
+                poles: Some(p),
+                allow_unstable,
+                ..
+            } => {
+                p.channel_poles(*allow_unstable)
+                    .map_err(|e| e.within("poles"))?;
+            }
+            ControllerConfig::PolePlacement { poles: None, .. } => {}
+        }
+        Ok(())
+    }
+
+    /// The pole-placement poles of this entry (the defaults when none are given); `None` for
+    /// the other kinds.
+    pub fn channel_poles(&self) -> Option<Result<ChannelPoles, Invalid>> {
+        match self {
+            ControllerConfig::PolePlacement {
+                poles,
+                allow_unstable,
+                ..
+            } => Some(match poles {
+                Some(p) => p
+                    .channel_poles(*allow_unstable)
+                    .map_err(|e| e.within("poles")),
+                None => Ok(ChannelPoles::default()),
+            }),
+            _ => None,
+        }
+    }
+
+    /// Designs the controller on `model` with `weights`.
+    pub fn design(&self, model: &Quadrotor, weights: &Weights) -> Result<Design, DesignError> {
+        let controller: Arc<dyn Controller> = match self {
+            ControllerConfig::Energy { k_e, k_e_mode, .. } => {
+                Arc::new(EnergyBased::with_mode(*model, weights, *k_e, *k_e_mode)?)
+            }
+            ControllerConfig::Lqr { .. } => Arc::new(LinearFeedback::lqr(model, weights)?),
+            ControllerConfig::PolePlacement { .. } => {
+                let poles = match self.channel_poles() {
+                    Some(Ok(p)) => p,
+                    Some(Err(e)) => return Err(DesignError::Poles(e)),
+                    None => ChannelPoles::default(),
+                };
+                Arc::new(LinearFeedback::pole_placement(model, &poles)?)
+            }
+        };
+        Ok(Design {
+            label: self.label().to_string(),
+            config: self.clone(),
+            controller,
+        })
+    }
+}
+
+/// A designed controller with the entry it came from.
+#[derive(Clone)]
+pub struct Design {
+    /// The entry's label.
+    pub label: String,
+    /// The entry.
+    pub config: ControllerConfig,
+    /// The controller, ready to fly.
+    pub controller: Arc<dyn Controller>,
+}
+
+impl std::fmt::Debug for Design {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Design")
+            .field("label", &self.label)
+            .field("config", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
+/// `[weights]`: `Q` and `R`, each as a diagonal or a full matrix (exactly one of each).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WeightsConfig {
+    /// Diagonal of Q (12 entries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_diag: Option<Vec<f64>>,
+    /// Full Q (12 rows of 12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<Vec<f64>>>,
+    /// Diagonal of R (4 entries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_diag: Option<Vec<f64>>,
+    /// Full R (4 rows of 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r: Option<Vec<Vec<f64>>>,
+}
+
+fn matrix<const N: usize>(
+    key_diag: &str,
+    key_full: &str,
+    diag: &Option<Vec<f64>>,
+    full: &Option<Vec<Vec<f64>>>,
+) -> Result<nalgebra::DMatrix<f64>, Invalid> {
+    use crate::validate::finite;
+    match (diag, full) {
+        (Some(_), Some(_)) => Err(Invalid::new(
+            key_full,
+            "both given",
+            format!("exactly one of `{key_diag}` and `{key_full}`"),
+        )),
+        (None, None) => Err(Invalid::new(
+            key_diag,
+            "missing",
+            format!("exactly one of `{key_diag}` ({N} entries) and `{key_full}` ({N}x{N})"),
+        )),
+        (Some(d), None) => {
+            if d.len() != N {
+                return Err(Invalid::new(
+                    key_diag,
+                    format!("{} entries", d.len()),
+                    format!("{N} entries"),
+                ));
+            }
+            for (i, v) in d.iter().enumerate() {
+                finite(&format!("{key_diag}[{i}]"), *v)?;
+            }
+            Ok(nalgebra::DMatrix::from_diagonal(
+                &nalgebra::DVector::from_column_slice(d),
+            ))
+        }
+        (None, Some(rows)) => {
+            if rows.len() != N || rows.iter().any(|r| r.len() != N) {
+                let shape = format!(
+                    "{} rows of lengths {:?}",
+                    rows.len(),
+                    rows.iter().map(Vec::len).collect::<Vec<_>>()
+                );
+                return Err(Invalid::new(
+                    key_full,
+                    shape,
+                    format!("{N} rows of {N} entries"),
+                ));
+            }
+            for (i, r) in rows.iter().enumerate() {
+                for (j, v) in r.iter().enumerate() {
+                    finite(&format!("{key_full}[{i}][{j}]"), *v)?;
+                }
+            }
+            Ok(nalgebra::DMatrix::from_fn(N, N, |i, j| rows[i][j]))
+        }
+    }
+}
+
+impl WeightsConfig {
+    /// The paper's weights for case 1 or 2, as a file would give them.
+    pub fn from_weights(w: &Weights) -> WeightsConfig {
+        let is_diag = |m: &nalgebra::DMatrix<f64>| {
+            (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| i == j || m[(i, j)] == 0.0))
+        };
+        let q = nalgebra::DMatrix::from_fn(12, 12, |i, j| w.q[(i, j)]);
+        let r = nalgebra::DMatrix::from_fn(4, 4, |i, j| w.r[(i, j)]);
+        let diag = |m: &nalgebra::DMatrix<f64>| m.diagonal().iter().copied().collect::<Vec<_>>();
+        let rows = |m: &nalgebra::DMatrix<f64>| {
+            (0..m.nrows())
+                .map(|i| m.row(i).iter().copied().collect())
+                .collect::<Vec<Vec<f64>>>()
+        };
+        let (q_diag, q_full) = if is_diag(&q) {
+            (Some(diag(&q)), None)
+        } else {
+            (None, Some(rows(&q)))
+        };
+        let (r_diag, r_full) = if is_diag(&r) {
+            (Some(diag(&r)), None)
+        } else {
+            (None, Some(rows(&r)))
+        };
+        WeightsConfig {
+            q_diag,
+            q: q_full,
+            r_diag,
+            r: r_full,
+        }
+    }
+
+    /// The validated weights; keys relative to `[weights]`.
+    pub fn validate(&self) -> Result<Weights, Invalid> {
+        let q = matrix::<12>("q_diag", "q", &self.q_diag, &self.q)?;
+        let r = matrix::<4>("r_diag", "r", &self.r_diag, &self.r)?;
+        let qkey = if self.q.is_some() { "q" } else { "q_diag" };
+        let rkey = if self.r.is_some() { "r" } else { "r_diag" };
+        use crate::linalg::riccati::RiccatiError as E;
+        crate::linalg::riccati::check_weights(&q, &r).map_err(|e| match e {
+            E::QNotSymmetric { .. } | E::QIndefinite { .. } => {
+                Invalid::new(qkey, &e, "a symmetric positive semi-definite 12x12 matrix")
+            }
+            _ => Invalid::new(rkey, &e, "a symmetric positive definite 4x4 matrix"),
+        })?;
+        Ok(Weights {
+            q: crate::model::StateMatrix::from_fn(|i, j| q[(i, j)]),
+            r: nalgebra::Matrix4::from_fn(|i, j| r[(i, j)]),
+        })
+    }
+}

@@ -1,0 +1,611 @@
+//! The output-folder protocol, used by every command and by library callers.
+//!
+//! - An output folder written by quadctl holds a marker, `.quadctl-output`, listing the files
+//!   quadctl wrote there. Only those are ever replaced or removed; a re-run replaces them file by
+//!   file and removes the ones it did not write again.
+//! - A non-empty folder without the marker is refused unless `force` is given; even then no
+//!   file quadctl did not write is overwritten (the write is refused, naming the file).
+//! - While a folder is written it holds `INCOMPLETE`, removed when every file is in place; an
+//!   interrupted run leaves it, so the folder says it is not a whole result.
+//! - The folder is locked (`flock` on `.quadctl-lock`, which holds the writer's PID) for the
+//!   whole write: a second writer is refused with the holder's PID.
+//! - Every file is written under a temporary name (`.NAME.tmp-PID`) and renamed when complete;
+//!   temporaries left by killed runs are removed when the lock is next taken.
+//! - No write follows a symbolic link: a linked subfolder or file inside the folder is refused.
+
+use std::collections::BTreeSet;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+use thiserror::Error;
+
+/// The marker of a folder written by quadctl.
+pub const MARKER: &str = ".quadctl-output";
+/// Present while a folder is being written.
+pub const INCOMPLETE: &str = "INCOMPLETE";
+/// The lock file.
+pub const LOCK: &str = ".quadctl-lock";
+
+/// Why an output folder or file could not be used or written.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    /// The path exists and is not a folder.
+    #[error("output {path}: exists and is not a folder")]
+    NotAFolder {
+        /// The path.
+        path: String,
+    },
+    /// A non-empty folder without the marker, and no `force`.
+    #[error(
+        "output folder {path} is not empty and holds no earlier quadctl result; pass --force to write into it"
+    )]
+    NotEmpty {
+        /// The path.
+        path: String,
+    },
+    /// Another process holds the folder's lock.
+    #[error(
+        "output folder {path} is being written by another quadctl process (PID {pid}); wait for it or choose another folder"
+    )]
+    Locked {
+        /// The path.
+        path: String,
+        /// The holder's PID, as recorded in the lock file.
+        pid: String,
+    },
+    /// A file quadctl did not write is in the way.
+    #[error(
+        "output {path}: a file quadctl did not write is in the way (it never overwrites one); move it or choose another folder"
+    )]
+    Foreign {
+        /// The path.
+        path: String,
+    },
+    /// A symbolic link inside the folder.
+    #[error(
+        "output {path}: is a symbolic link; quadctl never writes through links inside an output folder"
+    )]
+    Symlink {
+        /// The path.
+        path: String,
+    },
+    /// A relative path that leaves the folder.
+    #[error("output file name {name:?} leaves the output folder")]
+    Escapes {
+        /// The name.
+        name: String,
+    },
+    /// Not enough free disk space for what is about to be written.
+    #[error("output folder {path}: about {need_mb:.1} MB are needed but {free_mb:.1} MB are free")]
+    NoSpace {
+        /// The path.
+        path: String,
+        /// Estimated need (MB).
+        need_mb: f64,
+        /// Free space (MB).
+        free_mb: f64,
+    },
+    /// The folder cannot be created.
+    #[error("cannot create output folder {path}: {reason}")]
+    Create {
+        /// The path.
+        path: String,
+        /// The OS reason.
+        reason: String,
+    },
+    /// An operating-system error.
+    #[error("cannot write {path}: {reason}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The OS reason.
+        reason: String,
+    },
+}
+
+impl OutputError {
+    /// Whether the error is the user's to fix before anything is written (exit code 2), rather
+    /// than a failure while writing (exit code 1).
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, OutputError::Io { .. })
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError::Io {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+fn tmp_name(name: &str) -> String {
+    format!(".{name}.tmp-{}", std::process::id())
+}
+
+fn is_temporary(name: &str) -> bool {
+    name.starts_with('.')
+        && name
+            .rsplit_once(".tmp-")
+            .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes).map_err(|e| io(path, e))?;
+    f.commit()
+}
+
+/// A file written under a temporary name and renamed into place by [`AtomicFile::commit`];
+/// dropped without a commit, it removes its temporary.
+pub struct AtomicFile {
+    target: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Starts writing `target` (its folder must exist or be creatable).
+    pub fn create(target: &Path) -> Result<AtomicFile, OutputError> {
+        let dir = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .ok_or_else(|| OutputError::Escapes {
+                name: target.display().to_string(),
+            })?;
+        let tmp = dir.join(tmp_name(&name));
+        let f = File::create(&tmp).map_err(|e| io(&tmp, e))?;
+        Ok(AtomicFile {
+            target: target.to_path_buf(),
+            tmp,
+            out: Some(BufWriter::with_capacity(1 << 16, f)),
+        })
+    }
+
+    /// The final path.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Flushes, syncs and renames into place.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        let Some(out) = self.out.take() else {
+            return Ok(());
+        };
+        let f = out.into_inner().map_err(|e| io(&self.target, e.error()))?;
+        f.sync_all().map_err(|e| io(&self.target, e))?;
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| io(&self.target, e))
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.out {
+            Some(o) => o.write(buf),
+            None => Err(std::io::Error::other("file already committed")),
+        }
+    }
+
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        match &mut self.out {
+            Some(o) => o.write_all(buf),
+            None => Err(std::io::Error::other("file already committed")),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.out {
+            Some(o) => o.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.out.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Free bytes on the file system holding `path`, where the OS tells.
+pub fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    // SAFETY: `c` is a valid NUL-terminated path and `st` a properly sized out-parameter.
+    unsafe {
+        let mut st: libc::statvfs = std::mem::zeroed();
+        if libc::statvfs(c.as_ptr(), &mut st) != 0 {
+            return None;
+        }
+        Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+    }
+}
+
+/// Refuses when fewer than `bytes` are free on the file system that holds `path` (or, if it
+/// does not exist yet, its nearest existing parent): checked before anything is written.
+pub fn check_space(path: &Path, bytes: u64) -> Result<(), OutputError> {
+    let mut probe = path;
+    while !probe.exists() {
+        match probe.parent() {
+            Some(p) if !p.as_os_str().is_empty() => probe = p,
+            _ => {
+                probe = Path::new(".");
+                break;
+            }
+        }
+    }
+    if let Some(free) = free_bytes(probe)
+        && free < bytes
+    {
+        return Err(OutputError::NoSpace {
+            path: path.display().to_string(),
+            need_mb: bytes as f64 / 1e6,
+            free_mb: free as f64 / 1e6,
+        });
+    }
+    Ok(())
+}
+
+/// An output folder being written (see the module documentation).
+pub struct OutputDir {
+    root: PathBuf,
+    _lock: File,
+    previous: BTreeSet<String>,
+    written: Mutex<BTreeSet<String>>,
+}
+
+impl std::fmt::Debug for OutputDir {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OutputDir")
+            .field("root", &self.root)
+            .finish_non_exhaustive()
+    }
+}
+
+fn read_marker(path: &Path) -> BTreeSet<String> {
+    std::fs::read_to_string(path)
+        .map(|t| {
+            t.lines()
+                .skip(1)
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .map(str::to_string)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+impl OutputDir {
+    /// Opens `root` for writing: creates it, takes its lock, checks it may be written, removes
+    /// stale temporaries, and marks it `INCOMPLETE`.
+    pub fn open(root: &Path, force: bool) -> Result<OutputDir, OutputError> {
+        let p = root.display().to_string();
+        match std::fs::metadata(root) {
+            Ok(m) if !m.is_dir() => return Err(OutputError::NotAFolder { path: p }),
+            Ok(_) => {}
+            Err(_) => std::fs::create_dir_all(root).map_err(|e| OutputError::Create {
+                path: p.clone(),
+                reason: e.to_string(),
+            })?,
+        }
+        let marker = root.join(MARKER);
+        let ours = marker.is_file();
+        if !ours && !force {
+            let non_empty = std::fs::read_dir(root)
+                .map_err(|e| io(root, e))?
+                .filter_map(Result::ok)
+                .any(|e| e.file_name() != LOCK);
+            if non_empty {
+                return Err(OutputError::NotEmpty { path: p });
+            }
+        }
+        let lock_path = root.join(LOCK);
+        if lock_path.is_symlink() {
+            return Err(OutputError::Symlink {
+                path: lock_path.display().to_string(),
+            });
+        }
+        let mut lock = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(|e| io(&lock_path, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let pid = std::fs::read_to_string(&lock_path)
+                    .map(|s| s.trim().to_string())
+                    .unwrap_or_default();
+                return Err(OutputError::Locked {
+                    path: p,
+                    pid: if pid.is_empty() {
+                        "unknown".into()
+                    } else {
+                        pid
+                    },
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(&lock_path, e)),
+        }
+        lock.set_len(0).map_err(|e| io(&lock_path, e))?;
+        writeln!(lock, "{}", std::process::id()).map_err(|e| io(&lock_path, e))?;
+        let previous = if ours {
+            read_marker(&marker)
+        } else {
+            BTreeSet::new()
+        };
+        let dir = OutputDir {
+            root: root.to_path_buf(),
+            _lock: lock,
+            previous,
+            written: Mutex::new(BTreeSet::new()),
+        };
+        dir.remove_stale_temporaries(root)?;
+        dir.write(INCOMPLETE, "quadctl is writing this folder (or was interrupted while writing it): its contents are not a complete result.\n".as_bytes())?;
+        dir.write_marker()?;
+        Ok(dir)
+    }
+
+    /// The folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    fn remove_stale_temporaries(&self, dir: &Path) -> Result<(), OutputError> {
+        // We hold the lock: no live quadctl writes here, so every temporary is stale.
+        let entries = std::fs::read_dir(dir).map_err(|e| io(dir, e))?;
+        for e in entries.filter_map(Result::ok) {
+            let Ok(ft) = e.file_type() else { continue };
+            let name = e.file_name().to_string_lossy().into_owned();
+            if ft.is_dir() {
+                self.remove_stale_temporaries(&e.path())?;
+            } else if ft.is_file() && is_temporary(&name) {
+                std::fs::remove_file(e.path()).map_err(|err| io(&e.path(), err))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Resolves a relative file name inside the folder, creating its subfolders; refuses names
+    /// that leave the folder and symbolic links on the way.
+    pub fn resolve(&self, rel: &str) -> Result<PathBuf, OutputError> {
+        let rel_path = Path::new(rel);
+        if rel.is_empty()
+            || rel_path
+                .components()
+                .any(|c| !matches!(c, Component::Normal(_)))
+        {
+            return Err(OutputError::Escapes { name: rel.into() });
+        }
+        let mut cur = self.root.clone();
+        let comps: Vec<_> = rel_path.components().collect();
+        for (i, c) in comps.iter().enumerate() {
+            cur.push(c.as_os_str());
+            match std::fs::symlink_metadata(&cur) {
+                Ok(m) if m.file_type().is_symlink() => {
+                    return Err(OutputError::Symlink {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(m) if i + 1 < comps.len() && !m.is_dir() => {
+                    return Err(OutputError::Foreign {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(_) => {}
+                Err(_) if i + 1 < comps.len() => {
+                    std::fs::create_dir(&cur).map_err(|e| io(&cur, e))?;
+                }
+                Err(_) => {}
+            }
+        }
+        Ok(cur)
+    }
+
+    fn claim(&self, rel: &str) -> Result<PathBuf, OutputError> {
+        let path = self.resolve(rel)?;
+        let known = self.previous.contains(rel)
+            || self
+                .written
+                .lock()
+                .map(|w| w.contains(rel))
+                .unwrap_or(false);
+        if path.exists() && !known {
+            return Err(OutputError::Foreign {
+                path: path.display().to_string(),
+            });
+        }
+        Ok(path)
+    }
+
+    fn record(&self, rel: &str) {
+        if let Ok(mut w) = self.written.lock() {
+            w.insert(rel.to_string());
+        }
+    }
+
+    /// Writes a whole file atomically.
+    pub fn write(&self, rel: &str, bytes: &[u8]) -> Result<(), OutputError> {
+        let path = self.claim(rel)?;
+        write_atomic(&path, bytes)?;
+        self.record(rel);
+        Ok(())
+    }
+
+    /// Starts a file written piece by piece; [`OutputFile::commit`] puts it in place.
+    pub fn create(&self, rel: &str) -> Result<OutputFile<'_>, OutputError> {
+        let path = self.claim(rel)?;
+        Ok(OutputFile {
+            dir: self,
+            rel: rel.to_string(),
+            file: AtomicFile::create(&path)?,
+        })
+    }
+
+    fn write_marker(&self) -> Result<(), OutputError> {
+        let mut all: BTreeSet<String> = self.previous.clone();
+        if let Ok(w) = self.written.lock() {
+            all.extend(w.iter().cloned());
+        }
+        let mut text = format!(
+            "written by quadctl {}; the files it wrote here (it replaces or removes only these):\n",
+            env!("CARGO_PKG_VERSION")
+        );
+        for f in &all {
+            text.push_str(f);
+            text.push('\n');
+        }
+        write_atomic(&self.root.join(MARKER), text.as_bytes())
+    }
+
+    /// Completes the folder: removes the files an earlier run wrote that this one did not,
+    /// records what is there, and removes `INCOMPLETE`.
+    pub fn finish(self) -> Result<(), OutputError> {
+        let written = self.written.lock().map(|w| w.clone()).unwrap_or_default();
+        for old in self.previous.difference(&written) {
+            if old == INCOMPLETE {
+                continue;
+            }
+            if let Ok(p) = self.resolve(old)
+                && p.is_file()
+            {
+                std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+                // Remove the subfolder it leaves empty.
+                if let Some(parent) = p.parent()
+                    && parent != self.root
+                {
+                    let _ = std::fs::remove_dir(parent);
+                }
+            }
+        }
+        let mut kept = written;
+        kept.remove(INCOMPLETE);
+        let dir = OutputDir {
+            root: self.root.clone(),
+            _lock: self._lock,
+            previous: BTreeSet::new(),
+            written: Mutex::new(kept),
+        };
+        dir.write_marker()?;
+        let inc = dir.root.join(INCOMPLETE);
+        std::fs::remove_file(&inc).map_err(|e| io(&inc, e))
+    }
+}
+
+/// A file being written into an [`OutputDir`].
+pub struct OutputFile<'a> {
+    dir: &'a OutputDir,
+    rel: String,
+    file: AtomicFile,
+}
+
+impl OutputFile<'_> {
+    /// Puts the file in place and records it.
+    pub fn commit(self) -> Result<(), OutputError> {
+        self.file.commit()?;
+        self.dir.record(&self.rel);
+        Ok(())
+    }
+
+    /// The writer.
+    pub fn writer(&mut self) -> &mut AtomicFile {
+        &mut self.file
+    }
+}
+
+/// Replaces every character of `name` that is not `A-Z a-z 0-9 . _ -` by `_` and strips
+/// leading dots and dashes, so a scenario name can name a folder without leaving its parent.
+pub fn sanitize(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let s = s.trim_start_matches(['.', '-']).to_string();
+    let s: String = s.chars().take(80).collect();
+    if s.is_empty() { "scenario".into() } else { s }
+}
+
+/// `YYYYMMDDTHHMMSSZ` for a Unix time (UTC).
+pub fn utc_stamp(unix_secs: u64) -> String {
+    let days = (unix_secs / 86_400) as i64;
+    let rem = unix_secs % 86_400;
+    // Civil from days (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+/// A new, unique folder `parent/<name>-<UTC stamp>[-N]`, created atomically.
+pub fn unique_folder(parent: &Path, name: &str) -> Result<PathBuf, OutputError> {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let base = format!("{}-{}", sanitize(name), utc_stamp(secs));
+    std::fs::create_dir_all(parent).map_err(|e| io(parent, e))?;
+    for n in 0..10_000u32 {
+        let dir = if n == 0 {
+            parent.join(&base)
+        } else {
+            parent.join(format!("{base}-{n}"))
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(io(&dir, e)),
+        }
+    }
+    Err(io(parent, "no free folder name"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_match_known_dates() {
+        assert_eq!(utc_stamp(0), "19700101T000000Z");
+        assert_eq!(utc_stamp(951_782_400), "20000229T000000Z");
+        assert_eq!(utc_stamp(1_797_169_501), "20261213T134501Z");
+    }
+
+    #[test]
+    fn names_are_sanitized() {
+        assert_eq!(sanitize("../../x"), "_.._x");
+        assert_eq!(sanitize("/abs/path"), "_abs_path");
+        assert_eq!(sanitize("ok-name_1.2"), "ok-name_1.2");
+        assert_eq!(sanitize("..."), "scenario");
+        assert!(is_temporary(".trajectory.csv.tmp-1234"));
+        assert!(!is_temporary("trajectory.csv"));
+        assert!(!is_temporary(".x.tmp-"));
+    }
+}

@@ -1,0 +1,181 @@
+//! Reading a scenario: the file (with a size cap and an encoding check), the TOML, the
+//! overrides, and the mapping of every error back to its place in the file or to the override
+//! that caused it.
+
+use super::overrides::{self, KeyPath, Override};
+use super::{Scenario, ScenarioError, ScenarioFile, diagnostic};
+use std::io::Read;
+use std::path::Path;
+use thiserror::Error;
+
+/// The largest scenario file read (bytes): a scenario is a few kilobytes; this bounds what a
+/// mistaken path (`/dev/zero`, a log file) can cost.
+pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
+/// A scenario that could not be loaded.
+#[derive(Debug, Error)]
+pub enum LoadError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {reason}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The OS reason.
+        reason: String,
+    },
+    /// The file is larger than [`MAX_SCENARIO_BYTES`].
+    #[error(
+        "scenario file {path} is larger than {} MiB: not a scenario (scenario files are a few kB)",
+        MAX_SCENARIO_BYTES >> 20
+    )]
+    TooLarge {
+        /// The path.
+        path: String,
+    },
+    /// The file is not UTF-8 text.
+    #[error("scenario file {path} is not UTF-8 text: {reason} at byte {offset}")]
+    Encoding {
+        /// The path.
+        path: String,
+        /// Byte offset of the first offending byte.
+        offset: usize,
+        /// What was found.
+        reason: String,
+    },
+    /// The file is not a valid scenario.
+    #[error("invalid scenario file {path}: {error}")]
+    Scenario {
+        /// The path.
+        path: String,
+        /// The file's text (for rendering the error in place).
+        text: String,
+        /// What is wrong.
+        error: ScenarioError,
+    },
+}
+
+impl LoadError {
+    /// The error as a user should read it: `FILE:LINE:COL: key: message` with the offending
+    /// line underlined, for errors inside the file; the plain message otherwise.
+    pub fn render(&self) -> String {
+        match self {
+            LoadError::Scenario { path, text, error } => diagnostic::render(path, text, error),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// Reads a file of at most [`MAX_SCENARIO_BYTES`] as UTF-8 text.
+pub fn read_text(path: &Path) -> Result<String, LoadError> {
+    let p = path.display().to_string();
+    let io = |e: std::io::Error| LoadError::Io {
+        path: p.clone(),
+        reason: e.to_string(),
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
+        return Err(LoadError::Io {
+            path: p,
+            reason: "is a folder, not a file".into(),
+        });
+    }
+    let mut bytes = Vec::new();
+    f.take(MAX_SCENARIO_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_SCENARIO_BYTES {
+        return Err(LoadError::TooLarge { path: p });
+    }
+    if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
+        return Err(LoadError::Encoding {
+            path: p,
+            offset: 0,
+            reason: "a UTF-16 byte-order mark (save the file as UTF-8)".into(),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let byte = e.as_bytes().get(offset).copied().unwrap_or(0);
+        LoadError::Encoding {
+            path: p,
+            offset,
+            reason: format!("byte 0x{byte:02X} does not start valid UTF-8"),
+        }
+    })
+}
+
+/// Reads and validates a scenario file with `overrides` applied to its document.
+pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario, LoadError> {
+    let text = read_text(path)?;
+    from_text(&text, overrides).map_err(|error| LoadError::Scenario {
+        path: path.display().to_string(),
+        text,
+        error,
+    })
+}
+
+fn parse_error(e: toml::de::Error) -> ScenarioError {
+    ScenarioError::Parse {
+        message: e.message().trim().to_string(),
+        span: e.span(),
+    }
+}
+
+/// The override responsible for an error at `key`: one whose path is the key, lies inside it
+/// or contains it.
+fn culprit<'a>(overrides: &'a [Override], key: &str) -> Option<&'a Override> {
+    let k: KeyPath = key.parse().ok()?;
+    overrides
+        .iter()
+        .rev()
+        .find(|o| k.starts_with(&o.key) || o.key.starts_with(&k))
+}
+
+/// Parses and validates `text` with `overrides` applied. Errors not caused by an override
+/// point into `text`; those caused by one name it.
+pub fn from_text(text: &str, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+    if overrides.is_empty() {
+        let file: ScenarioFile = toml::from_str(text).map_err(parse_error)?;
+        return Scenario::validate(file, text);
+    }
+    let mut doc: toml::Table = toml::from_str(text).map_err(parse_error)?;
+    overrides::apply_all(&mut doc, overrides)?;
+    let resolved = toml::to_string(&doc).map_err(|e| ScenarioError::Parse {
+        message: e.to_string(),
+        span: None,
+    })?;
+    let blame = |error: ScenarioError, key: Option<String>| -> ScenarioError {
+        match key.as_deref().and_then(|k| culprit(overrides, k)) {
+            Some(o) => ScenarioError::InOverride {
+                set: o.text.clone(),
+                error: Box::new(match error {
+                    ScenarioError::Parse { message, .. } => ScenarioError::Parse {
+                        message,
+                        span: None,
+                    },
+                    e => e,
+                }),
+            },
+            None => match error {
+                // A parser error in the resolved text: point at the same key in the file.
+                ScenarioError::Parse { message, .. } => ScenarioError::Parse {
+                    message,
+                    span: key.as_deref().and_then(|k| diagnostic::span_of(text, k)),
+                },
+                e => e,
+            },
+        }
+    };
+    let file: ScenarioFile = match toml::from_str(&resolved) {
+        Ok(f) => f,
+        Err(e) => {
+            let key = e.span().and_then(|s| diagnostic::key_at(&resolved, &s));
+            let key = key.or_else(|| diagnostic::missing_field(e.message()));
+            return Err(blame(parse_error(e), key));
+        }
+    };
+    Scenario::validate(file, &resolved).map_err(|e| {
+        let key = e.key().map(str::to_string);
+        blame(e, key)
+    })
+}
