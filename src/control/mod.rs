@@ -3,6 +3,8 @@
 //! Every controller returns the full input `u = [m g, 0, 0, 0] + δu` for the error
 //! `x̄ = x − x_ref` (`x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`).
 
+pub mod flat;
+
 use crate::linalg::place::{PlaceError, ackermann};
 use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
 use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Trig, Vec6, q_of, qd_of};

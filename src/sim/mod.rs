@@ -10,6 +10,8 @@
 pub mod integrate;
 pub mod metrics;
 pub mod reference;
+pub mod step_metrics;
+pub mod trajectory;
 pub mod wind;
 
 use crate::control::Controller;

@@ -1,0 +1,177 @@
+//! Reference trajectories: minimum snap/jerk through waypoints, circle, lemniscate, hold
+//! (docs/model.md §9).
+//!
+//! A [`Trajectory`] gives, at any time, a [`RefSample`]: the flat outputs (position, yaw) and
+//! their derivatives, from which [`crate::control::flat::flat_reference`] computes the full
+//! reference state and the feed-forward input. All kinds hold at rest outside their time span
+//! (minimum snap/jerk before the first and after the last waypoint; circle and lemniscate with a
+//! ramp before `t = 0`).
+//!
+//! [`ReferenceKindConfig`] is the serde form of a `[reference]` table:
+//!
+//! ```toml
+//! [reference]
+//! kind = "min-snap"                        # or "min-jerk"
+//! waypoints = [[0, 0, 0, 1, 0], [5, 2, 0, 1, 0], [10, 2, 2, 1.5, 1.57]]   # [t, x, y, z, psi]
+//! ```
+//!
+//! ```toml
+//! [reference]
+//! kind = "circle"                          # or "lemniscate"
+//! center = [0, 0]
+//! radius = 5.0
+//! period = 20.0
+//! altitude = 2.0
+//! phase = 0.0                              # default 0
+//! ramp_time = 5.0                          # default 0
+//! yaw = "along-path"                       # or "fixed" (default)
+//! ```
+//!
+//! ```toml
+//! [reference]
+//! kind = "hold"
+//! position = [0, 0, 1]
+//! yaw = 0.0                                # default 0
+//! ```
+
+pub mod minsnap;
+pub mod shapes;
+
+pub use crate::control::flat::RefSample;
+pub use minsnap::{MinDerivative, Order, Waypoint, WaypointError};
+pub use shapes::{Circle, Lemniscate, PathParams, YawMode};
+
+use crate::validate::{self, Invalid};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// A reference trajectory: the flat outputs and their derivatives at any time.
+pub trait Trajectory: Send + Sync {
+    /// The sample at time `t` (s). Cheapest for non-decreasing `t` across calls.
+    fn sample(&self, t: f64) -> RefSample;
+}
+
+/// Hovering at a fixed position and yaw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hold {
+    /// Position (m).
+    pub position: Vector3<f64>,
+    /// Yaw ψ (rad).
+    pub yaw: f64,
+}
+
+impl Trajectory for Hold {
+    fn sample(&self, _t: f64) -> RefSample {
+        RefSample::at_rest(self.position, self.yaw)
+    }
+}
+
+/// The `[reference]` table of a scenario (module docs for the keys).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceKindConfig {
+    /// Minimum snap through `waypoints = [[t, x, y, z, psi], ...]`.
+    MinSnap {
+        /// `[t (s), x, y, z (m), psi (rad)]` rows, times strictly increasing, at least 2.
+        waypoints: Vec<Vec<f64>>,
+    },
+    /// Minimum jerk through `waypoints = [[t, x, y, z, psi], ...]`.
+    MinJerk {
+        /// `[t (s), x, y, z (m), psi (rad)]` rows, times strictly increasing, at least 2.
+        waypoints: Vec<Vec<f64>>,
+    },
+    /// A counter-clockwise circle.
+    Circle(PathParams),
+    /// A lemniscate of Gerono (`radius` = half-width).
+    Lemniscate(PathParams),
+    /// Hover at a point.
+    Hold {
+        /// Position `[x, y, z]` (m).
+        position: [f64; 3],
+        /// Yaw (rad).
+        #[serde(default)]
+        yaw: f64,
+    },
+}
+
+/// Checks `waypoints` rows (`[t, x, y, z, psi]`, finite, `0 <= t <= duration`, strictly
+/// increasing times, at least 2 rows); keys `waypoints[i][j]`.
+fn parse_waypoints(rows: &[Vec<f64>], duration: f64) -> Result<Vec<Waypoint>, Invalid> {
+    if rows.len() < 2 {
+        return Err(Invalid::new(
+            "waypoints",
+            format!("{} rows", rows.len()),
+            "at least 2 waypoints [t, x, y, z, psi]",
+        ));
+    }
+    let mut out = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() != 5 {
+            return Err(Invalid::new(
+                format!("waypoints[{i}]"),
+                format!("{} entries", row.len()),
+                "exactly 5 entries [t, x, y, z, psi]",
+            ));
+        }
+        for (j, v) in row.iter().enumerate() {
+            validate::finite(&format!("waypoints[{i}][{j}]"), *v)?;
+        }
+        let t = row[0];
+        if !(t >= 0.0 && t <= duration) {
+            return Err(Invalid::new(
+                format!("waypoints[{i}][0]"),
+                t,
+                format!("a time within the run, 0 <= t <= {duration} s"),
+            ));
+        }
+        if i > 0 && !(t > rows[i - 1][0]) {
+            return Err(Invalid::new(
+                format!("waypoints[{i}][0]"),
+                t,
+                format!(
+                    "a time after the previous waypoint's ({} s)",
+                    rows[i - 1][0]
+                ),
+            ));
+        }
+        out.push(Waypoint {
+            t,
+            pos: Vector3::new(row[1], row[2], row[3]),
+            yaw: row[4],
+        });
+    }
+    Ok(out)
+}
+
+impl ReferenceKindConfig {
+    /// Checks every value and builds the trajectory for a run of `duration` seconds (waypoint
+    /// times must lie in `[0, duration]`). Keys are relative to the `[reference]` table
+    /// (`waypoints[3][0]`, `radius`).
+    pub fn validate(&self, duration: f64) -> Result<Box<dyn Trajectory>, Invalid> {
+        match self {
+            ReferenceKindConfig::MinSnap { waypoints }
+            | ReferenceKindConfig::MinJerk { waypoints } => {
+                let order = if matches!(self, ReferenceKindConfig::MinSnap { .. }) {
+                    Order::Snap
+                } else {
+                    Order::Jerk
+                };
+                let w = parse_waypoints(waypoints, duration)?;
+                let traj = MinDerivative::new(order, &w).map_err(|e| {
+                    Invalid::new(
+                        "waypoints",
+                        e.to_string(),
+                        "waypoints whose durations double precision can resolve",
+                    )
+                })?;
+                Ok(Box::new(traj))
+            }
+            ReferenceKindConfig::Circle(p) => Ok(Box::new(Circle::new(*p)?)),
+            ReferenceKindConfig::Lemniscate(p) => Ok(Box::new(Lemniscate::new(*p)?)),
+            ReferenceKindConfig::Hold { position, yaw } => Ok(Box::new(Hold {
+                position: validate::finite3("position", position)?,
+                yaw: validate::finite("yaw", *yaw)?,
+            })),
+        }
+    }
+}
