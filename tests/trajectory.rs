@@ -543,7 +543,9 @@ fn flat_feed_forward_flies_the_circle_open_loop_for_both_thrust_models() {
                     yaw,
                 })
                 .unwrap();
-                let err = fly_open_loop(&model, &circle, 20.0 + ramp, 0.01);
+                // The ramp's higher derivatives cost RK4 accuracy: halve the step there.
+                let dt = if ramp > 0.0 { 0.005 } else { 0.01 };
+                let err = fly_open_loop(&model, &circle, 20.0 + ramp, dt);
                 assert!(
                     err < 1e-6,
                     "{:?} {yaw:?} ramp {ramp}: {err:e} m",

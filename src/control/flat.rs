@@ -163,7 +163,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
     let fd = m * r.jerk;
     let fdd = m * r.snap;
     let thrust = f.norm();
-    if !(thrust > 1e-12 * m * model.params.g.abs().max(1.0)) {
+    if !(thrust.is_finite() && thrust > 1e-12 * m * model.params.g.abs().max(1.0)) {
         return Err(FlatError::ZeroThrust { thrust });
     }
     let comp = |i: usize| D2 {
@@ -177,7 +177,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
             let (fx, fy, fz) = (comp(0), comp(1), comp(2));
             let phi = atan2_d2(fy, fz);
             let rho = hypot_d2(fy, fz);
-            if !(rho.v > SINGULAR_COS_THETA * thrust) {
+            if !(rho.v.is_finite() && rho.v > SINGULAR_COS_THETA * thrust) {
                 return Err(FlatError::Singularity {
                     theta: (-fx.v).atan2(rho.v),
                     phi: phi.v,
@@ -208,7 +208,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
             let gz = comp(2);
             let theta = atan2_d2(gx, gz);
             let rho = hypot_d2(gx, gz);
-            if !(rho.v > SINGULAR_COS_THETA * thrust) {
+            if !(rho.v.is_finite() && rho.v > SINGULAR_COS_THETA * thrust) {
                 return Err(FlatError::Singularity {
                     theta: theta.v,
                     phi: (-gy.v).atan2(rho.v),
@@ -218,7 +218,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
         }
     };
     let trig = Trig::new(r.yaw, theta.v, phi.v);
-    if !(trig.c_th.abs() >= SINGULAR_COS_THETA) {
+    if !(trig.c_th.is_finite() && trig.c_th.abs() >= SINGULAR_COS_THETA) {
         return Err(FlatError::Singularity {
             theta: theta.v,
             phi: phi.v,

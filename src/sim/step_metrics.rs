@@ -78,7 +78,7 @@ impl<'a> Signal<'a> {
             if !(t[k].is_finite() && y[k].is_finite()) {
                 return Err(SignalError::NonFinite { index: k });
             }
-            if k > 0 && !(t[k] > t[k - 1]) {
+            if k > 0 && t[k] <= t[k - 1] {
                 return Err(SignalError::NotIncreasing { index: k });
             }
         }

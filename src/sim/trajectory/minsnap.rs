@@ -195,7 +195,7 @@ impl Band {
                     sum -= self.get(i, k) * self.get(j, k);
                 }
                 let v = if i == j {
-                    if !(sum > 0.0) {
+                    if !(sum.is_finite() && sum > 0.0) {
                         return None;
                     }
                     sum.sqrt()
@@ -212,18 +212,16 @@ impl Band {
     /// Solves `L Lᵀ x = rhs` in place.
     fn solve(&self, x: &mut [f64]) {
         for i in 0..self.n {
-            let mut s = x[i];
-            for k in i.saturating_sub(self.b)..i {
-                s -= self.get(i, k) * x[k];
-            }
-            x[i] = s / self.get(i, i);
+            let s: f64 = (i.saturating_sub(self.b)..i)
+                .map(|k| self.get(i, k) * x[k])
+                .sum();
+            x[i] = (x[i] - s) / self.get(i, i);
         }
         for i in (0..self.n).rev() {
-            let mut s = x[i];
-            for k in (i + 1)..self.n.min(i + self.b + 1) {
-                s -= self.get(k, i) * x[k];
-            }
-            x[i] = s / self.get(i, i);
+            let s: f64 = ((i + 1)..self.n.min(i + self.b + 1))
+                .map(|k| self.get(k, i) * x[k])
+                .sum();
+            x[i] = (x[i] - s) / self.get(i, i);
         }
     }
 }
@@ -251,7 +249,7 @@ impl MinDerivative {
             if !(w.t.is_finite() && w.yaw.is_finite() && w.pos.iter().all(|v| v.is_finite())) {
                 return Err(WaypointError::NonFinite { index: i });
             }
-            if i > 0 && !(w.t > waypoints[i - 1].t) {
+            if i > 0 && w.t <= waypoints[i - 1].t {
                 return Err(WaypointError::NotIncreasing { index: i, t: w.t });
             }
         }
@@ -473,7 +471,7 @@ impl Trajectory for MinDerivative {
     fn sample(&self, t: f64) -> RefSample {
         let t0 = self.knots[0];
         let t_end = self.knots[self.knots.len() - 1];
-        if !(t >= t0) {
+        if t < t0 || t.is_nan() {
             return RefSample::at_rest(self.first.pos, self.first.yaw);
         }
         if t >= t_end {

@@ -124,7 +124,7 @@ fn parse_waypoints(rows: &[Vec<f64>], duration: f64) -> Result<Vec<Waypoint>, In
                 format!("a time within the run, 0 <= t <= {duration} s"),
             ));
         }
-        if i > 0 && !(t > rows[i - 1][0]) {
+        if i > 0 && t <= rows[i - 1][0] {
             return Err(Invalid::new(
                 format!("waypoints[{i}][0]"),
                 t,

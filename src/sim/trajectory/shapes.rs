@@ -97,10 +97,10 @@ impl PathParams {
     pub fn phase_derivatives(&self, t: f64) -> [f64; 5] {
         let w = self.rate();
         let tr = self.ramp_time;
-        if !(tr > 0.0) {
+        if tr <= 0.0 {
             return [self.phase + w * t, w, 0.0, 0.0, 0.0];
         }
-        if !(t > 0.0) {
+        if t <= 0.0 {
             return [self.phase, 0.0, 0.0, 0.0, 0.0];
         }
         if t >= tr {
