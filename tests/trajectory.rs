@@ -62,10 +62,11 @@ fn orders() -> [Order; 2] {
 
 #[test]
 fn min_derivative_passes_50_waypoints_at_their_times() {
-    for order in orders() {
-        let wps = random_waypoints(0x5eed_0001, 50, (0.5, 20.0));
+    // 50 waypoints as asked, and 2000 to exercise the banded solve at scale.
+    for (order, n) in orders().into_iter().flat_map(|o| [(o, 50), (o, 2000)]) {
+        let wps = random_waypoints(0x5eed_0001 + n as u64, n, (0.5, 20.0));
         let traj = MinDerivative::new(order, &wps).unwrap();
-        assert_eq!(traj.segments(), 49);
+        assert_eq!(traj.segments(), n - 1);
         let mut worst: f64 = 0.0;
         for (i, w) in wps.iter().enumerate() {
             let s = traj.sample(w.t);
@@ -79,7 +80,10 @@ fn min_derivative_passes_50_waypoints_at_their_times() {
                 }
             }
         }
-        assert!(worst < 1e-9, "{order:?}: worst waypoint miss {worst:e} m");
+        assert!(
+            worst < 1e-9,
+            "{order:?} {n}: worst waypoint miss {worst:e} m"
+        );
     }
 }
 
@@ -360,6 +364,45 @@ fn two_symmetric_segments_match_the_hand_derived_optimum() {
                 -20.0 / 3.0
             };
         assert!((a_mid - a_want).abs() < 1e-10 * a_want.abs());
+    }
+}
+
+#[test]
+fn one_segment_is_the_classical_rest_to_rest_polynomial() {
+    // Rest to rest over one segment: min jerk 10 s³ − 15 s⁴ + 6 s⁵ (Flash and Hogan),
+    // min snap 35 s⁴ − 84 s⁵ + 70 s⁶ − 20 s⁷.
+    let (t0, t, a, b) = (
+        0.5,
+        3.2,
+        Vector3::new(1.0, -2.0, 0.5),
+        Vector3::new(4.0, 3.0, 2.5),
+    );
+    let wps = [
+        Waypoint {
+            t: t0,
+            pos: a,
+            yaw: 0.3,
+        },
+        Waypoint {
+            t: t0 + t,
+            pos: b,
+            yaw: -1.2,
+        },
+    ];
+    let jerk = DVector::from_vec(vec![0.0, 0.0, 0.0, 10.0, -15.0, 6.0]);
+    let snap = DVector::from_vec(vec![0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0]);
+    for (order, p) in [(Order::Jerk, jerk), (Order::Snap, snap)] {
+        let traj = MinDerivative::new(order, &wps).unwrap();
+        for k in 0..50 {
+            let s = k as f64 / 50.0;
+            let sm = traj.sample(t0 + s * t);
+            let want = a + (b - a) * poly_deriv(&p, 0, s);
+            assert!((sm.pos - want).amax() < 1e-12, "{order:?} s {s}");
+            let want_acc = (b - a) * (poly_deriv(&p, 2, s) / (t * t));
+            assert!((sm.acc - want_acc).amax() < 1e-12, "{order:?} s {s}");
+            let want_yaw = 0.3 + (-1.5) * poly_deriv(&p, 0, s);
+            assert!((sm.yaw - want_yaw).abs() < 1e-12);
+        }
     }
 }
 
