@@ -4,6 +4,7 @@
 //! `x̄ = x − x_ref` (`x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`).
 
 pub mod config;
+pub mod flat;
 
 pub use config::{ControllerConfig, ControllerKind, Design, KeMode, PoleSpec, PolesSpec};
 
