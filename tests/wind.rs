@@ -2,8 +2,8 @@
 
 use nalgebra::Vector3;
 use quadctl::sim::wind::{
-    Aero, Dryden, DrydenParams, DrydenSpec, Gust, MAX_DRYDEN_SAMPLES, Wind, WindConfig,
-    WindField, unit_direction,
+    Aero, Dryden, DrydenParams, DrydenSpec, Gust, MAX_DRYDEN_SAMPLES, Wind, WindConfig, WindField,
+    unit_direction,
 };
 use std::f64::consts::PI;
 
@@ -163,7 +163,10 @@ fn serde_rejects_wrong_shapes_and_unknown_keys() {
     ] {
         assert!(table::<WindConfig>(&bad).is_err(), "accepted {bad}");
     }
-    assert_eq!(table::<WindConfig>("kind = 'none'").unwrap(), WindConfig::None);
+    assert_eq!(
+        table::<WindConfig>("kind = 'none'").unwrap(),
+        WindConfig::None
+    );
     assert_eq!(WindConfig::default(), WindConfig::None);
     let a: Aero = table("kind = 'quadratic'").unwrap();
     assert_eq!(
@@ -298,10 +301,10 @@ fn dryden_rms_is_sigma_for_every_sample_time() {
                 let r = h / (2.0 * l.iter().fold(0.0f64, |a, b| a.max(*b)) / v);
                 let n = ((40_000.0 / r) as usize).clamp(40_000, 2_000_000);
                 let d = dryden(spec, sigma, l, v, h, n);
-                for i in 0..3 {
+                for (i, s) in sigma.iter().enumerate() {
                     let got = rms(&axis(&d, i));
                     assert!(
-                        (got / sigma[i] - 1.0).abs() < 0.05,
+                        (got / s - 1.0).abs() < 0.05,
                         "{spec:?} L {l:?} V {v} h {h} (h V/L_min {}) axis {i}: rms {got}",
                         h / shortest
                     );
@@ -468,6 +471,11 @@ fn extreme_sample_times_never_give_zeros() {
         sample_time: 0.01,
         seed: 1,
     };
-    assert!(Dryden::new(&p, 1.0).velocity(0.5).iter().all(|v| v.is_nan()));
+    assert!(
+        Dryden::new(&p, 1.0)
+            .velocity(0.5)
+            .iter()
+            .all(|v| v.is_nan())
+    );
     assert!(Dryden::generate(&p, DrydenSpec::MilF8785c, 1.0).is_err());
 }

@@ -3,6 +3,8 @@
 //! Every file is written to a temporary name in its target folder and renamed into place when
 //! complete, so a reader never sees a truncated file under the final name.
 
+pub mod table;
+
 use crate::sim::metrics::Metrics;
 use crate::sim::{Sample, Status};
 use serde::Serialize;

@@ -63,7 +63,7 @@ pub fn unit_direction(d: &[f64; 3]) -> Option<Vector3<f64>> {
         return None;
     }
     let m = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    if !(m > 0.0) {
+    if m.is_nan() || m <= 0.0 {
         return None;
     }
     let s = Vector3::new(d[0] / m, d[1] / m, d[2] / m);
@@ -315,7 +315,11 @@ impl Dryden {
     }
 
     /// Generates turbulence of form `spec` on `[0, duration]` (s).
-    pub fn generate(p: &DrydenParams, spec: DrydenSpec, duration: f64) -> Result<Dryden, WindError> {
+    pub fn generate(
+        p: &DrydenParams,
+        spec: DrydenSpec,
+        duration: f64,
+    ) -> Result<Dryden, WindError> {
         finite3("mean", &[p.mean[0], p.mean[1], p.mean[2]])?;
         for i in 0..3 {
             non_negative(&format!("sigma[{i}]"), p.sigma[i])?;
@@ -338,9 +342,8 @@ impl Dryden {
         let mut states = lat.map(|f| f.stationary_draw(&mut rng));
         let mut samples = Vec::with_capacity(n);
         for _ in 0..n {
-            samples.push(
-                e_u * u + e_v * lat[0].output(&states[0]) + e_w * lat[1].output(&states[1]),
-            );
+            samples
+                .push(e_u * u + e_v * lat[0].output(&states[0]) + e_w * lat[1].output(&states[1]));
             u = lon.step(u, &mut rng);
             for (f, s) in lat.iter().zip(states.iter_mut()) {
                 *s = f.step(s, &mut rng);
@@ -374,7 +377,7 @@ impl WindField for Dryden {
     fn velocity(&self, t: f64) -> Vector3<f64> {
         let s = (t / self.sample_time).max(0.0);
         let last = self.samples.len().saturating_sub(1);
-        if !(s < last as f64) {
+        if s.is_nan() || s >= last as f64 {
             return self.mean
                 + self
                     .samples
@@ -436,7 +439,7 @@ fn exp_tail_scaled(x: f64, j: u32) -> f64 {
             sum += term;
             k += 1;
             term *= x / k as f64;
-            if !(term > 0.5 * f64::EPSILON * sum) || k > j + 60 {
+            if term.is_nan() || term <= 0.5 * f64::EPSILON * sum || k > j + 60 {
                 break;
             }
         }
@@ -489,7 +492,7 @@ fn chol2(q11: f64, q12: f64, q22: f64) -> Option<Matrix2<f64>> {
     } else {
         schur
     };
-    if !(schur >= 0.0) {
+    if schur.is_nan() || schur < 0.0 {
         return None;
     }
     Some(Matrix2::new(l11, 0.0, l21, schur.sqrt()))
@@ -512,7 +515,7 @@ impl SecondOrder {
             ratio: r,
             reason,
         };
-        if !(r > 0.0) {
+        if r.is_nan() || r <= 0.0 {
             return Err(fail("h·V/L is not positive".into()));
         }
         let e = (-r).exp();
@@ -731,8 +734,8 @@ impl WindConfig {
                 positive("airspeed", p.airspeed)?;
                 check_sample_count(duration, p.sample_time)?;
                 for axis in 0..3 {
-                    let r = p.sample_time
-                        / spec.time_constant(axis, p.length_scale[axis], p.airspeed);
+                    let r =
+                        p.sample_time / spec.time_constant(axis, p.length_scale[axis], p.airspeed);
                     let ok = if axis == 0 {
                         FirstOrder::new(p.sigma[0], r).map(|_| ())
                     } else {
