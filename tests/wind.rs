@@ -479,3 +479,23 @@ fn extreme_sample_times_never_give_zeros() {
     );
     assert!(Dryden::generate(&p, DrydenSpec::MilF8785c, 1.0).is_err());
 }
+
+#[test]
+fn low_altitude_scale_lengths() {
+    use quadctl::sim::wind::low_altitude_scale_lengths_ft;
+    // At 1000 ft the 8785C horizontal scale is 1000 ft (0.177 + 0.823 = 1).
+    let l = low_altitude_scale_lengths_ft(1000.0, DrydenSpec::MilF8785c);
+    assert!((l[0] - 1000.0).abs() < 1e-9 && (l[1] - 1000.0).abs() < 1e-9);
+    assert_eq!(l[2], 1000.0);
+    // At 100 ft: 100 / 0.2593^1.2 = 100 / e^{1.2 ln 0.2593} = 505.17 ft.
+    let l = low_altitude_scale_lengths_ft(100.0, DrydenSpec::MilF8785c);
+    assert!((l[0] - 505.17).abs() < 0.01, "{l:?}");
+    // The handbook quotes 2L_v = L_u, 2L_w = h; its filter's 2L gives the 8785C time constants.
+    let h = low_altitude_scale_lengths_ft(100.0, DrydenSpec::MilHdbk1797);
+    assert_eq!(h, [l[0], 0.5 * l[1], 50.0]);
+    for axis in 0..3 {
+        let a = DrydenSpec::MilF8785c.time_constant(axis, l[axis], 20.0);
+        let b = DrydenSpec::MilHdbk1797.time_constant(axis, h[axis], 20.0);
+        assert!((a - b).abs() < 1e-12 * a);
+    }
+}
