@@ -23,7 +23,7 @@ fn mix(i: u64, salt: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-const SPECIAL_F64: [f64; 10] = [
+const EDGE_F64: [f64; 10] = [
     f64::NAN,
     f64::INFINITY,
     f64::NEG_INFINITY,
@@ -38,8 +38,8 @@ const SPECIAL_F64: [f64; 10] = [
 
 /// The expected row `i`: (f64, nullable f64, i64, u64, string).
 fn expected(i: u64) -> (f64, Option<f64>, i64, u64, String) {
-    let f = if i < SPECIAL_F64.len() as u64 {
-        SPECIAL_F64[i as usize]
+    let f = if i < EDGE_F64.len() as u64 {
+        EDGE_F64[i as usize]
     } else {
         // Any bit pattern that is a finite number.
         let x = f64::from_bits(mix(i, 1));

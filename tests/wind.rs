@@ -280,13 +280,13 @@ fn analytic_rho(spec: DrydenSpec, axis: usize, tau: f64, l: f64, v: f64) -> f64 
     }
 }
 
-const SPECS: [DrydenSpec; 2] = [DrydenSpec::MilF8785c, DrydenSpec::MilHdbk1797];
+const FORMS: [DrydenSpec; 2] = [DrydenSpec::MilF8785c, DrydenSpec::MilHdbk1797];
 
 #[test]
 fn dryden_rms_is_sigma_for_every_sample_time() {
     let sigma = [1.5, 1.0, 0.5];
     let mut cases = 0;
-    for spec in SPECS {
+    for spec in FORMS {
         for (l, v) in [([1.0; 3], 20.0), ([200.0, 100.0, 30.0], 5.0)] {
             // Sample time over L/V from 0.01 to 1000, and the L = 1 m, V = 20 m/s, 40 s case.
             let mut hs: Vec<f64> = [0.01, 0.1, 1.0, 10.0, 1000.0]
@@ -319,7 +319,7 @@ fn dryden_rms_is_sigma_for_every_sample_time() {
 #[test]
 fn dryden_autocorrelation_matches_the_named_form() {
     let (l, v) = (1.0, 20.0);
-    for spec in SPECS {
+    for spec in FORMS {
         for h in [0.05 * l / v, 0.5 * l / v] {
             let d = dryden(spec, [1.0; 3], [l; 3], v, h, 1_000_000);
             let mut lags = 0;
@@ -366,7 +366,7 @@ fn each_form_has_variance_sigma_squared() {
         }
     };
     let t = l / v;
-    for spec in SPECS {
+    for spec in FORMS {
         for axis in 0..3 {
             let n = 200_000;
             let mut sum = 0.0;
