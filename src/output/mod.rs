@@ -3,6 +3,7 @@
 //! (`docs/outputs.md` lists every field with its unit).
 
 pub mod folder;
+pub mod table;
 
 pub use folder::{AtomicFile, OutputDir, OutputError, write_atomic};
 
