@@ -34,6 +34,7 @@ pub mod linalg;
 pub mod model;
 pub mod output;
 pub mod paper;
+pub mod plant;
 pub mod report;
 pub mod reproduce;
 pub mod runner;
