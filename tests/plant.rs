@@ -138,9 +138,9 @@ proptest! {
     #[test]
     fn euler_round_trip(
         pos in proptest::collection::vec(-5.0f64..5.0, 3),
-        psi in -3.14f64..3.14,
+        psi in (1e-9 - PI)..PI,
         th in -1.55f64..1.55,
-        ph in -3.14f64..3.14,
+        ph in (1e-9 - PI)..PI,
         vel in proptest::collection::vec(-2.0f64..2.0, 6),
     ) {
         let s = state_from_parts(&pos, psi, th, ph, &vel);
@@ -177,8 +177,8 @@ proptest! {
             prop_assert!(!a.limited);
             prop_assert!((a.thrusts - thrusts).amax() < 1e-12 * t_max, "{:?}", policy);
             // Ω = √(T/k): a thrust error of 1e-12 T_max near T = 0 is 1e-6 Ω_max in speed.
-            for i in 0..4 {
-                prop_assert!((a.rotor_speeds[i] - speeds[i]).abs() < 1e-5 * rotors.rotor_speed_max);
+            for (got, want) in a.rotor_speeds.iter().zip(&speeds) {
+                prop_assert!((got - want).abs() < 1e-5 * rotors.rotor_speed_max);
             }
             prop_assert!((a.achieved - w).amax() < 1e-12 * t_max);
         }
@@ -220,10 +220,12 @@ proptest! {
         let (u_lo, u_hi) = (4.0 * t_min, 4.0 * t_max);
         let u_c = w[0].clamp(u_lo, u_hi);
         prop_assert!((ach[0] - u_c).abs() < 1e-9 * t_max);
-        // roll/pitch: the same direction, scale s in [0, 1], maximal with zero yaw.
+        // roll/pitch: the same direction, scale s in [0, 1], maximal with zero yaw. (Checked in
+        // absolute terms: the final clamp to the exact box moves thrusts by up to 1e-12 T_max.)
+        let tol = 1e-10;
         let s_rp = if w[1].abs() > w[2].abs() { ach[1] / w[1] } else if w[2] != 0.0 { ach[2] / w[2] } else { 1.0 };
-        prop_assert!((-1e-9..=1.0 + 1e-9).contains(&s_rp));
-        prop_assert!((ach[1] - s_rp * w[1]).abs() < 1e-9 && (ach[2] - s_rp * w[2]).abs() < 1e-9);
+        let s_rp = s_rp.clamp(0.0, 1.0);
+        prop_assert!((ach[1] - s_rp * w[1]).abs() < tol && (ach[2] - s_rp * w[2]).abs() < tol);
         if s_rp < 1.0 - 1e-9 {
             // No yaw fraction b ∈ [0, 1] makes a slightly larger roll/pitch fit: the feasible b
             // of each rotor's two bounds, intersected.
@@ -244,8 +246,8 @@ proptest! {
             prop_assert!(empty || b_lo > b_hi, "roll/pitch scale {s_rp} not maximal");
         }
         // yaw: the same sign, scale in [0, 1], maximal given the rest.
-        let s_y = if w[3] != 0.0 { ach[3] / w[3] } else { 1.0 };
-        prop_assert!((-1e-9..=1.0 + 1e-9).contains(&s_y));
+        prop_assert!(ach[3] * w[3].signum() >= -tol && ach[3] * w[3].signum() <= w[3].abs() + tol);
+        let s_y = if w[3] != 0.0 { (ach[3] / w[3]).clamp(0.0, 1.0) } else { 1.0 };
         if s_y < 1.0 - 1e-9 {
             let more = lu.solve(&Vector4::new(ach[0], ach[1], ach[2], w[3] * (s_y + 1e-6))).unwrap();
             prop_assert!(!inside(&more), "yaw scale {s_y} not maximal");
@@ -316,6 +318,7 @@ fn open_loop_trajectory_matches_euler_lagrange() {
     // The inputs do move the vehicle: angles of tens of mrad, metres of drift.
     assert!(max_angle > 0.02, "max angle {max_angle}");
     assert!(s.fixed_rows::<3>(0).amax() > 1.0);
+    eprintln!("open loop 20 s: largest position/angle difference {worst:e}, max angle {max_angle}");
     assert!(worst < 1e-8, "largest position/angle difference {worst}");
 }
 
@@ -367,6 +370,12 @@ fn free_rigid_body_conserves_momentum_and_energy() {
     assert!(min_wy < -2.0, "min ω_y {min_wy}");
     assert!(drift_before_normalize < 1e-9);
     let l = world_momentum(&b, &x);
+    eprintln!(
+        "free body 20 s: |ΔL|/|L| = {:e}, ΔE/E = {:e}, |q| drift per step before renormalizing {:e}",
+        (l - l0).norm() / l0.norm(),
+        (rotational_energy(&b, &x) - e0) / e0,
+        drift_before_normalize
+    );
     assert!((l - l0).norm() < 1e-9 * l0.norm(), "{l} vs {l0}");
     let e = rotational_energy(&b, &x);
     assert!((e - e0).abs() < 1e-9 * e0, "{e} vs {e0}");

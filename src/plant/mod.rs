@@ -27,7 +27,8 @@
 //! let mut x = from_euler_state(&State::zeros(), &hover);
 //! // The controller's generalized input [u, τ_ψ, τ_θ, τ_φ] → rotor speed commands.
 //! let u = Input::new(body.vehicle().weight(), 0.0, 0.0, 0.0);
-//! let a = body.allocator().allocate(&u, &to_euler_state(&x), SaturationPolicy::Prioritized).unwrap();
+//! let eta = to_euler_state(&x).fixed_rows::<3>(3).into_owned(); // [ψ, θ, φ]
+//! let a = body.allocator().allocate(&u, &eta, SaturationPolicy::Prioritized).unwrap();
 //! assert!(!a.limited);
 //! x = body.step(0.0, &x, &a.rotor_speeds, |_t| Vector3::zeros(), 0.001);
 //! assert!(to_euler_state(&x).amax() < 1e-12); // hover stays put

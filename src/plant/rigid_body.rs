@@ -311,10 +311,11 @@ impl RigidBody {
     /// Sets the state's rotor speeds to the (clamped) command when the motor is ideal
     /// (`τ_m = 0`); leaves the state unchanged otherwise. Call at the hold instant.
     pub fn hold(&self, x: &mut PlantState, rotor_speed_cmd: &[f64; 4]) {
-        if !(self.vehicle.rotors.motor_time_constant > 0.0) {
-            let cmd = self.clamp_command(rotor_speed_cmd);
-            x.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&cmd);
+        if self.vehicle.rotors.motor_time_constant > 0.0 {
+            return;
         }
+        let cmd = self.clamp_command(rotor_speed_cmd);
+        x.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&cmd);
     }
 
     /// One step: [`RigidBody::hold`], then a classical RK4 step of length `dt` (the same stage

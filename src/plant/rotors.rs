@@ -105,12 +105,12 @@ impl Rotors {
     pub fn wrench_of_speeds(&self, omega: &[f64; 4]) -> Wrench {
         let mut f = 0.0;
         let mut tau = Vector3::zeros();
-        for i in 0..4 {
-            let w2 = omega[i] * omega[i];
+        for ((w, r), dir) in omega.iter().zip(&self.positions).zip(&self.directions) {
+            let w2 = w * w;
             let thrust = self.k_thrust * w2;
             f += thrust;
-            tau += self.positions[i].cross(&Vector3::new(0.0, 0.0, thrust));
-            tau[2] += self.directions[i] * self.k_torque * w2;
+            tau += r.cross(&Vector3::new(0.0, 0.0, thrust));
+            tau[2] += dir * self.k_torque * w2;
         }
         Wrench::new(f, tau[0], tau[1], tau[2])
     }
@@ -184,7 +184,7 @@ pub fn generalized_to_body(
     }
     let (sth, cth) = eta[1].sin_cos();
     let (sph, cph) = eta[2].sin_cos();
-    if !(cth.abs() >= SINGULAR_COS_THETA) {
+    if cth.abs() < SINGULAR_COS_THETA {
         return Err(PlantError::Singularity { theta: eta[1] });
     }
     let (tpsi, tth, tphi) = (tau_eta[0], tau_eta[1], tau_eta[2]);
@@ -248,7 +248,7 @@ impl Allocator {
         let mut scaled = a;
         for r in 0..4 {
             let m = scaled.row(r).amax();
-            if !(m > 0.0) {
+            if !(m.is_finite() && m > 0.0) {
                 return Err(PlantError::SingularAllocation {
                     sigma_min: 0.0,
                     sigma_max: 0.0,
@@ -453,7 +453,7 @@ impl Rotors {
         non_negative("motor_time_constant", self.motor_time_constant)?;
         non_negative("rotor_speed_min", self.rotor_speed_min)?;
         positive("rotor_speed_max", self.rotor_speed_max)?;
-        if !(self.rotor_speed_max > self.rotor_speed_min) {
+        if !(self.rotor_speed_max.is_finite() && self.rotor_speed_max > self.rotor_speed_min) {
             return Err(Invalid::new(
                 "rotor_speed_max",
                 self.rotor_speed_max,
