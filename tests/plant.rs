@@ -278,7 +278,7 @@ fn open_loop_trajectory_matches_euler_lagrange() {
             mg * (1.0 + 0.02 * (0.7 * t).sin()),
             0.01 * (0.3 * t).sin(),
             0.02 * (0.5 * t + 0.4).sin(),
-            0.02 * (0.4 * t).cos() - 0.01,
+            0.02 * (0.4 * t).cos() - 0.004,
         )
     };
     let dt = 0.005;
@@ -313,12 +313,17 @@ fn open_loop_trajectory_matches_euler_lagrange() {
         normalize_quaternion(&mut x);
         let e = to_euler_state(&x);
         worst = worst.max((e.fixed_rows::<6>(0) - s.fixed_rows::<6>(0)).amax());
-        max_angle = max_angle.max(s.fixed_rows::<3>(3).amax());
+        max_angle = max_angle.max(s[4].abs().max(s[5].abs()));
     }
-    // The inputs do move the vehicle: angles of tens of mrad, metres of drift.
-    assert!(max_angle > 0.02, "max angle {max_angle}");
+    // The inputs do move the vehicle: pitch/roll of tens of mrad, metres of drift, and yaw
+    // (kept below π so no wrapping enters the comparison).
+    assert!(max_angle > 0.02, "max pitch/roll {max_angle}");
+    assert!(s[3].abs() > 0.1 && s[3].abs() < 3.0, "yaw {}", s[3]);
     assert!(s.fixed_rows::<3>(0).amax() > 1.0);
-    eprintln!("open loop 20 s: largest position/angle difference {worst:e}, max angle {max_angle}");
+    eprintln!(
+        "open loop 20 s: largest position/angle difference {worst:e}, max pitch/roll {max_angle}, final yaw {}",
+        s[3]
+    );
     assert!(worst < 1e-8, "largest position/angle difference {worst}");
 }
 
@@ -882,4 +887,71 @@ fn vehicle_params_are_the_model_params() {
             g: 9.81
         }
     );
+}
+
+/// Counts allocations per thread (tests run in parallel threads), so one test can check that
+/// the plant's per-step work allocates nothing.
+mod counting {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    thread_local! {
+        pub static COUNT: Cell<usize> = const { Cell::new(0) };
+    }
+
+    pub struct Counting;
+
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+    }
+
+    #[global_allocator]
+    static GLOBAL: Counting = Counting;
+
+    pub fn count() -> usize {
+        COUNT.with(|c| c.get())
+    }
+}
+
+/// Measure, allocate and step 1,000 times (delayed noisy sensors, motor lag, drag, wind): no
+/// allocation after construction.
+#[test]
+fn plant_loop_allocates_nothing() {
+    let mut v = Preset::Hummingbird.vehicle();
+    v.drag.frame = Vector3::new(5e-3, 5e-3, 1e-2);
+    v.drag.rotor = Vector3::new(1.19e-4, 1.19e-4, 2.32e-4);
+    let b = body(v);
+    let mut cfg = noisy_config();
+    cfg.delay_periods = 5;
+    let mut sensors = Sensors::new(&cfg, 3).unwrap();
+    let mut x = b.state_at(&State::zeros());
+    let before = counting::count();
+    let mut sum = 0.0;
+    for k in 0..1000 {
+        let t = k as f64 * 0.002;
+        let y = sensors.measure(&to_euler_state(&x));
+        let u = Input::new(v.weight() - 0.5 * y[2], 0.0, -1e-3 * y[4], -1e-3 * y[5]);
+        let a = b
+            .allocator()
+            .allocate(
+                &u,
+                &Vector3::new(y[3], y[4], y[5]),
+                SaturationPolicy::Prioritized,
+            )
+            .unwrap();
+        x = b.step(t, &x, &a.rotor_speeds, |s| Vector3::new(1.0, s, 0.0), 0.002);
+        sum += x[2];
+    }
+    assert_eq!(counting::count() - before, 0);
+    assert!(sum.is_finite());
 }

@@ -98,10 +98,12 @@ pub enum Preset {
     #[default]
     Paper,
     /// Crazyflie 2.x: `m = 0.03 kg`, `I = diag(1.43e-5, 1.43e-5, 2.89e-5) kg m²`, arm
-    /// 0.043 m in X, `k_T = 2.3e-8`, `k_Q = 7.8e-10`, `τ_m = 0.072 s`, `Ω ∈ [0, 2500] rad/s`.
+    /// 0.043 m in X, `k_T = 2.3e-8`, `k_Q = 7.8e-10`, `τ_m = 0.072 s`, `Ω ∈ [0, 2500] rad/s`
+    /// (RotorPy's `crazyflie_params.py`, after Förster 2015).
     Crazyflie,
     /// AscTec Hummingbird: `m = 0.5 kg`, `I = diag(3.65e-3, 3.68e-3, 7.03e-3) kg m²`, arm
-    /// 0.17 m in X, `k_T = 5.57e-6`, `k_Q = 1.36e-7`, `τ_m = 0.005 s`, `Ω ∈ [0, 1500] rad/s`.
+    /// 0.17 m in X, `k_T = 5.57e-6`, `k_Q = 1.36e-7`, `τ_m = 0.005 s`, `Ω ∈ [0, 1500] rad/s`
+    /// (RotorPy's `hummingbird_params.py`; not the RotorS set, see `docs/model.md` §8.6).
     Hummingbird,
 }
 
