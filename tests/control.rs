@@ -164,8 +164,17 @@ fn lyapunov_value_is_zero_at_the_reference_and_positive_elsewhere() {
     x[1] += 0.5;
     x[9] = 0.1;
     assert!(c.lyapunov(&x, &r).unwrap() > 0.0);
+    // LQR's Lyapunov function is x̄ᵀ P x̄ with the same P: twice the energy law's quadratic
+    // part, which is all of its V when K_E = 0.
     let lin = LinearFeedback::lqr(&model, &Weights::paper_case1()).unwrap();
-    assert!(lin.lyapunov(&x, &r).is_none());
+    let e0 = EnergyBased::new(model, &Weights::paper_case1(), 0.0).unwrap();
+    let v_lqr = lin.lyapunov(&x, &r).unwrap();
+    let v_e0 = e0.lyapunov(&x, &r).unwrap();
+    assert!(v_lqr > 0.0);
+    assert!((v_lqr - 2.0 * v_e0).abs() <= 1e-12 * v_lqr, "{v_lqr} vs 2 x {v_e0}");
+    assert_eq!(lin.lyapunov(&r, &r), Some(0.0));
+    let pp = LinearFeedback::pole_placement(&model, &ChannelPoles::default()).unwrap();
+    assert!(pp.lyapunov(&x, &r).is_none(), "pole placement defines no V");
 }
 
 #[test]

@@ -325,10 +325,28 @@ impl Scenario {
         Self::from_file(f)
     }
 
-    /// A new scenario whose runs end at `duration` (s), a whole multiple of `dt`.
+    /// A new scenario whose runs end at `duration` (s), a whole multiple of `dt`. Reference
+    /// steps after the new end (which could never apply) are dropped.
     pub fn with_duration(&self, duration: f64) -> Result<Scenario, ScenarioError> {
         let mut f = self.file.clone();
         f.simulation.duration = duration;
+        let r = &mut f.reference;
+        for c in [
+            &mut r.x,
+            &mut r.y,
+            &mut r.z,
+            &mut r.psi,
+            &mut r.theta,
+            &mut r.phi,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            c.steps.retain(|s| s[0] <= duration);
+        }
+        if let Some(w) = &mut r.waypoints {
+            w.retain(|w| w[0] <= duration);
+        }
         Self::from_file(f)
     }
 
