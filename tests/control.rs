@@ -171,7 +171,10 @@ fn lyapunov_value_is_zero_at_the_reference_and_positive_elsewhere() {
     let v_lqr = lin.lyapunov(&x, &r).unwrap();
     let v_e0 = e0.lyapunov(&x, &r).unwrap();
     assert!(v_lqr > 0.0);
-    assert!((v_lqr - 2.0 * v_e0).abs() <= 1e-12 * v_lqr, "{v_lqr} vs 2 x {v_e0}");
+    assert!(
+        (v_lqr - 2.0 * v_e0).abs() <= 1e-12 * v_lqr,
+        "{v_lqr} vs 2 x {v_e0}"
+    );
     assert_eq!(lin.lyapunov(&r, &r), Some(0.0));
     let pp = LinearFeedback::pole_placement(&model, &ChannelPoles::default()).unwrap();
     assert!(pp.lyapunov(&x, &r).is_none(), "pole placement defines no V");

@@ -192,10 +192,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         opts.duration,
         &opts.overrides,
     )?;
-    let truncated = [&s1, &s2].iter().any(|s| {
-        opts.duration
-            .is_some_and(|d| d < s.file().simulation.duration)
-    });
+    // Shortened when a run is shorter than its scenario file says (250 s for both).
+    let truncated = [(&s1, CASE1_TOML), (&s2, CASE2_TOML)]
+        .iter()
+        .any(|(s, text)| {
+            Scenario::from_toml(text).is_ok_and(|full| s.duration() < full.duration())
+        });
     progress(opts.progress, "flying both cases and the K_E sweep");
     // One job list: every controller of both cases, and the sweep; run in parallel, results
     // keyed by index so they do not depend on scheduling.
