@@ -127,7 +127,7 @@ pub struct BenchReport {
 /// Times the `K_E` sweep of `reproduce` (both cases, the default values) on a pool of
 /// `threads` threads (ms, best of 3).
 pub fn time_sweep(threads: usize) -> f64 {
-    use crate::control::{ControllerConfig, KeMode};
+    use crate::control::ControllerConfig;
     use rayon::prelude::*;
     let scenarios: Vec<Scenario> = [crate::reproduce::CASE1_TOML, crate::reproduce::CASE2_TOML]
         .iter()
@@ -140,11 +140,7 @@ pub fn time_sweep(threads: usize) -> f64 {
             crate::reproduce::DEFAULT_SWEEP
                 .iter()
                 .filter_map(move |&k_e| {
-                    let c = ControllerConfig::Energy {
-                        label: None,
-                        k_e,
-                        k_e_mode: KeMode::Plain,
-                    };
+                    let c = ControllerConfig::energy(k_e);
                     c.design(s.model(), s.weights()).ok().map(|d| (i, d))
                 })
         })

@@ -11,10 +11,13 @@ fn table<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
     toml::from_str::<T>(text).map_err(|e| e.to_string())
 }
 
+/// A table of a scenario file; an absent table is `kind = "none"` (its default).
 fn scenario_table(path: &str, key: &str) -> toml::Value {
     let text = std::fs::read_to_string(path).unwrap();
     let v: toml::Table = toml::from_str(&text).unwrap();
-    v.get(key).cloned().unwrap()
+    v.get(key)
+        .cloned()
+        .unwrap_or_else(|| toml::from_str::<toml::Value>("kind = \"none\"").unwrap())
 }
 
 #[test]

@@ -59,12 +59,17 @@ impl ControllerKind {
                 label: None,
                 k_e: EnergyBased::DEFAULT_K_E,
                 k_e_mode: KeMode::Plain,
+                feedforward: Feedforward::None,
             },
-            ControllerKind::Lqr => ControllerConfig::Lqr { label: None },
+            ControllerKind::Lqr => ControllerConfig::Lqr {
+                label: None,
+                feedforward: Feedforward::None,
+            },
             ControllerKind::PolePlacement => ControllerConfig::PolePlacement {
                 label: None,
                 poles: None,
                 allow_unstable: false,
+                feedforward: Feedforward::None,
             },
         }
     }
@@ -169,6 +174,24 @@ impl PolesSpec {
     }
 }
 
+/// Feed-forward of a controller along a trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Feedforward {
+    /// None: the paper's laws regulate to the reference point.
+    #[default]
+    None,
+    /// Differential flatness: regulate about the flat reference state and add the input that
+    /// flies the trajectory on the model (docs/model.md §4.7).
+    Flat,
+}
+
+impl Feedforward {
+    fn is_none(&self) -> bool {
+        *self == Feedforward::None
+    }
+}
+
 fn default_k_e() -> f64 {
     EnergyBased::DEFAULT_K_E
 }
@@ -191,12 +214,18 @@ pub enum ControllerConfig {
         /// How `k_e` is read (default `plain`, the paper's gain).
         #[serde(default, skip_serializing_if = "KeMode::is_plain")]
         k_e_mode: KeMode,
+        /// Feed-forward along a trajectory (default `none`, the paper's law).
+        #[serde(default, skip_serializing_if = "Feedforward::is_none")]
+        feedforward: Feedforward,
     },
     /// LQR.
     Lqr {
         /// Label (default `lqr`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
+        /// Feed-forward along a trajectory (default `none`, the paper's law).
+        #[serde(default, skip_serializing_if = "Feedforward::is_none")]
+        feedforward: Feedforward,
     },
     /// Pole placement by channel.
     PolePlacement {
@@ -209,6 +238,9 @@ pub enum ControllerConfig {
         /// Accept poles with non-negative real part (to study an unstable design on purpose).
         #[serde(default, skip_serializing_if = "std::ops::Not::not")]
         allow_unstable: bool,
+        /// Feed-forward along a trajectory (default `none`, the paper's law).
+        #[serde(default, skip_serializing_if = "Feedforward::is_none")]
+        feedforward: Feedforward,
     },
 }
 
@@ -252,10 +284,39 @@ impl ControllerConfig {
     pub fn label(&self) -> &str {
         let l = match self {
             ControllerConfig::Energy { label, .. }
-            | ControllerConfig::Lqr { label }
+            | ControllerConfig::Lqr { label, .. }
             | ControllerConfig::PolePlacement { label, .. } => label,
         };
         l.as_deref().unwrap_or(self.kind().name())
+    }
+
+    /// An energy-based entry with the plain gain `k_e` and every other setting at its default.
+    pub fn energy(k_e: f64) -> ControllerConfig {
+        ControllerConfig::Energy {
+            label: None,
+            k_e,
+            k_e_mode: KeMode::Plain,
+            feedforward: Feedforward::None,
+        }
+    }
+
+    /// The same entry with label `label`.
+    pub fn labelled(mut self, new: impl Into<String>) -> ControllerConfig {
+        match &mut self {
+            ControllerConfig::Energy { label, .. }
+            | ControllerConfig::Lqr { label, .. }
+            | ControllerConfig::PolePlacement { label, .. } => *label = Some(new.into()),
+        }
+        self
+    }
+
+    /// The entry's feed-forward.
+    pub fn feedforward(&self) -> Feedforward {
+        match self {
+            ControllerConfig::Energy { feedforward, .. }
+            | ControllerConfig::Lqr { feedforward, .. }
+            | ControllerConfig::PolePlacement { feedforward, .. } => *feedforward,
+        }
     }
 
     /// Whether `name` selects this entry: its label, or its kind's name.
@@ -317,6 +378,10 @@ impl ControllerConfig {
                 };
                 Arc::new(LinearFeedback::pole_placement(model, &poles)?)
             }
+        };
+        let controller: Arc<dyn Controller> = match self.feedforward() {
+            Feedforward::None => controller,
+            Feedforward::Flat => Arc::new(super::flat::FlatFeedforward::new(controller, *model)),
         };
         Ok(Design {
             label: self.label().to_string(),

@@ -245,3 +245,65 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
         Err(FlatError::NonFinite)
     }
 }
+
+/// A controller flown with flat feed-forward (`feedforward = "flat"`, docs/model.md §4.7):
+/// along a trajectory it regulates about the flat reference state (with the attitude and
+/// rates that fly the trajectory on the model) and adds the flat input's deviation from hover,
+/// `u = u_ff + (κ(x, x_flat) − [m g, 0, 0, 0])`. Without a trajectory sample it is the inner
+/// law unchanged.
+pub struct FlatFeedforward {
+    inner: std::sync::Arc<dyn super::Controller>,
+    model: Quadrotor,
+}
+
+impl FlatFeedforward {
+    /// Wraps `inner`, designed on `model`.
+    pub fn new(inner: std::sync::Arc<dyn super::Controller>, model: Quadrotor) -> FlatFeedforward {
+        FlatFeedforward { inner, model }
+    }
+}
+
+impl super::Controller for FlatFeedforward {
+    fn kind(&self) -> super::ControllerKind {
+        self.inner.kind()
+    }
+
+    fn control(&self, x: &State, x_ref: &State) -> Result<Input, crate::model::ModelError> {
+        self.inner.control(x, x_ref)
+    }
+
+    fn reference_state(&self, r: &super::RefPoint) -> State {
+        match &r.sample {
+            Some(s) => flat_reference(&self.model, s).map_or(r.state, |f| f.state),
+            None => r.state,
+        }
+    }
+
+    fn control_at(
+        &self,
+        x: &State,
+        r: &super::RefPoint,
+    ) -> Result<Input, crate::model::ModelError> {
+        let Some(s) = &r.sample else {
+            return self.inner.control(x, &r.state);
+        };
+        let f =
+            flat_reference(&self.model, s).map_err(|_| crate::model::ModelError::NonFinite {
+                what: "the flat feed-forward of the reference",
+            })?;
+        let u = self.inner.control(x, &f.state)?;
+        Ok(f.input + (u - self.model.hover_input()))
+    }
+
+    fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
+        self.inner.lyapunov(x, x_ref)
+    }
+
+    fn damping_bound(&self) -> Option<f64> {
+        self.inner.damping_bound()
+    }
+
+    fn energy_gain(&self) -> Option<f64> {
+        self.inner.energy_gain()
+    }
+}

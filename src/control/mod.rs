@@ -6,7 +6,9 @@
 pub mod config;
 pub mod flat;
 
-pub use config::{ControllerConfig, ControllerKind, Design, KeMode, PoleSpec, PolesSpec};
+pub use config::{
+    ControllerConfig, ControllerKind, Design, Feedforward, KeMode, PoleSpec, PolesSpec,
+};
 
 use crate::linalg::place::{PlaceError, ackermann};
 use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
@@ -46,12 +48,33 @@ pub enum DesignError {
     },
 }
 
+/// The reference at one sample instant: the state the controllers regulate to (positions,
+/// angles and their rates; level attitude for a trajectory unless a controller flies it with
+/// flat feed-forward) and, for trajectories, the flat outputs' derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefPoint {
+    /// The reference state (docs/model.md §1 order).
+    pub state: State,
+    /// The trajectory sample, for feed-forward.
+    pub sample: Option<flat::RefSample>,
+}
+
 /// A state-feedback controller: `u = κ(x, x_ref)`, evaluated at each sample.
 pub trait Controller: Send + Sync {
     /// The control law.
     fn kind(&self) -> ControllerKind;
     /// The full input for state `x` and reference `x_ref`.
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError>;
+    /// The reference state this controller regulates to at `r` (default `r.state`; flat
+    /// feed-forward adds the attitude and rates that fly the trajectory).
+    fn reference_state(&self, r: &RefPoint) -> State {
+        r.state
+    }
+    /// The full input at the reference point `r` (default: [`Controller::control`] against
+    /// [`Controller::reference_state`]).
+    fn control_at(&self, x: &State, r: &RefPoint) -> Result<Input, ModelError> {
+        self.control(x, &self.reference_state(r))
+    }
     /// The controller's Lyapunov value at `(x, x_ref)`, where it defines one.
     fn lyapunov(&self, _x: &State, _x_ref: &State) -> Option<f64> {
         None

@@ -15,10 +15,10 @@ use serde::Serialize;
 use std::io::Write;
 
 /// The CSV header (docs/outputs.md), exactly.
-pub const CSV_HEADER: &str = "t,x,y,z,psi,theta,phi,xd,yd,zd,psid,thetad,phid,u,tau_psi,tau_theta,tau_phi,x_ref,y_ref,z_ref,psi_ref,theta_ref,phi_ref,wind_x,wind_y,wind_z,energy,lyapunov";
+pub const CSV_HEADER: &str = "t,x,y,z,psi,theta,phi,xd,yd,zd,psid,thetad,phid,u,tau_psi,tau_theta,tau_phi,x_ref,y_ref,z_ref,psi_ref,theta_ref,phi_ref,wind_x,wind_y,wind_z,energy,lyapunov,xd_ref,yd_ref,zd_ref,psid_ref,thetad_ref,phid_ref";
 
-/// An upper bound of the bytes of one CSV row (28 numbers of at most 24 characters).
-pub const CSV_ROW_BYTES: u64 = 28 * 25;
+/// An upper bound of the bytes of one CSV row (34 numbers of at most 24 characters).
+pub const CSV_ROW_BYTES: u64 = 34 * 25;
 
 /// Appends a float in the shortest form that parses back to the same value (Ryu); NaN as
 /// `nan` and infinities as `inf`/`-inf`, which every CSV reader in Python, MATLAB, pandas,
@@ -52,6 +52,10 @@ pub fn push_row(out: &mut Vec<u8>, s: &Sample) {
     push_num(out, s.energy);
     out.push(b',');
     push_num(out, s.lyapunov.unwrap_or(f64::NAN));
+    for v in s.x_ref.iter().skip(6) {
+        out.push(b',');
+        push_num(out, *v);
+    }
     out.push(b'\n');
 }
 

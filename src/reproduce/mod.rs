@@ -5,7 +5,7 @@ pub mod claims;
 pub mod html;
 
 use crate::control::design_lqr;
-use crate::control::{ControllerConfig, ControllerKind, Design, KeMode};
+use crate::control::{ControllerConfig, ControllerKind, Design};
 use crate::output::{OutputDir, OutputError, to_json};
 use crate::paper::printed as paper;
 use crate::report::plots::{self, Content, Figure, PALETTE, Panel, Path3, REFERENCE, Series};
@@ -211,11 +211,7 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
     let n_main = jobs.len();
     for (ci, s) in scenarios.iter().enumerate() {
         for &k_e in &opts.sweep {
-            let c = ControllerConfig::Energy {
-                label: Some(format!("energy-k_e-{k_e}")),
-                k_e,
-                k_e_mode: KeMode::Plain,
-            };
+            let c = ControllerConfig::energy(k_e).labelled(format!("energy-k_e-{k_e}"));
             jobs.push((ci, c.design(s.model(), s.weights())?));
         }
     }

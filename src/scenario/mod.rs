@@ -241,7 +241,8 @@ impl Scenario {
         file.wind
             .validate(duration, sim.dt)
             .map_err(|e| within(e, "wind"))?;
-        let aero = file.aero.validate().map_err(|e| within(e, "aero"))?;
+        file.aero.validate().map_err(|e| within(e, "aero"))?;
+        let aero = file.aero;
         let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;
         if file.controllers.is_empty() {
             return Err(Invalid::new(
@@ -275,7 +276,18 @@ impl Scenario {
             })?;
             designs.push(d);
         }
-        let wind = Arc::new(file.wind.build(duration, sim.dt, file.simulation.seed));
+        let wind = Arc::new(
+            file.wind
+                .build(duration, sim.dt, file.simulation.seed)
+                .map_err(|e| match e {
+                    crate::sim::wind::WindError::Invalid(i) => within(i, "wind"),
+                    other => ScenarioError::from(Invalid::new(
+                        "wind",
+                        "a turbulence model that cannot be discretized",
+                        other.to_string(),
+                    )),
+                })?,
+        );
         let damping_bound = designs
             .iter()
             .filter_map(|d| d.controller.damping_bound())
@@ -330,22 +342,23 @@ impl Scenario {
     pub fn with_duration(&self, duration: f64) -> Result<Scenario, ScenarioError> {
         let mut f = self.file.clone();
         f.simulation.duration = duration;
-        let r = &mut f.reference;
-        for c in [
-            &mut r.x,
-            &mut r.y,
-            &mut r.z,
-            &mut r.psi,
-            &mut r.theta,
-            &mut r.phi,
-        ]
-        .into_iter()
-        .flatten()
-        {
-            c.steps.retain(|s| s[0] <= duration);
-        }
-        if let Some(w) = &mut r.waypoints {
-            w.retain(|w| w[0] <= duration);
+        if let Some(r) = f.reference.steps_mut() {
+            for c in [
+                &mut r.x,
+                &mut r.y,
+                &mut r.z,
+                &mut r.psi,
+                &mut r.theta,
+                &mut r.phi,
+            ]
+            .into_iter()
+            .flatten()
+            {
+                c.steps.retain(|s| s[0] <= duration);
+            }
+            if let Some(w) = &mut r.waypoints {
+                w.retain(|w| w[0] <= duration);
+            }
         }
         Self::from_file(f)
     }
@@ -450,7 +463,10 @@ impl Scenario {
 
     /// The gust window `(settle, start, end)` if the wind is a gust.
     pub fn gust_window(&self) -> Option<GustWindow> {
-        self.file.wind.gust_window()
+        self.file
+            .wind
+            .gust_window()
+            .map(|(start, end)| (0.5 * start, start, end))
     }
 
     /// The smallest damping bound of the energy-based entries (m), where there are any

@@ -201,7 +201,7 @@ pub fn simulate_into<S: SampleSink>(
     let stride = cfg.log_stride.max(1);
     let mut x = *x0;
     let mut u = plant.model.hover_input();
-    let mut x_ref = reference.state(0.0);
+    let mut x_ref = controller.reference_state(&reference.point(0.0));
     let mut rows = 0usize;
     let mut last_logged: Option<usize> = None;
     let log = |sink: &mut S,
@@ -243,8 +243,9 @@ pub fn simulate_into<S: SampleSink>(
     for k in 0..=cfg.steps {
         let t = k as f64 * dt;
         if k.is_multiple_of(every) {
-            x_ref = reference.state(t);
-            u = match controller.control(&x, &x_ref) {
+            let point = reference.point(t);
+            x_ref = controller.reference_state(&point);
+            u = match controller.control_at(&x, &point) {
                 Ok(u) if u.iter().all(|v| v.is_finite()) => u,
                 _ => {
                     if last_logged != Some(k) {

@@ -12,8 +12,11 @@
 //! are zero.
 
 use crate::model::State;
+
+use crate::sim::trajectory::{ReferenceKindConfig, Trajectory};
 use crate::validate::{Invalid, finite};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// When a step at time `T` takes effect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -60,28 +63,119 @@ impl StepSchedule {
     }
 }
 
-/// The reference of all six coordinates.
-#[derive(Debug, Clone, PartialEq, Default)]
+/// The reference of all six coordinates: step schedules, or a smooth trajectory.
+#[derive(Clone, Default)]
 pub struct Reference {
-    /// Schedules of `x, y, z, ψ, θ, φ`, in that order.
+    /// Schedules of `x, y, z, ψ, θ, φ`, in that order (used when there is no trajectory).
     pub channels: [StepSchedule; 6],
+    /// A smooth trajectory (docs/model.md §9); when set it gives position, yaw and their
+    /// derivatives, and the schedules are not used.
+    pub trajectory: Option<Arc<dyn Trajectory>>,
 }
+
+impl std::fmt::Debug for Reference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Reference")
+            .field("channels", &self.channels)
+            .field("trajectory", &self.trajectory.is_some())
+            .finish()
+    }
+}
+
+impl PartialEq for Reference {
+    fn eq(&self, other: &Self) -> bool {
+        self.channels == other.channels
+            && match (&self.trajectory, &other.trajectory) {
+                (None, None) => true,
+                (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+                _ => false,
+            }
+    }
+}
+
+pub use crate::control::RefPoint;
 
 impl Reference {
     /// A constant set-point `[x, y, z, ψ]` with level attitude.
     pub fn hover(x: f64, y: f64, z: f64, psi: f64) -> Reference {
         Reference {
             channels: [x, y, z, psi, 0.0, 0.0].map(StepSchedule::constant),
+            trajectory: None,
         }
     }
 
-    /// The reference state at time `t` (velocities zero).
-    pub fn state(&self, t: f64) -> State {
-        let mut r = State::zeros();
-        for (i, c) in self.channels.iter().enumerate() {
-            r[i] = c.value(t);
+    /// A reference following `trajectory`.
+    pub fn trajectory(trajectory: Arc<dyn Trajectory>) -> Reference {
+        Reference {
+            channels: Default::default(),
+            trajectory: Some(trajectory),
         }
-        r
+    }
+
+    /// The reference state at time `t`: step schedules (velocities zero), or the trajectory's
+    /// position, yaw and their rates (level attitude).
+    pub fn state(&self, t: f64) -> State {
+        self.point(t).state
+    }
+
+    /// The reference at time `t`, with the trajectory sample for feed-forward.
+    pub fn point(&self, t: f64) -> RefPoint {
+        let mut r = State::zeros();
+        match &self.trajectory {
+            None => {
+                for (i, c) in self.channels.iter().enumerate() {
+                    r[i] = c.value(t);
+                }
+                RefPoint {
+                    state: r,
+                    sample: None,
+                }
+            }
+            Some(traj) => {
+                let s = traj.sample(t);
+                r[0] = s.pos[0];
+                r[1] = s.pos[1];
+                r[2] = s.pos[2];
+                r[3] = s.yaw;
+                r[6] = s.vel[0];
+                r[7] = s.vel[1];
+                r[8] = s.vel[2];
+                r[9] = s.yaw_rate;
+                RefPoint {
+                    state: r,
+                    sample: Some(s),
+                }
+            }
+        }
+    }
+
+    /// Points of the reference path (for path deviation): the set-point corners of step
+    /// schedules, or the trajectory sampled every `duration / n` seconds.
+    pub fn path(&self, duration: f64, n: usize) -> Vec<nalgebra::Vector3<f64>> {
+        match &self.trajectory {
+            Some(traj) => (0..=n.max(1))
+                .map(|i| traj.sample(duration * i as f64 / n.max(1) as f64).pos)
+                .collect(),
+            None => {
+                let mut times: Vec<f64> = vec![0.0];
+                for c in &self.channels[..3] {
+                    times.extend(c.steps.iter().map(|s| s.0));
+                }
+                times.sort_by(f64::total_cmp);
+                times.dedup();
+                let mut pts: Vec<nalgebra::Vector3<f64>> = Vec::new();
+                for t in times {
+                    // The set-point in force just after each switch (either convention).
+                    let t = t + 1e-9 * (1.0 + t.abs());
+                    let s = self.state(t);
+                    let p = nalgebra::Vector3::new(s[0], s[1], s[2]);
+                    if pts.last() != Some(&p) {
+                        pts.push(p);
+                    }
+                }
+                pts
+            }
+        }
     }
 
     /// The case 1 schedule of docs/model.md §6.1 (building inspection).
@@ -110,6 +204,7 @@ impl Reference {
                 StepSchedule::constant(0.0),
                 StepSchedule::constant(0.0),
             ],
+            trajectory: None,
         }
     }
 }
@@ -308,6 +403,75 @@ impl ReferenceConfig {
             prev = v;
         }
         climb
+    }
+}
+
+/// The `[reference]` table: step schedules or waypoints held ([`ReferenceConfig`], `kind`
+/// absent, `"steps"` or `"waypoints"`), or a smooth trajectory ([`ReferenceKindConfig`]:
+/// `kind = "min-snap" | "min-jerk" | "circle" | "lemniscate" | "hold"`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum ReferenceSpec {
+    /// Step schedules per coordinate, or held waypoints.
+    Steps(ReferenceConfig),
+    /// A smooth trajectory.
+    Trajectory(ReferenceKindConfig),
+}
+
+impl Default for ReferenceSpec {
+    fn default() -> Self {
+        ReferenceSpec::Steps(ReferenceConfig::default())
+    }
+}
+
+impl<'de> Deserialize<'de> for ReferenceSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = toml::Value::deserialize(d)?;
+        let toml::Value::Table(mut t) = v else {
+            return Err(D::Error::custom("`reference` must be a table"));
+        };
+        match t.get("kind").map(|k| k.as_str()) {
+            None => ReferenceConfig::deserialize(toml::Value::Table(t))
+                .map(ReferenceSpec::Steps)
+                .map_err(D::Error::custom),
+            Some(Some("steps" | "waypoints")) => {
+                t.remove("kind");
+                ReferenceConfig::deserialize(toml::Value::Table(t))
+                    .map(ReferenceSpec::Steps)
+                    .map_err(D::Error::custom)
+            }
+            Some(Some(_)) => ReferenceKindConfig::deserialize(toml::Value::Table(t))
+                .map(ReferenceSpec::Trajectory)
+                .map_err(|e| {
+                    D::Error::custom(format!(
+                        "{e} (reference kinds: steps, waypoints, min-snap, min-jerk, circle, lemniscate, hold)"
+                    ))
+                }),
+            Some(None) => Err(D::Error::custom("`reference.kind` must be a string")),
+        }
+    }
+}
+
+impl ReferenceSpec {
+    /// The validated reference over a run of `duration` seconds; keys relative to
+    /// `[reference]`.
+    pub fn validate(&self, duration: f64, guard: f64) -> Result<Reference, Invalid> {
+        match self {
+            ReferenceSpec::Steps(c) => c.validate(duration, guard),
+            ReferenceSpec::Trajectory(k) => {
+                let traj = k.validate(duration)?;
+                Ok(Reference::trajectory(Arc::from(traj)))
+            }
+        }
+    }
+
+    /// The step configuration, if this is one.
+    pub fn steps_mut(&mut self) -> Option<&mut ReferenceConfig> {
+        match self {
+            ReferenceSpec::Steps(c) => Some(c),
+            ReferenceSpec::Trajectory(_) => None,
+        }
     }
 }
 
