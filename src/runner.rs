@@ -22,13 +22,34 @@ pub struct Flight {
     pub wall_time_s: f64,
 }
 
-/// The metrics accumulator of a scenario.
+/// The metrics accumulator of a scenario: the paper's metrics, the path deviation, the named
+/// windows (plus `gust` for a gust), the step responses and the `V` increase check.
 pub fn accumulator(scenario: &Scenario) -> Accumulator {
+    let cfg = scenario.metrics_config();
+    let mut windows = cfg.windows.clone();
+    if let Some((_, start, end)) = scenario.gust_window()
+        && !windows.iter().any(|w| w.name == "gust")
+    {
+        windows.push(crate::sim::metrics::WindowConfig {
+            name: "gust".into(),
+            start,
+            end,
+        });
+    }
+    let window_steps =
+        ((cfg.steady_state_window / scenario.sim().dt).round() as usize).clamp(1, 1_000_000);
     Accumulator::new(
         scenario.weights(),
         &scenario.model().hover_input(),
         scenario.gust_window(),
     )
+    .with_path(
+        scenario
+            .reference()
+            .path(scenario.duration(), cfg.path_points),
+    )
+    .with_windows(&windows)
+    .with_steps(&cfg.settling_bands, window_steps, cfg.lyapunov_tolerance)
 }
 
 /// Flies one design of the scenario into `sink`.

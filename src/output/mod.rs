@@ -256,6 +256,7 @@ fn numeric_null(m: &Metrics, path: &str) -> bool {
         "max_position_deviation_during_gust" => opt(m.max_position_deviation_during_gust),
         "max_position_deviation_before_gust" => opt(m.max_position_deviation_before_gust),
         "max_lyapunov" => opt(m.max_lyapunov),
+        "lyapunov_increase_fraction" => opt(m.lyapunov_increase_fraction),
         _ => true,
     }
 }

@@ -244,6 +244,9 @@ impl Scenario {
         file.aero.validate().map_err(|e| within(e, "aero"))?;
         let aero = file.aero;
         let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;
+        file.metrics
+            .validate(duration)
+            .map_err(|e| within(e, "metrics"))?;
         if file.controllers.is_empty() {
             return Err(Invalid::new(
                 "controllers",
@@ -467,6 +470,11 @@ impl Scenario {
             .wind
             .gust_window()
             .map(|(start, end)| (0.5 * start, start, end))
+    }
+
+    /// The metrics settings.
+    pub fn metrics_config(&self) -> &crate::sim::metrics::MetricsConfig {
+        &self.file.metrics
     }
 
     /// The smallest damping bound of the energy-based entries (m), where there are any

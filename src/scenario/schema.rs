@@ -3,6 +3,7 @@
 
 use crate::control::{ControllerConfig, config::WeightsConfig};
 use crate::model::VehicleConfig;
+use crate::sim::metrics::MetricsConfig;
 use crate::sim::reference::ReferenceSpec;
 use crate::sim::wind::{Aero, WindConfig};
 use crate::sim::{InitialConfig, SimulationConfig};
@@ -38,6 +39,13 @@ pub struct ScenarioFile {
     pub weights: WeightsConfig,
     /// Controllers to fly.
     pub controllers: Vec<ControllerConfig>,
+    /// Metrics settings.
+    #[serde(default, skip_serializing_if = "is_default_metrics")]
+    pub metrics: MetricsConfig,
+}
+
+fn is_default_metrics(m: &MetricsConfig) -> bool {
+    *m == MetricsConfig::default()
 }
 
 impl ScenarioFile {

@@ -13,6 +13,7 @@
 use crate::control::{Weights, wrap_angle};
 use crate::model::{Input, State};
 use crate::sim::Sample;
+use nalgebra::Vector3;
 use serde::Serialize;
 
 /// Per-axis values `[ψ, θ, φ]`.
@@ -58,10 +59,345 @@ pub struct Metrics {
     pub max_lyapunov: Option<f64>,
     /// Integration steps the metrics cover (`K + 1` states).
     pub steps: u64,
+    /// RMS over the control samples of the distance from the reference path (the polyline
+    /// through the set-points, or the trajectory sampled densely), not from the moving
+    /// reference point (m).
+    pub rms_path_deviation: f64,
+    /// Maximum distance from the reference path (m).
+    pub max_path_deviation: f64,
+    /// RMS over every step of each input's deviation from hover `[u − m g, τ_ψ, τ_θ, τ_φ]`
+    /// (N, N m).
+    pub rms_input_deviation: Inputs,
+    /// Control effort `∫ |δu_i| dt` per input (N s, N m s), with the held inputs.
+    pub control_effort: Inputs,
+    /// For controllers with a Lyapunov function: the fraction of consecutive control samples
+    /// with the reference and the wind unchanged at which `V` increased by more than the
+    /// tolerance (relative `lyapunov_tolerance` of `[metrics]`). `None` without such samples.
+    pub lyapunov_increase_fraction: Option<f64>,
+    /// How many sample pairs that fraction is over.
+    pub lyapunov_pairs_checked: u64,
+    /// Step responses, one per set-point change of `x`, `y`, `z` or `ψ`.
+    pub step_responses: Vec<StepResponse>,
+    /// Metrics per named window (`[[metrics.windows]]`, and `gust` for a gust).
+    pub windows: Vec<WindowMetrics>,
+}
+
+/// One value per input `[u, τ_ψ, τ_θ, τ_φ]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Inputs {
+    /// Thrust (N, or N s).
+    pub u: f64,
+    /// Yaw torque (N m, or N m s).
+    pub tau_psi: f64,
+    /// Pitch torque.
+    pub tau_theta: f64,
+    /// Roll torque.
+    pub tau_phi: f64,
+}
+
+impl Inputs {
+    fn from(v: &Input) -> Inputs {
+        Inputs {
+            u: v[0],
+            tau_psi: v[1],
+            tau_theta: v[2],
+            tau_phi: v[3],
+        }
+    }
+}
+
+/// The response to one set-point step of one coordinate (times in s from the step; the
+/// coordinate in m or rad).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepResponse {
+    /// `x`, `y`, `z` or `psi`.
+    pub coordinate: &'static str,
+    /// When the set-point changed (s).
+    pub time: f64,
+    /// The set-point before (m or rad).
+    pub from: f64,
+    /// The set-point after.
+    pub to: f64,
+    /// Until when it held (the next change of this coordinate or the end of the run, s).
+    pub until: f64,
+    /// 10–90 % rise time (s), if reached.
+    pub rise_time: Option<f64>,
+    /// Settling time into each band of `settling_bands` (s), `None` if not settled.
+    pub settling_time: Vec<Option<f64>>,
+    /// The bands (fractions of the step).
+    pub settling_bands: Vec<f64>,
+    /// Overshoot beyond the new set-point (% of the step; 0 if none).
+    pub overshoot_percent: f64,
+    /// `to − mean(coordinate)` over the last `steady_state_window` seconds before `until`.
+    pub steady_state_error: Option<f64>,
+}
+
+/// Metrics over a named time window `[start, end]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowMetrics {
+    /// Its name.
+    pub name: String,
+    /// Start (s).
+    pub start: f64,
+    /// End (s).
+    pub end: f64,
+    /// RMS position error over the steps in the window (m); `None` if it holds no step.
+    pub rms_position_error: Option<f64>,
+    /// Maximum position error (m).
+    pub max_position_error: Option<f64>,
+    /// Maximum distance from the reference path (m).
+    pub max_path_deviation: Option<f64>,
+    /// The share of `J` accumulated in the window.
+    pub cost_j: f64,
+    /// Maximum `|angle|` per axis (deg).
+    pub max_abs_angle_deg: Axes,
+}
+
+fn default_bands() -> Vec<f64> {
+    vec![0.02, 0.05]
+}
+fn default_ss_window() -> f64 {
+    1.0
+}
+fn default_lyap_tol() -> f64 {
+    1e-9
+}
+fn default_path_points() -> usize {
+    512
+}
+
+/// A named window of `[[metrics.windows]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindowConfig {
+    /// Name (appears in outputs).
+    pub name: String,
+    /// Start (s).
+    pub start: f64,
+    /// End (s), `>= start`.
+    pub end: f64,
+}
+
+/// `[metrics]`: settings of the metrics a run reports.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetricsConfig {
+    /// Named windows (a gust adds `gust` by itself).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub windows: Vec<WindowConfig>,
+    /// Settling bands as fractions of the step (default `[0.02, 0.05]`).
+    #[serde(default = "default_bands")]
+    pub settling_bands: Vec<f64>,
+    /// Window of the steady-state error, before the next step or the end (s, default 1).
+    #[serde(default = "default_ss_window")]
+    pub steady_state_window: f64,
+    /// Tolerance of a `V` increase, relative to the largest `V` of the run so far (default
+    /// 1e-9).
+    #[serde(default = "default_lyap_tol")]
+    pub lyapunov_tolerance: f64,
+    /// Points of a trajectory's sampled path for the path deviation (default 512).
+    #[serde(default = "default_path_points")]
+    pub path_points: usize,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        MetricsConfig {
+            windows: Vec::new(),
+            settling_bands: default_bands(),
+            steady_state_window: default_ss_window(),
+            lyapunov_tolerance: default_lyap_tol(),
+            path_points: default_path_points(),
+        }
+    }
+}
+
+impl MetricsConfig {
+    /// Checks the settings for a run of `duration` seconds; keys relative to `[metrics]`.
+    pub fn validate(&self, duration: f64) -> Result<(), crate::validate::Invalid> {
+        use crate::validate::{Invalid, finite, non_negative, positive};
+        for (i, w) in self.windows.iter().enumerate() {
+            if w.name.trim().is_empty() {
+                return Err(Invalid::new(format!("windows[{i}].name"), "\"\"", "a name"));
+            }
+            non_negative(&format!("windows[{i}].start"), w.start)?;
+            finite(&format!("windows[{i}].end"), w.end)?;
+            if !(w.end >= w.start) {
+                return Err(Invalid::new(
+                    format!("windows[{i}].end"),
+                    w.end,
+                    format!("a time >= start ({} s)", w.start),
+                ));
+            }
+            if !(w.start <= duration) {
+                return Err(Invalid::new(
+                    format!("windows[{i}].start"),
+                    w.start,
+                    format!("a time within the run, 0 to {duration} s"),
+                ));
+            }
+        }
+        for (i, b) in self.settling_bands.iter().enumerate() {
+            if !(*b > 0.0 && *b < 1.0) {
+                return Err(Invalid::new(
+                    format!("settling_bands[{i}]"),
+                    b,
+                    "a fraction in (0, 1)",
+                ));
+            }
+        }
+        positive("steady_state_window", self.steady_state_window)?;
+        non_negative("lyapunov_tolerance", self.lyapunov_tolerance)?;
+        if !(2..=100_000).contains(&self.path_points) {
+            return Err(Invalid::new(
+                "path_points",
+                self.path_points,
+                "2 to 100000 points",
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The time windows of a run with a gust: `(settle, start, end)`.
 pub type GustWindow = (f64, f64, f64);
+
+const COORDS: [&str; 4] = ["x", "y", "z", "psi"];
+
+#[derive(Debug, Clone)]
+struct WindowAcc {
+    cfg: WindowConfig,
+    sum_sq: f64,
+    n: u64,
+    max_e: f64,
+    max_path: Option<f64>,
+    cost_j: f64,
+    max_ang: [f64; 3],
+}
+
+/// The online step-response tracker of one coordinate (allocated once, reused per step).
+#[derive(Debug, Clone)]
+struct Tracker {
+    active: bool,
+    t_s: f64,
+    y0: f64,
+    y1: f64,
+    t10: Option<f64>,
+    t90: Option<f64>,
+    peak: f64,
+    /// Per band: when the response last entered the band, `None` while outside.
+    entered: Vec<Option<f64>>,
+    prev: (f64, f64),
+    ring: Vec<f64>,
+    ring_len: usize,
+    ring_pos: usize,
+}
+
+impl Tracker {
+    fn new(bands: usize, ring: usize) -> Tracker {
+        Tracker {
+            active: false,
+            t_s: 0.0,
+            y0: 0.0,
+            y1: 0.0,
+            t10: None,
+            t90: None,
+            peak: f64::NEG_INFINITY,
+            entered: vec![None; bands],
+            prev: (0.0, 0.0),
+            ring: vec![0.0; ring.max(1)],
+            ring_len: 0,
+            ring_pos: 0,
+        }
+    }
+
+    fn start(&mut self, t: f64, y0: f64, y1: f64, y: f64) {
+        self.active = true;
+        self.t_s = t;
+        self.y0 = y0;
+        self.y1 = y1;
+        self.t10 = None;
+        self.t90 = None;
+        self.peak = f64::NEG_INFINITY;
+        self.entered.iter_mut().for_each(|e| *e = None);
+        self.prev = (t, y);
+        self.ring_len = 0;
+        self.ring_pos = 0;
+    }
+
+    fn norm(&self, y: f64) -> f64 {
+        (y - self.y0) / (self.y1 - self.y0)
+    }
+
+    fn add(&mut self, t: f64, y: f64, bands: &[f64]) {
+        let yn = self.norm(y);
+        let (tp, ynp) = (self.prev.0, self.norm(self.prev.1));
+        let cross = |level: f64| {
+            if yn == ynp {
+                t
+            } else {
+                tp + (t - tp) * ((level - ynp) / (yn - ynp)).clamp(0.0, 1.0)
+            }
+        };
+        if self.t10.is_none() && yn >= 0.1 {
+            self.t10 = Some(cross(0.1));
+        }
+        if self.t90.is_none() && yn >= 0.9 {
+            self.t90 = Some(cross(0.9));
+        }
+        self.peak = self.peak.max(yn);
+        for (i, &b) in bands.iter().enumerate() {
+            let inside = (yn - 1.0).abs() <= b;
+            match (self.entered[i], inside) {
+                (Some(_), false) => self.entered[i] = None,
+                (None, true) => {
+                    let edge = if ynp < 1.0 { 1.0 - b } else { 1.0 + b };
+                    self.entered[i] = Some(if t == self.t_s { t } else { cross(edge) });
+                }
+                _ => {}
+            }
+        }
+        let cap = self.ring.len();
+        self.ring[self.ring_pos] = y;
+        self.ring_pos = (self.ring_pos + 1) % cap;
+        self.ring_len = (self.ring_len + 1).min(cap);
+        self.prev = (t, y);
+    }
+
+    fn finish(&mut self, coord: usize, until: f64, bands: &[f64]) -> StepResponse {
+        self.active = false;
+        let rise_time = match (self.t10, self.t90) {
+            (Some(a), Some(b)) => Some(b - a),
+            _ => None,
+        };
+        let mean = if self.ring_len > 0 {
+            let n = self.ring_len;
+            let cap = self.ring.len();
+            let sum: f64 = (0..n)
+                .map(|i| self.ring[(self.ring_pos + cap - 1 - i) % cap])
+                .sum();
+            Some(sum / n as f64)
+        } else {
+            None
+        };
+        StepResponse {
+            coordinate: COORDS[coord],
+            time: self.t_s,
+            from: self.y0,
+            to: self.y1,
+            until,
+            rise_time,
+            settling_time: self
+                .entered
+                .iter()
+                .map(|e| e.map(|t| t - self.t_s))
+                .collect(),
+            settling_bands: bands.to_vec(),
+            overshoot_percent: (self.peak - 1.0).max(0.0) * 100.0,
+            steady_state_error: mean.map(|m| self.y1 - m),
+        }
+    }
+}
 
 /// Accumulates [`Metrics`] one step at a time.
 #[derive(Debug, Clone)]
@@ -77,6 +413,23 @@ pub struct Accumulator {
     during: Option<f64>,
     before: Option<f64>,
     last_error: f64,
+    input_sq: Input,
+    held_abs: Input,
+    path: Vec<Vector3<f64>>,
+    path_sq: f64,
+    path_n: u64,
+    path_max: f64,
+    path_cursor: usize,
+    lyap_tol: f64,
+    lyap_prev: Option<(f64, State, Vector3<f64>)>,
+    lyap_pairs: u64,
+    lyap_up: u64,
+    windows: Vec<WindowAcc>,
+    bands: Vec<f64>,
+    trackers: Vec<Tracker>,
+    done_steps: Vec<StepResponse>,
+    last_t: f64,
+    last_x_ref: Option<State>,
 }
 
 impl Accumulator {
@@ -94,7 +447,93 @@ impl Accumulator {
             during: None,
             before: None,
             last_error: 0.0,
+            input_sq: Input::zeros(),
+            held_abs: Input::zeros(),
+            path: Vec::new(),
+            path_sq: 0.0,
+            path_n: 0,
+            path_max: 0.0,
+            path_cursor: 0,
+            lyap_tol: 1e-9,
+            lyap_prev: None,
+            lyap_pairs: 0,
+            lyap_up: 0,
+            windows: Vec::new(),
+            bands: Vec::new(),
+            trackers: Vec::new(),
+            done_steps: Vec::new(),
+            last_t: 0.0,
+            last_x_ref: None,
         }
+    }
+
+    /// Also measures the distance from the reference path through `points`.
+    pub fn with_path(mut self, points: Vec<Vector3<f64>>) -> Accumulator {
+        self.path = points;
+        self
+    }
+
+    /// Also measures the named windows.
+    pub fn with_windows(mut self, windows: &[WindowConfig]) -> Accumulator {
+        self.windows = windows
+            .iter()
+            .map(|w| WindowAcc {
+                cfg: w.clone(),
+                sum_sq: 0.0,
+                n: 0,
+                max_e: 0.0,
+                max_path: None,
+                cost_j: 0.0,
+                max_ang: [0.0; 3],
+            })
+            .collect();
+        self
+    }
+
+    /// Also tracks the step responses of `x, y, z, ψ` with the settling `bands` and a
+    /// steady-state window of `window_steps` integration steps; `lyapunov_tolerance` is the
+    /// relative tolerance of a `V` increase.
+    pub fn with_steps(
+        mut self,
+        bands: &[f64],
+        window_steps: usize,
+        lyapunov_tolerance: f64,
+    ) -> Accumulator {
+        self.bands = bands.to_vec();
+        self.trackers = (0..4)
+            .map(|_| Tracker::new(bands.len(), window_steps))
+            .collect();
+        self.lyap_tol = lyapunov_tolerance;
+        self
+    }
+
+    /// The distance from `p` to the reference path: every 64th step (and the first) over
+    /// every segment, in between over the 17 segments around the last nearest one (the
+    /// vehicle moves little in a step), so long sampled paths cost O(1) per step.
+    fn path_distance(&mut self, p: &Vector3<f64>) -> f64 {
+        use crate::sim::step_metrics::point_segment_distance;
+        let n = self.path.len();
+        if n == 1 {
+            return (p - self.path[0]).norm();
+        }
+        let segs = n - 1;
+        let (lo, hi) = if self.path_n.is_multiple_of(64) || segs <= 17 {
+            (0, segs)
+        } else {
+            (
+                self.path_cursor.saturating_sub(8),
+                (self.path_cursor + 9).min(segs),
+            )
+        };
+        let mut best = f64::INFINITY;
+        for i in lo..hi {
+            let d = point_segment_distance(p, &self.path[i], &self.path[i + 1]);
+            if d < best {
+                best = d;
+                self.path_cursor = i;
+            }
+        }
+        best
     }
 
     /// Adds the state `x` at step time `t`, with the input `u` applied from `t` and the
@@ -117,12 +556,20 @@ impl Accumulator {
         let mut xb: State = x - x_ref;
         xb[3] = wrap_angle(xb[3]);
         let state_term = xb.dot(&(self.q * xb));
+        let mut dj = 0.0;
         if let Some(prev) = self.last_state_term {
             // The interval that ends here: trapezoid for the state, held input for the input.
-            m.cost_j += 0.5 * (0.5 * dt * (prev + state_term) + dt * self.held_input_term);
+            dj = 0.5 * (0.5 * dt * (prev + state_term) + dt * self.held_input_term);
+            m.cost_j += dj;
+            self.m.control_effort.u += dt * self.held_abs[0];
+            self.m.control_effort.tau_psi += dt * self.held_abs[1];
+            self.m.control_effort.tau_theta += dt * self.held_abs[2];
+            self.m.control_effort.tau_phi += dt * self.held_abs[3];
         }
         self.last_state_term = Some(state_term);
         self.held_input_term = du.dot(&(self.r * du));
+        self.held_abs = du.abs();
+        self.input_sq += du.component_mul(&du);
         if let Some((settle, start, end)) = self.gust {
             if t >= start && t <= end {
                 self.during = Some(self.during.map_or(e, |v: f64| v.max(e)));
@@ -130,15 +577,77 @@ impl Accumulator {
                 self.before = Some(self.before.map_or(e, |v: f64| v.max(e)));
             }
         }
+        let path_d = if self.path.is_empty() {
+            None
+        } else {
+            let p = Vector3::new(x[0], x[1], x[2]);
+            let pd = self.path_distance(&p);
+            self.path_sq += pd * pd;
+            self.path_n += 1;
+            self.path_max = self.path_max.max(pd);
+            Some(pd)
+        };
+        for w in &mut self.windows {
+            if t >= w.cfg.start && t <= w.cfg.end {
+                w.sum_sq += e * e;
+                w.n += 1;
+                w.max_e = w.max_e.max(e);
+                if let Some(pd) = path_d {
+                    w.max_path = Some(w.max_path.map_or(pd, |v: f64| v.max(pd)));
+                }
+                w.cost_j += dj;
+                for (i, a) in w.max_ang.iter_mut().enumerate() {
+                    *a = a.max(x[3 + i].abs());
+                }
+            }
+        }
+        if !self.trackers.is_empty() {
+            for c in 0..4 {
+                // A set-point change, or at the start a set-point away from the initial state
+                // (a step from where the vehicle is).
+                let from = match self.last_x_ref {
+                    Some(r) if r[c] != x_ref[c] => Some(r[c]),
+                    None if x[c] != x_ref[c] => Some(x[c]),
+                    _ => None,
+                };
+                if let Some(from) = from {
+                    if self.trackers[c].active {
+                        let r = self.trackers[c].finish(c, t, &self.bands);
+                        self.done_steps.push(r);
+                    }
+                    self.trackers[c].start(t, from, x_ref[c], x[c]);
+                }
+                if self.trackers[c].active {
+                    self.trackers[c].add(t, x[c], &self.bands);
+                }
+            }
+        }
+        self.last_x_ref = Some(*x_ref);
+        self.last_t = t;
         self.last_error = e;
-        m.steps += 1;
+        self.m.steps += 1;
     }
 
-    /// Adds a Lyapunov value (at a control sample).
+    /// Adds a Lyapunov value at a control sample, with the reference it was computed for and
+    /// the wind velocity at that instant: consecutive samples with both unchanged count
+    /// towards the fraction of `V` increases.
     #[inline]
-    pub fn lyapunov(&mut self, v: f64) {
+    pub fn lyapunov(&mut self, v: f64, x_ref: &State, wind: &Vector3<f64>) {
         let a = v.abs();
-        self.m.max_lyapunov = Some(self.m.max_lyapunov.map_or(a, |x: f64| x.max(a)));
+        let vmax = self.m.max_lyapunov.map_or(a, |x: f64| x.max(a));
+        self.m.max_lyapunov = Some(vmax);
+        if let Some((pv, pr, pw)) = &self.lyap_prev
+            && pr == x_ref
+            && pw == wind
+        {
+            // An increase beyond the tolerance, relative to the largest V of the run so far
+            // (so round-off near the set-point, where V is tiny, does not count).
+            self.lyap_pairs += 1;
+            if v > pv + self.lyap_tol * vmax {
+                self.lyap_up += 1;
+            }
+        }
+        self.lyap_prev = Some((v, *x_ref, *wind));
     }
 
     /// The metrics so far.
@@ -147,6 +656,15 @@ impl Accumulator {
         if m.steps > 0 {
             m.rms_position_error = (self.sum_sq / m.steps as f64).sqrt();
             m.final_position_error = self.last_error;
+            let n = m.steps as f64;
+            m.rms_input_deviation = Inputs::from(&(self.input_sq / n).map(f64::sqrt));
+        }
+        if self.path_n > 0 {
+            m.rms_path_deviation = (self.path_sq / self.path_n as f64).sqrt();
+            m.max_path_deviation = self.path_max;
+        } else {
+            m.rms_path_deviation = f64::NAN;
+            m.max_path_deviation = f64::NAN;
         }
         m.max_abs_angle_deg = Axes {
             psi: m.max_abs_angle_rad.psi.to_degrees(),
@@ -155,6 +673,40 @@ impl Accumulator {
         };
         m.max_position_deviation_during_gust = self.during;
         m.max_position_deviation_before_gust = self.before;
+        m.lyapunov_pairs_checked = self.lyap_pairs;
+        m.lyapunov_increase_fraction =
+            (self.lyap_pairs > 0).then(|| self.lyap_up as f64 / self.lyap_pairs as f64);
+        m.step_responses = self.done_steps.clone();
+        for (c, tr) in self.trackers.iter().enumerate() {
+            if tr.active {
+                let mut tr = tr.clone();
+                m.step_responses
+                    .push(tr.finish(c, self.last_t, &self.bands));
+            }
+        }
+        m.step_responses.sort_by(|a, b| {
+            a.time
+                .total_cmp(&b.time)
+                .then(a.coordinate.cmp(b.coordinate))
+        });
+        m.windows = self
+            .windows
+            .iter()
+            .map(|w| WindowMetrics {
+                name: w.cfg.name.clone(),
+                start: w.cfg.start,
+                end: w.cfg.end,
+                rms_position_error: (w.n > 0).then(|| (w.sum_sq / w.n as f64).sqrt()),
+                max_position_error: (w.n > 0).then_some(w.max_e),
+                max_path_deviation: w.max_path,
+                cost_j: w.cost_j,
+                max_abs_angle_deg: Axes {
+                    psi: w.max_ang[0].to_degrees(),
+                    theta: w.max_ang[1].to_degrees(),
+                    phi: w.max_ang[2].to_degrees(),
+                },
+            })
+            .collect();
         m
     }
 }
@@ -172,7 +724,7 @@ pub fn compute(
         let dt = if i > 0 { s.t - samples[i - 1].t } else { 0.0 };
         acc.step(s.t, dt, &s.x, &s.u, &s.x_ref);
         if let Some(v) = s.lyapunov {
-            acc.lyapunov(v);
+            acc.lyapunov(v, &s.x_ref, &s.wind);
         }
     }
     acc.finish()

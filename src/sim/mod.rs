@@ -257,7 +257,7 @@ pub fn simulate_into<S: SampleSink>(
             if let Some(v) = controller.lyapunov(&x, &x_ref)
                 && v.is_finite()
             {
-                acc.lyapunov(v);
+                acc.lyapunov(v, &x_ref, &plant.wind.velocity(t));
             }
         }
         if k.is_multiple_of(stride) || k == cfg.steps {
