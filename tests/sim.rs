@@ -223,13 +223,32 @@ fn time_is_k_dt_and_the_controller_is_held_between_samples() {
         &config,
         acc(),
     );
+    let mut changes = 0;
     for (k, s) in run.samples.iter().enumerate() {
         assert_eq!(s.t, k as f64 * 0.01);
-        if k % 5 != 0 {
-            assert_eq!(s.u, run.samples[k - 5 * (k / 5) + 5 * (k / 5)].u);
+        if k % 5 == 0 {
+            // Sampled at the start of the period, from the state and reference of that instant.
+            assert_eq!(
+                s.u,
+                c.control(&s.x, &s.x_ref).unwrap(),
+                "sampled at step {k}"
+            );
+            if k > 0 && s.u != run.samples[k - 1].u {
+                changes += 1;
+            }
+        } else {
             assert_eq!(s.u, run.samples[5 * (k / 5)].u, "held at step {k}");
+            assert_ne!(
+                s.u,
+                c.control(&s.x, &s.x_ref).unwrap(),
+                "step {k} must hold the sampled input, not re-evaluate it"
+            );
         }
     }
+    assert!(
+        changes > 500,
+        "the input changes at the samples ({changes} changes)"
+    );
     // The reference switches at t = 20 exactly (x: `at` convention) and is sampled there.
     let at20 = &run.samples[2000];
     assert_eq!(at20.x_ref[0], 30.0);

@@ -143,18 +143,19 @@ pub fn wrap_angle(d: f64) -> f64 {
 }
 
 /// The state and reference seen by a law designed at `ψ = 0`, for the `rigid-body` thrust
-/// model flying at the reference heading `ψ_ref` (docs/model.md §4.6): positions and velocities
-/// rotated by `Rz(−ψ_ref)`, yaw measured from `ψ_ref`. With that thrust model the design at
-/// `ψ = 0` applied in this frame equals the design at `ψ_ref`, so every law is invariant to the
-/// yaw set-point. The `paper` thrust model is yaw-independent and is never transformed; a zero
-/// heading is the identity and is skipped.
+/// model (docs/model.md §4.6): positions and velocities of both rotated by `Rz(−ψ)` with `ψ`
+/// the current heading, and yaw measured from it, as flight controllers do. With that thrust
+/// model `Rz(−ψ) R(ψ, θ, φ) e₃ = R(0, θ, φ) e₃`, so the translational dynamics seen in this
+/// frame do not depend on the heading and every law is invariant to the yaw set-point. The
+/// `paper` thrust model is yaw-independent and is never transformed; a zero heading is the
+/// identity and is skipped.
 #[inline]
 fn heading_frame(model: &Quadrotor, x: &State, x_ref: &State) -> Option<(State, State)> {
-    let psi_r = x_ref[3];
-    if model.thrust_model != crate::model::ThrustModel::RigidBody || psi_r == 0.0 {
+    let psi = x[3];
+    if model.thrust_model != crate::model::ThrustModel::RigidBody || psi == 0.0 {
         return None;
     }
-    let (s, c) = psi_r.sin_cos();
+    let (s, c) = psi.sin_cos();
     let rot = |v: &State| {
         let mut o = *v;
         for base in [0usize, 6] {
@@ -162,7 +163,7 @@ fn heading_frame(model: &Quadrotor, x: &State, x_ref: &State) -> Option<(State, 
             o[base] = c * a + s * b;
             o[base + 1] = -s * a + c * b;
         }
-        o[3] = v[3] - psi_r;
+        o[3] = v[3] - psi;
         o
     };
     Some((rot(x), rot(x_ref)))
