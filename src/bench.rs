@@ -1,11 +1,14 @@
 //! The workloads behind `quadctl bench` and `cargo bench`: closed-loop steps per controller,
-//! one energy-based control evaluation, the 12-state Riccati solve, and a whole case-1 run.
+//! one energy-based control evaluation, the 12-state Riccati solve (reference and fast
+//! solvers), the fast solver on random problems of sizes 2 to 64, and a whole case-1 run.
 
 use crate::control::{ChannelPoles, Controller, EnergyBased, LinearFeedback, Weights, design_lqr};
+use crate::linalg::riccati::care;
 use crate::model::{Params, Quadrotor, State, ThrustModel};
 use crate::scenario::Scenario;
 use crate::sim::wind::{Aero, Gust, Wind};
 use crate::sim::{Plant, closed_loop_step, simulate};
+use nalgebra::DMatrix;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::hint::black_box;
@@ -108,8 +111,15 @@ pub struct BenchReport {
     pub ns_per_step_no_wind: BTreeMap<String, f64>,
     /// One energy-based control evaluation (ns).
     pub energy_control_ns: f64,
-    /// The Riccati solve for the paper's 12-state problem (µs).
+    /// The Riccati solve for the paper's 12-state problem by the reference solver that the
+    /// controllers use (`design_lqr`, µs).
     pub care_us: f64,
+    /// The same 12×4 problem (case 1 weights) by the fast solver `linalg::riccati::care` (µs,
+    /// median of repeated solves).
+    pub care_fast_12x4_us: f64,
+    /// The fast solver on the fixed random problem [`care_problem`]`(n, CARE_SEED)`, by `n`
+    /// (`"2"`, `"4"`, ... `"64"`; µs, median of repeated solves).
+    pub care_us_by_n: BTreeMap<String, f64>,
     /// A whole case-1 run, 25,000 steps, logging to memory (ms).
     pub case1_run_ms: f64,
     /// The same run plus writing its CSV to a string (ms).
@@ -122,6 +132,108 @@ pub struct BenchReport {
     pub sweep_speedup: f64,
     /// Cores available.
     pub cores: usize,
+}
+
+/// The state dimensions of [`BenchReport::care_us_by_n`].
+pub const CARE_SIZES: [usize; 9] = [2, 4, 8, 12, 16, 20, 30, 48, 64];
+
+/// The seed of the benchmark's random Riccati problems.
+pub const CARE_SEED: u64 = 0x5EED_CA4E;
+
+/// A fixed random CARE problem of order `n` with `m = max(1, n/4)` inputs, from the
+/// splitmix64 stream started at `seed` (uniform draws `u ∈ (−1, 1)`, taken column by column
+/// in the order A, B, C, D): `A = U₁/√n` (eigenvalues of order 1, typically some unstable),
+/// `B = U₂`, `Q = CᵀC/n + 0.1 I`, `R = D Dᵀ/m + I`. With probability one `(A, B)` is
+/// controllable and `Q ≻ 0`, so the stabilizing solution exists. Returns `(A, B, Q, R)`.
+pub fn care_problem(
+    n: usize,
+    seed: u64,
+) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let m = (n / 4).max(1);
+    let mut state = seed;
+    let mut next = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let a = DMatrix::from_fn(n, n, |_, _| next()) / (n as f64).sqrt();
+    let b = DMatrix::from_fn(n, m, |_, _| next());
+    let c = DMatrix::from_fn(n, n, |_, _| next());
+    let d = DMatrix::from_fn(m, m, |_, _| next());
+    let q = c.transpose() * &c / n as f64 + DMatrix::identity(n, n) * 0.1;
+    let r = &d * d.transpose() / m as f64 + DMatrix::identity(m, m);
+    // Exactly symmetric (the products are, up to the order of summation).
+    let q = (&q + q.transpose()) * 0.5;
+    let r = (&r + r.transpose()) * 0.5;
+    (a, b, q, r)
+}
+
+/// The paper's 12×4 hover problem as dynamic matrices: `(A, B, Q, R)` of the hover
+/// linearization (paper thrust model) with the case-1 weights.
+pub fn hover_problem() -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let model = Quadrotor {
+        params: Params::PAPER,
+        thrust_model: ThrustModel::Paper,
+    };
+    let w = Weights::paper_case1();
+    let (a, b) = model.linearize_hover();
+    (
+        DMatrix::from_column_slice(12, 12, a.as_slice()),
+        DMatrix::from_column_slice(12, 4, b.as_slice()),
+        DMatrix::from_column_slice(12, 12, w.q.as_slice()),
+        DMatrix::from_column_slice(4, 4, w.r.as_slice()),
+    )
+}
+
+/// Median wall time of `f` (s) over `reps` batches of `inner` calls each.
+pub fn median_of(reps: usize, inner: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..inner.max(1) {
+                f();
+            }
+            start.elapsed().as_secs_f64() / inner.max(1) as f64
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// Median time of one fast CARE solve (µs) of `(a, b, q, r)`, repeated for about `budget_s`
+/// seconds (NaN if the solve fails).
+pub fn time_care(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    budget_s: f64,
+) -> f64 {
+    let t0 = Instant::now();
+    if care(a, b, q, r).is_err() {
+        return f64::NAN;
+    }
+    let once = t0.elapsed().as_secs_f64().max(1e-7);
+    let reps = 21;
+    let inner = ((budget_s / reps as f64 / once) as usize).clamp(1, 10_000);
+    median_of(reps, inner, || {
+        black_box(care(black_box(a), b, q, r).ok());
+    }) * 1e6
+}
+
+/// [`BenchReport::care_us_by_n`]: the fast solver on [`care_problem`]`(n, CARE_SEED)` for
+/// each `n` of [`CARE_SIZES`].
+pub fn care_by_n() -> BTreeMap<String, f64> {
+    CARE_SIZES
+        .iter()
+        .map(|&n| {
+            let (a, b, q, r) = care_problem(n, CARE_SEED);
+            (n.to_string(), time_care(&a, &b, &q, &r, 0.3))
+        })
+        .collect()
 }
 
 /// Times the `K_E` sweep of `reproduce` (both cases, the default values) on a pool of
@@ -205,6 +317,9 @@ pub fn run() -> BenchReport {
         }
     }) / solves as f64
         * 1e6;
+    let (ha, hb, hq, hr) = hover_problem();
+    let care_fast_12x4_us = time_care(&ha, &hb, &hq, &hr, 0.3);
+    let care_us_by_n = care_by_n();
     let (case1_run_ms, case1_run_with_csv_ms) =
         match Scenario::from_toml(crate::reproduce::CASE1_TOML) {
             Ok(s) => {
@@ -243,6 +358,8 @@ pub fn run() -> BenchReport {
         ns_per_step_no_wind: ns_still,
         energy_control_ns,
         care_us,
+        care_fast_12x4_us,
+        care_us_by_n,
         case1_run_ms,
         case1_run_with_csv_ms,
         cores,

@@ -1,24 +1,58 @@
 //! Riccati / LQR: properties on random problems, closed forms, CAREX benchmarks, failure cases
-//! and the paper's printed P.
+//! and the paper's printed P, for both solvers (the fast `care_solution` and the reference
+//! `care_reference` that the controllers use); Lyapunov solvers against closed forms.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector};
 use proptest::prelude::*;
 use quadctl::control::{Weights, design_lqr};
-use quadctl::linalg::riccati::{RiccatiError, care, care_residual, lyapunov};
+use quadctl::linalg::lyapunov::{bartels_stewart, sign as lyapunov_sign};
+use quadctl::linalg::riccati::{
+    CareSolution, RiccatiError, care, care_reference, care_residual, care_solution, lqr_dyn,
+    lyapunov,
+};
 use quadctl::model::{Params, Quadrotor, ThrustModel};
+
+type Solver = fn(
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+) -> Result<CareSolution, RiccatiError>;
+
+/// Both solvers, by name.
+const SOLVERS: [(&str, Solver); 2] = [("fast", care_solution), ("reference", care_reference)];
 
 fn dm(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(rows, cols, data)
 }
 
-/// Checks the properties every solution must have and returns the relative error to `x_ref`.
+/// Checks the properties every solution of both solvers must have; returns the fast solver's
+/// `P` after checking that the reference's agrees with it.
 fn check_solution(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
 ) -> DMatrix<f64> {
-    let sol = care(a, b, q, r).expect("solvable problem");
+    let fast = check_one(care_solution, a, b, q, r);
+    let reference = check_one(care_reference, a, b, q, r);
+    assert!(
+        rel_err(&fast, &reference) < 1e-9,
+        "the solvers disagree: {fast} vs {reference}"
+    );
+    // `care` returns the same P as `care_solution`.
+    assert_eq!(care(a, b, q, r).unwrap(), fast);
+    fast
+}
+
+fn check_one(
+    solve: Solver,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let sol = solve(a, b, q, r).expect("solvable problem");
     let g = b * r.clone().try_inverse().unwrap() * b.transpose();
     let res = care_residual(a, &g, q, &sol.p);
     assert!(res < 1e-12, "residual {res:e}");
@@ -118,18 +152,20 @@ fn carex_7_approaching_unstabilizable() {
             }
         }
     }
-    // The limit itself is an error naming the mode.
-    let err = care(
-        &dm(2, 2, &[1.0, 0.0, 0.0, -2.0]),
-        &dm(2, 1, &[0.0, 0.0]),
-        &dm(2, 2, &[1.0, 1.0, 1.0, 1.0]),
-        &dm(1, 1, &[1.0]),
-    )
-    .unwrap_err();
-    assert!(
-        matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9),
-        "{err:?}"
-    );
+    // The limit itself is an error naming the mode, for both solvers.
+    for (name, care) in SOLVERS {
+        let err = care(
+            &dm(2, 2, &[1.0, 0.0, 0.0, -2.0]),
+            &dm(2, 1, &[0.0, 0.0]),
+            &dm(2, 2, &[1.0, 1.0, 1.0, 1.0]),
+            &dm(1, 1, &[1.0]),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9),
+            "{name}: {err:?}"
+        );
+    }
 }
 
 #[test]
@@ -222,40 +258,135 @@ fn carex_16_circulant() {
     assert!(rel_err(&p, &x) < 1e-12);
 }
 
-#[test]
-fn lyapunov_matches_kronecker() {
-    // Independent reference: (I ⊗ F + F ⊗ I) vec(X) = −vec(C).
-    let f = dm(3, 3, &[-1.0, 2.0, 0.0, -0.5, -3.0, 1.0, 0.0, 0.3, -0.2]);
-    let c = dm(3, 3, &[2.0, 0.5, 0.1, 0.5, 1.0, 0.0, 0.1, 0.0, 3.0]);
-    let x = lyapunov(&f, &c).unwrap();
-    let id = DMatrix::<f64>::identity(3, 3);
-    let kron = id.kronecker(&f) + f.kronecker(&id);
+/// Independent reference: `(I ⊗ F + F ⊗ I) vec(X) = −vec(C)` by dense LU (small n only).
+fn kronecker_lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = f.nrows();
+    let id = DMatrix::<f64>::identity(n, n);
+    let kron = id.kronecker(f) + f.kronecker(&id);
     let vec_c = DVector::from_column_slice(c.as_slice());
     let vx = kron.lu().solve(&(-vec_c)).unwrap();
-    let xref = DMatrix::from_column_slice(3, 3, vx.as_slice());
-    assert!(rel_err(&x, &xref) < 1e-12);
+    DMatrix::from_column_slice(n, n, vx.as_slice())
+}
+
+#[test]
+fn lyapunov_matches_kronecker() {
+    let f = dm(3, 3, &[-1.0, 2.0, 0.0, -0.5, -3.0, 1.0, 0.0, 0.3, -0.2]);
+    let c = dm(3, 3, &[2.0, 0.5, 0.1, 0.5, 1.0, 0.0, 0.1, 0.0, 3.0]);
+    let xref = kronecker_lyapunov(&f, &c);
+    assert!(rel_err(&lyapunov(&f, &c).unwrap(), &xref) < 1e-12);
+    assert!(rel_err(&bartels_stewart(&f, &c).unwrap(), &xref) < 1e-13);
+    assert!(rel_err(&lyapunov_sign(&f, &c, 1e-14).unwrap(), &xref) < 1e-12);
+}
+
+#[test]
+fn bartels_stewart_closed_forms() {
+    // Diagonal F = diag(d): x_ij = −c_ij / (d_i + d_j), any C (not only symmetric).
+    let d = [-1.0, -2.5, 0.5, 3.0];
+    let f = DMatrix::from_diagonal(&DVector::from_row_slice(&d));
+    let c = DMatrix::from_fn(4, 4, |i, j| 1.0 + i as f64 - 2.0 * j as f64);
+    let x = bartels_stewart(&f, &c).unwrap();
+    for i in 0..4 {
+        for j in 0..4 {
+            let want = -c[(i, j)] / (d[i] + d[j]);
+            assert!((x[(i, j)] - want).abs() <= 1e-15 * want.abs().max(1.0), "({i},{j})");
+        }
+    }
+    // A rotation block: F = [[−a, w], [−w, −a]], C = I: X = I / (2a) (F + Fᵀ = −2a I).
+    for &(a, w) in &[(1.0, 3.0), (0.01, 100.0), (5.0, 0.1)] {
+        let f = dm(2, 2, &[-a, w, -w, -a]);
+        let x = bartels_stewart(&f, &DMatrix::identity(2, 2)).unwrap();
+        let want = DMatrix::<f64>::identity(2, 2) / (2.0 * a);
+        assert!(rel_err(&x, &want) < 1e-13, "a={a} w={w}: {x}");
+    }
+    // The controllability Gramian of ẋ = −x + u, integrator chain: F = [[−1, 1], [0, −1]],
+    // C = e₂e₂ᵀ: W = ∫ e^{Ft} C e^{Fᵀt} dt = [[1/4, 1/4], [1/4, 1/2]].
+    let x = bartels_stewart(&dm(2, 2, &[-1.0, 1.0, 0.0, -1.0]), &dm(2, 2, &[0.0, 0.0, 0.0, 1.0]))
+        .unwrap();
+    assert!(rel_err(&x, &dm(2, 2, &[0.25, 0.25, 0.25, 0.5])) < 1e-14, "{x}");
+    // Singular: an eigenvalue on the imaginary axis (λ + λ = 0) and an eigenvalue pair ±1.
+    assert!(bartels_stewart(&dm(2, 2, &[0.0, 1.0, 0.0, -1.0]), &DMatrix::identity(2, 2)).is_none());
+    assert!(bartels_stewart(&dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &dm(2, 2, &[0.0, 1.0, 1.0, 0.0])).is_none());
+    // Bad shapes and NaN are refused, not panics.
+    assert!(bartels_stewart(&DMatrix::zeros(2, 3), &DMatrix::zeros(2, 2)).is_none());
+    assert!(bartels_stewart(&dm(1, 1, &[f64::NAN]), &dm(1, 1, &[1.0])).is_none());
+}
+
+/// A fixed-seed uniform(−1, 1) generator for the Lyapunov tests.
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// Random F (shifted to be Hurwitz, or left with mixed-sign eigenvalues for
+    /// Bartels-Stewart, which only needs λᵢ + λⱼ ≠ 0) and random C, n up to 64: the residual
+    /// `F X + X Fᵀ + C` is at round-off of its terms, and for n ≤ 8 X matches the Kronecker form.
+    #[test]
+    fn lyapunov_solvers_on_random_problems(n in 1usize..65, seed in any::<u64>(), hurwitz in any::<bool>()) {
+        let mut s = seed;
+        let mut f = DMatrix::from_fn(n, n, |_, _| lcg(&mut s) / (n as f64).sqrt());
+        if hurwitz {
+            let shift = 1.5;
+            for i in 0..n { f[(i, i)] -= shift; }
+        }
+        let c = DMatrix::from_fn(n, n, |_, _| lcg(&mut s));
+        let scale = |x: &DMatrix<f64>| 2.0 * f.norm() * x.norm() + c.norm();
+        match bartels_stewart(&f, &c) {
+            Some(x) => {
+                let res = (&f * &x + &x * f.transpose() + &c).norm();
+                prop_assert!(res < 1e-13 * scale(&x), "n={n}: residual {res:e}");
+                if n <= 8 {
+                    let xr = kronecker_lyapunov(&f, &c);
+                    // Relative agreement limited by the conditioning of λᵢ + λⱼ.
+                    let ev = quadctl::linalg::eigenvalues(&f);
+                    let sep = ev.iter().flat_map(|a| ev.iter().map(move |b| (a + b).norm())).fold(f64::INFINITY, f64::min);
+                    prop_assert!(rel_err(&x, &xr) < 1e-12 * (f.norm() / sep).max(1.0), "n={n}");
+                }
+            }
+            None => {
+                // Only when the equation is nearly singular.
+                let ev = quadctl::linalg::eigenvalues(&f);
+                let sep = ev.iter().flat_map(|a| ev.iter().map(move |b| (a + b).norm())).fold(f64::INFINITY, f64::min);
+                prop_assert!(sep < 1e-8 * f.norm(), "n={n}: refused with separation {sep:e}");
+            }
+        }
+        if hurwitz {
+            let x = lyapunov_sign(&f, &c, 1e-13).expect("Hurwitz F");
+            let res = (&f * &x + &x * f.transpose() + &c).norm();
+            prop_assert!(res < 1e-12 * scale(&x), "sign, n={n}: residual {res:e}");
+        }
+    }
 }
 
 #[test]
 fn failure_cases_are_typed() {
+    for (name, care) in SOLVERS {
+        failure_cases(name, care);
+    }
+}
+
+fn failure_cases(name: &str, care: Solver) {
     let a = dm(2, 2, &[0.0, 1.0, 0.0, 0.0]);
     let b = dm(2, 1, &[0.0, 1.0]);
     let q = DMatrix::identity(2, 2);
     let r = dm(1, 1, &[1.0]);
     // Non-symmetric Q.
     let err = care(&a, &b, &dm(2, 2, &[1.0, 0.5, 0.0, 1.0]), &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::QNotSymmetric { .. }), "{err:?}");
+    assert!(matches!(err, RiccatiError::QNotSymmetric { .. }), "{name}: {err:?}");
     // Indefinite Q.
     let err = care(&a, &b, &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &r).unwrap_err();
     assert!(
         matches!(err, RiccatiError::QIndefinite { min_eigenvalue } if (min_eigenvalue + 1.0).abs() < 1e-12),
-        "{err:?}"
+        "{name}: {err:?}"
     );
     // R not positive definite.
     let err = care(&a, &b, &q, &dm(1, 1, &[0.0])).unwrap_err();
     assert!(
         matches!(err, RiccatiError::RNotPositiveDefinite { .. }),
-        "{err:?}"
+        "{name}: {err:?}"
     );
     let err = care(
         &a,
@@ -266,7 +397,7 @@ fn failure_cases_are_typed() {
     .unwrap_err();
     assert!(
         matches!(err, RiccatiError::RNotPositiveDefinite { .. }),
-        "{err:?}"
+        "{name}: {err:?}"
     );
     // Not stabilizable: an unstable mode the input cannot reach.
     let err = care(
@@ -278,22 +409,111 @@ fn failure_cases_are_typed() {
     .unwrap_err();
     assert!(
         matches!(err, RiccatiError::NotStabilizable { re, .. } if (re - 1.0).abs() < 1e-9),
-        "{err:?}"
+        "{name}: {err:?}"
     );
     // Not detectable: Q = 0 on a double integrator (modes at 0 unobservable through Q).
     let err = care(&a, &b, &DMatrix::zeros(2, 2), &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::NotDetectable { .. }), "{err:?}");
+    assert!(matches!(err, RiccatiError::NotDetectable { .. }), "{name}: {err:?}");
     // Wrong shape and non-finite data.
     let err = care(&a, &dm(3, 1, &[0.0, 1.0, 0.0]), &q, &r).unwrap_err();
     assert!(
         matches!(err, RiccatiError::DimensionMismatch { name: "B", .. }),
-        "{err:?}"
+        "{name}: {err:?}"
     );
     let err = care(&dm(2, 2, &[0.0, f64::NAN, 0.0, 0.0]), &b, &q, &r).unwrap_err();
     assert!(
         matches!(err, RiccatiError::NonFinite { name: "A" }),
-        "{err:?}"
+        "{name}: {err:?}"
     );
+    // NaN in the weights: before the checks were NaN-proof, a NaN Q or R passed them.
+    let err = care(&a, &b, &dm(2, 2, &[1.0, 0.0, 0.0, f64::NAN]), &r).unwrap_err();
+    assert!(
+        matches!(err, RiccatiError::NonFinite { name: "Q" }),
+        "{name}: {err:?}"
+    );
+    let err = care(&a, &b, &q, &dm(1, 1, &[f64::NAN])).unwrap_err();
+    assert!(
+        matches!(err, RiccatiError::NonFinite { name: "R" }),
+        "{name}: {err:?}"
+    );
+}
+
+#[test]
+fn shape_errors_of_the_dynamic_api_say_what_is_wrong() {
+    let a = dm(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+    let b = dm(2, 1, &[0.0, 1.0]);
+    let q = DMatrix::identity(2, 2);
+    let r = dm(1, 1, &[1.0]);
+    let cases: Vec<(RiccatiError, &str)> = vec![
+        (
+            care(&DMatrix::zeros(2, 3), &b, &q, &r).unwrap_err(),
+            "matrix A is 2x3 but must be square",
+        ),
+        (
+            care(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 1), &DMatrix::zeros(0, 0), &r)
+                .unwrap_err(),
+            "matrix A is empty",
+        ),
+        (
+            care(&a, &DMatrix::zeros(2, 0), &q, &DMatrix::zeros(0, 0)).unwrap_err(),
+            "matrix B is empty",
+        ),
+        (
+            care(&a, &DMatrix::zeros(3, 1), &q, &r).unwrap_err(),
+            "matrix B is 3x1, expected 2x1",
+        ),
+        (
+            care(&a, &b, &DMatrix::identity(3, 3), &r).unwrap_err(),
+            "matrix Q is 3x3, expected 2x2",
+        ),
+        (
+            care(&a, &b, &q, &DMatrix::identity(2, 2)).unwrap_err(),
+            "matrix R is 2x2, expected 1x1",
+        ),
+        (
+            care(&a, &b, &q, &dm(1, 1, &[f64::INFINITY])).unwrap_err(),
+            "matrix R has a non-finite entry",
+        ),
+        (
+            care(&a, &b, &q, &dm(1, 1, &[-1.0])).unwrap_err(),
+            "R is not positive definite",
+        ),
+        (
+            care(&dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &b, &q, &r).unwrap_err(),
+            "(A, B) is not stabilizable",
+        ),
+    ];
+    for (err, want) in &cases {
+        assert!(err.to_string().contains(want), "{err} lacks {want:?}");
+    }
+    // lqr_dyn reports the same errors.
+    assert_eq!(
+        lqr_dyn(&a, &DMatrix::zeros(3, 1), &q, &r).unwrap_err(),
+        cases[3].0
+    );
+}
+
+#[test]
+fn weights_with_nan_fail_check_weights() {
+    use quadctl::linalg::riccati::check_weights;
+    let q = DMatrix::identity(2, 2);
+    let r = dm(1, 1, &[1.0]);
+    assert!(check_weights(&q, &r).is_ok());
+    // Each of these passed the old `x < 0.0`-style tests.
+    let bad_q = dm(2, 2, &[1.0, f64::NAN, f64::NAN, 1.0]);
+    assert!(matches!(
+        check_weights(&bad_q, &r),
+        Err(RiccatiError::NonFinite { name: "Q" })
+    ));
+    let bad_r = dm(1, 1, &[f64::NAN]);
+    assert!(matches!(
+        check_weights(&q, &bad_r),
+        Err(RiccatiError::NonFinite { name: "R" })
+    ));
+    assert!(matches!(
+        check_weights(&DMatrix::zeros(2, 3), &r),
+        Err(RiccatiError::NotSquare { name: "Q", .. })
+    ));
 }
 
 fn random_problem() -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
@@ -325,21 +545,63 @@ proptest! {
         for j in 0..n { ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk); blk = &a * blk; }
         let sv = ctrb.singular_values();
         prop_assume!(sv.min() > 1e-3 * sv.max());
-        let sol = care(&a, &b, &q, &r).expect("stabilizable and detectable");
-        // The residual must be at round-off of its own evaluation: forming P G P commits
-        // errors of order eps |P|² |G|, which for a large P exceed eps |P G P|.
-        let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
-        let atp = a.transpose() * &sol.p;
-        let pgp = &sol.p * &g * &sol.p;
-        let denom = q.norm() + 2.0 * atp.norm() + pgp.norm();
-        let natural = q.norm() + 2.0 * a.norm() * sol.p.norm() + sol.p.norm().powi(2) * g.norm();
-        prop_assert!(sol.residual * denom < 1e-13 * natural, "residual {} (scale ratio {})", sol.residual, natural / denom);
-        prop_assert!(sol.residual < 1e-9, "residual {}", sol.residual);
-        prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
-        prop_assert!(sol.p.clone().cholesky().is_some(), "P not positive definite");
-        let ev = quadctl::linalg::eigenvalues(&(&a - &b * &sol.k));
-        prop_assert!(ev.iter().all(|l| l.re < 0.0));
+        for (name, care) in SOLVERS {
+            let sol = care(&a, &b, &q, &r).expect("stabilizable and detectable");
+            check_random_solution(name, &a, &b, &q, &r, &sol)?;
+        }
     }
+
+    /// The fast solver on larger random problems, n up to 64 (A with eigenvalues of order 1,
+    /// some unstable), checked like the small ones and against the reference for n <= 20.
+    #[test]
+    fn fast_solver_on_random_problems_up_to_64(n in 2usize..65, seed in any::<u64>()) {
+        let (a, b, q, r) = quadctl::bench::care_problem(n, seed);
+        let sol = care_solution(&a, &b, &q, &r).expect("stabilizable and detectable");
+        check_random_solution("fast", &a, &b, &q, &r, &sol)?;
+        // lqr_dyn: K = R⁻¹ Bᵀ S and E = eig(A − B K) in the python-control convention.
+        let d = lqr_dyn(&a, &b, &q, &r).unwrap();
+        let k = r.clone().cholesky().unwrap().solve(&(b.transpose() * &d.s));
+        prop_assert!((&d.k - &k).amax() <= 1e-12 * k.amax());
+        prop_assert_eq!(d.e.len(), n);
+        prop_assert!(d.e.iter().all(|l| l.re < 0.0));
+        let trace: f64 = (0..n).map(|i| (&a - &b * &d.k)[(i, i)]).sum();
+        let sum: Complex<f64> = d.e.iter().sum();
+        prop_assert!((sum.re - trace).abs() <= 1e-9 * trace.abs().max(1.0) && sum.im.abs() <= 1e-9 * trace.abs().max(1.0));
+        if n <= 20 {
+            let reference = care_reference(&a, &b, &q, &r).unwrap();
+            // Agreement limited by the conditioning of the problem (some draws are nearly
+            // uncontrollable, with ‖P‖ ~ 10⁵); a wrong solution would differ at O(1).
+            prop_assert!(rel_err(&sol.p, &reference.p) < 1e-8, "n={n}: {:e}", rel_err(&sol.p, &reference.p));
+        }
+    }
+}
+
+fn check_random_solution(
+    name: &str,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    sol: &CareSolution,
+) -> Result<(), TestCaseError> {
+    // The residual must be at round-off of its own evaluation: forming P G P commits
+    // errors of order eps |P|² |G|, which for a large P exceed eps |P G P|.
+    let g = b * r.clone().try_inverse().unwrap() * b.transpose();
+    let res = care_residual(a, &g, q, &sol.p);
+    let atp = a.transpose() * &sol.p;
+    let pgp = &sol.p * &g * &sol.p;
+    let denom = q.norm() + 2.0 * atp.norm() + pgp.norm();
+    let natural = q.norm() + 2.0 * a.norm() * sol.p.norm() + sol.p.norm().powi(2) * g.norm();
+    // The reported residual is this one up to the rounding of evaluating it (G formed differently).
+    let floor = 1e-13 * natural / denom;
+    prop_assert!((sol.residual - res).abs() <= floor + 1e-6 * res, "{name}: reported residual {} vs {res}", sol.residual);
+    prop_assert!(res * denom < 1e-13 * natural, "{name}: residual {} (scale ratio {})", res, natural / denom);
+    prop_assert!(res < 1e-9, "{name}: residual {res}");
+    prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
+    prop_assert!(sol.p.clone().cholesky().is_some(), "{name}: P not positive definite");
+    let ev = quadctl::linalg::eigenvalues(&(a - b * &sol.k));
+    prop_assert!(ev.iter().all(|l| l.re < 0.0), "{name}: A - BK not Hurwitz");
+    Ok(())
 }
 
 /// The paper's printed P12 and P22 (SPEC §2.4), rows/cols x, y, z, ψ, θ, φ.

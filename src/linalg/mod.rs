@@ -2,6 +2,9 @@
 //! LQR, Lyapunov equations and pole placement. All on `nalgebra`'s dynamic matrices (these run
 //! once per design, never inside a simulation step).
 
+mod care_fast;
+mod dense;
+pub mod lyapunov;
 pub mod place;
 pub mod riccati;
 
@@ -28,14 +31,7 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
         })
     };
     let ev = try_schur(a).or_else(|| {
-        let mut seed = 0x0DD5_EED5_u64;
-        let r = DMatrix::<f64>::from_fn(n, n, |_, _| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        });
-        let q = r.qr().q();
+        let q = fixed_rotation(n);
         try_schur(&(q.transpose() * a * &q))
     });
     let Some(ev) = ev else { return nan() };
@@ -44,20 +40,71 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
     ev
 }
 
-/// Largest absolute asymmetry `max |a_ij - a_ji|` relative to `max |a_ij|` (0 for a zero matrix).
-pub fn relative_asymmetry(a: &DMatrix<f64>) -> f64 {
-    let scale = a.amax();
-    if scale == 0.0 {
-        return 0.0;
-    }
-    (a - a.transpose()).amax() / scale
+/// A fixed `n × n` orthogonal matrix (Q factor of a fixed-seed random matrix), used to break
+/// the structure on which Francis' QR stalls.
+fn fixed_rotation(n: usize) -> DMatrix<f64> {
+    let mut seed = 0x0DD5_EED5_u64;
+    let r = DMatrix::<f64>::from_fn(n, n, |_, _| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    });
+    r.qr().q()
 }
 
-/// Smallest eigenvalue of the symmetric part of `a`.
+/// Real Schur form `a = U T Uᵀ` (`U` orthogonal, `T` quasi-upper triangular with 1×1 and 2×2
+/// diagonal blocks), returned as `(U, T)`, with the same bounded iterations and fallback
+/// similarity as [`eigenvalues`]. `None` if `a` is not finite or both attempts fail.
+pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = a.nrows();
+    if a.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let try_schur = |m: &DMatrix<f64>| {
+        [f64::EPSILON, 1e-15, 1e-14, 1e-13].iter().find_map(|&eps| {
+            nalgebra::linalg::Schur::try_new(m.clone(), eps, 60 * n.max(10)).map(|s| s.unpack())
+        })
+    };
+    try_schur(a).or_else(|| {
+        let v = fixed_rotation(n);
+        try_schur(&(v.transpose() * a * &v)).map(|(u, t)| (v * u, t))
+    })
+}
+
+/// Largest absolute asymmetry `max |a_ij - a_ji|` relative to `max |a_ij|` (0 for a zero matrix,
+/// NaN if `a` has a non-finite entry, so that a check `asymmetry <= tol` fails).
+pub fn relative_asymmetry(a: &DMatrix<f64>) -> f64 {
+    if a.iter().any(|v| !v.is_finite()) {
+        return f64::NAN;
+    }
+    let scale = a.amax();
+    if scale == 0.0 || a.nrows() != a.ncols() {
+        return if scale == 0.0 { 0.0 } else { f64::NAN };
+    }
+    let n = a.nrows();
+    let mut worst = 0.0_f64;
+    for j in 0..n {
+        for i in 0..j {
+            worst = worst.max((a[(i, j)] - a[(j, i)]).abs());
+        }
+    }
+    worst / scale
+}
+
+/// Smallest eigenvalue of the symmetric part of `a`; NaN if `a` has a non-finite entry or the
+/// eigenvalue iteration fails (so that a check `λ >= 0` fails).
 pub fn min_symmetric_eigenvalue(a: &DMatrix<f64>) -> f64 {
+    if a.iter().any(|v| !v.is_finite()) {
+        return f64::NAN;
+    }
     let s = (a + a.transpose()) * 0.5;
     symmetric_eigenvalues(&s).map_or(f64::NAN, |e| {
-        e.iter().copied().fold(f64::INFINITY, f64::min)
+        if e.iter().any(|v| v.is_nan()) {
+            f64::NAN
+        } else {
+            e.iter().copied().fold(f64::INFINITY, f64::min)
+        }
     })
 }
 
@@ -71,12 +118,18 @@ where
         .map(|s| s.singular_values)
 }
 
-/// Smallest singular value, `0.0` when the SVD fails (treated as rank-deficient).
+/// Smallest singular value, `0.0` when the SVD fails or yields NaN (treated as rank-deficient).
 pub fn min_singular_value<T>(m: &DMatrix<T>) -> f64
 where
     T: nalgebra::ComplexField<RealField = f64>,
 {
-    singular_values(m).map_or(0.0, |s| s.iter().copied().fold(f64::INFINITY, f64::min))
+    singular_values(m).map_or(0.0, |s| {
+        if s.iter().any(|v| v.is_nan()) {
+            0.0
+        } else {
+            s.iter().copied().fold(f64::INFINITY, f64::min)
+        }
+    })
 }
 
 /// Eigenvalues of a symmetric matrix with a bounded iteration count.

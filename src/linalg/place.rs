@@ -29,6 +29,40 @@ pub enum PlaceError {
         /// Index in the list.
         index: usize,
     },
+    /// `A` is not square.
+    #[error("matrix A is {rows}x{cols} but must be square")]
+    NotSquare {
+        /// Rows found.
+        rows: usize,
+        /// Columns found.
+        cols: usize,
+    },
+    /// `A` or `B` has no rows or columns.
+    #[error("matrix {name} is empty ({rows}x{cols}); placement needs n >= 1 states and m >= 1 inputs")]
+    Empty {
+        /// Which matrix.
+        name: &'static str,
+        /// Rows found.
+        rows: usize,
+        /// Columns found.
+        cols: usize,
+    },
+    /// `B` does not have as many rows as `A`.
+    #[error("matrix B is {rows}x{cols} but A is {n}x{n}: B needs {n} rows")]
+    DimensionMismatch {
+        /// The order of `A`.
+        n: usize,
+        /// Rows of `B`.
+        rows: usize,
+        /// Columns of `B`.
+        cols: usize,
+    },
+    /// `A` or `B` has a NaN or infinite entry.
+    #[error("matrix {name} has a non-finite entry (NaN or infinity)")]
+    NonFiniteMatrix {
+        /// Which matrix.
+        name: &'static str,
+    },
     /// `(A, B)` is not controllable (to working precision).
     #[error(
         "(A, B) is not controllable: reciprocal condition of the controllability matrix {rcond:.3e}"
@@ -91,10 +125,60 @@ fn characteristic_coefficients(poles: &[Complex<f64>]) -> Vec<f64> {
     coeffs.iter().take(poles.len()).map(|c| c.re).collect()
 }
 
+/// Shapes and finiteness of `(A, B)`: `A` square n×n with n ≥ 1, `B` n×m with m ≥ 1.
+pub fn check_system(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), PlaceError> {
+    if a.nrows() != a.ncols() {
+        return Err(PlaceError::NotSquare {
+            rows: a.nrows(),
+            cols: a.ncols(),
+        });
+    }
+    if a.nrows() == 0 {
+        return Err(PlaceError::Empty {
+            name: "A",
+            rows: 0,
+            cols: 0,
+        });
+    }
+    if b.ncols() == 0 {
+        return Err(PlaceError::Empty {
+            name: "B",
+            rows: b.nrows(),
+            cols: 0,
+        });
+    }
+    if b.nrows() != a.nrows() {
+        return Err(PlaceError::DimensionMismatch {
+            n: a.nrows(),
+            rows: b.nrows(),
+            cols: b.ncols(),
+        });
+    }
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(PlaceError::NonFiniteMatrix { name: "A" });
+    }
+    if b.iter().any(|v| !v.is_finite()) {
+        return Err(PlaceError::NonFiniteMatrix { name: "B" });
+    }
+    Ok(())
+}
+
+/// `(A, B)` controllable to working precision: the reciprocal condition of the
+/// controllability matrix is at least `10⁻¹²` (NaN fails).
+pub(crate) fn check_controllable(rcond: f64) -> Result<(), PlaceError> {
+    if !(rcond >= 1e-12) {
+        return Err(PlaceError::Uncontrollable { rcond });
+    }
+    Ok(())
+}
+
 fn reciprocal_condition(m: &DMatrix<f64>) -> f64 {
     let Some(sv) = super::singular_values(m) else {
         return 0.0;
     };
+    if sv.iter().any(|v| !v.is_finite()) {
+        return f64::NAN;
+    }
     let max = sv.iter().copied().fold(0.0, f64::max);
     let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
     if max == 0.0 { 0.0 } else { min / max }
@@ -108,7 +192,8 @@ pub fn ackermann(
     poles: &[Complex<f64>],
 ) -> Result<DMatrix<f64>, PlaceError> {
     let n = a.nrows();
-    if poles.len() != n || n == 0 || a.ncols() != n || b.len() != n {
+    check_system(a, &DMatrix::from_column_slice(b.len(), 1, b.as_slice()))?;
+    if poles.len() != n {
         return Err(PlaceError::WrongCount {
             order: n,
             found: poles.len(),
@@ -122,9 +207,7 @@ pub fn ackermann(
         col = a * col;
     }
     let rcond = reciprocal_condition(&ctrb);
-    if rcond < 1e-12 {
-        return Err(PlaceError::Uncontrollable { rcond });
-    }
+    check_controllable(rcond)?;
     let c = characteristic_coefficients(poles);
     // φ(A) = A^n + c_{n-1} A^{n-1} + ... + c0 I, by Horner.
     let mut phi = DMatrix::<f64>::identity(n, n);
@@ -222,11 +305,29 @@ fn splitmix(state: &mut u64) -> f64 {
 /// `K = [h₁ … hₙ][v₁ … vₙ]⁻¹` (in real form for conjugate pairs). The directions are drawn
 /// from a fixed-seed generator; the best-conditioned of several draws is kept. Needs distinct
 /// poles that are not eigenvalues of `A`.
+///
+/// `A` must be n×n and `B` n×m (n, m ≥ 1), both finite, with n poles, complex ones in
+/// conjugate pairs; each violation is its own [`PlaceError`] whose message says what is wrong.
+/// Returns the m×n gain `K` (law `u = −K x`), checked: every target is an eigenvalue of
+/// `A − B K` to relative accuracy [`POLE_TOLERANCE`] (its `μ`-th root for a pole of
+/// multiplicity `μ`).
+///
+/// ```
+/// use nalgebra::{Complex, DMatrix};
+/// use quadctl::linalg::place::{place, pole_error};
+/// // Two decoupled double integrators, two inputs.
+/// let a = DMatrix::from_row_slice(4, 4, &[0., 1., 0., 0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 0., 0.]);
+/// let b = DMatrix::from_row_slice(4, 2, &[0., 0., 1., 0., 0., 0., 0., 1.]);
+/// let poles = [-1.0, -2.0, -3.0, -4.0].map(|p| Complex::new(p, 0.0));
+/// let k = place(&a, &b, &poles).unwrap();
+/// assert!(pole_error(&a, &b, &k, &poles) < 1e-10);
+/// ```
 pub fn place(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     poles: &[Complex<f64>],
 ) -> Result<DMatrix<f64>, PlaceError> {
+    check_system(a, b)?;
     let m = b.ncols();
     if m == 1 {
         // Ackermann, or the eigenvector method where it is more accurate (distinct poles).
@@ -269,9 +370,7 @@ fn eigenvector_placement(
         blk = a * blk;
     }
     let rcond = reciprocal_condition(&ctrb);
-    if rcond < 1e-12 {
-        return Err(PlaceError::Uncontrollable { rcond });
-    }
+    check_controllable(rcond)?;
     let ac = a.map(|v| Complex::new(v, 0.0));
     let bc = b.map(|v| Complex::new(v, 0.0));
     let mut seed = 0x5EED_u64;
@@ -355,4 +454,46 @@ pub fn pair_conjugates(poles: &[Complex<f64>]) -> Vec<Complex<f64>> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_fails_the_controllability_check() {
+        // The old test `rcond < 1e-12` let a NaN through.
+        assert!(matches!(
+            check_controllable(f64::NAN),
+            Err(PlaceError::Uncontrollable { rcond }) if rcond.is_nan()
+        ));
+        assert!(check_controllable(1e-3).is_ok());
+        assert!(check_controllable(1e-13).is_err());
+    }
+
+    #[test]
+    fn bad_shapes_and_nan_are_typed() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let poles = [Complex::new(-1.0, 0.0), Complex::new(-2.0, 0.0)];
+        assert!(place(&a, &b, &poles).is_ok());
+        let e = place(&DMatrix::zeros(2, 3), &b, &poles).unwrap_err();
+        assert_eq!(e, PlaceError::NotSquare { rows: 2, cols: 3 });
+        assert!(e.to_string().contains("must be square"));
+        let e = place(&a, &DMatrix::zeros(3, 1), &poles).unwrap_err();
+        assert!(e.to_string().contains("B needs 2 rows"), "{e}");
+        let e = place(&a, &DMatrix::zeros(2, 0), &poles).unwrap_err();
+        assert!(matches!(e, PlaceError::Empty { name: "B", .. }), "{e:?}");
+        let nan_a = DMatrix::from_row_slice(2, 2, &[0.0, f64::NAN, 0.0, 0.0]);
+        // Before: the NaN reached the SVD and came back as "uncontrollable".
+        let e = place(&nan_a, &b, &poles).unwrap_err();
+        assert_eq!(e, PlaceError::NonFiniteMatrix { name: "A" });
+        let e = ackermann(&nan_a, &b.column(0).into_owned(), &poles).unwrap_err();
+        assert_eq!(e, PlaceError::NonFiniteMatrix { name: "A" });
+        let nan_b = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, f64::INFINITY, 0.0]);
+        let e = place(&a, &nan_b, &poles).unwrap_err();
+        assert_eq!(e, PlaceError::NonFiniteMatrix { name: "B" });
+        let e = place(&a, &b, &poles[..1]).unwrap_err();
+        assert_eq!(e, PlaceError::WrongCount { order: 2, found: 1 });
+    }
 }

@@ -6,20 +6,32 @@
 //! Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0
 //! ```
 //!
-//! **Algorithm.** The matrix sign function of the Hamiltonian
+//! Two solvers share the checks and errors of this module:
+//!
+//! - [`care`], [`care_solution`] and [`lqr_dyn`] (dynamic sizes, for any `n`): the fast solver
+//!   described in `docs/model.md` §10.1: a structure-preserving scaled sign iteration on the
+//!   Hamiltonian with an in-place Gauss-Jordan inverse, Newton correction steps whose Lyapunov
+//!   equations are solved by a fast sign iteration (Bartels-Stewart as the fallback), and
+//!   Cholesky certificates of `P ≻ 0` and of the Hurwitz property where they apply.
+//! - [`care_reference`] and the const-generic [`lqr`] (used by the controllers): the original
+//!   algorithm, kept unchanged because the paper's runs are reproduced bit for bit from its `P`.
+//!   The two agree to about 10⁻¹³ relative on the paper's problem, not to the bit.
+//!
+//! **Reference algorithm.** The matrix sign function of the Hamiltonian
 //! `H = [[A, −G], [−Q, −Aᵀ]]`, `G = B R⁻¹ Bᵀ`, by the Newton iteration
 //! `Z ← ½ (c Z + (c Z)⁻¹)` with determinant scaling `c = |det Z|^(−1/2n)` (Byers 1987,
 //! Gardiner and Laub 1986). With `S = sign(H)`, the stabilizing solution spans the kernel of
 //! `S + I`, so `P` solves the overdetermined system `[S₁₂; S₂₂ + I] P = −[S₁₁ + I; S₂₁]`
 //! (least squares by QR). `P` is then symmetrized and polished by Newton-Kleinman steps
-//! (each a Lyapunov equation, solved by the sign-function iteration of Roberts 1980) while
-//! the residual decreases.
+//! (each a Lyapunov equation, solved by the sign-function iteration of Roberts 1980, or by
+//! Bartels-Stewart where that stalls) while the residual decreases.
 //!
 //! **Preconditions.** `Q = Qᵀ ⪰ 0`, `R = Rᵀ ≻ 0`, `(A, B)` stabilizable, `(Q, A)` detectable.
 //! Violations are typed errors. The LQR law is `u = −K x` with `K = R⁻¹ Bᵀ P`.
 //!
 //! **Relative residual.** `‖Aᵀ P + P A − P G P + Q‖_F / (‖Q‖_F + 2‖Aᵀ P‖_F + ‖P G P‖_F)`.
 
+use super::lyapunov::bartels_stewart;
 use super::{eigenvalues, min_singular_value, min_symmetric_eigenvalue, relative_asymmetry};
 use nalgebra::{Complex, DMatrix, SMatrix};
 use thiserror::Error;
@@ -41,8 +53,28 @@ pub enum RiccatiError {
         /// Columns found.
         found_cols: usize,
     },
+    /// A matrix that must be square is not.
+    #[error("matrix {name} is {rows}x{cols} but must be square")]
+    NotSquare {
+        /// Which matrix.
+        name: &'static str,
+        /// Rows found.
+        rows: usize,
+        /// Columns found.
+        cols: usize,
+    },
+    /// A matrix has no rows or no columns.
+    #[error("matrix {name} is empty ({rows}x{cols}); the problem needs n >= 1 states and m >= 1 inputs")]
+    Empty {
+        /// Which matrix.
+        name: &'static str,
+        /// Rows found.
+        rows: usize,
+        /// Columns found.
+        cols: usize,
+    },
     /// A matrix has a NaN or infinite entry.
-    #[error("matrix {name} has a non-finite entry")]
+    #[error("matrix {name} has a non-finite entry (NaN or infinity)")]
     NonFinite {
         /// Which matrix.
         name: &'static str,
@@ -132,7 +164,8 @@ pub struct Lqr<const N: usize, const M: usize> {
 }
 
 /// LQR on fixed-size matrices: solves the CARE for `(A, B, Q, R)` and returns `K`, `P`, the
-/// closed-loop poles and the residual. See [`care`] for the algorithm and errors.
+/// closed-loop poles and the residual. Uses [`care_reference`] (the algorithm the paper's runs
+/// are reproduced with, bit for bit); [`lqr_dyn`] is the fast solver on dynamic sizes.
 ///
 /// ```
 /// use nalgebra::{Matrix1, Matrix2, Vector2};
@@ -152,7 +185,7 @@ pub fn lqr<const N: usize, const M: usize>(
     q: &SMatrix<f64, N, N>,
     r: &SMatrix<f64, M, M>,
 ) -> Result<Lqr<N, M>, RiccatiError> {
-    let sol = care(
+    let sol = care_reference(
         &DMatrix::from_column_slice(N, N, a.as_slice()),
         &DMatrix::from_column_slice(N, M, b.as_slice()),
         &DMatrix::from_column_slice(N, N, q.as_slice()),
@@ -190,29 +223,165 @@ fn check_shape(
 /// Tolerance on the symmetry of `Q` and `R`.
 const SYMMETRY_TOL: f64 = 1e-10;
 
-/// Validates the weights: `Q = Qᵀ ⪰ 0` and `R = Rᵀ ≻ 0`.
+/// Validates the weights: both square and finite, `Q = Qᵀ ⪰ 0` (smallest eigenvalue at least
+/// `−10⁻¹² max|Q|`) and `R = Rᵀ ≻ 0` (smallest eigenvalue above `10⁻¹⁴ max|R|`). Every test is
+/// written so that a NaN fails it.
 pub fn check_weights(q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<(), RiccatiError> {
+    check_square_finite("Q", q)?;
+    check_square_finite("R", r)?;
+    check_q_symmetric(q)?;
+    check_q_semidefinite(q, min_symmetric_eigenvalue(q))?;
+    check_r_symmetric(r)?;
+    check_r_definite(r, min_symmetric_eigenvalue(r))
+}
+
+fn check_square_finite(name: &'static str, m: &DMatrix<f64>) -> Result<(), RiccatiError> {
+    if m.nrows() != m.ncols() {
+        return Err(RiccatiError::NotSquare {
+            name,
+            rows: m.nrows(),
+            cols: m.ncols(),
+        });
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(RiccatiError::NonFinite { name });
+    }
+    Ok(())
+}
+
+fn check_q_symmetric(q: &DMatrix<f64>) -> Result<(), RiccatiError> {
     let asym = relative_asymmetry(q);
-    if asym > SYMMETRY_TOL {
+    if !(asym <= SYMMETRY_TOL) {
         return Err(RiccatiError::QNotSymmetric { asymmetry: asym });
     }
-    let qmin = min_symmetric_eigenvalue(q);
-    if qmin < -1e-12 * q.amax().max(f64::MIN_POSITIVE) {
+    Ok(())
+}
+
+fn check_r_symmetric(r: &DMatrix<f64>) -> Result<(), RiccatiError> {
+    let asym = relative_asymmetry(r);
+    if !(asym <= SYMMETRY_TOL) {
+        return Err(RiccatiError::RNotSymmetric { asymmetry: asym });
+    }
+    Ok(())
+}
+
+/// `Q ⪰ 0` given its smallest eigenvalue `qmin` (NaN fails).
+pub(crate) fn check_q_semidefinite(q: &DMatrix<f64>, qmin: f64) -> Result<(), RiccatiError> {
+    if !(qmin >= -1e-12 * q.amax().max(f64::MIN_POSITIVE)) {
         return Err(RiccatiError::QIndefinite {
             min_eigenvalue: qmin,
         });
     }
-    let asym = relative_asymmetry(r);
-    if asym > SYMMETRY_TOL {
-        return Err(RiccatiError::RNotSymmetric { asymmetry: asym });
-    }
-    let rmin = min_symmetric_eigenvalue(r);
-    if rmin <= 1e-14 * r.amax() || r.amax() == 0.0 {
+    Ok(())
+}
+
+/// `R ≻ 0` given its smallest eigenvalue `rmin` (NaN fails).
+pub(crate) fn check_r_definite(r: &DMatrix<f64>, rmin: f64) -> Result<(), RiccatiError> {
+    if !(rmin > 1e-14 * r.amax() && r.amax() > 0.0) {
         return Err(RiccatiError::RNotPositiveDefinite {
             min_eigenvalue: rmin,
         });
     }
     Ok(())
+}
+
+/// `A − B K` is Hurwitz: every eigenvalue has a negative real part (NaN fails).
+pub(crate) fn check_closed_loop(poles: &[Complex<f64>]) -> Result<(), RiccatiError> {
+    if let Some(bad) = poles.iter().find(|l| !(l.re < 0.0)) {
+        return Err(no_conv(format!(
+            "A - BK is not Hurwitz (eigenvalue {:.3e} {:+.3e}i)",
+            bad.re, bad.im
+        )));
+    }
+    Ok(())
+}
+
+/// `P ⪰ 0` given its smallest eigenvalue and `max|P|` (NaN fails).
+pub(crate) fn check_p_semidefinite(pmin: f64, pscale: f64) -> Result<(), RiccatiError> {
+    if !(pmin >= -1e-9 * pscale) {
+        return Err(no_conv(format!(
+            "P is indefinite (smallest eigenvalue {pmin:.3e})"
+        )));
+    }
+    Ok(())
+}
+
+/// The relative residual is at most `10⁻⁸` (NaN fails).
+pub(crate) fn check_residual(residual: f64) -> Result<(), RiccatiError> {
+    if !(residual <= 1e-8) {
+        return Err(no_conv(format!(
+            "relative residual {residual:.3e} is too large"
+        )));
+    }
+    Ok(())
+}
+
+/// Cholesky of `m − shift·I` succeeds.
+fn cholesky_with_shift(m: &DMatrix<f64>, shift: f64) -> bool {
+    let mut s = m.clone();
+    for i in 0..s.nrows() {
+        s[(i, i)] -= shift;
+    }
+    s.cholesky().is_some()
+}
+
+/// Shapes, finiteness and the weights of a CARE problem (`A` n×n, `B` n×m, `Q` n×n, `R` m×m,
+/// n, m ≥ 1), as [`check_weights`] but with Cholesky fast paths: `Q + 10⁻¹² max|Q| I` and
+/// `R − 10⁻¹⁴ max|R| I` factoring prove the eigenvalue bounds, and only when a factorization
+/// fails are the eigenvalues computed (and decide). Returns the symmetrized `Q` and `R`.
+pub(crate) fn validate_problem(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), RiccatiError> {
+    if a.nrows() != a.ncols() {
+        return Err(RiccatiError::NotSquare {
+            name: "A",
+            rows: a.nrows(),
+            cols: a.ncols(),
+        });
+    }
+    let n = a.nrows();
+    if n == 0 {
+        return Err(RiccatiError::Empty {
+            name: "A",
+            rows: 0,
+            cols: 0,
+        });
+    }
+    if b.nrows() != n || b.ncols() == 0 {
+        if b.ncols() == 0 {
+            return Err(RiccatiError::Empty {
+                name: "B",
+                rows: b.nrows(),
+                cols: 0,
+            });
+        }
+        return Err(RiccatiError::DimensionMismatch {
+            name: "B",
+            rows: n,
+            cols: b.ncols(),
+            found_rows: b.nrows(),
+            found_cols: b.ncols(),
+        });
+    }
+    let m = b.ncols();
+    check_shape("A", a, n, n)?;
+    check_shape("B", b, n, m)?;
+    check_shape("Q", q, n, n)?;
+    check_shape("R", r, m, m)?;
+    check_q_symmetric(q)?;
+    check_r_symmetric(r)?;
+    let q = (q + q.transpose()) * 0.5;
+    let r = (r + r.transpose()) * 0.5;
+    if !cholesky_with_shift(&q, -1e-12 * q.amax().max(f64::MIN_POSITIVE)) {
+        check_q_semidefinite(&q, min_symmetric_eigenvalue(&q))?;
+    }
+    if !cholesky_with_shift(&r, 1e-14 * r.amax()) {
+        check_r_definite(&r, min_symmetric_eigenvalue(&r))?;
+    }
+    Ok((q, r))
 }
 
 /// The relative CARE residual of a candidate `P` (see the module docs).
@@ -233,12 +402,106 @@ pub fn care_residual(
     }
 }
 
-/// Solves the CARE `Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0` for the stabilizing `P`.
+/// The stabilizing solution `X` of `Aᵀ X + X A − X B R⁻¹ Bᵀ X + Q = 0` by the fast solver
+/// (the convention of `scipy.linalg.solve_continuous_are`).
+///
+/// `A` is n×n, `B` n×m, `Q` n×n, `R` m×m with n, m ≥ 1, all finite; `Q = Qᵀ ⪰ 0`,
+/// `R = Rᵀ ≻ 0`, `(A, B)` stabilizable and `(Q, A)` detectable. Each violated precondition is
+/// its own [`RiccatiError`] whose message names the matrix and what is wrong; when the
+/// iteration fails, the PBH test names the uncontrollable or unobservable mode. The returned
+/// `X` is symmetric, positive semi-definite, has a relative residual (module docs) at most
+/// `10⁻⁸` (in practice at round-off, about `10⁻¹⁶`), and `A − B R⁻¹ Bᵀ X` is Hurwitz.
+///
+/// ```
+/// use nalgebra::DMatrix;
+/// use quadctl::linalg::riccati::care;
+/// // CAREX example 1: A = [[0, 1], [0, 0]], B = [0; 1], Q = diag(1, 2), R = 1: X = [[2, 1], [1, 2]].
+/// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+/// let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+/// let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]);
+/// let x = care(&a, &b, &q, &DMatrix::identity(1, 1)).unwrap();
+/// let want = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
+/// assert!((x - want).amax() < 1e-14);
+/// ```
+pub fn care(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, RiccatiError> {
+    super::care_fast::solve(a, b, q, r).map(|s| s.p)
+}
+
+/// [`care`] with the gain `K = R⁻¹ Bᵀ P`, the closed-loop poles (eigenvalues of `A − B K`,
+/// sorted by real part), the residual and the iteration counts.
+pub fn care_solution(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<CareSolution, RiccatiError> {
+    let sol = super::care_fast::solve(a, b, q, r)?;
+    let k = &sol.rinv_bt * &sol.p;
+    let poles = match sol.poles {
+        Some(p) => p,
+        None => eigenvalues(&(a - b * &k)),
+    };
+    Ok(CareSolution {
+        p: sol.p,
+        k,
+        closed_loop_poles: poles,
+        residual: sol.residual,
+        positive_definite: sol.positive_definite,
+        sign_iterations: sol.sign_iterations,
+        newton_steps: sol.newton_steps,
+    })
+}
+
+/// An LQR design on dynamic sizes, in the convention of python-control's `lqr`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqrDyn {
+    /// The gain `K = R⁻¹ Bᵀ S` (m×n); the law is `u = −K x`.
+    pub k: DMatrix<f64>,
+    /// The stabilizing Riccati solution `S` (n×n) of `Aᵀ S + S A − S B R⁻¹ Bᵀ S + Q = 0`.
+    pub s: DMatrix<f64>,
+    /// The closed-loop eigenvalues `eig(A − B K)`, sorted by real part then imaginary part.
+    pub e: Vec<Complex<f64>>,
+}
+
+/// LQR for dynamic-size `(A, B, Q, R)` by the fast solver [`care`]: returns `K`, `S` and
+/// `E = eig(A − B K)`. Same preconditions and errors as [`care`].
+///
+/// ```
+/// use nalgebra::DMatrix;
+/// use quadctl::linalg::riccati::lqr_dyn;
+/// // The double integrator with Q = I, R = 1: K = [1, √3], poles −(√3 ± i)/2.
+/// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+/// let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+/// let d = lqr_dyn(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(1, 1)).unwrap();
+/// assert!((d.k[(0, 0)] - 1.0).abs() < 1e-14 && (d.k[(0, 1)] - 3f64.sqrt()).abs() < 1e-14);
+/// assert!(d.e.iter().all(|l| (l.re + 3f64.sqrt() / 2.0).abs() < 1e-12));
+/// ```
+pub fn lqr_dyn(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<LqrDyn, RiccatiError> {
+    let sol = care_solution(a, b, q, r)?;
+    Ok(LqrDyn {
+        k: sol.k,
+        s: sol.p,
+        e: sol.closed_loop_poles,
+    })
+}
+
+/// The reference CARE solver (the algorithm of the module docs), which [`lqr`] and so the
+/// controllers use: `Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0` for the stabilizing `P`.
 ///
 /// Checks shapes, finiteness, `Q = Qᵀ ⪰ 0`, `R = Rᵀ ≻ 0`; on failure of the iteration
 /// diagnoses stabilizability and detectability by the PBH test. The result's `P` is symmetric,
 /// positive semi-definite, and `A − B K` is Hurwitz; otherwise an error is returned.
-pub fn care(
+pub fn care_reference(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
@@ -271,7 +534,7 @@ pub fn care(
     }
 }
 
-fn no_conv(reason: impl Into<String>) -> RiccatiError {
+pub(crate) fn no_conv(reason: impl Into<String>) -> RiccatiError {
     RiccatiError::NoConvergence {
         reason: reason.into(),
     }
@@ -327,7 +590,7 @@ fn solve_by_sign(
         // Accept a nearly converged iterate: the residual check below decides.
         let id = DMatrix::<f64>::identity(2 * n, 2 * n);
         let defect = (&z * &z - id).norm() / (2 * n) as f64;
-        if defect > 1e-6 {
+        if !(defect <= 1e-6) {
             return Err(no_conv(format!(
                 "the sign iteration did not converge in {max_iter} iterations (|S^2 - I| = {defect:.2e})"
             )));
@@ -372,8 +635,8 @@ fn finish(
     let mut residual = care_residual(a, g, q, &p);
     let mut newton_steps = 0;
     // Newton-Kleinman: Acᵀ X + X Ac + Q + P G P = 0. The sign-function Lyapunov solver is
-    // fast; where it stalls above round-off, the Kronecker (dense LU) solve takes over for
-    // small n, which is backward stable.
+    // fast; where it stalls above round-off, Bartels-Stewart (backward stable, O(n³)) takes
+    // over.
     for _ in 0..6 {
         if residual < 1e-15 {
             break;
@@ -381,7 +644,7 @@ fn finish(
         let ac = a - g * &p;
         let rhs = q + &p * g * &p;
         let mut improved = false;
-        let solvers: [LyapunovSolver; 2] = [lyapunov, lyapunov_kronecker];
+        let solvers: [LyapunovSolver; 2] = [lyapunov, bartels_stewart];
         for solve in solvers {
             let Some(x) = solve(&ac.transpose(), &rhs) else {
                 continue;
@@ -403,24 +666,11 @@ fn finish(
     let k = rinv_bt * &p;
     let ac = a - b * &k;
     let poles = eigenvalues(&ac);
-    if let Some(bad) = poles.iter().find(|l| l.re >= 0.0) {
-        return Err(no_conv(format!(
-            "A - BK is not Hurwitz (eigenvalue {:.3e} {:+.3e}i)",
-            bad.re, bad.im
-        )));
-    }
+    check_closed_loop(&poles)?;
     let pmin = min_symmetric_eigenvalue(&p);
     let pscale = p.amax().max(f64::MIN_POSITIVE);
-    if pmin < -1e-9 * pscale {
-        return Err(no_conv(format!(
-            "P is indefinite (smallest eigenvalue {pmin:.3e})"
-        )));
-    }
-    if residual > 1e-8 {
-        return Err(no_conv(format!(
-            "relative residual {residual:.3e} is too large"
-        )));
-    }
+    check_p_semidefinite(pmin, pscale)?;
+    check_residual(residual)?;
     Ok(CareSolution {
         positive_definite: pmin > 1e-12 * pscale,
         p,
@@ -466,24 +716,8 @@ pub fn lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     ((&fk + id).norm() < 1e-10).then(|| ck * 0.5)
 }
 
-/// Solves `F X + X Fᵀ + C = 0` through the Kronecker form `(I ⊗ F + F ⊗ I) vec X = −vec C`
-/// by dense LU (backward stable; `O(n⁶)`, used for `n <= 20` only, else `None`).
-pub fn lyapunov_kronecker(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let n = f.nrows();
-    if n > 20 {
-        return None;
-    }
-    let id = DMatrix::<f64>::identity(n, n);
-    let kron = id.kronecker(f) + f.kronecker(&id);
-    let rhs = -nalgebra::DVector::from_column_slice(c.as_slice());
-    let v = kron.lu().solve(&rhs)?;
-    v.iter()
-        .all(|x| x.is_finite())
-        .then(|| DMatrix::from_column_slice(n, n, v.as_slice()))
-}
-
 /// PBH diagnosis of a failed solve: which precondition fails, if any.
-fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<RiccatiError> {
+pub(crate) fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<RiccatiError> {
     let n = a.nrows();
     let scale = a.norm() + b.norm() + 1.0;
     for lam in eigenvalues(a) {
@@ -527,4 +761,51 @@ fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<Ricc
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Each check below let a NaN through when written `x < 0.0`-style (`l.re >= 0.0` to find an
+    // unstable pole, `pmin < −tol` to reject P, `qmin < −tol`, `rmin <= tol`, `residual > tol`).
+
+    #[test]
+    fn nan_poles_fail_the_hurwitz_check() {
+        let stable = [Complex::new(-1.0, 2.0), Complex::new(-1.0, -2.0)];
+        assert!(check_closed_loop(&stable).is_ok());
+        let nan = [Complex::new(-1.0, 0.0), Complex::new(f64::NAN, f64::NAN)];
+        let e = check_closed_loop(&nan).unwrap_err();
+        assert!(e.to_string().contains("not Hurwitz"), "{e}");
+        assert!(check_closed_loop(&[Complex::new(0.0, 1.0)]).is_err());
+    }
+
+    #[test]
+    fn nan_fails_the_definiteness_and_residual_checks() {
+        assert!(check_p_semidefinite(0.0, 1.0).is_ok());
+        assert!(check_p_semidefinite(f64::NAN, 1.0).is_err());
+        assert!(check_p_semidefinite(-1e-3, 1.0).is_err());
+        let q = DMatrix::<f64>::identity(2, 2);
+        assert!(check_q_semidefinite(&q, 0.0).is_ok());
+        assert!(matches!(
+            check_q_semidefinite(&q, f64::NAN),
+            Err(RiccatiError::QIndefinite { .. })
+        ));
+        let r = DMatrix::<f64>::identity(1, 1);
+        assert!(check_r_definite(&r, 1.0).is_ok());
+        assert!(matches!(
+            check_r_definite(&r, f64::NAN),
+            Err(RiccatiError::RNotPositiveDefinite { .. })
+        ));
+        assert!(check_r_definite(&DMatrix::from_element(1, 1, f64::NAN), 1.0).is_err());
+        assert!(check_residual(1e-15).is_ok());
+        assert!(check_residual(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn nan_helpers_propagate() {
+        let m = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 1.0]);
+        assert!(super::super::min_symmetric_eigenvalue(&m).is_nan());
+        assert!(super::super::relative_asymmetry(&m).is_nan());
+    }
 }
