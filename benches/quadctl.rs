@@ -1,9 +1,13 @@
 //! `cargo bench`: closed-loop steps per controller with and without wind, one energy-based
-//! control evaluation, the 12-state Riccati solve, and a whole case-1 run.
+//! control evaluation, the 12-state Riccati solve (reference and fast solvers), the fast solver
+//! on random problems of order 2 to 64, and a whole case-1 run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadctl::bench::{bench_state, bench_wind, paper_controllers};
+use quadctl::bench::{
+    CARE_SEED, CARE_SIZES, bench_state, bench_wind, care_problem, hover_problem, paper_controllers,
+};
 use quadctl::control::{Weights, design_lqr};
+use quadctl::linalg::riccati::care;
 use quadctl::scenario::Scenario;
 use quadctl::sim::wind::{Aero, Wind};
 use quadctl::sim::{Plant, closed_loop_step, simulate};
@@ -43,6 +47,19 @@ fn riccati(c: &mut Criterion) {
     c.bench_function("riccati 12-state (paper case 1)", |b| {
         b.iter(|| design_lqr(black_box(&model), &w))
     });
+    let (a, bm, q, r) = hover_problem();
+    c.bench_function("riccati 12-state fast solver (paper case 1)", |b| {
+        b.iter(|| care(black_box(&a), &bm, &q, &r))
+    });
+    let mut g = c.benchmark_group("riccati fast solver, random problem");
+    g.sample_size(20);
+    for &n in &CARE_SIZES {
+        let (a, bm, q, r) = care_problem(n, CARE_SEED);
+        g.bench_function(format!("n = {n}"), |b| {
+            b.iter(|| care(black_box(&a), &bm, &q, &r))
+        });
+    }
+    g.finish();
 }
 
 fn case1(c: &mut Criterion) {

@@ -288,7 +288,10 @@ fn bartels_stewart_closed_forms() {
     for i in 0..4 {
         for j in 0..4 {
             let want = -c[(i, j)] / (d[i] + d[j]);
-            assert!((x[(i, j)] - want).abs() <= 1e-15 * want.abs().max(1.0), "({i},{j})");
+            assert!(
+                (x[(i, j)] - want).abs() <= 1e-15 * want.abs().max(1.0),
+                "({i},{j})"
+            );
         }
     }
     // A rotation block: F = [[−a, w], [−w, −a]], C = I: X = I / (2a) (F + Fᵀ = −2a I).
@@ -300,12 +303,24 @@ fn bartels_stewart_closed_forms() {
     }
     // The controllability Gramian of ẋ = −x + u, integrator chain: F = [[−1, 1], [0, −1]],
     // C = e₂e₂ᵀ: W = ∫ e^{Ft} C e^{Fᵀt} dt = [[1/4, 1/4], [1/4, 1/2]].
-    let x = bartels_stewart(&dm(2, 2, &[-1.0, 1.0, 0.0, -1.0]), &dm(2, 2, &[0.0, 0.0, 0.0, 1.0]))
-        .unwrap();
-    assert!(rel_err(&x, &dm(2, 2, &[0.25, 0.25, 0.25, 0.5])) < 1e-14, "{x}");
+    let x = bartels_stewart(
+        &dm(2, 2, &[-1.0, 1.0, 0.0, -1.0]),
+        &dm(2, 2, &[0.0, 0.0, 0.0, 1.0]),
+    )
+    .unwrap();
+    assert!(
+        rel_err(&x, &dm(2, 2, &[0.25, 0.25, 0.25, 0.5])) < 1e-14,
+        "{x}"
+    );
     // Singular: an eigenvalue on the imaginary axis (λ + λ = 0) and an eigenvalue pair ±1.
     assert!(bartels_stewart(&dm(2, 2, &[0.0, 1.0, 0.0, -1.0]), &DMatrix::identity(2, 2)).is_none());
-    assert!(bartels_stewart(&dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &dm(2, 2, &[0.0, 1.0, 1.0, 0.0])).is_none());
+    assert!(
+        bartels_stewart(
+            &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]),
+            &dm(2, 2, &[0.0, 1.0, 1.0, 0.0])
+        )
+        .is_none()
+    );
     // Bad shapes and NaN are refused, not panics.
     assert!(bartels_stewart(&DMatrix::zeros(2, 3), &DMatrix::zeros(2, 2)).is_none());
     assert!(bartels_stewart(&dm(1, 1, &[f64::NAN]), &dm(1, 1, &[1.0])).is_none());
@@ -375,7 +390,10 @@ fn failure_cases(name: &str, care: Solver) {
     let r = dm(1, 1, &[1.0]);
     // Non-symmetric Q.
     let err = care(&a, &b, &dm(2, 2, &[1.0, 0.5, 0.0, 1.0]), &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::QNotSymmetric { .. }), "{name}: {err:?}");
+    assert!(
+        matches!(err, RiccatiError::QNotSymmetric { .. }),
+        "{name}: {err:?}"
+    );
     // Indefinite Q.
     let err = care(&a, &b, &dm(2, 2, &[1.0, 0.0, 0.0, -1.0]), &r).unwrap_err();
     assert!(
@@ -413,7 +431,10 @@ fn failure_cases(name: &str, care: Solver) {
     );
     // Not detectable: Q = 0 on a double integrator (modes at 0 unobservable through Q).
     let err = care(&a, &b, &DMatrix::zeros(2, 2), &r).unwrap_err();
-    assert!(matches!(err, RiccatiError::NotDetectable { .. }), "{name}: {err:?}");
+    assert!(
+        matches!(err, RiccatiError::NotDetectable { .. }),
+        "{name}: {err:?}"
+    );
     // Wrong shape and non-finite data.
     let err = care(&a, &dm(3, 1, &[0.0, 1.0, 0.0]), &q, &r).unwrap_err();
     assert!(
@@ -450,8 +471,13 @@ fn shape_errors_of_the_dynamic_api_say_what_is_wrong() {
             "matrix A is 2x3 but must be square",
         ),
         (
-            care(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 1), &DMatrix::zeros(0, 0), &r)
-                .unwrap_err(),
+            care(
+                &DMatrix::zeros(0, 0),
+                &DMatrix::zeros(0, 1),
+                &DMatrix::zeros(0, 0),
+                &r,
+            )
+            .unwrap_err(),
             "matrix A is empty",
         ),
         (
@@ -594,11 +620,23 @@ fn check_random_solution(
     let natural = q.norm() + 2.0 * a.norm() * sol.p.norm() + sol.p.norm().powi(2) * g.norm();
     // The reported residual is this one up to the rounding of evaluating it (G formed differently).
     let floor = 1e-13 * natural / denom;
-    prop_assert!((sol.residual - res).abs() <= floor + 1e-6 * res, "{name}: reported residual {} vs {res}", sol.residual);
-    prop_assert!(res * denom < 1e-13 * natural, "{name}: residual {} (scale ratio {})", res, natural / denom);
+    prop_assert!(
+        (sol.residual - res).abs() <= floor + 1e-6 * res,
+        "{name}: reported residual {} vs {res}",
+        sol.residual
+    );
+    prop_assert!(
+        res * denom < 1e-13 * natural,
+        "{name}: residual {} (scale ratio {})",
+        res,
+        natural / denom
+    );
     prop_assert!(res < 1e-9, "{name}: residual {res}");
     prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
-    prop_assert!(sol.p.clone().cholesky().is_some(), "{name}: P not positive definite");
+    prop_assert!(
+        sol.p.clone().cholesky().is_some(),
+        "{name}: P not positive definite"
+    );
     let ev = quadctl::linalg::eigenvalues(&(a - b * &sol.k));
     prop_assert!(ev.iter().all(|l| l.re < 0.0), "{name}: A - BK not Hurwitz");
     Ok(())

@@ -293,8 +293,8 @@ fn refine_and_check(
         // ‖P − X‖ ≈ ρ‖X‖): the error left is δ‖Δ‖ plus the quadratic term. The sign iteration's
         // last step squares the error of the one before, so stop at a step below √δ.
         let lyap_tol = (1e-8 / cur.rel.sqrt()).clamp(1e-10, 1e-2);
-        let delta = sign_with(&act, &cur.res, lyap_tol, ws)
-            .or_else(|| bartels_stewart(&act, &cur.res));
+        let delta =
+            sign_with(&act, &cur.res, lyap_tol, ws).or_else(|| bartels_stewart(&act, &cur.res));
         let Some(mut delta) = delta else { break };
         symmetrize(&mut delta);
         let cand = &p + delta;

@@ -248,7 +248,11 @@ mod tests {
         let id = &a * &inv;
         assert!((id - DMatrix::identity(4, 4)).amax() < 1e-14);
         let det = a.clone().lu().determinant();
-        assert!((ld - det.abs().ln()).abs() < 1e-13, "{ld} vs {}", det.abs().ln());
+        assert!(
+            (ld - det.abs().ln()).abs() < 1e-13,
+            "{ld} vs {}",
+            det.abs().ln()
+        );
     }
 
     #[test]
@@ -256,7 +260,8 @@ mod tests {
         let mut ws = Workspace::new(3);
         let mut s = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0]);
         assert!(invert_in_place(&mut s, &mut ws).is_none());
-        let mut s = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0]);
+        let mut s =
+            DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0]);
         assert!(invert_in_place(&mut s, &mut ws).is_none());
     }
 

@@ -70,7 +70,10 @@ fn blocks(t: &DMatrix<f64>) -> Vec<(usize, usize)> {
 /// block columns taken last to first and, within one, the block rows last to first, every term
 /// but `T_ii Y_ij + Y_ij T_jjᵀ` is known: a Sylvester equation of size at most 2×2, solved
 /// through its Kronecker form (at most 4×4, partial pivoting).
-pub(crate) fn quasi_triangular_lyapunov(t: &DMatrix<f64>, d: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub(crate) fn quasi_triangular_lyapunov(
+    t: &DMatrix<f64>,
+    d: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
     let n = t.nrows();
     let bl = blocks(t);
     let mut y = DMatrix::<f64>::zeros(n, n);
@@ -135,12 +138,12 @@ fn solve_small(k: &mut [[f64; 5]; 4], dim: usize, scale: f64) -> Option<[f64; 4]
             return None;
         }
         k.swap(c, p);
-        for r in (c + 1)..dim {
-            let m = k[r][c] / k[c][c];
-            for cc in c..dim {
-                k[r][cc] -= m * k[c][cc];
+        let pivot_row = k[c];
+        for row in k.iter_mut().take(dim).skip(c + 1) {
+            let m = row[c] / pivot_row[c];
+            for (x, pv) in row.iter_mut().zip(pivot_row.iter()).skip(c) {
+                *x -= m * pv;
             }
-            k[r][4] -= m * k[c][4];
         }
     }
     let mut x = [0.0; 4];

@@ -2,6 +2,10 @@
 //! LQR, Lyapunov equations and pole placement. All on `nalgebra`'s dynamic matrices (these run
 //! once per design, never inside a simulation step).
 
+// The checks here are written `!(x >= tol)` on purpose, so that a NaN fails them (the project's
+// convention); clippy's suggestion (`partial_cmp`) would hide that.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod care_fast;
 mod dense;
 pub mod lyapunov;

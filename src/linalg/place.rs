@@ -38,7 +38,9 @@ pub enum PlaceError {
         cols: usize,
     },
     /// `A` or `B` has no rows or columns.
-    #[error("matrix {name} is empty ({rows}x{cols}); placement needs n >= 1 states and m >= 1 inputs")]
+    #[error(
+        "matrix {name} is empty ({rows}x{cols}); placement needs n >= 1 states and m >= 1 inputs"
+    )]
     Empty {
         /// Which matrix.
         name: &'static str,

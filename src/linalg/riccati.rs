@@ -64,7 +64,9 @@ pub enum RiccatiError {
         cols: usize,
     },
     /// A matrix has no rows or no columns.
-    #[error("matrix {name} is empty ({rows}x{cols}); the problem needs n >= 1 states and m >= 1 inputs")]
+    #[error(
+        "matrix {name} is empty ({rows}x{cols}); the problem needs n >= 1 states and m >= 1 inputs"
+    )]
     Empty {
         /// Which matrix.
         name: &'static str,
@@ -717,7 +719,11 @@ pub fn lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 }
 
 /// PBH diagnosis of a failed solve: which precondition fails, if any.
-pub(crate) fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<RiccatiError> {
+pub(crate) fn diagnose(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+) -> Option<RiccatiError> {
     let n = a.nrows();
     let scale = a.norm() + b.norm() + 1.0;
     for lam in eigenvalues(a) {
