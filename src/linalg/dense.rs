@@ -10,6 +10,9 @@ use nalgebra::DMatrix;
 /// Panel width of the blocked Gauss-Jordan inverse.
 const NB: usize = 16;
 
+/// Largest order inverted without blocking.
+const UNBLOCKED_MAX: usize = 32;
+
 /// Reusable buffers for [`invert_in_place`].
 #[derive(Debug, Clone)]
 pub(crate) struct Workspace {
@@ -71,9 +74,11 @@ pub(crate) fn invert_in_place(a: &mut DMatrix<f64>, ws: &mut Workspace) -> Optio
         *ws = Workspace::new(n);
     }
     let (mut prod, mut exp) = (1.0_f64, 0_i64);
+    // Small matrices in one panel: below this size the `gemm` calls cost more than they save.
+    let nb = if n <= UNBLOCKED_MAX { n } else { NB };
     let mut kb = 0;
     while kb < n {
-        let b = NB.min(n - kb);
+        let b = nb.min(n - kb);
         sweep_panel(a, kb, b, &mut ws.piv, &mut ws.col, &mut prod, &mut exp)?;
         if b < n {
             update_outside_panel(a, kb, b, &mut ws.panel, &mut ws.rows);

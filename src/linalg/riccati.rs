@@ -15,7 +15,7 @@
 //!   Cholesky certificates of `P ≻ 0` and of the Hurwitz property where they apply.
 //! - [`care_reference`] and the const-generic [`lqr`] (used by the controllers): the original
 //!   algorithm, kept unchanged because the paper's runs are reproduced bit for bit from its `P`.
-//!   The two agree to about 10⁻¹³ relative on the paper's problem, not to the bit.
+//!   On the paper's problem the two `P` agree to 3·10⁻¹⁵ of `max|P|`, not to the bit.
 //!
 //! **Reference algorithm.** The matrix sign function of the Hamiltonian
 //! `H = [[A, −G], [−Q, −Aᵀ]]`, `G = B R⁻¹ Bᵀ`, by the Newton iteration
