@@ -4,9 +4,9 @@
 //! Santos, Castillo and Fantoni (ACC 2013), with the LQR and pole-placement baselines it is
 //! compared against, a fixed-step closed-loop simulator and the paper's experiments.
 //!
-//! - [`model`]: the Euler-Lagrange quadrotor (SPEC §1).
+//! - [`model`]: the Euler-Lagrange quadrotor (docs/model.md §2).
 //! - [`linalg`]: Riccati/LQR, Lyapunov and pole placement.
-//! - [`control`]: the three controllers (SPEC §2).
+//! - [`control`]: the three controllers (docs/model.md §4).
 //! - [`sim`], [`wind`], [`reference`], [`scenario`], [`metrics`]: the closed-loop simulator.
 //! - [`report`]: `quadctl reproduce`.
 //!
@@ -16,7 +16,7 @@
 //!
 //! let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
 //! let w = Weights::paper_case1();
-//! // With K_E = 0, at level attitude, the energy-based law is LQR (SPEC §2.1).
+//! // With K_E = 0, at level attitude, the energy-based law is LQR (docs/model.md §4.1).
 //! let energy = EnergyBased::new(model, &w, 0.0).unwrap();
 //! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
 //! let mut x = State::zeros();

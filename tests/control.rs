@@ -15,7 +15,7 @@ fn paper_model(thrust: ThrustModel) -> Quadrotor {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(100))]
 
-    /// With K_E = 0 at η = 0 the energy-based input equals the LQR input (SPEC §2.1).
+    /// With K_E = 0 at η = 0 the energy-based input equals the LQR input (docs/model.md §4.1).
     #[test]
     fn energy_with_zero_gain_is_lqr_at_level_attitude(
         pos in proptest::collection::vec(-30.0f64..30.0, 3),

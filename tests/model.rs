@@ -1,4 +1,4 @@
-//! The model against its defining properties and independent references (MODEL.md).
+//! The model against its defining properties and independent references (docs/model.md §2).
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use proptest::prelude::*;

@@ -642,7 +642,7 @@ fn check_random_solution(
     Ok(())
 }
 
-/// The paper's printed P12 and P22 (SPEC §2.4), rows/cols x, y, z, ψ, θ, φ.
+/// The paper's printed P12 and P22 (docs/model.md §4.4), rows/cols x, y, z, ψ, θ, φ.
 const PAPER_P12: [[f64; 6]; 6] = [
     [53.0, 0.0, 0.0, 0.0, -447.0, 0.0],
     [0.0, 45.0, 0.0, 0.0, 0.0, 316.0],

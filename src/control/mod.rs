@@ -1,4 +1,4 @@
-//! The controllers of SPEC §2: energy-based sub-optimal, LQR and pole placement.
+//! The controllers of docs/model.md §4: energy-based sub-optimal, LQR and pole placement.
 //!
 //! Every controller returns the full input `u = [m g, 0, 0, 0] + δu` for the error
 //! `x̄ = x − x_ref` (`x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`).
@@ -100,7 +100,7 @@ pub struct Weights {
 }
 
 impl Weights {
-    /// The paper's `Q = diag{5, 5, 250, 5, 50, 50, 5, 5, 5, 5, 5, 5}` (SPEC §2.4).
+    /// The paper's `Q = diag{5, 5, 250, 5, 50, 50, 5, 5, 5, 5, 5, 5}` (docs/model.md §4.4).
     pub fn paper_q() -> StateMatrix {
         StateMatrix::from_diagonal(&SMatrix::<f64, 12, 1>::from_column_slice(&[
             5.0, 5.0, 250.0, 5.0, 50.0, 50.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0,
@@ -411,7 +411,7 @@ impl Controller for LinearFeedback {
     }
 }
 
-/// Desired closed-loop poles of the four decoupled hover channels (SPEC §2.3).
+/// Desired closed-loop poles of the four decoupled hover channels (docs/model.md §4.3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelPoles {
     /// Altitude channel `(z, ż)` on `u`: 2 poles.

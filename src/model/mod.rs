@@ -1,4 +1,4 @@
-//! The quadrotor's Euler-Lagrange model (SPEC §1, MODEL.md).
+//! The quadrotor's Euler-Lagrange model (docs/model.md §2).
 //!
 //! Generalized coordinates `q = [x, y, z, ψ, θ, φ]` (position in m, yaw/pitch/roll in rad),
 //! state `x = [q; q̇]`, input `u = [u, τ_ψ, τ_θ, τ_φ]` (total thrust in N, generalized torques
@@ -87,7 +87,7 @@ pub struct Params {
 }
 
 impl Params {
-    /// The parameters that reproduce the paper's printed P matrices (SPEC §1):
+    /// The parameters that reproduce the paper's printed P matrices (docs/model.md §2):
     /// `m = 1 kg`, `Ixx = Iyy = Izz = 1 kg m²`, `g = 9.81 m/s²`.
     pub const PAPER: Params = Params {
         mass: 1.0,
@@ -210,7 +210,7 @@ impl VehicleConfig {
     }
 }
 
-/// How the thrust `u` acts on the translational coordinates (SPEC §1).
+/// How the thrust `u` acts on the translational coordinates (docs/model.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ThrustModel {
@@ -298,7 +298,7 @@ pub fn state_from(q: &Vec6, qd: &Vec6) -> State {
     x
 }
 
-/// `W(η)`, with `ω_body = W η̇` (columns ψ̇, θ̇, φ̇), MODEL.md §1.1.
+/// `W(η)`, with `ω_body = W η̇` (columns ψ̇, θ̇, φ̇), docs/model.md §2.1.
 pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
     Matrix3::new(
         -t.s_th,
@@ -314,7 +314,7 @@ pub fn euler_rate_matrix(t: &Trig) -> Matrix3<f64> {
 }
 
 /// Body torques `[τx, τy, τz]` (N·m, about body x, y, z) to generalized torques
-/// `[τ_ψ, τ_θ, τ_φ] = Wᵀ τ_body` (MODEL.md §4).
+/// `[τ_ψ, τ_θ, τ_φ] = Wᵀ τ_body` (docs/model.md §2.8).
 pub fn body_to_generalized_torque(eta: &Vector3<f64>, tau_body: &Vector3<f64>) -> Vector3<f64> {
     euler_rate_matrix(&Trig::new(eta[0], eta[1], eta[2])).transpose() * tau_body
 }
@@ -345,7 +345,7 @@ impl Quadrotor {
         })
     }
 
-    /// The rotational inertia `J(η)` (MODEL.md §1.2).
+    /// The rotational inertia `J(η)` (docs/model.md §2.1).
     pub fn inertia_eta(&self, t: &Trig) -> Matrix3<f64> {
         let Params { ixx, iyy, izz, .. } = self.params;
         let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
@@ -367,7 +367,7 @@ impl Quadrotor {
         m
     }
 
-    /// The rotational Coriolis matrix `C_η(η, η̇)` from Christoffel symbols (MODEL.md §1.3).
+    /// The rotational Coriolis matrix `C_η(η, η̇)` from Christoffel symbols (docs/model.md §2.2).
     pub fn coriolis_eta(&self, t: &Trig, etad: &Vector3<f64>) -> Matrix3<f64> {
         let Params { ixx, iyy, izz, .. } = self.params;
         let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
@@ -514,8 +514,8 @@ impl Quadrotor {
         Ok(state_from(&qd_of(x), &qdd))
     }
 
-    /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0), SPEC §1 and
-    /// MODEL.md §6, for this model's thrust model.
+    /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0),
+    /// docs/model.md §2.7, for this model's thrust model.
     pub fn linearize_hover(&self) -> (StateMatrix, LinInputMatrix) {
         let Params {
             mass,

@@ -1,4 +1,4 @@
-//! The paper's printed numbers (SPEC §2.4): checks to report against, never inputs.
+//! The paper's printed numbers (docs/model.md §4.4): checks to report against, never inputs.
 
 /// The printed `P12` for the case 1 weights, rows/cols `x, y, z, ψ, θ, φ`.
 pub const PRINTED_P12: [[f64; 6]; 6] = [

@@ -1,4 +1,4 @@
-//! The closed-loop simulator (SPEC §3).
+//! The closed-loop simulator (docs/model.md §5).
 //!
 //! Fixed-step classical RK4 with step `dt`; the time of step `k` is `k * dt` (computed, never
 //! accumulated). The controller is sampled at the start of each control period (every
