@@ -2,13 +2,67 @@
 //!
 //! A reference implementation of the energy-based sub-optimal quadrotor controller of Muñoz,
 //! Santos, Castillo and Fantoni (ACC 2013), with the LQR and pole-placement baselines it is
-//! compared against, a fixed-step closed-loop simulator and the paper's experiments.
+//! compared against, a fixed-step closed-loop simulator, a rotor-level rigid-body plant,
+//! smooth trajectories, studies over many conditions, and the paper's experiments. The
+//! mathematics is stated in `docs/model.md` of the repository; the section numbers below
+//! refer to it.
 //!
-//! - [`model`]: the Euler-Lagrange quadrotor (docs/model.md §2).
-//! - [`linalg`]: Riccati/LQR, Lyapunov and pole placement.
-//! - [`control`]: the three controllers (docs/model.md §4).
-//! - [`sim`], [`wind`], [`reference`], [`scenario`], [`metrics`]: the closed-loop simulator.
-//! - [`report`]: `quadctl reproduce`.
+//! ## The model (§2)
+//!
+//! Generalized coordinates `q = [x, y, z, ψ, θ, φ]`, state `x = [q; q̇]`, input
+//! `u = [u, τ_ψ, τ_θ, τ_φ]`, z up:
+//!
+//! ```text
+//! M(q) q̈ + C(q, q̇) q̇ + G = B(q) u + F_ext
+//! M = blockdiag(m I₃, J(η)),  J(η) = W(η)ᵀ diag(Ixx, Iyy, Izz) W(η),  G = [0, 0, m g, 0, 0, 0]ᵀ
+//! E = ½ q̇ᵀ M q̇ + m g z,       dE/dt = q̇ᵀ (B u + F_ext)          (passivity)
+//! ```
+//!
+//! with `C` from the Christoffel symbols of `J` and the thrust direction of `B(q)` either the
+//! paper's `Rᵀe₃` or the rigid body's `R e₃`.
+//!
+//! ## The energy-based law (§4.1)
+//!
+//! With `P` the stabilizing Riccati solution of the hover linearization for `(Q, R)`,
+//! `x̄₁ = q − q_ref`, `x̄₂ = q̇ − q̇_ref`:
+//!
+//! ```text
+//! ε̄  = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)                         eq. (12)
+//! δu = −R⁻¹ B(q)ᵀ [ K_E ε̄ x̄₂ + M(q)⁻¹ (P₂₁ x̄₁ + P₂₂ x̄₂) ]      eq. (17), Remark 1
+//! V  = ½ K_E ε̄² + ½ x̄ᵀ P x̄                                      eq. (10)
+//! ```
+//!
+//! ## Layers
+//!
+//! - [`validate`], [`paper`]: field checks; the paper's printed values.
+//! - [`model`], [`linalg`]: the Euler-Lagrange model; Riccati, Lyapunov, pole placement.
+//! - [`control`]: the controllers behind one [`control::Controller`] trait.
+//! - [`plant`]: the rotor-level rigid body, allocation, motors, sensors.
+//! - [`sim`]: the closed-loop simulator (RK4, zero-order hold), references and trajectories,
+//!   wind, metrics accumulated at every step.
+//! - [`scenario`]: scenario files parsed once into validated values, `--set` overrides.
+//! - [`output`], [`report`], [`runner`], [`reproduce`], [`bench`]: result folders, figures,
+//!   flights, the paper's reproduction, benchmarks.
+//!
+//! ## Examples
+//!
+//! The model's accelerations at hover balance gravity:
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use quadctl::model::{Params, Quadrotor, State, ThrustModel};
+//!
+//! let model = Quadrotor::new(Params::PAPER, ThrustModel::RigidBody).unwrap();
+//! let qdd = model.qdd(&State::zeros(), &model.hover_input(), &Vector3::zeros()).unwrap();
+//! assert!(qdd.amax() < 1e-15);
+//! // A pure yaw torque accelerates yaw only, by τ / Izz at level attitude.
+//! let mut u = model.hover_input();
+//! u[1] = 0.5;
+//! let qdd = model.qdd(&State::zeros(), &u, &Vector3::zeros()).unwrap();
+//! assert!((qdd[3] - 0.5 / Params::PAPER.izz).abs() < 1e-15);
+//! ```
+//!
+//! With `K_E = 0`, at level attitude, the energy-based law is LQR (§4.1):
 //!
 //! ```
 //! use quadctl::control::{Controller, EnergyBased, LinearFeedback, Weights};
@@ -16,7 +70,6 @@
 //!
 //! let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
 //! let w = Weights::paper_case1();
-//! // With K_E = 0, at level attitude, the energy-based law is LQR (docs/model.md §4.1).
 //! let energy = EnergyBased::new(model, &w, 0.0).unwrap();
 //! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
 //! let mut x = State::zeros();
@@ -25,6 +78,30 @@
 //! let r = State::zeros();
 //! let du = energy.control(&x, &r).unwrap() - lqr.control(&x, &r).unwrap();
 //! assert!(du.amax() < 1e-12);
+//! ```
+//!
+//! A closed-loop flight: LQR holds a hover set-point it starts at, and reaches a nearby one.
+//!
+//! ```
+//! use quadctl::control::{LinearFeedback, Weights};
+//! use quadctl::model::{Params, Quadrotor, State, ThrustModel};
+//! use quadctl::sim::metrics::Accumulator;
+//! use quadctl::sim::reference::Reference;
+//! use quadctl::sim::wind::{Aero, Wind};
+//! use quadctl::sim::{Plant, SimConfig, simulate};
+//!
+//! let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
+//! let w = Weights::paper_case2();
+//! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
+//! let plant = Plant { model: &model, wind: &Wind::None, aero: &Aero::None };
+//! let cfg = SimConfig { dt: 0.01, control_every: 1, steps: 6000, log_stride: 100,
+//!                       singularity_guard: 85f64.to_radians() };
+//! let acc = Accumulator::new(&w, &model.hover_input(), None);
+//! let run = simulate(&plant, &lqr, &Reference::hover(1.0, 0.0, 2.0, 0.0), &State::zeros(), &cfg, acc);
+//! assert!(run.outcome.status.is_ok());
+//! assert_eq!(run.samples.len(), 61); // every 100th step, the first and the last
+//! assert!(run.outcome.metrics.final_position_error < 1e-2);
+//! assert_eq!(run.outcome.metrics.steps, 6001); // metrics see every step
 //! ```
 #![warn(missing_docs)]
 // Checks are written so that NaN fails them (`!(x > 0.0)` rejects NaN, `x <= 0.0` would not).

@@ -8,7 +8,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
     match quadctl::scenario::Scenario::from_toml(text) {
         Ok(s) => {
-            let _ = s.controllers(None);
+            assert_eq!(s.designs().len(), s.controllers().len());
         }
         Err(e) => {
             let _ = quadctl::scenario::diagnostic::render("fuzz.toml", text, &e);
