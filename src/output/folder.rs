@@ -412,18 +412,25 @@ impl OutputDir {
         Ok(cur)
     }
 
+    /// Checks that `rel` may be written and lists it in the marker *before* anything is
+    /// written under its name, so the files of a run killed part-way are known as quadctl's
+    /// to the next run (which replaces them) rather than taken for the user's.
     fn claim(&self, rel: &str) -> Result<PathBuf, OutputError> {
         let path = self.resolve(rel)?;
-        let known = self.previous.contains(rel)
-            || self
-                .written
-                .lock()
-                .map(|w| w.contains(rel))
-                .unwrap_or(false);
+        let mut written = self
+            .written
+            .lock()
+            .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
+        let known = self.previous.contains(rel) || written.contains(rel);
         if path.exists() && !known {
             return Err(OutputError::Foreign {
                 path: path.display().to_string(),
             });
+        }
+        if !known {
+            written.insert(rel.to_string());
+            // Written under the lock: parallel writers never race on the marker's temporary.
+            self.write_marker_of(&written)?;
         }
         Ok(path)
     }
@@ -453,10 +460,16 @@ impl OutputDir {
     }
 
     fn write_marker(&self) -> Result<(), OutputError> {
+        let written = self
+            .written
+            .lock()
+            .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
+        self.write_marker_of(&written)
+    }
+
+    fn write_marker_of(&self, written: &BTreeSet<String>) -> Result<(), OutputError> {
         let mut all: BTreeSet<String> = self.previous.clone();
-        if let Ok(w) = self.written.lock() {
-            all.extend(w.iter().cloned());
-        }
+        all.extend(written.iter().cloned());
         let mut text = format!(
             "written by quadctl {}; the files it wrote here (it replaces or removes only these):\n",
             env!("CARGO_PKG_VERSION")
