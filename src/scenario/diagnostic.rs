@@ -187,7 +187,8 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
             span_of(text, key),
             Some(key.clone()),
             format!("found {found}; allowed: {allowed}"),
-            Some(format!("allowed: {allowed}")),
+            // The headline already says what is allowed: a help line would print it twice.
+            None,
         ),
         ScenarioError::Override(e) => return format!("{path}: {e}"),
         ScenarioError::InOverride { set, error } => {
@@ -199,7 +200,7 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
                 } => format!("`{key}` = {found}: allowed: {allowed}"),
                 other => other.to_string(),
             };
-            return format!("{path}: --set {set}: {inner}");
+            return format!("--set {set}: {inner} (applied to {path})");
         }
     };
     let span = span.unwrap_or(0..0);
