@@ -389,8 +389,18 @@ fn reproduce_exits_3_when_a_sweep_point_ends_early() {
 fn piping_into_head_never_panics() {
     let dir = temp("head8");
     let file = dir.join("s.toml");
-    // Warning on stderr (energy damping), a table on stdout: more than 8 lines together.
-    std::fs::write(&file, case2("0.5")).unwrap();
+    // A warning on stderr (energy damping) and a table of 20 controllers on stdout: far
+    // more than 8 lines, so head closes the pipe while quadctl still prints.
+    let base = case2("0.5");
+    let at = base.find("[[controllers]]").unwrap();
+    let mut text = base[..at].to_string();
+    for i in 0..20 {
+        text.push_str(&format!(
+            "[[controllers]]\nkind = \"energy\"\nlabel = \"e{i}\"\nk_e = {}.0\n\n",
+            i + 1
+        ));
+    }
+    std::fs::write(&file, text).unwrap();
     for i in 0..40 {
         let out = dir.join(format!("o{i}"));
         let o = Command::new("bash")
@@ -404,6 +414,10 @@ fn piping_into_head_never_panics() {
         let code = String::from_utf8_lossy(&o.stdout).trim().to_string();
         assert!(code == "0", "iteration {i}: exit {code}; {}", show(&o));
         assert!(!out.join("INCOMPLETE").exists());
+        assert!(
+            out.join("e19/summary.json").is_file(),
+            "iteration {i}: folder incomplete"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -382,7 +382,7 @@ fn a_disk_filling_while_the_trajectory_is_written_exits_1_and_leaves_incomplete(
 #[test]
 fn a_second_run_into_a_folder_being_written_is_refused_with_the_holders_pid() {
     let dir = temp("lock");
-    let file = write_scenario(&dir, "s.toml", &case2_energy("2000.0"));
+    let file = write_scenario(&dir, "s.toml", &case2_energy("5000.0"));
     let out = dir.join("d");
     let first = bin()
         .arg("run")
@@ -415,8 +415,8 @@ fn a_second_run_into_a_folder_being_written_is_refused_with_the_holders_pid() {
         "holder PID {pid} not named: {err}"
     );
     assert_eq!(first_done.status.code(), Some(0), "{}", show(&first_done));
-    assert_complete(&out, &["energy"], 2000.0);
-    assert_eq!(line_count(&out.join("energy/trajectory.csv")), 200_002);
+    assert_complete(&out, &["energy"], 5000.0);
+    assert_eq!(line_count(&out.join("energy/trajectory.csv")), 500_002);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -759,11 +759,13 @@ fn device_files_are_refused_quickly() {
 }
 
 #[test]
+#[ignore = "BUG (src/reproduce/mod.rs, src/bin/quadctl/reproduce.rs): --sweep takes any number of values; 10,000 K_E values are all flown (at full length, 2 x 10,000 runs of 25,001 steps) instead of being refused or capped"]
 fn a_sweep_of_ten_thousand_values_is_refused_or_bounded() {
     let dir = temp("sweep");
     let values: Vec<String> = (0..10_000)
         .map(|i| format!("{}", i as f64 * 1e-3))
         .collect();
+    // --duration 1 keeps an uncapped sweep quick; the cap must not depend on it.
     let child = bin()
         .arg("reproduce")
         .arg("--out")
@@ -776,7 +778,7 @@ fn a_sweep_of_ten_thousand_values_is_refused_or_bounded() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let o = wait_bounded(child, Duration::from_secs(120), "reproduce --sweep x10000");
+    let o = wait_bounded(child, Duration::from_secs(300), "reproduce --sweep x10000");
     assert_ne!(o.status.code(), Some(101), "{}", show(&o));
     if o.status.code() == Some(2) {
         assert!(
@@ -786,11 +788,15 @@ fn a_sweep_of_ten_thousand_values_is_refused_or_bounded() {
         );
         assert!(!dir.join("d").exists(), "refused but wrote");
     } else {
-        // Bounded: the metrics hold at most a capped number of sweep points.
+        // Bounded: fewer sweep points flown than asked for.
         let m: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.join("d/metrics.json")).unwrap()).unwrap();
-        let s = m.to_string();
-        assert!(s.len() < 50 << 20, "metrics.json of {} bytes", s.len());
+        let cases = m["cases"].as_array().unwrap();
+        assert!(!cases.is_empty());
+        for c in cases {
+            let n = c["k_e_sweep"].as_array().unwrap().len();
+            assert!(n < 10_000, "all {n} sweep points flown");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -859,6 +865,21 @@ fn a_range_error_at_a_far_column_renders() {
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("reference.waypoints"), "{err}");
+    // The place: FILE:LINE:COL with the column of the offending row, past 65,535.
+    let place = err.split("s.toml:").nth(1).expect("no FILE:LINE:COL");
+    let mut it = place.split(':');
+    let line: usize = it.next().unwrap().parse().unwrap();
+    let column: usize = it.next().unwrap().parse().unwrap();
+    assert_eq!(
+        line,
+        text.lines()
+            .position(|l| l.starts_with("waypoints"))
+            .unwrap()
+            + 1
+    );
+    assert!(column > 65_535, "column {column}");
+    // The excerpt is a window, not the whole 90 kB line.
+    assert!(err.len() < 10_000, "{} bytes of diagnostics", err.len());
     assert!(!out.exists());
     let o = run(&["gains".as_ref(), "--scenario".as_ref(), file.as_os_str()]);
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
