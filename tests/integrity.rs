@@ -541,8 +541,16 @@ fn a_users_own_incomplete_file_is_never_touched() {
     std::fs::write(out.join("INCOMPLETE"), b"my own notes\n").unwrap();
     std::fs::write(out.join("notes.txt"), b"other\n").unwrap();
     let o = run_out(&file, &out, &["--force"]);
-    assert_ne!(o.status.code(), Some(0), "{}", show(&o));
-    assert_ne!(o.status.code(), Some(101), "{}", show(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("INCOMPLETE"),
+        "{}",
+        show(&o)
+    );
+    assert!(
+        !out.join("scenario.toml").exists(),
+        "wrote beside the user's files"
+    );
     assert_eq!(
         std::fs::read(out.join("INCOMPLETE")).unwrap(),
         b"my own notes\n"
