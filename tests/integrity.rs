@@ -512,7 +512,7 @@ fn a_sigkilled_run_leaves_no_temporaries_after_a_rerun() {
         .unwrap();
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(60)
-        && !(out.join("energy").exists() && !temporaries(&out).is_empty())
+        && (!out.join("energy").exists() || temporaries(&out).is_empty())
     {
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -570,6 +570,8 @@ fn a_symlinked_subfolder_is_refused_and_its_target_untouched() {
     std::fs::create_dir_all(&elsewhere).unwrap();
     std::fs::write(elsewhere.join("trajectory.csv"), b"precious\n").unwrap();
     std::fs::write(elsewhere.join("summary.json"), b"{}\n").unwrap();
+    let before = std::fs::read(out.join("pole-placement/trajectory.csv")).unwrap();
+    let toml_before = std::fs::read(out.join("scenario.toml")).unwrap();
     std::fs::remove_dir_all(out.join("energy")).unwrap();
     std::os::unix::fs::symlink(&elsewhere, out.join("energy")).unwrap();
     for force in [false, true] {
@@ -594,6 +596,19 @@ fn a_symlinked_subfolder_is_refused_and_its_target_untouched() {
             std::fs::read(elsewhere.join("summary.json")).unwrap(),
             b"{}\n"
         );
+        // Exit 2 wrote nothing: the earlier result is as it was, not marked INCOMPLETE.
+        assert!(
+            !out.join("INCOMPLETE").exists(),
+            "force {force}: INCOMPLETE on exit 2"
+        );
+        assert_eq!(
+            std::fs::read(out.join("pole-placement/trajectory.csv")).unwrap(),
+            before
+        );
+        assert_eq!(
+            std::fs::read(out.join("scenario.toml")).unwrap(),
+            toml_before
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -612,11 +627,22 @@ fn a_planted_file_in_a_forced_folder_is_never_overwritten() {
         "{}",
         show(&o)
     );
+    // Exit 2 wrote nothing beside the planted file (the lock file aside).
+    let mut left: Vec<_> = files_below(&out)
+        .into_iter()
+        .filter(|p| p != Path::new(".quadctl-lock"))
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        [PathBuf::from("energy/trajectory.csv")],
+        "written on exit 2"
+    );
     assert_eq!(
         std::fs::read(out.join("energy/trajectory.csv")).unwrap(),
         b"mine\n"
     );
-    // A second attempt (the folder now holds quadctl's marker from the first) is refused too.
+    // A second attempt is refused too.
     let o = run_out(&file, &out, &["--force"]);
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert_eq!(

@@ -287,6 +287,18 @@ impl OutputDir {
     /// Opens `root` for writing: creates it, takes its lock, checks it may be written, removes
     /// stale temporaries, and marks it `INCOMPLETE`.
     pub fn open(root: &Path, force: bool) -> Result<OutputDir, OutputError> {
+        OutputDir::open_planned(root, force, &[])
+    }
+
+    /// As [`OutputDir::open`], and checks before writing anything (even `INCOMPLETE`) that
+    /// every file of `planned` (relative names) may be written: none is a file quadctl did not
+    /// write, and no symbolic link is on the way. A refusal (exit code 2) then leaves the
+    /// folder as it was — an earlier complete result stays complete.
+    pub fn open_planned(
+        root: &Path,
+        force: bool,
+        planned: &[String],
+    ) -> Result<OutputDir, OutputError> {
         let p = root.display().to_string();
         match std::fs::metadata(root) {
             Ok(m) if !m.is_dir() => return Err(OutputError::NotAFolder { path: p }),
@@ -350,6 +362,9 @@ impl OutputDir {
             previous,
             written: Mutex::new(BTreeSet::new()),
         };
+        for rel in std::iter::once(INCOMPLETE).chain(planned.iter().map(String::as_str)) {
+            dir.check_writable(rel)?;
+        }
         dir.remove_stale_temporaries(root)?;
         dir.write(INCOMPLETE, "quadctl is writing this folder (or was interrupted while writing it): its contents are not a complete result.\n".as_bytes())?;
         dir.write_marker()?;
@@ -415,6 +430,43 @@ impl OutputDir {
     /// Checks that `rel` may be written and lists it in the marker *before* anything is
     /// written under its name, so the files of a run killed part-way are known as quadctl's
     /// to the next run (which replaces them) rather than taken for the user's.
+    /// Whether `rel` could be written, without creating or writing anything.
+    fn check_writable(&self, rel: &str) -> Result<(), OutputError> {
+        let rel_path = Path::new(rel);
+        if rel.is_empty()
+            || rel_path
+                .components()
+                .any(|c| !matches!(c, Component::Normal(_)))
+        {
+            return Err(OutputError::Escapes { name: rel.into() });
+        }
+        let comps: Vec<_> = rel_path.components().collect();
+        let mut cur = self.root.clone();
+        for (i, c) in comps.iter().enumerate() {
+            cur.push(c.as_os_str());
+            match std::fs::symlink_metadata(&cur) {
+                Ok(m) if m.file_type().is_symlink() => {
+                    return Err(OutputError::Symlink {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(m) if i + 1 < comps.len() && !m.is_dir() => {
+                    return Err(OutputError::Foreign {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(_) if i + 1 == comps.len() && !self.previous.contains(rel) => {
+                    return Err(OutputError::Foreign {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(_) => {}
+                Err(_) => return Ok(()),
+            }
+        }
+        Ok(())
+    }
+
     fn claim(&self, rel: &str) -> Result<PathBuf, OutputError> {
         let path = self.resolve(rel)?;
         let mut written = self

@@ -70,7 +70,14 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         }
     };
     check_space(&dir_path, need).map_err(output_failure)?;
-    let dir = OutputDir::open(&dir_path, a.force).map_err(output_failure)?;
+    // Every file this run writes, checked before anything is written (exit 2 leaves the
+    // folder as it was).
+    let planned: Vec<String> = std::iter::once("scenario.toml".to_string())
+        .chain(designs.iter().flat_map(|d| {
+            ["trajectory.csv", "summary.json", "timing.json"].map(|f| format!("{}/{f}", d.label))
+        }))
+        .collect();
+    let dir = OutputDir::open_planned(&dir_path, a.force, &planned).map_err(output_failure)?;
     dir.write("scenario.toml", s.to_toml().as_bytes())
         .map_err(output_failure)?;
     let flights = {
