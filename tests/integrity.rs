@@ -872,6 +872,45 @@ fn a_million_waypoints_validate_and_fly() {
 }
 
 #[test]
+fn the_largest_waypoint_file_under_the_size_cap_flies_through_the_cli() {
+    // 750,000 waypoints in ~15 MB (a million do not fit under the 16 MiB file cap in any
+    // TOML spelling; the library test above takes those).
+    let dir = temp("bigwp");
+    let n = 750_000u32;
+    let mut wp = String::with_capacity(16 << 20);
+    wp.push_str("waypoints = [\n");
+    for i in 0..n {
+        // i / 1e5 is the double nearest to the decimal: printed in at most 7 digits.
+        wp.push_str(&format!("[{:?},{},0,20,0],\n", i as f64 / 1e5, i % 5));
+    }
+    wp.push_str("]\n");
+    let text = case1_short("7.5")
+        .replace(
+            "[reference.x]\ninitial = 0.0\nsteps = []\nswitch = \"at\"\n",
+            "",
+        )
+        .replace(
+            "[reference.y]\ninitial = 0.0\nsteps = []\nswitch = \"at\"\n",
+            "",
+        )
+        .replace(
+            "[reference.z]\ninitial = 20.0\nsteps = []\nswitch = \"after\"\n",
+            &format!("[reference]\n{wp}"),
+        );
+    assert!(text.len() < 16 << 20, "{} bytes", text.len());
+    let file = write_scenario(&dir, "s.toml", &text);
+    let out = dir.join("d");
+    let o = run_out(&file, &out, &["--controller", "energy"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert_complete(&out, &["energy"], 7.5);
+    // The last row's x reference: the waypoint at or before 7.5 s (i = 749,999).
+    let last = last_line(&out.join("energy/trajectory.csv"));
+    let x_ref: f64 = last.split(',').nth(17).unwrap().parse().unwrap();
+    assert_eq!(x_ref, ((n - 1) % 5) as f64);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_range_error_at_a_far_column_renders() {
     let dir = temp("farcol");
     let mut wp = String::from("waypoints = [");
