@@ -147,6 +147,11 @@ fn case1_short(duration: &str) -> String {
         )
 }
 
+/// Case 2 with `duration` seconds.
+fn case2(duration: &str) -> String {
+    CASE2.replace("duration = 250.0", &format!("duration = {duration}"))
+}
+
 /// Case 2 with only the energy controller and `duration` seconds.
 fn case2_energy(duration: &str) -> String {
     CASE2
@@ -498,7 +503,7 @@ fn a_sigkilled_run_leaves_no_temporaries_after_a_rerun() {
     let long = write_scenario(
         &dir,
         "long.toml",
-        &case2_energy("200000.0").replace("log_stride = 1", "log_stride = 10"),
+        &case2("200000.0").replace("log_stride = 1", "log_stride = 10"),
     );
     let out = dir.join("d");
     let mut child = bin()
@@ -529,6 +534,12 @@ fn a_sigkilled_run_leaves_no_temporaries_after_a_rerun() {
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
     assert_eq!(temporaries(&out), Vec::<PathBuf>::new());
     assert_complete(&out, &["energy"], 1.0);
+    // The killed run's lqr files (listed as quadctl's) are gone; so is the folder.
+    let lqr = out.join("lqr");
+    assert!(!lqr.exists(), "the killed run left {}", lqr.display());
+    // A second re-run replaces the first without --force.
+    let o = run_out(&short, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

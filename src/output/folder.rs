@@ -541,11 +541,12 @@ impl OutputDir {
             if old == INCOMPLETE {
                 continue;
             }
-            if let Ok(p) = self.resolve(old)
-                && p.is_file()
-            {
-                std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
-                // Remove the subfolder it leaves empty.
+            if let Ok(p) = self.resolve(old) {
+                if p.is_file() {
+                    std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+                }
+                // Remove the subfolder it leaves empty (also one a killed run created before
+                // the file was complete).
                 if let Some(parent) = p.parent()
                     && parent != self.root
                 {
