@@ -897,3 +897,37 @@ fn labelled_entries_of_one_kind_each_get_a_folder_and_select_by_label() {
     assert!(resolved.contains("mid") && !resolved.contains("soft") && !resolved.contains("hard"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_set_error_starts_with_the_set_and_says_what_is_wrong() {
+    let dir = temp("set-errors");
+    let file = dir.join("case2.toml");
+    std::fs::write(&file, case2("1.0")).unwrap();
+    for (set, says) in [
+        ("controllers[5].k_e=1", "no index 5"),
+        ("vehicle.mass.x=1", "not a table"),
+        ("controllers=1", "invalid type"),
+        ("a..b=1", "empty key"),
+        ("vehicle.mass=[1,2", "not a TOML value"),
+        // Case 2 has no reference.x.steps: not "is a table".
+        ("reference.x.steps[0][0]=5", "is not set"),
+    ] {
+        let out = dir.join("o");
+        let o = bin()
+            .arg("run")
+            .arg(&file)
+            .args(["--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{set}: {}", show(&o));
+        let err = stderr(&o);
+        assert!(
+            err.starts_with(&format!("error: --set {set}")),
+            "{set}: {err}"
+        );
+        assert!(err.contains(says), "{set}: does not say {says:?}: {err}");
+        assert!(!out.exists(), "{set}: written on exit 2");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -190,7 +190,8 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
             // The headline already says what is allowed: a help line would print it twice.
             None,
         ),
-        ScenarioError::Override(e) => return format!("{path}: {e}"),
+        // The override's own message starts with `--set KEY=VALUE`; the file comes after.
+        ScenarioError::Override(e) => return format!("{e} (applied to {path})"),
         ScenarioError::InOverride { set, error } => {
             let inner = match error.as_ref() {
                 ScenarioError::Invalid {

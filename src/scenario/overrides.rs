@@ -237,6 +237,12 @@ fn set(cur: &mut Value, segs: &[Segment], i: usize, ov: &Override) -> Result<(),
                 t.insert(k.clone(), ov.value.clone());
                 return Ok(());
             }
+            if let (Segment::Index(n), false) = (&segs[i + 1], t.contains_key(k)) {
+                let whole = KeyPath(segs[..=i].to_vec());
+                return Err(format!(
+                    "`{whole}` is not set, so it has no index {n}; set the whole array instead (e.g. {whole}=[...])"
+                ));
+            }
             let next = t
                 .entry(k.clone())
                 .or_insert_with(|| Value::Table(Table::new()));
