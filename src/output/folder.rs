@@ -287,6 +287,18 @@ impl OutputDir {
     /// Opens `root` for writing: creates it, takes its lock, checks it may be written, removes
     /// stale temporaries, and marks it `INCOMPLETE`.
     pub fn open(root: &Path, force: bool) -> Result<OutputDir, OutputError> {
+        OutputDir::open_planned(root, force, &[])
+    }
+
+    /// As [`OutputDir::open`], and checks before writing anything (even `INCOMPLETE`) that
+    /// every file of `planned` (relative names) may be written: none is a file quadctl did not
+    /// write, and no symbolic link is on the way. A refusal (exit code 2) then leaves the
+    /// folder as it was — an earlier complete result stays complete.
+    pub fn open_planned(
+        root: &Path,
+        force: bool,
+        planned: &[String],
+    ) -> Result<OutputDir, OutputError> {
         let p = root.display().to_string();
         match std::fs::metadata(root) {
             Ok(m) if !m.is_dir() => return Err(OutputError::NotAFolder { path: p }),
@@ -350,6 +362,9 @@ impl OutputDir {
             previous,
             written: Mutex::new(BTreeSet::new()),
         };
+        for rel in std::iter::once(INCOMPLETE).chain(planned.iter().map(String::as_str)) {
+            dir.check_writable(rel)?;
+        }
         dir.remove_stale_temporaries(root)?;
         dir.write(INCOMPLETE, "quadctl is writing this folder (or was interrupted while writing it): its contents are not a complete result.\n".as_bytes())?;
         dir.write_marker()?;
@@ -412,18 +427,62 @@ impl OutputDir {
         Ok(cur)
     }
 
+    /// Checks that `rel` may be written and lists it in the marker *before* anything is
+    /// written under its name, so the files of a run killed part-way are known as quadctl's
+    /// to the next run (which replaces them) rather than taken for the user's.
+    /// Whether `rel` could be written, without creating or writing anything.
+    fn check_writable(&self, rel: &str) -> Result<(), OutputError> {
+        let rel_path = Path::new(rel);
+        if rel.is_empty()
+            || rel_path
+                .components()
+                .any(|c| !matches!(c, Component::Normal(_)))
+        {
+            return Err(OutputError::Escapes { name: rel.into() });
+        }
+        let comps: Vec<_> = rel_path.components().collect();
+        let mut cur = self.root.clone();
+        for (i, c) in comps.iter().enumerate() {
+            cur.push(c.as_os_str());
+            match std::fs::symlink_metadata(&cur) {
+                Ok(m) if m.file_type().is_symlink() => {
+                    return Err(OutputError::Symlink {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(m) if i + 1 < comps.len() && !m.is_dir() => {
+                    return Err(OutputError::Foreign {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(_) if i + 1 == comps.len() && !self.previous.contains(rel) => {
+                    return Err(OutputError::Foreign {
+                        path: cur.display().to_string(),
+                    });
+                }
+                Ok(_) => {}
+                Err(_) => return Ok(()),
+            }
+        }
+        Ok(())
+    }
+
     fn claim(&self, rel: &str) -> Result<PathBuf, OutputError> {
         let path = self.resolve(rel)?;
-        let known = self.previous.contains(rel)
-            || self
-                .written
-                .lock()
-                .map(|w| w.contains(rel))
-                .unwrap_or(false);
+        let mut written = self
+            .written
+            .lock()
+            .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
+        let known = self.previous.contains(rel) || written.contains(rel);
         if path.exists() && !known {
             return Err(OutputError::Foreign {
                 path: path.display().to_string(),
             });
+        }
+        if !known {
+            written.insert(rel.to_string());
+            // Written under the lock: parallel writers never race on the marker's temporary.
+            self.write_marker_of(&written)?;
         }
         Ok(path)
     }
@@ -453,10 +512,16 @@ impl OutputDir {
     }
 
     fn write_marker(&self) -> Result<(), OutputError> {
+        let written = self
+            .written
+            .lock()
+            .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
+        self.write_marker_of(&written)
+    }
+
+    fn write_marker_of(&self, written: &BTreeSet<String>) -> Result<(), OutputError> {
         let mut all: BTreeSet<String> = self.previous.clone();
-        if let Ok(w) = self.written.lock() {
-            all.extend(w.iter().cloned());
-        }
+        all.extend(written.iter().cloned());
         let mut text = format!(
             "written by quadctl {}; the files it wrote here (it replaces or removes only these):\n",
             env!("CARGO_PKG_VERSION")
@@ -476,11 +541,12 @@ impl OutputDir {
             if old == INCOMPLETE {
                 continue;
             }
-            if let Ok(p) = self.resolve(old)
-                && p.is_file()
-            {
-                std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
-                // Remove the subfolder it leaves empty.
+            if let Ok(p) = self.resolve(old) {
+                if p.is_file() {
+                    std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+                }
+                // Remove the subfolder it leaves empty (also one a killed run created before
+                // the file was complete).
                 if let Some(parent) = p.parent()
                     && parent != self.root
                 {

@@ -187,9 +187,11 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
             span_of(text, key),
             Some(key.clone()),
             format!("found {found}; allowed: {allowed}"),
-            Some(format!("allowed: {allowed}")),
+            // The headline already says what is allowed: a help line would print it twice.
+            None,
         ),
-        ScenarioError::Override(e) => return format!("{path}: {e}"),
+        // The override's own message starts with `--set KEY=VALUE`; the file comes after.
+        ScenarioError::Override(e) => return format!("{e} (applied to {path})"),
         ScenarioError::InOverride { set, error } => {
             let inner = match error.as_ref() {
                 ScenarioError::Invalid {
@@ -199,7 +201,7 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
                 } => format!("`{key}` = {found}: allowed: {allowed}"),
                 other => other.to_string(),
             };
-            return format!("{path}: --set {set}: {inner}");
+            return format!("--set {set}: {inner} (applied to {path})");
         }
     };
     let span = span.unwrap_or(0..0);
