@@ -91,6 +91,20 @@ pub fn fly(scenario: &Scenario, design: &Design) -> Flight {
     }
 }
 
+/// Flies one design keeping only its metrics (no log: memory independent of the run length).
+pub fn fly_metrics(scenario: &Scenario, design: &Design) -> Flight {
+    let (outcome, wall_time_s) = match fly_into(scenario, design, &mut crate::sim::Discard) {
+        Ok(r) => r,
+        Err(never) => match never {},
+    };
+    Flight {
+        label: design.label.clone(),
+        outcome,
+        samples: Vec::new(),
+        wall_time_s,
+    }
+}
+
 /// Flies the designs `only` selects (by label or kind; all for `None`) in parallel, in memory.
 pub fn fly_all(scenario: &Scenario, only: Option<&str>) -> Vec<Flight> {
     use rayon::prelude::*;

@@ -98,6 +98,31 @@ fn to_array<E: serde::de::Error, const N: usize>(v: Vec<f64>) -> Result<[f64; N]
         .map_err(|_| E::invalid_length(n, &format!("a list of exactly {N} numbers").as_str()))
 }
 
+/// Serde functions for named 3-vectors: like [`exact`], but the error message starts with the
+/// key (`` `direction`: ``) so that a diagnostic can name it even where the parser gives only the
+/// enclosing table (internally tagged enums buffer their fields).
+pub mod named3 {
+    macro_rules! named {
+        ($($f:ident),*) => {$(
+            /// Deserializes exactly 3 numbers, naming the key in the error.
+            pub fn $f<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+                use serde::Deserialize;
+                let v = Vec::<f64>::deserialize(d).map_err(|e| {
+                    serde::de::Error::custom(format!("`{}`: {e}", stringify!($f)))
+                })?;
+                let n = v.len();
+                v.try_into().map_err(|_| {
+                    serde::de::Error::custom(format!(
+                        "`{}`: {n} numbers, expected exactly 3",
+                        stringify!($f)
+                    ))
+                })
+            }
+        )*};
+    }
+    named!(velocity, direction, mean, sigma, length_scale);
+}
+
 /// Serde: a list of rows, each of exactly `N` numbers.
 pub fn exact_rows<'de, D, const N: usize>(d: D) -> Result<Vec<[f64; N]>, D::Error>
 where

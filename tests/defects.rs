@@ -160,7 +160,6 @@ fn too_long_vectors_are_refused_naming_the_key() {
 }
 
 #[test]
-#[ignore = "BUG (src/sim/wind.rs, Gust direction deserialized as a plain [f64; 3] inside the internally tagged wind enum): a 4-entry wind.direction is reported as `wind`: \"invalid length 4, expected 3 elements in sequence\" without naming `direction`"]
 fn a_four_entry_gust_direction_names_wind_direction() {
     expect_refused(
         "dir4",

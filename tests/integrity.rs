@@ -804,7 +804,6 @@ fn device_files_are_refused_quickly() {
 }
 
 #[test]
-#[ignore = "BUG (src/reproduce/mod.rs, src/bin/quadctl/reproduce.rs): --sweep takes any number of values; 10,000 K_E values are all flown (at full length, 2 x 10,000 runs of 25,001 steps) instead of being refused or capped"]
 fn a_sweep_of_ten_thousand_values_is_refused_or_bounded() {
     let dir = temp("sweep");
     let values: Vec<String> = (0..10_000)

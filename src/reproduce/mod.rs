@@ -28,6 +28,9 @@ pub const DEFAULT_SWEEP: [f64; 12] = [
     0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0,
 ];
 
+/// The most `K_E` values a reproduction sweeps.
+pub const MAX_SWEEP: usize = 200;
+
 /// Settings of a reproduction.
 #[derive(Debug, Clone)]
 pub struct Options {
@@ -163,6 +166,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
             "--sweep values must be finite and >= 0".into(),
         ));
     }
+    if opts.sweep.len() > MAX_SWEEP {
+        return Err(ReportError::Option(format!(
+            "--sweep has {} values; at most {MAX_SWEEP} (for larger studies use `quadctl sweep`)",
+            opts.sweep.len()
+        )));
+    }
     let start = Instant::now();
     let dir = OutputDir::open(&opts.out, opts.force)?;
     let s1 = load(
@@ -215,9 +224,17 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
             jobs.push((ci, c.design(s.model(), s.weights())?));
         }
     }
+    // The paper's flights keep their logs (figures, CSV); sweep points keep metrics only.
     let flights: Vec<Flight> = jobs
         .par_iter()
-        .map(|(ci, d)| runner::fly(scenarios[*ci], d))
+        .enumerate()
+        .map(|(i, (ci, d))| {
+            if i < n_main {
+                runner::fly(scenarios[*ci], d)
+            } else {
+                runner::fly_metrics(scenarios[*ci], d)
+            }
+        })
         .collect();
     let mut cases = Vec::new();
     for (ci, (id, s)) in [("case1", s1), ("case2", s2)].into_iter().enumerate() {

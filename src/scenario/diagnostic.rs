@@ -177,7 +177,19 @@ pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
                 (None, Some(field)) => Some(field),
                 _ => key,
             };
-            (span.clone(), key, message.trim().to_string(), None)
+            // A message that names its key inside a table the parser points at as a whole.
+            let named = message
+                .strip_prefix('`')
+                .and_then(|m| m.split_once("`: "))
+                .map(|(f, _)| f.to_string());
+            let (span, key) = match (key, named) {
+                (Some(table), Some(field)) if !table.ends_with(&field) => {
+                    let k = format!("{table}.{field}");
+                    (span_of(text, &k).or(span.clone()), Some(k))
+                }
+                (key, _) => (span.clone(), key),
+            };
+            (span, key, message.trim().to_string(), None)
         }
         ScenarioError::Invalid {
             key,

@@ -655,6 +655,7 @@ pub enum WindConfig {
     /// Constant air velocity.
     Constant {
         /// `[vx, vy, vz]` (m/s, inertial, finite).
+        #[serde(deserialize_with = "crate::validate::named3::velocity")]
         velocity: [f64; 3],
     },
     /// The 1-cosine gust ([`Gust`]).
@@ -670,16 +671,19 @@ pub enum WindConfig {
         /// Peak speed (m/s, finite).
         peak: f64,
         /// Direction, any finite non-zero vector (normalized by [`unit_direction`]).
+        #[serde(deserialize_with = "crate::validate::named3::direction")]
         direction: [f64; 3],
     },
     /// Steady wind plus Dryden turbulence ([`Dryden`]).
     Dryden {
         /// Steady wind (m/s, inertial); default zero.
-        #[serde(default)]
+        #[serde(default, deserialize_with = "crate::validate::named3::mean")]
         mean: [f64; 3],
         /// RMS `σ_u, σ_v, σ_w` (m/s, >= 0): longitudinal, lateral, vertical.
+        #[serde(deserialize_with = "crate::validate::named3::sigma")]
         sigma: [f64; 3],
         /// Scale lengths `L_u, L_v, L_w` (m, > 0), in the convention of `spec`.
+        #[serde(deserialize_with = "crate::validate::named3::length_scale")]
         length_scale: [f64; 3],
         /// Reference airspeed `V` for the time scale (m/s, > 0).
         airspeed: f64,
