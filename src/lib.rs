@@ -44,4 +44,5 @@ pub mod reproduce;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod validate;

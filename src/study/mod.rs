@@ -1,0 +1,1277 @@
+//! Studies: parameter sweeps and Monte Carlo over a base scenario, from one machine to a
+//! cluster (`quadctl sweep`, `quadctl merge`; the file format and outputs are documented in
+//! `docs/studies.md`).
+//!
+//! - [`schema`]: the study file ([`StudyFile`]) and its checks;
+//! - [`sample`]: the sample layout and the seed rule (results depend on the study seed and
+//!   the sample index alone);
+//! - [`run`]: flying one sample, its rows and the journal line format;
+//! - [`aggregate`]: per-cell statistics (type-7 quantiles);
+//! - [`report`]: `report.html`;
+//! - this module: loading ([`Study::load`]), running with a resumable journal
+//!   ([`run_study`]), shards and merging ([`merge`]), and [`claim4_small`].
+//!
+//! A run writes `DIR/.runs.journal` (JSON lines: a header naming the study's hash, then one
+//! line per finished row, flushed and fsync'd in batches), then rebuilds `runs.parquet`,
+//! `runs.csv`, `study.json` and `report.html` from it, rows sorted by run index. Re-running
+//! the same command after an interruption keeps the journaled rows and flies only the rest.
+
+pub mod aggregate;
+pub mod report;
+pub mod run;
+pub mod sample;
+pub mod schema;
+
+pub use run::{METRICS, Row, RowStatus};
+pub use sample::{KeyValue, Layout};
+pub use schema::{DesignMode, Dist, GridAxis, RandomAxis, StudyFile};
+
+use crate::output::OutputDir;
+use crate::output::OutputError;
+use crate::output::table::{ColumnType, TableWriter};
+use crate::scenario::{Override, Scenario, ScenarioError, diagnostic, fnv1a_hex};
+use aggregate::Stats;
+use rayon::prelude::*;
+use run::{Context, METRIC_COLUMNS};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::{BufRead, Read, Seek, Write};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+use thiserror::Error;
+
+/// The journal's file name inside the output folder.
+pub const JOURNAL: &str = ".runs.journal";
+
+/// Rows per Parquet row group of `runs.parquet` (fixed, so outputs do not depend on shards).
+const ROW_GROUP: usize = 65_536;
+
+/// Metrics the report plots and `study.json` compares (those present in the study).
+pub const HEADLINE: [&str; 5] = [
+    "rms_position_error",
+    "cost_j",
+    "max_position_deviation_during_gust",
+    "max_abs_angle_deg.theta",
+    "max_abs_angle_deg.phi",
+];
+
+/// A study could not be loaded, run or merged.
+#[derive(Debug, Error)]
+pub enum StudyError {
+    /// The study file or its base scenario is invalid (rendered with `FILE:LINE:COL`).
+    #[error("{0}")]
+    Invalid(String),
+    /// A varied key does not exist in the scenario schema.
+    #[error("{study}: key `{key}` does not exist in the scenario schema: {reason}")]
+    UnknownKey {
+        /// The study file.
+        study: String,
+        /// The key path.
+        key: String,
+        /// The parser's message.
+        reason: String,
+    },
+    /// The output folder holds a journal of another study (or another shard).
+    #[error(
+        "{path}: this journal belongs to another study or shard ({reason}); use another --out folder"
+    )]
+    ForeignJournal {
+        /// The journal.
+        path: String,
+        /// What differs.
+        reason: String,
+    },
+    /// Shards cannot be merged.
+    #[error("cannot merge: {0}")]
+    Merge(String),
+    /// The output folder.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// Writing a table.
+    #[error("{0}")]
+    Table(String),
+    /// A file operation.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS reason.
+        reason: String,
+    },
+    /// Rows are missing from the journal(s) when building the outputs.
+    #[error("{missing} of {expected} rows are missing from the journal")]
+    Incomplete {
+        /// Missing rows.
+        missing: u64,
+        /// Expected rows.
+        expected: u64,
+    },
+}
+
+impl StudyError {
+    /// Whether the error is about the input (exit 2) rather than a failure while working.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            StudyError::Invalid(_)
+            | StudyError::UnknownKey { .. }
+            | StudyError::ForeignJournal { .. }
+            | StudyError::Merge(_) => true,
+            StudyError::Output(e) => e.is_bad_input(),
+            _ => false,
+        }
+    }
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::Io {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Adjustments applied to a study file before it is resolved (for reduced runs and tests).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Adjust {
+    /// Replace `samples`.
+    pub samples: Option<u64>,
+    /// Replace `limit` (run only the first N samples).
+    pub limit: Option<u64>,
+}
+
+/// A resolved study: its file with controller labels resolved, the layout and the base
+/// scenario (with `set` applied).
+#[derive(Clone)]
+pub struct Study {
+    /// The study file's path as given (for messages).
+    pub label: String,
+    /// The resolved file (`controllers` holds labels).
+    pub file: StudyFile,
+    /// The sample layout.
+    pub layout: Layout,
+    /// The base scenario with `set` applied.
+    pub base: Scenario,
+    /// Its full document, defaults included.
+    pub base_doc: toml::Value,
+    /// The hash of the base scenario file as read.
+    pub base_scenario_hash: String,
+    /// The study's identity: FNV-1a of the resolved file (JSON) and the base scenario hash.
+    pub hash: String,
+}
+
+impl std::fmt::Debug for Study {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Study")
+            .field("label", &self.label)
+            .field("hash", &self.hash)
+            .finish_non_exhaustive()
+    }
+}
+
+fn is_unknown_key(e: &ScenarioError) -> Option<String> {
+    match e {
+        ScenarioError::Override(o) => Some(o.to_string()),
+        ScenarioError::InOverride { error, .. } => match error.as_ref() {
+            ScenarioError::Parse { message, .. } if message.contains("unknown field") => {
+                Some(message.clone())
+            }
+            ScenarioError::Override(o) => Some(o.to_string()),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+impl Study {
+    /// Reads a study file and its base scenario.
+    pub fn load(path: &Path, adjust: Adjust) -> Result<Study, StudyError> {
+        let label = path.display().to_string();
+        let text = crate::scenario::load::read_text(path)
+            .map_err(|e| StudyError::Invalid(e.render()))?;
+        let render = |e: ScenarioError| StudyError::Invalid(diagnostic::render(&label, &text, &e));
+        let mut file = StudyFile::parse(&text).map_err(render)?;
+        file.validate().map_err(render)?;
+        let scen = Path::new(&file.scenario);
+        let scen = if scen.is_absolute() {
+            scen.to_path_buf()
+        } else {
+            path.parent().unwrap_or(Path::new(".")).join(scen)
+        };
+        let base0 =
+            Scenario::load(&scen, &[]).map_err(|e| StudyError::Invalid(e.render()))?;
+        if adjust.samples.is_some() {
+            file.samples = adjust.samples.unwrap_or(1);
+        }
+        if adjust.limit.is_some() {
+            file.limit = adjust.limit;
+        }
+        file.validate()
+            .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
+        if file.name.is_none() {
+            file.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned());
+        }
+        Study::resolve(&label, file, &base0)
+    }
+
+    /// Resolves a checked study file against its base scenario (as read, before `set`).
+    pub fn resolve(label: &str, mut file: StudyFile, base0: &Scenario) -> Result<Study, StudyError> {
+        file.validate()
+            .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
+        let mut fixed = Vec::new();
+        for (k, v) in &file.set {
+            fixed.push(Override::new(k, v.clone()).map_err(|e| {
+                StudyError::Invalid(format!("{label}: `set`: {e}"))
+            })?);
+        }
+        let base = base0.with_overrides(&fixed).map_err(|e| {
+            StudyError::Invalid(format!("{label}: `set`: {}", run::describe(&e)))
+        })?;
+        let mut labels: Vec<String> = Vec::new();
+        if file.controllers.is_empty() {
+            labels = base.designs().iter().map(|d| d.label.clone()).collect();
+        } else {
+            for name in &file.controllers {
+                let found: Vec<String> = base
+                    .designs()
+                    .iter()
+                    .filter(|d| d.label == *name || d.config.matches(name))
+                    .map(|d| d.label.clone())
+                    .collect();
+                if found.is_empty() {
+                    let have: Vec<&str> =
+                        base.designs().iter().map(|d| d.label.as_str()).collect();
+                    return Err(StudyError::Invalid(format!(
+                        "{label}: `controllers`: the base scenario has no controller {name:?} (it has {have:?})"
+                    )));
+                }
+                for f in found {
+                    if !labels.contains(&f) {
+                        labels.push(f);
+                    }
+                }
+            }
+        }
+        file.controllers = labels;
+        for c in &file.compare {
+            if !file.controllers.contains(c) {
+                return Err(StudyError::Invalid(format!(
+                    "{label}: `compare`: {c:?} is not one of the study's controllers {:?}",
+                    file.controllers
+                )));
+            }
+        }
+        let base_doc = toml::Value::try_from(base.file())
+            .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
+        let layout = Layout::of(&file);
+        if layout.total == 0 {
+            return Err(StudyError::Invalid(format!("{label}: the study has no samples")));
+        }
+        // Every varied key must exist in the scenario schema: try sample 0's value of each
+        // key alone, then all together.
+        let pt = sample::point(&file, &layout, Some(&base_doc), 0).map_err(|e| {
+            StudyError::UnknownKey {
+                study: label.to_string(),
+                key: e.key,
+                reason: e.reason,
+            }
+        })?;
+        for (k, v) in &pt {
+            let o = Override::new(k, v.clone()).map_err(|e| StudyError::UnknownKey {
+                study: label.to_string(),
+                key: k.clone(),
+                reason: e.to_string(),
+            })?;
+            if let Err(e) = base.with_overrides(std::slice::from_ref(&o))
+                && let Some(reason) = is_unknown_key(&e)
+            {
+                return Err(StudyError::UnknownKey {
+                    study: label.to_string(),
+                    key: k.clone(),
+                    reason,
+                });
+            }
+        }
+        let json = serde_json::to_string(&file).unwrap_or_default();
+        let hash = fnv1a_hex(&format!("{json}\n{}", base0.hash()));
+        Ok(Study {
+            label: label.to_string(),
+            layout,
+            base,
+            base_doc,
+            base_scenario_hash: base0.hash().to_string(),
+            hash,
+            file,
+        })
+    }
+
+    /// The study's name.
+    pub fn name(&self) -> &str {
+        self.file.name.as_deref().unwrap_or("study")
+    }
+
+    fn meta(&self) -> Meta {
+        Meta {
+            file: self.file.clone(),
+            layout: self.layout.clone(),
+            study_hash: self.hash.clone(),
+            base_scenario_hash: self.base_scenario_hash.clone(),
+        }
+    }
+
+    /// Flies the given samples in memory (sorted by run index), on `threads` threads (all
+    /// cores for `None`).
+    pub fn run_in_memory(&self, samples: Range<u64>, threads: Option<usize>) -> Result<Vec<Row>, StudyError> {
+        let ctx = self.context(None);
+        let pending: Vec<u64> = samples.collect();
+        let mut rows = Vec::new();
+        execute(&ctx, &pending, threads, None, |r| {
+            rows.extend(r);
+            Ok(())
+        })?;
+        rows.sort_by_key(|r| r.run);
+        Ok(rows)
+    }
+
+    fn context<'a>(
+        &'a self,
+        traces: Option<&'a (dyn Fn(u64) -> Result<PathBuf, StudyError> + Sync)>,
+    ) -> Context<'a> {
+        Context {
+            file: &self.file,
+            layout: &self.layout,
+            base: &self.base,
+            base_doc: &self.base_doc,
+            traces,
+        }
+    }
+}
+
+/// A contiguous slice `I/N` (1-based) of the sample index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// `I`, 1..=N.
+    pub index: u64,
+    /// `N` >= 1.
+    pub count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let bad = || format!("`{s}`: expected I/N with 1 <= I <= N, e.g. 2/8");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (u64, u64) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if !(1 <= index && index <= count) {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    /// The whole study.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// The samples of this shard among `total`: `[⌊total·(I−1)/N⌋, ⌊total·I/N⌋)`.
+    pub fn range(&self, total: u64) -> Range<u64> {
+        let at = |i: u64| ((total as u128 * i as u128) / self.count as u128) as u64;
+        at(self.index - 1)..at(self.index)
+    }
+}
+
+/// How to run a study.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The output folder.
+    pub out: PathBuf,
+    /// The slice to run.
+    pub shard: Shard,
+    /// Worker threads (all cores for `None`).
+    pub threads: Option<usize>,
+    /// Write decimated traces.
+    pub traces: bool,
+    /// Show a progress bar on stderr (drawn only when stderr is a terminal).
+    pub progress: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Rows in the outputs.
+    pub runs: u64,
+    /// Rows flown by this invocation.
+    pub runs_executed: u64,
+    /// Rows taken from the journal of an earlier, interrupted invocation.
+    pub runs_resumed: u64,
+    /// Rows whose flight ended early.
+    pub failed: u64,
+    /// Rows whose sample was invalid.
+    pub invalid: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Of which building the outputs (s).
+    pub write_s: f64,
+}
+
+impl RunSummary {
+    /// The one-line summary the CLI prints.
+    pub fn line(&self) -> String {
+        format!(
+            "sweep: {} runs ({} executed, {} resumed), {} failed, {} invalid, {:.2} s ({:.1} runs/s, outputs {:.3} s)",
+            self.runs,
+            self.runs_executed,
+            self.runs_resumed,
+            self.failed,
+            self.invalid,
+            self.wall_s,
+            if self.wall_s > 0.0 {
+                self.runs_executed as f64 / self.wall_s
+            } else {
+                0.0
+            },
+            self.write_s
+        )
+    }
+}
+
+/// The first line of a journal.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JournalHeader {
+    quadctl_study_journal: u32,
+    study_hash: String,
+    base_scenario_hash: String,
+    shard: [u64; 2],
+    study: StudyFile,
+}
+
+/// What the outputs need (no scenario: merging works from journals alone).
+#[derive(Debug, Clone)]
+struct Meta {
+    file: StudyFile,
+    layout: Layout,
+    study_hash: String,
+    base_scenario_hash: String,
+}
+
+fn read_header(path: &Path) -> Result<(JournalHeader, u64), StudyError> {
+    let f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
+    let mut r = std::io::BufReader::new(f);
+    let mut line = String::new();
+    let n = r.read_line(&mut line).map_err(|e| io_err(path, e))?;
+    let h: JournalHeader = serde_json::from_str(line.trim_end()).map_err(|e| {
+        StudyError::ForeignJournal {
+            path: path.display().to_string(),
+            reason: format!("its header does not parse: {e}"),
+        }
+    })?;
+    Ok((h, n as u64))
+}
+
+/// One indexed journal line.
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    run: u64,
+    file: usize,
+    offset: u64,
+    len: u32,
+}
+
+/// Indexes the complete row lines of a journal; returns the entries and the end of the last
+/// complete line.
+fn index_journal(path: &Path, file: usize, out: &mut Vec<Entry>) -> Result<u64, StudyError> {
+    let f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
+    let mut r = std::io::BufReader::with_capacity(1 << 16, f);
+    let mut line = String::new();
+    let mut offset = r.read_line(&mut line).map_err(|e| io_err(path, e))? as u64;
+    let mut good_end = offset;
+    loop {
+        line.clear();
+        let n = r.read_line(&mut line).map_err(|e| io_err(path, e))?;
+        if n == 0 {
+            break;
+        }
+        let complete = line.ends_with('\n');
+        // `{"r":RUN,...`: the run index is the first field.
+        let run = line
+            .strip_prefix("{\"r\":")
+            .and_then(|rest| rest.split(',').next())
+            .and_then(|d| d.parse::<u64>().ok());
+        match run {
+            Some(run) if complete && Row::from_journal(line.trim_end()).is_some() => {
+                out.push(Entry {
+                    run,
+                    file,
+                    offset,
+                    len: n as u32,
+                });
+                good_end = offset + n as u64;
+            }
+            _ => break,
+        }
+        offset += n as u64;
+    }
+    Ok(good_end)
+}
+
+/// Runs (or resumes) a study into `opts.out`.
+pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyError> {
+    let start = Instant::now();
+    let dir = OutputDir::open(&opts.out, false)?;
+    let jpath = dir.resolve(JOURNAL)?;
+    let l = study.layout.controllers.len() as u64;
+    let range = opts.shard.range(study.layout.total);
+    let header = JournalHeader {
+        quadctl_study_journal: 1,
+        study_hash: study.hash.clone(),
+        base_scenario_hash: study.base_scenario_hash.clone(),
+        shard: [opts.shard.index, opts.shard.count],
+        study: study.file.clone(),
+    };
+    let mut done = vec![0u8; (range.end - range.start) as usize];
+    let mut resumed = 0u64;
+    if jpath.is_file() {
+        let (h, _) = read_header(&jpath)?;
+        if h.study_hash != study.hash || h.shard != header.shard {
+            return Err(StudyError::ForeignJournal {
+                path: jpath.display().to_string(),
+                reason: format!(
+                    "journal: study {} shard {}/{}; this run: study {} shard {}/{}",
+                    h.study_hash, h.shard[0], h.shard[1], study.hash, opts.shard.index, opts.shard.count
+                ),
+            });
+        }
+        let mut entries = Vec::new();
+        let end = index_journal(&jpath, 0, &mut entries)?;
+        // Drop a line cut short by an interruption.
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&jpath)
+            .map_err(|e| io_err(&jpath, e))?;
+        f.set_len(end).map_err(|e| io_err(&jpath, e))?;
+        entries.sort_by_key(|e| e.run);
+        entries.dedup_by_key(|e| e.run);
+        for e in &entries {
+            let s = e.run / l;
+            if range.contains(&s) {
+                done[(s - range.start) as usize] += 1;
+                resumed += 1;
+            }
+        }
+    } else {
+        let mut text = serde_json::to_string(&header).unwrap_or_default();
+        text.push('\n');
+        let mut f = std::fs::File::create(&jpath).map_err(|e| io_err(&jpath, e))?;
+        f.write_all(text.as_bytes()).map_err(|e| io_err(&jpath, e))?;
+        f.sync_all().map_err(|e| io_err(&jpath, e))?;
+    }
+    // Samples whose rows are all journaled are done; a partly journaled sample flies again
+    // (duplicates are dropped when building the outputs).
+    let pending: Vec<u64> = range
+        .clone()
+        .filter(|s| u64::from(done[(s - range.start) as usize]) < l)
+        .collect();
+    resumed -= range
+        .clone()
+        .filter(|s| {
+            let d = u64::from(done[(s - range.start) as usize]);
+            d < l
+        })
+        .map(|s| u64::from(done[(s - range.start) as usize]))
+        .sum::<u64>();
+    drop(done);
+    let traces_dir = opts.traces.then(|| &dir);
+    let path_of = |run: u64| -> Result<PathBuf, StudyError> {
+        let d = traces_dir.ok_or_else(|| StudyError::Table("no trace folder".into()))?;
+        Ok(d.resolve(&format!("traces/run-{run}.parquet"))?)
+    };
+    let ctx = study.context(if opts.traces { Some(&path_of) } else { None });
+    let bar = opts.progress.then(|| {
+        let b = indicatif::ProgressBar::with_draw_target(
+            Some(pending.len() as u64 * l),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs, {per_sec}, ETA {eta}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    });
+    let mut journal = std::io::BufWriter::new(
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&jpath)
+            .map_err(|e| io_err(&jpath, e))?,
+    );
+    let mut executed = 0u64;
+    let mut last_sync = Instant::now();
+    let mut unsynced = 0usize;
+    execute(&ctx, &pending, opts.threads, bar.as_ref(), |rows| {
+        for r in &rows {
+            let mut line = r.to_journal();
+            line.push('\n');
+            journal
+                .write_all(line.as_bytes())
+                .map_err(|e| io_err(&jpath, e))?;
+        }
+        executed += rows.len() as u64;
+        unsynced += rows.len();
+        if unsynced >= 256 || last_sync.elapsed().as_secs_f64() > 1.0 {
+            journal.flush().map_err(|e| io_err(&jpath, e))?;
+            journal.get_ref().sync_data().map_err(|e| io_err(&jpath, e))?;
+            unsynced = 0;
+            last_sync = Instant::now();
+        }
+        Ok(())
+    })?;
+    journal.flush().map_err(|e| io_err(&jpath, e))?;
+    journal.get_ref().sync_data().map_err(|e| io_err(&jpath, e))?;
+    drop(journal);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let t_write = Instant::now();
+    let stats = build_outputs(&dir, &study.meta(), &[jpath], range)?;
+    dir.finish()?;
+    Ok(RunSummary {
+        runs: stats.rows,
+        runs_executed: executed,
+        runs_resumed: resumed,
+        failed: stats.failed,
+        invalid: stats.invalid,
+        wall_s: start.elapsed().as_secs_f64(),
+        write_s: t_write.elapsed().as_secs_f64(),
+    })
+}
+
+/// Flies `pending` samples on a pool of `threads`, handing each sample's rows to `on_rows` on
+/// the calling thread (in completion order). Stops early when `on_rows` fails.
+fn execute(
+    ctx: &Context<'_>,
+    pending: &[u64],
+    threads: Option<usize>,
+    bar: Option<&indicatif::ProgressBar>,
+    mut on_rows: impl FnMut(Vec<Row>) -> Result<(), StudyError>,
+) -> Result<(), StudyError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| StudyError::Io {
+            path: "thread pool".into(),
+            reason: e.to_string(),
+        })?;
+    let stop = AtomicBool::new(false);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Row>, StudyError>>(256);
+    std::thread::scope(|scope| {
+        let stop = &stop;
+        let worker = scope.spawn(move || {
+            pool.install(|| {
+                pending.par_iter().for_each_with(tx, |tx, &s| {
+                    if stop.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    let _ = tx.send(run::run_sample(ctx, s));
+                });
+            });
+        });
+        let mut first_err = None;
+        for r in rx {
+            if first_err.is_some() {
+                continue;
+            }
+            let n = r.as_ref().map_or(0, |v| v.len() as u64);
+            if let Err(e) = r.and_then(&mut on_rows) {
+                stop.store(true, Ordering::Relaxed);
+                first_err = Some(e);
+            } else if let Some(b) = bar {
+                b.inc(n);
+            }
+        }
+        let _ = worker.join();
+        match first_err {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    })
+}
+
+/// Counts of a build.
+struct BuildStats {
+    rows: u64,
+    failed: u64,
+    invalid: u64,
+}
+
+/// Aggregates of one controller in one cell.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerCell {
+    /// The controller label.
+    pub controller: String,
+    /// Rows.
+    pub count: u64,
+    /// Rows that ended ok.
+    pub ok: u64,
+    /// Rows whose flight ended early (diverged, singularity, controller failed).
+    pub failed: u64,
+    /// Rows whose sample was invalid.
+    pub invalid: u64,
+    /// `failed / (count − invalid)`; absent when every row was invalid.
+    pub failure_rate: Option<f64>,
+    /// Per metric, statistics over the ok rows.
+    pub metrics: BTreeMap<String, Stats>,
+}
+
+/// One grid cell's aggregates.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    /// The cell index (mixed radix over the grid axes, first axis slowest).
+    pub cell: u64,
+    /// The grid axes' values in this cell, in axis order: `[key, value]`.
+    pub values: Vec<(String, serde_json::Value)>,
+    /// Per controller.
+    pub controllers: Vec<ControllerCell>,
+    /// With `compare = [A, B]`: per headline metric, the ratio of the medians A / B.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub ratio: BTreeMap<String, Option<f64>>,
+}
+
+/// Streams rows (sorted by run) into per-cell aggregates.
+struct Aggregator<'a> {
+    meta: &'a Meta,
+    cell: Option<u64>,
+    // Per controller: metric columns of the ok rows, counts.
+    values: Vec<Vec<Vec<Option<f64>>>>,
+    counts: Vec<[u64; 4]>,
+    cells: Vec<Cell>,
+}
+
+impl<'a> Aggregator<'a> {
+    fn new(meta: &'a Meta) -> Aggregator<'a> {
+        let l = meta.layout.controllers.len();
+        Aggregator {
+            meta,
+            cell: None,
+            values: vec![vec![Vec::new(); METRIC_COLUMNS]; l],
+            counts: vec![[0; 4]; l],
+            cells: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, r: &Row) {
+        let cell = self.meta.layout.cell_of(r.sample);
+        if self.cell != Some(cell) {
+            self.flush();
+            self.cell = Some(cell);
+        }
+        let l = self.meta.layout.controllers.len() as u64;
+        let c = (r.run % l) as usize;
+        let k = &mut self.counts[c];
+        k[0] += 1;
+        match r.status {
+            RowStatus::Ok => {
+                k[1] += 1;
+                for (i, m) in r.metrics.iter().enumerate() {
+                    self.values[c][i].push(*m);
+                }
+            }
+            RowStatus::Invalid => k[3] += 1,
+            _ => k[2] += 1,
+        }
+    }
+
+    fn flush(&mut self) {
+        let Some(cell) = self.cell.take() else { return };
+        let layout = &self.meta.layout;
+        let values = layout
+            .grid
+            .iter()
+            .zip(layout.cell_indices(cell))
+            .map(|((k, v), i)| {
+                (
+                    k.clone(),
+                    serde_json::to_value(&v[i]).unwrap_or(serde_json::Value::Null),
+                )
+            })
+            .collect();
+        let mut controllers = Vec::new();
+        for (c, label) in layout.controllers.iter().enumerate() {
+            let [count, ok, failed, invalid] = self.counts[c];
+            let mut metrics = BTreeMap::new();
+            for (i, name) in METRICS.iter().enumerate() {
+                metrics.insert(name.to_string(), Stats::of(&self.values[c][i]));
+                self.values[c][i].clear();
+            }
+            self.counts[c] = [0; 4];
+            let denom = count - invalid;
+            controllers.push(ControllerCell {
+                controller: label.clone(),
+                count,
+                ok,
+                failed,
+                invalid,
+                failure_rate: (denom > 0).then(|| failed as f64 / denom as f64),
+                metrics,
+            });
+        }
+        let mut ratio = BTreeMap::new();
+        if let [a, b] = &self.meta.file.compare[..] {
+            let med = |label: &str, m: &str| {
+                controllers
+                    .iter()
+                    .find(|c| c.controller == label)
+                    .and_then(|c| c.metrics.get(m))
+                    .and_then(|s| s.p50)
+            };
+            for m in HEADLINE {
+                let r = match (med(a, m), med(b, m)) {
+                    (Some(x), Some(y)) if y != 0.0 => Some(x / y),
+                    _ => None,
+                };
+                ratio.insert(m.to_string(), r);
+            }
+        }
+        self.cells.push(Cell {
+            cell,
+            values,
+            controllers,
+            ratio,
+        });
+    }
+
+    fn finish(mut self) -> Vec<Cell> {
+        self.flush();
+        self.cells
+    }
+}
+
+/// The comparison of `compare = [A, B]` over the cells, on one metric.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// A.
+    pub first: String,
+    /// B.
+    pub second: String,
+    /// The metric (median per cell).
+    pub metric: String,
+    /// The ratio threshold of the claim: A / B at most this.
+    pub threshold: f64,
+    /// Cells with a defined ratio.
+    pub cells_compared: u64,
+    /// Cells where A / B <= threshold.
+    pub cells_holding: u64,
+    /// The smallest ratio and its cell.
+    pub min_ratio: Option<f64>,
+    /// The cell of the smallest ratio.
+    pub min_ratio_cell: Option<u64>,
+    /// The largest ratio.
+    pub max_ratio: Option<f64>,
+}
+
+/// The ratio threshold of claim 4 (the energy law's deviation at most half of LQR's).
+pub const CLAIM4_THRESHOLD: f64 = 0.5;
+
+/// The comparison on the first headline metric with a defined ratio in some cell (preferring
+/// the gust deviation).
+pub fn comparison(file: &StudyFile, cells: &[Cell]) -> Option<Comparison> {
+    let [a, b] = &file.compare[..] else {
+        return None;
+    };
+    let order = [
+        "max_position_deviation_during_gust",
+        "rms_position_error",
+        "cost_j",
+    ];
+    let metric = order
+        .iter()
+        .find(|m| cells.iter().any(|c| c.ratio.get(**m).copied().flatten().is_some()))?;
+    let mut cmp = Comparison {
+        first: a.clone(),
+        second: b.clone(),
+        metric: metric.to_string(),
+        threshold: CLAIM4_THRESHOLD,
+        cells_compared: 0,
+        cells_holding: 0,
+        min_ratio: None,
+        min_ratio_cell: None,
+        max_ratio: None,
+    };
+    for c in cells {
+        let Some(r) = c.ratio.get(*metric).copied().flatten() else {
+            continue;
+        };
+        cmp.cells_compared += 1;
+        if r <= CLAIM4_THRESHOLD {
+            cmp.cells_holding += 1;
+        }
+        if cmp.min_ratio.is_none_or(|m| r < m) {
+            cmp.min_ratio = Some(r);
+            cmp.min_ratio_cell = Some(c.cell);
+        }
+        if cmp.max_ratio.is_none_or(|m| r > m) {
+            cmp.max_ratio = Some(r);
+        }
+    }
+    Some(cmp)
+}
+
+/// `study.json`.
+#[derive(Serialize)]
+struct StudyJson<'a> {
+    quadctl_version: &'a str,
+    name: &'a str,
+    study_hash: &'a str,
+    base_scenario: &'a str,
+    base_scenario_hash: &'a str,
+    study: &'a StudyFile,
+    samples: [u64; 2],
+    runs: u64,
+    status_counts: BTreeMap<&'static str, u64>,
+    columns: Vec<(String, String)>,
+    quantiles: &'static str,
+    cells: &'a [Cell],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    comparison: Option<Comparison>,
+}
+
+/// Points of random studies kept for the report (first rows by run index).
+const REPORT_POINTS: usize = 20_000;
+
+/// Builds `runs.parquet`, `runs.csv`, `study.json` and `report.html` from journals.
+fn build_outputs(
+    dir: &OutputDir,
+    meta: &Meta,
+    journals: &[PathBuf],
+    samples: Range<u64>,
+) -> Result<BuildStats, StudyError> {
+    let l = meta.layout.controllers.len() as u64;
+    let mut entries = Vec::new();
+    for (i, j) in journals.iter().enumerate() {
+        index_journal(j, i, &mut entries)?;
+    }
+    entries.sort_by_key(|e| e.run);
+    entries.dedup_by_key(|e| e.run);
+    let runs = (samples.start * l)..(samples.end * l);
+    entries.retain(|e| runs.contains(&e.run));
+    let expected = runs.end - runs.start;
+    if (entries.len() as u64) != expected {
+        return Err(StudyError::Incomplete {
+            missing: expected - entries.len() as u64,
+            expected,
+        });
+    }
+    let schema = run::schema(&meta.layout)?;
+    let table = |e: crate::output::table::TableError| StudyError::Table(e.to_string());
+    let mut w = TableWriter::create(
+        schema,
+        Some(&dir.resolve("runs.csv")?),
+        Some(&dir.resolve("runs.parquet")?),
+        ROW_GROUP,
+    )
+    .map_err(table)?;
+    let mut files = journals
+        .iter()
+        .map(|j| std::fs::File::open(j).map_err(|e| io_err(j, e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut agg = Aggregator::new(meta);
+    let mut counts: BTreeMap<&'static str, u64> = BTreeMap::new();
+    let mut points = report::Points::default();
+    let mut buf = Vec::new();
+    let (mut failed, mut invalid) = (0, 0);
+    for e in &entries {
+        let f = &mut files[e.file];
+        buf.resize(e.len as usize, 0);
+        f.seek(std::io::SeekFrom::Start(e.offset))
+            .and_then(|_| f.read_exact(&mut buf))
+            .map_err(|err| io_err(&journals[e.file], err))?;
+        let text = String::from_utf8_lossy(&buf);
+        let row = Row::from_journal(text.trim_end()).ok_or_else(|| StudyError::Io {
+            path: journals[e.file].display().to_string(),
+            reason: format!("journal line of run {} changed while reading", e.run),
+        })?;
+        row.push_to(&meta.layout, &mut w)?;
+        *counts.entry(row.status.name()).or_insert(0) += 1;
+        match row.status {
+            RowStatus::Ok => {}
+            RowStatus::Invalid => invalid += 1,
+            _ => failed += 1,
+        }
+        agg.push(&row);
+        if points.len() < REPORT_POINTS {
+            points.push(&meta.layout, &row);
+        }
+    }
+    w.finish().map_err(table)?;
+    let cells = agg.finish();
+    let comparison = comparison(&meta.file, &cells);
+    let doc = StudyJson {
+        quadctl_version: env!("CARGO_PKG_VERSION"),
+        name: meta.file.name.as_deref().unwrap_or("study"),
+        study_hash: &meta.study_hash,
+        base_scenario: &meta.file.scenario,
+        base_scenario_hash: &meta.base_scenario_hash,
+        study: &meta.file,
+        samples: [samples.start, samples.end],
+        runs: expected,
+        status_counts: counts,
+        columns: run::schema(&meta.layout)?
+            .columns()
+            .iter()
+            .map(|c| (c.name.clone(), c.kind.to_string()))
+            .collect(),
+        quantiles: "linear interpolation between order statistics (Hyndman-Fan type 7)",
+        cells: &cells,
+        comparison: comparison.clone(),
+    };
+    let mut json = serde_json::to_string_pretty(&doc).unwrap_or_default();
+    json.push('\n');
+    dir.write("study.json", json.as_bytes())?;
+    let html = report::html(&meta.file, &meta.layout, &cells, comparison.as_ref(), &points);
+    dir.write("report.html", html.as_bytes())?;
+    Ok(BuildStats {
+        rows: expected,
+        failed,
+        invalid,
+    })
+}
+
+/// Joins shard folders (each written by `run_study` with `--shard I/N`) into one study in
+/// `out`: the same `runs.parquet`, `runs.csv`, `study.json` and `report.html` as the unsharded
+/// run. Every shard `1..=N` must be given exactly once, all of the same study.
+pub fn merge(parts: &[PathBuf], out: &Path) -> Result<u64, StudyError> {
+    if parts.is_empty() {
+        return Err(StudyError::Merge("no shard folders given".into()));
+    }
+    let mut headers = Vec::new();
+    let mut journals = Vec::new();
+    for p in parts {
+        let j = p.join(JOURNAL);
+        if !j.is_file() {
+            return Err(StudyError::Merge(format!(
+                "{}: no {JOURNAL} (not a `quadctl sweep` folder)",
+                p.display()
+            )));
+        }
+        if p.join(crate::output::folder::INCOMPLETE).exists() {
+            return Err(StudyError::Merge(format!(
+                "{}: the shard is incomplete (re-run its sweep command to finish it)",
+                p.display()
+            )));
+        }
+        let (h, _) = read_header(&j)?;
+        headers.push(h);
+        journals.push(j);
+    }
+    let first = &headers[0];
+    let n = first.shard[1];
+    let mut seen = vec![false; n as usize];
+    for (h, p) in headers.iter().zip(parts) {
+        if h.study_hash != first.study_hash {
+            return Err(StudyError::Merge(format!(
+                "{} is study {}, {} is study {}",
+                p.display(),
+                h.study_hash,
+                parts[0].display(),
+                first.study_hash
+            )));
+        }
+        if h.shard[1] != n {
+            return Err(StudyError::Merge(format!(
+                "{} is a shard of {} , the first of {n}",
+                p.display(),
+                h.shard[1]
+            )));
+        }
+        let i = (h.shard[0] - 1) as usize;
+        if seen.get(i).copied().unwrap_or(true) {
+            return Err(StudyError::Merge(format!(
+                "shard {}/{n} given twice",
+                h.shard[0]
+            )));
+        }
+        seen[i] = true;
+    }
+    if let Some(i) = seen.iter().position(|s| !s) {
+        return Err(StudyError::Merge(format!("shard {}/{n} is missing", i + 1)));
+    }
+    let meta = Meta {
+        layout: Layout::of(&first.study),
+        file: first.study.clone(),
+        study_hash: first.study_hash.clone(),
+        base_scenario_hash: first.base_scenario_hash.clone(),
+    };
+    let dir = OutputDir::open(out, false)?;
+    let stats = build_outputs(&dir, &meta, &journals, 0..meta.layout.total)?;
+    dir.finish()?;
+    Ok(stats.rows)
+}
+
+/// Aggregates rows (sorted by run) of a study held in memory.
+pub fn aggregate_rows(study: &Study, rows: &[Row]) -> Vec<Cell> {
+    let meta = study.meta();
+    let mut agg = Aggregator::new(&meta);
+    for r in rows {
+        agg.push(r);
+    }
+    agg.finish()
+}
+
+/// One cell of [`claim4_small`].
+#[derive(Debug, Clone, Serialize)]
+pub struct Claim4Cell {
+    /// Gust peak (m/s).
+    pub peak: f64,
+    /// Gust direction.
+    pub direction: [f64; 3],
+    /// The energy law's K_E.
+    pub k_e: f64,
+    /// `paper` or `rigid-body`.
+    pub thrust_model: String,
+    /// The energy law's maximum position deviation during the gust (m).
+    pub energy: Option<f64>,
+    /// LQR's (m).
+    pub lqr: Option<f64>,
+    /// energy / lqr.
+    pub ratio: Option<f64>,
+    /// `ratio <= 0.5`.
+    pub holds: bool,
+}
+
+/// The result of [`claim4_small`]: the heat-map data and a verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct Claim4 {
+    /// Every cell, peak slowest, then direction, K_E, thrust model.
+    pub cells: Vec<Claim4Cell>,
+    /// Cells where the claim holds.
+    pub cells_holding: usize,
+    /// Whether it holds anywhere.
+    pub holds_somewhere: bool,
+    /// The smallest ratio found.
+    pub min_ratio: Option<f64>,
+    /// A one-sentence verdict with the numbers.
+    pub verdict: String,
+}
+
+/// Claim 4 of the paper on a small grid (80 runs, in memory): case 2 (`case2`, the scenario
+/// of `scenarios/paper-case2-wind-gust.toml`, whose controllers must be labelled `energy`
+/// and `lqr`, the energy law first) over gust peak {4.5, 15} m/s × direction {+y, +x} × K_E
+/// {0, 3, 10, 30, 100} × thrust model {paper, rigid-body}. The claim holds in a cell when the
+/// energy law's maximum position deviation during the gust is at most half of LQR's.
+pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, StudyError> {
+    let f = |x: f64| toml::Value::Float(x);
+    let arr = |v: [f64; 3]| toml::Value::Array(v.iter().map(|x| f(*x)).collect());
+    let file = StudyFile {
+        name: Some("claim4-small".into()),
+        scenario: "paper-case2-wind-gust.toml".into(),
+        controllers: vec!["energy".into(), "lqr".into()],
+        seed: 1,
+        set: toml::Table::new(),
+        grid: vec![
+            GridAxis {
+                key: "wind.peak".into(),
+                values: Some(vec![f(4.5), f(15.0)]),
+                linspace: None,
+                logspace: None,
+            },
+            GridAxis {
+                key: "wind.direction".into(),
+                values: Some(vec![arr([0.0, 1.0, 0.0]), arr([1.0, 0.0, 0.0])]),
+                linspace: None,
+                logspace: None,
+            },
+            GridAxis {
+                key: "controllers[0].k_e".into(),
+                values: Some([0.0, 3.0, 10.0, 30.0, 100.0].map(f).to_vec()),
+                linspace: None,
+                logspace: None,
+            },
+            GridAxis {
+                key: "vehicle.thrust_model".into(),
+                values: Some(vec![
+                    toml::Value::String("paper".into()),
+                    toml::Value::String("rigid-body".into()),
+                ]),
+                linspace: None,
+                logspace: None,
+            },
+        ],
+        random: Vec::new(),
+        samples: 1,
+        replicates: 1,
+        seed_key: None,
+        compare: vec!["energy".into(), "lqr".into()],
+        trace_stride: 10,
+        design: DesignMode::Own,
+        limit: None,
+    };
+    let study = Study::resolve("claim4-small", file, case2)?;
+    let rows = study.run_in_memory(0..study.layout.total, threads)?;
+    let cells = aggregate_rows(&study, &rows);
+    let metric = "max_position_deviation_during_gust";
+    let mut out = Vec::new();
+    for c in &cells {
+        let idx = study.layout.cell_indices(c.cell);
+        let g = &study.layout.grid;
+        let num = |v: &toml::Value| match v {
+            toml::Value::Float(x) => *x,
+            toml::Value::Integer(i) => *i as f64,
+            _ => f64::NAN,
+        };
+        let dir = match &g[1].1[idx[1]] {
+            toml::Value::Array(a) if a.len() == 3 => [num(&a[0]), num(&a[1]), num(&a[2])],
+            _ => [f64::NAN; 3],
+        };
+        let med = |label: &str| {
+            c.controllers
+                .iter()
+                .find(|x| x.controller == label)
+                .and_then(|x| x.metrics.get(metric))
+                .and_then(|s| s.p50)
+        };
+        let ratio = c.ratio.get(metric).copied().flatten();
+        out.push(Claim4Cell {
+            peak: num(&g[0].1[idx[0]]),
+            direction: dir,
+            k_e: num(&g[2].1[idx[2]]),
+            thrust_model: KeyValue::of(&g[3].1[idx[3]]).text(),
+            energy: med("energy"),
+            lqr: med("lqr"),
+            ratio,
+            holds: ratio.is_some_and(|r| r <= CLAIM4_THRESHOLD),
+        });
+    }
+    let holding = out.iter().filter(|c| c.holds).count();
+    let min = out
+        .iter()
+        .filter_map(|c| c.ratio)
+        .reduce(f64::min);
+    let verdict = match (holding, min) {
+        (0, Some(m)) => format!(
+            "claim 4 holds in none of the {} cells: the smallest energy/LQR ratio of the maximum position deviation during the gust is {m:.3} (the claim needs <= {CLAIM4_THRESHOLD})",
+            out.len()
+        ),
+        (n, Some(m)) => format!(
+            "claim 4 holds in {n} of {} cells (energy/LQR ratio of the maximum position deviation during the gust <= {CLAIM4_THRESHOLD}); smallest ratio {m:.3}",
+            out.len()
+        ),
+        (_, None) => "no cell had both controllers finish with a gust deviation".to_string(),
+    };
+    Ok(Claim4 {
+        cells_holding: holding,
+        holds_somewhere: holding > 0,
+        min_ratio: min,
+        cells: out,
+        verdict,
+    })
+}
+
+/// The column type of a varied key (for documentation and tests).
+pub fn key_type(layout: &Layout, key: &str) -> Option<ColumnType> {
+    layout.keys.iter().find(|(k, _)| k == key).map(|(_, t)| *t)
+}

@@ -1,0 +1,437 @@
+//! Flying one sample of a study: its rows, its optional trace, and the journal line format.
+
+use super::StudyError;
+use super::sample::{KeyValue, Layout, point};
+use super::schema::{DesignMode, StudyFile};
+use crate::control::Design;
+use crate::output::table::{Column, ColumnType, Schema, TableWriter, Value};
+use crate::scenario::{Override, OverrideError, Scenario, ScenarioError};
+use crate::sim::metrics::Metrics;
+use crate::sim::{Discard, Outcome, Plant, Sample, SampleSink, Status, simulate_into};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The metric columns of `runs.parquet`, in order: every scalar of `summary.json`'s `metrics`,
+/// nested ones flattened with a dot (units: m, rad, deg, N, N·m; `cost_j` dimensionless as in
+/// the paper; `steps` a count).
+pub const METRICS: [&str; 18] = [
+    "rms_position_error",
+    "max_position_error",
+    "final_position_error",
+    "max_abs_angle_rad.psi",
+    "max_abs_angle_rad.theta",
+    "max_abs_angle_rad.phi",
+    "max_abs_angle_deg.psi",
+    "max_abs_angle_deg.theta",
+    "max_abs_angle_deg.phi",
+    "max_abs_thrust_deviation",
+    "max_abs_torque.psi",
+    "max_abs_torque.theta",
+    "max_abs_torque.phi",
+    "cost_j",
+    "max_position_deviation_during_gust",
+    "max_position_deviation_before_gust",
+    "max_lyapunov",
+    "steps",
+];
+
+/// The number of metric columns.
+pub const METRIC_COLUMNS: usize = METRICS.len();
+
+/// The metric values of a run in [`METRICS`] order (all absent for a run with no step).
+pub fn metric_values(m: &Metrics) -> Vec<Option<f64>> {
+    if m.steps == 0 {
+        return vec![None; METRIC_COLUMNS];
+    }
+    let a = |x: &crate::sim::metrics::Axes| [x.psi, x.theta, x.phi];
+    let mut v: Vec<Option<f64>> = vec![
+        Some(m.rms_position_error),
+        Some(m.max_position_error),
+        Some(m.final_position_error),
+    ];
+    v.extend(a(&m.max_abs_angle_rad).map(Some));
+    v.extend(a(&m.max_abs_angle_deg).map(Some));
+    v.push(Some(m.max_abs_thrust_deviation));
+    v.extend(a(&m.max_abs_torque).map(Some));
+    v.push(Some(m.cost_j));
+    v.push(m.max_position_deviation_during_gust);
+    v.push(m.max_position_deviation_before_gust);
+    v.push(m.max_lyapunov);
+    v.push(Some(m.steps as f64));
+    v
+}
+
+/// How a row ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RowStatus {
+    /// The flight reached its final time.
+    Ok,
+    /// The state stopped being finite.
+    Diverged,
+    /// The pitch passed the singularity guard.
+    Singularity,
+    /// The controller could not be evaluated.
+    ControllerFailed,
+    /// The sample is not a valid scenario (nothing flew).
+    Invalid,
+}
+
+impl RowStatus {
+    /// The `status` column text.
+    pub fn name(&self) -> &'static str {
+        match self {
+            RowStatus::Ok => "ok",
+            RowStatus::Diverged => "diverged",
+            RowStatus::Singularity => "singularity",
+            RowStatus::ControllerFailed => "controller-failed",
+            RowStatus::Invalid => "invalid",
+        }
+    }
+
+    fn of(s: &Status) -> RowStatus {
+        match s {
+            Status::Ok => RowStatus::Ok,
+            Status::Diverged { .. } => RowStatus::Diverged,
+            Status::Singularity { .. } => RowStatus::Singularity,
+            Status::ControllerFailed { .. } => RowStatus::ControllerFailed,
+        }
+    }
+}
+
+/// One row of `runs.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// `sample · L + c`.
+    pub run: u64,
+    /// The sample index.
+    pub sample: u64,
+    /// The controller label.
+    pub controller: String,
+    /// The varied keys' values ([`Layout::keys`] order).
+    pub keys: Vec<KeyValue>,
+    /// How it ended.
+    pub status: RowStatus,
+    /// Why, when not ok (empty when ok).
+    pub message: String,
+    /// The time of the last state (s); absent for an invalid sample.
+    pub end_time: Option<f64>,
+    /// [`METRICS`] values.
+    pub metrics: Vec<Option<f64>>,
+}
+
+/// The columns of `runs.parquet` for a layout.
+pub fn schema(layout: &Layout) -> Result<Schema, StudyError> {
+    let mut c = vec![
+        Column::new("run", ColumnType::U64),
+        Column::new("sample", ColumnType::U64),
+        Column::new("controller", ColumnType::Utf8),
+    ];
+    for (k, t) in &layout.keys {
+        c.push(Column::new(k.clone(), *t));
+    }
+    c.push(Column::new("status", ColumnType::Utf8));
+    c.push(Column::new("message", ColumnType::Utf8));
+    c.push(Column::new("end_time", ColumnType::NullableF64));
+    for m in &METRICS {
+        c.push(Column::new(*m, ColumnType::NullableF64));
+    }
+    Schema::new(c).map_err(|e| StudyError::Table(e.to_string()))
+}
+
+impl Row {
+    /// Pushes the row into a table of [`schema`]'s columns.
+    pub fn push_to(&self, layout: &Layout, w: &mut TableWriter) -> Result<(), StudyError> {
+        let texts: Vec<String> = self.keys.iter().map(KeyValue::text).collect();
+        let mut v: Vec<Value<'_>> = Vec::with_capacity(8 + self.keys.len() + METRIC_COLUMNS);
+        v.push(Value::U64(self.run));
+        v.push(Value::U64(self.sample));
+        v.push(Value::Utf8(&self.controller));
+        for (i, (k, (_, t))) in self.keys.iter().zip(&layout.keys).enumerate() {
+            v.push(match (t, k) {
+                (ColumnType::F64, KeyValue::Num(x)) => Value::F64(*x),
+                (ColumnType::F64, KeyValue::Text(_)) => Value::F64(f64::NAN),
+                _ => Value::Utf8(&texts[i]),
+            });
+        }
+        v.push(Value::Utf8(self.status.name()));
+        v.push(Value::Utf8(&self.message));
+        v.push(self.end_time.into());
+        for m in &self.metrics {
+            v.push((*m).into());
+        }
+        w.push(&v).map_err(|e| StudyError::Table(e.to_string()))
+    }
+
+    /// The journal line (JSON, floats as their IEEE-754 bits so NaN and infinities survive).
+    pub fn to_journal(&self) -> String {
+        let j = JRow {
+            r: self.run,
+            s: self.sample,
+            c: self.controller.clone(),
+            k: self
+                .keys
+                .iter()
+                .map(|k| match k {
+                    KeyValue::Num(x) => JKey::F(x.to_bits()),
+                    KeyValue::Text(t) => JKey::S(t.clone()),
+                })
+                .collect(),
+            st: self.status,
+            m: self.message.clone(),
+            e: self.end_time.map(f64::to_bits),
+            v: self.metrics.iter().map(|m| m.map(f64::to_bits)).collect(),
+        };
+        serde_json::to_string(&j).unwrap_or_default()
+    }
+
+    /// Parses a journal line.
+    pub fn from_journal(line: &str) -> Option<Row> {
+        let j: JRow = serde_json::from_str(line).ok()?;
+        if j.v.len() != METRIC_COLUMNS {
+            return None;
+        }
+        Some(Row {
+            run: j.r,
+            sample: j.s,
+            controller: j.c,
+            keys: j
+                .k
+                .into_iter()
+                .map(|k| match k {
+                    JKey::F(b) => KeyValue::Num(f64::from_bits(b)),
+                    JKey::S(s) => KeyValue::Text(s),
+                })
+                .collect(),
+            status: j.st,
+            message: j.m,
+            end_time: j.e.map(f64::from_bits),
+            metrics: j.v.into_iter().map(|m| m.map(f64::from_bits)).collect(),
+        })
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JRow {
+    r: u64,
+    s: u64,
+    c: String,
+    k: Vec<JKey>,
+    st: RowStatus,
+    m: String,
+    e: Option<u64>,
+    v: Vec<Option<u64>>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum JKey {
+    F(u64),
+    S(String),
+}
+
+/// Keeps every `stride`-th logged sample.
+struct Decimate {
+    stride: usize,
+    seen: usize,
+    kept: Vec<Sample>,
+}
+
+impl SampleSink for Decimate {
+    type Error = std::convert::Infallible;
+    fn push(&mut self, s: &Sample) -> Result<(), Self::Error> {
+        if self.seen % self.stride == 0 {
+            self.kept.push(*s);
+        }
+        self.seen += 1;
+        Ok(())
+    }
+}
+
+/// Everything a worker needs to fly samples.
+pub struct Context<'a> {
+    /// The resolved study.
+    pub file: &'a StudyFile,
+    /// Its layout.
+    pub layout: &'a Layout,
+    /// The base scenario with `set` applied.
+    pub base: &'a Scenario,
+    /// Its full document (defaults included), for relative axes.
+    pub base_doc: &'a toml::Value,
+    /// Where to write traces (`DIR/traces/run-<n>.parquet` resolved per run), if asked.
+    pub traces: Option<&'a (dyn Fn(u64) -> Result<PathBuf, StudyError> + Sync)>,
+}
+
+/// The overrides of a sample and its key values.
+pub fn sample_overrides(
+    ctx: &Context<'_>,
+    sample: u64,
+) -> Result<(Vec<Override>, Vec<KeyValue>), String> {
+    let pt = point(ctx.file, ctx.layout, Some(ctx.base_doc), sample)
+        .map_err(|e| format!("`{}`: {}", e.key, e.reason))?;
+    let keys = pt.iter().map(|(_, v)| KeyValue::of(v)).collect();
+    let ovs = pt
+        .into_iter()
+        .map(|(k, v)| Override::new(&k, v))
+        .collect::<Result<Vec<_>, OverrideError>>()
+        .map_err(|e| e.to_string())?;
+    Ok((ovs, keys))
+}
+
+/// Flies `design` in the plant, reference, initial state and settings of `s`.
+pub fn fly<S: SampleSink>(s: &Scenario, design: &Design, sink: &mut S) -> Result<Outcome, S::Error> {
+    let plant = Plant {
+        model: s.model(),
+        wind: s.wind(),
+        aero: s.aero(),
+    };
+    simulate_into(
+        &plant,
+        design.controller.as_ref(),
+        s.reference(),
+        s.x0(),
+        s.sim(),
+        crate::runner::accumulator(s),
+        sink,
+    )
+}
+
+/// The rows of one sample (one per controller, in label order).
+pub fn run_sample(ctx: &Context<'_>, sample: u64) -> Result<Vec<Row>, StudyError> {
+    let l = ctx.layout.controllers.len() as u64;
+    let invalid = |keys: Vec<KeyValue>, message: String| -> Vec<Row> {
+        ctx.layout
+            .controllers
+            .iter()
+            .enumerate()
+            .map(|(c, label)| Row {
+                run: sample * l + c as u64,
+                sample,
+                controller: label.clone(),
+                keys: keys.clone(),
+                status: RowStatus::Invalid,
+                message: message.clone(),
+                end_time: None,
+                metrics: vec![None; METRIC_COLUMNS],
+            })
+            .collect()
+    };
+    let (ovs, keys) = match sample_overrides(ctx, sample) {
+        Ok(x) => x,
+        Err(m) => {
+            let n = ctx.layout.keys.len();
+            return Ok(invalid(vec![KeyValue::Num(f64::NAN); n], m));
+        }
+    };
+    let s = match ctx.base.with_overrides(&ovs) {
+        Ok(s) => s,
+        Err(e) => return Ok(invalid(keys, describe(&e))),
+    };
+    let mut rows = Vec::with_capacity(l as usize);
+    for (c, label) in ctx.layout.controllers.iter().enumerate() {
+        let designs = match ctx.file.design {
+            DesignMode::Own => s.designs(),
+            DesignMode::Nominal => ctx.base.designs(),
+        };
+        let Some(d) = designs.iter().find(|d| &d.label == label) else {
+            rows.push(Row {
+                run: sample * l + c as u64,
+                sample,
+                controller: label.clone(),
+                keys: keys.clone(),
+                status: RowStatus::Invalid,
+                message: format!("the sample has no controller labelled {label:?}"),
+                end_time: None,
+                metrics: vec![None; METRIC_COLUMNS],
+            });
+            continue;
+        };
+        let run = sample * l + c as u64;
+        let outcome = match ctx.traces {
+            None => match fly(&s, d, &mut Discard) {
+                Ok(o) => o,
+                Err(never) => match never {},
+            },
+            Some(path_of) => {
+                let mut sink = Decimate {
+                    stride: ctx.file.trace_stride,
+                    seen: 0,
+                    kept: Vec::new(),
+                };
+                let o = match fly(&s, d, &mut sink) {
+                    Ok(o) => o,
+                    Err(never) => match never {},
+                };
+                write_trace(&path_of(run)?, &sink.kept)?;
+                o
+            }
+        };
+        let status = RowStatus::of(&outcome.status);
+        rows.push(Row {
+            run,
+            sample,
+            controller: label.clone(),
+            keys: keys.clone(),
+            status,
+            message: if status == RowStatus::Ok {
+                String::new()
+            } else {
+                outcome.status.describe()
+            },
+            end_time: Some(outcome.end_time),
+            metrics: metric_values(&outcome.metrics),
+        });
+    }
+    Ok(rows)
+}
+
+/// A one-line description of a sample's scenario error.
+pub fn describe(e: &ScenarioError) -> String {
+    match e {
+        ScenarioError::InOverride { set, error } => match error.as_ref() {
+            ScenarioError::Invalid {
+                key,
+                found,
+                allowed,
+            } => format!("--set {set}: `{key}` = {found}: allowed: {allowed}"),
+            other => format!("--set {set}: {other}"),
+        },
+        other => other.to_string(),
+    }
+}
+
+/// Writes a decimated trace as Parquet with the trajectory CSV's columns.
+fn write_trace(path: &std::path::Path, samples: &[Sample]) -> Result<(), StudyError> {
+    let names: Vec<&str> = crate::output::CSV_HEADER.split(',').collect();
+    let cols = names
+        .iter()
+        .map(|n| {
+            Column::new(
+                *n,
+                if *n == "lyapunov" {
+                    ColumnType::NullableF64
+                } else {
+                    ColumnType::F64
+                },
+            )
+        })
+        .collect();
+    let table = |e: crate::output::table::TableError| StudyError::Table(e.to_string());
+    let schema = Schema::new(cols).map_err(table)?;
+    let mut w = TableWriter::create(schema, None, Some(path), 65_536).map_err(table)?;
+    let mut row: Vec<Value<'_>> = Vec::with_capacity(names.len());
+    for s in samples {
+        row.clear();
+        row.push(Value::F64(s.t));
+        row.extend(s.x.iter().map(|v| Value::F64(*v)));
+        row.extend(s.u.iter().map(|v| Value::F64(*v)));
+        row.extend(s.x_ref.iter().take(6).map(|v| Value::F64(*v)));
+        row.extend(s.wind.iter().map(|v| Value::F64(*v)));
+        row.push(Value::F64(s.energy));
+        row.push(s.lyapunov.into());
+        w.push(&row).map_err(table)?;
+    }
+    w.finish().map_err(table)?;
+    Ok(())
+}
