@@ -138,6 +138,8 @@ pub struct Adjust {
     pub samples: Option<u64>,
     /// Replace `limit` (run only the first N samples).
     pub limit: Option<u64>,
+    /// Replace `duration` (shorten every flight, s).
+    pub duration: Option<f64>,
 }
 
 /// A resolved study: its file with controller labels resolved, the layout and the base
@@ -206,6 +208,9 @@ impl Study {
         if adjust.limit.is_some() {
             file.limit = adjust.limit;
         }
+        if adjust.duration.is_some() {
+            file.duration = adjust.duration;
+        }
         file.validate()
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
         if file.name.is_none() {
@@ -226,9 +231,14 @@ impl Study {
                 StudyError::Invalid(format!("{label}: `set`: {e}"))
             })?);
         }
-        let base = base0.with_overrides(&fixed).map_err(|e| {
+        let mut base = base0.with_overrides(&fixed).map_err(|e| {
             StudyError::Invalid(format!("{label}: `set`: {}", run::describe(&e)))
         })?;
+        if let Some(d) = file.duration {
+            base = base.with_duration(d).map_err(|e| {
+                StudyError::Invalid(format!("{label}: `duration`: {}", run::describe(&e)))
+            })?;
+        }
         let mut labels: Vec<String> = Vec::new();
         if file.controllers.is_empty() {
             labels = base.designs().iter().map(|d| d.label.clone()).collect();
@@ -1209,6 +1219,7 @@ pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, 
         trace_stride: 10,
         design: DesignMode::Own,
         limit: None,
+        duration: None,
     };
     let study = Study::resolve("claim4-small", file, case2)?;
     let rows = study.run_in_memory(0..study.layout.total, threads)?;

@@ -77,6 +77,10 @@ pub struct StudyFile {
     /// Run only the first `limit` samples (a reduced study; part of the study's identity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit: Option<u64>,
+    /// Shorten every flight to this many seconds (a whole multiple of `dt`), with
+    /// [`crate::scenario::Scenario::with_duration`] (reference steps after the end dropped).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
 }
 
 /// One grid axis: exactly one of `values`, `linspace`, `logspace`.
@@ -314,6 +318,11 @@ impl StudyFile {
         }
         if self.trace_stride == 0 {
             return Err(inv("trace_stride".into(), 0, "at least 1"));
+        }
+        if let Some(d) = self.duration
+            && !(d > 0.0 && d.is_finite())
+        {
+            return Err(inv("duration".into(), d, "a positive number of seconds"));
         }
         if self.limit == Some(0) {
             return Err(inv("limit".into(), 0, "at least 1"));

@@ -4,8 +4,10 @@
 mod bench;
 mod common;
 mod gains;
+mod merge;
 mod reproduce;
 mod run;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 use common::{EXIT_CODES, errln};
@@ -50,6 +52,14 @@ enum Command {
     /// DIR/<label>/trajectory.csv, summary.json and timing.json (see docs/outputs.md).
     #[command(after_help = EXIT_CODES)]
     Run(run::Args),
+    /// Run a study (docs/studies.md): a parameter grid and/or Monte Carlo over a base
+    /// scenario, in parallel, resumable, shardable; writes DIR/runs.parquet, runs.csv,
+    /// study.json and report.html.
+    #[command(after_help = EXIT_CODES)]
+    Sweep(sweep::Args),
+    /// Join the shard folders of a study (`quadctl sweep --shard I/N`) into one study folder.
+    #[command(after_help = EXIT_CODES)]
+    Merge(merge::Args),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +69,8 @@ fn main() -> ExitCode {
         Command::Run(a) => run::main(a),
         Command::Bench(a) => bench::main(a),
         Command::Reproduce(a) => reproduce::main(a),
+        Command::Sweep(a) => sweep::main(a),
+        Command::Merge(a) => merge::main(a),
     };
     match result {
         Ok(code) => ExitCode::from(code),
