@@ -1,0 +1,521 @@
+//! Studies: shards and merge, threads, resume after SIGKILL, the Parquet schema against the
+//! CSV, bad keys and invalid samples, aggregates against closed forms, the shipped studies.
+
+use parquet::basic::{LogicalType, Type as PhysicalType};
+use parquet::file::reader::{FileReader, SerializedFileReader};
+use parquet::record::Field;
+use quadctl::study::{Adjust, RunOptions, Shard, Study, StudyError, merge, run_study};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+static N: AtomicUsize = AtomicUsize::new(0);
+
+/// A fresh folder under the target's temporary directory.
+fn fresh(tag: &str) -> PathBuf {
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
+        "study-{tag}-{}-{n}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&p);
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}
+
+fn case2() -> String {
+    format!(
+        "{}/scenarios/paper-case2-wind-gust.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+/// Writes a study file (the base scenario is case 2 unless the body names one).
+fn study_file(dir: &Path, body: &str) -> PathBuf {
+    let p = dir.join("s.toml");
+    let text = if body.contains("scenario =") {
+        body.to_string()
+    } else {
+        format!("scenario = {:?}\n{body}", case2())
+    };
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const SMALL: &str = r#"
+name = "small"
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+seed = 7
+duration = 10.0
+samples = 2
+replicates = 2
+seed_key = "simulation.seed"
+
+[[grid]]
+key = "wind.peak"
+linspace = [1.0, 9.0, 3]
+
+[[random]]
+key = "vehicle.mass"
+dist = "uniform"
+low = -0.2
+high = 0.2
+relative = true
+"#;
+
+fn opts(out: &Path, shard: Shard, threads: Option<usize>) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        shard,
+        threads,
+        traces: false,
+        progress: false,
+    }
+}
+
+/// Every row of a Parquet file as (column name, field) lists, plus the schema's columns.
+fn read_parquet(p: &Path) -> (Vec<(String, PhysicalType, Option<LogicalType>, bool)>, Vec<Vec<Field>>) {
+    let r = SerializedFileReader::new(std::fs::File::open(p).unwrap()).unwrap();
+    let schema = r.metadata().file_metadata().schema_descr_ptr();
+    let cols = schema
+        .columns()
+        .iter()
+        .map(|c| {
+            (
+                c.name().to_string(),
+                c.physical_type(),
+                c.logical_type_ref().cloned(),
+                c.self_type().is_optional(),
+            )
+        })
+        .collect();
+    let rows = r
+        .get_row_iter(None)
+        .unwrap()
+        .map(|row| {
+            row.unwrap()
+                .get_column_iter()
+                .map(|(_, f)| f.clone())
+                .collect()
+        })
+        .collect();
+    (cols, rows)
+}
+
+#[test]
+fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
+    let d = fresh("shards");
+    let f = study_file(&d, SMALL);
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    assert_eq!(study.layout.total, 12);
+    let whole = d.join("whole");
+    let s = run_study(&study, &opts(&whole, Shard::ALL, Some(2))).unwrap();
+    assert_eq!((s.runs, s.runs_executed, s.runs_resumed), (24, 24, 0));
+    let mut parts = Vec::new();
+    for i in 1..=3 {
+        let p = d.join(format!("shard{i}"));
+        let shard = Shard { index: i, count: 3 };
+        let r = run_study(&study, &opts(&p, shard, Some(1))).unwrap();
+        assert_eq!(r.runs, 8, "12 samples in 3 equal slices, 2 controllers");
+        parts.push(p);
+    }
+    // Shards given in any order.
+    parts.reverse();
+    let merged = d.join("merged");
+    assert_eq!(merge(&parts, &merged).unwrap(), 24);
+    for name in ["study.json", "runs.parquet", "runs.csv", "report.html"] {
+        let a = std::fs::read(whole.join(name)).unwrap();
+        let b = std::fs::read(merged.join(name)).unwrap();
+        assert!(a == b, "{name} differs between the unsharded and the merged study");
+    }
+    let (_, rows_a) = read_parquet(&whole.join("runs.parquet"));
+    let (_, rows_b) = read_parquet(&merged.join("runs.parquet"));
+    assert_eq!(rows_a.len(), 24);
+    assert_eq!(rows_a, rows_b);
+    // Run index order, and the controllers of each sample adjacent.
+    for (i, r) in rows_a.iter().enumerate() {
+        assert_eq!(r[0], Field::ULong(i as u64));
+        assert_eq!(r[1], Field::ULong(i as u64 / 2));
+    }
+    // One thread gives the same bytes as two.
+    let one = d.join("one");
+    run_study(&study, &opts(&one, Shard::ALL, Some(1))).unwrap();
+    for name in ["study.json", "runs.parquet"] {
+        assert!(
+            std::fs::read(one.join(name)).unwrap() == std::fs::read(whole.join(name)).unwrap(),
+            "{name}: 1 thread differs from 2"
+        );
+    }
+    // A shard missing, or one given twice, is refused.
+    let e = merge(&parts[..2], &d.join("m2")).unwrap_err();
+    assert!(e.is_bad_input() && e.to_string().contains("missing"), "{e}");
+    let e = merge(&[parts[0].clone(), parts[0].clone(), parts[1].clone()], &d.join("m3"))
+        .unwrap_err();
+    assert!(e.to_string().contains("twice"), "{e}");
+    // A journal of another study in the folder is refused.
+    let other = Study::load(&f, Adjust { limit: Some(3), ..Adjust::default() }).unwrap();
+    let e = run_study(&other, &opts(&whole, Shard::ALL, Some(1))).unwrap_err();
+    assert!(matches!(e, StudyError::ForeignJournal { .. }), "{e}");
+}
+
+#[test]
+fn parquet_has_the_documented_schema_and_matches_the_csv() {
+    let d = fresh("schema");
+    let body = SMALL.replace(
+        "[[grid]]\nkey = \"wind.peak\"\nlinspace = [1.0, 9.0, 3]",
+        "[[grid]]\nkey = \"wind.direction\"\nvalues = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]",
+    );
+    let f = study_file(&d, &body);
+    let study = Study::load(&f, Adjust { limit: Some(4), ..Adjust::default() }).unwrap();
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, None)).unwrap();
+    let (cols, rows) = read_parquet(&out.join("runs.parquet"));
+    let names: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
+    assert_eq!(
+        &names[..10],
+        [
+            "run",
+            "sample",
+            "controller",
+            "wind.direction",
+            "vehicle.mass",
+            "simulation.seed",
+            "status",
+            "message",
+            "end_time",
+            "rms_position_error"
+        ]
+    );
+    assert_eq!(names.len(), 9 + quadctl::study::METRICS.len());
+    assert!(names.contains(&"max_abs_angle_deg.theta"));
+    assert!(names.contains(&"max_position_deviation_during_gust"));
+    let col = |n: &str| cols.iter().find(|c| c.0 == n).unwrap().clone();
+    let (_, t, l, opt) = col("run");
+    assert_eq!(t, PhysicalType::INT64);
+    assert_eq!(l, Some(LogicalType::integer(64, false)));
+    assert!(!opt);
+    for n in ["controller", "wind.direction", "status", "message"] {
+        let (_, t, l, opt) = col(n);
+        assert_eq!(t, PhysicalType::BYTE_ARRAY, "{n}");
+        assert_eq!(l, Some(LogicalType::String), "{n}");
+        assert!(!opt, "{n}");
+    }
+    for n in ["vehicle.mass", "simulation.seed"] {
+        let (_, t, _, opt) = col(n);
+        assert_eq!((t, opt), (PhysicalType::DOUBLE, false), "{n}");
+    }
+    for n in ["end_time", "cost_j", "max_lyapunov", "steps"] {
+        let (_, t, _, opt) = col(n);
+        assert_eq!((t, opt), (PhysicalType::DOUBLE, true), "{n}");
+    }
+    // The CSV holds the same values.
+    let mut rdr = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let header: Vec<String> = rdr.headers().unwrap().iter().map(str::to_string).collect();
+    assert_eq!(header, names);
+    let csv_rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    assert_eq!(csv_rows.len(), rows.len());
+    assert_eq!(rows.len(), 8);
+    let mut nulls = 0;
+    for (p, c) in rows.iter().zip(&csv_rows) {
+        for (j, field) in p.iter().enumerate() {
+            let text = &c[j];
+            match field {
+                Field::ULong(v) => assert_eq!(text.parse::<u64>().unwrap(), *v),
+                Field::Str(s) => assert_eq!(text, s),
+                Field::Double(v) => {
+                    let x: f64 = text.parse().unwrap();
+                    assert!(x == *v || (x.is_nan() && v.is_nan()), "{} {text} {v}", names[j]);
+                }
+                Field::Null => {
+                    assert_eq!(text, "");
+                    nulls += 1;
+                }
+                other => panic!("unexpected field {other:?}"),
+            }
+        }
+        assert_eq!(p[3], Field::Str(c[3].to_string()));
+    }
+    // Case 2 has no Lyapunov function for LQR and a gust beyond the 10 s flights.
+    assert!(nulls > 0);
+    assert!(matches!(&rows[0][3], Field::Str(s) if s == "[0.0, 1.0, 0.0]"));
+}
+
+#[test]
+fn unknown_key_fails_the_study_with_exit_2_naming_it() {
+    let d = fresh("unknown");
+    let f = study_file(
+        &d,
+        "duration = 10.0\nsamples = 3\n[[random]]\nkey = \"vehicle.mas\"\ndist = \"uniform\"\nlow = 0.5\nhigh = 1.5\n",
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("vehicle.mas"), "{err}");
+    assert!(!d.join("out").join("runs.parquet").exists());
+    // A study-file typo is reported at its line and column.
+    let f = study_file(&d, "duration = 10.0\nsampels = 3\n");
+    let out = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("s.toml:3:1"), "{err}");
+}
+
+#[test]
+fn invalid_samples_are_rows_with_their_message() {
+    let d = fresh("invalid");
+    // A wide normal on the mass: some draws are negative.
+    let f = study_file(
+        &d,
+        "controllers = [\"lqr\"]\nduration = 2.0\nsamples = 24\n[[random]]\nkey = \"vehicle.mass\"\ndist = \"normal\"\nmean = 1.0\nstd = 2.0\n",
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let rows = study.run_in_memory(0..24, Some(2)).unwrap();
+    assert_eq!(rows.len(), 24);
+    let bad: Vec<_> = rows
+        .iter()
+        .filter(|r| r.status == quadctl::study::RowStatus::Invalid)
+        .collect();
+    let good = rows.len() - bad.len();
+    assert!(!bad.is_empty() && good > 0, "{} invalid of 24", bad.len());
+    for r in &bad {
+        let quadctl::study::KeyValue::Num(m) = r.keys[0] else {
+            panic!("mass column")
+        };
+        assert!(!(m > 0.0), "a positive mass {m} was refused: {}", r.message);
+        assert!(r.message.contains("vehicle.mass"), "{}", r.message);
+        assert!(r.metrics.iter().all(Option::is_none));
+    }
+    for r in rows.iter().filter(|r| r.status != quadctl::study::RowStatus::Invalid) {
+        let quadctl::study::KeyValue::Num(m) = r.keys[0] else {
+            panic!("mass column")
+        };
+        assert!(m > 0.0);
+    }
+}
+
+/// Type-7 quantile, written independently of the library.
+fn q7(mut v: Vec<f64>, p: f64) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let h = (v.len() - 1) as f64 * p;
+    let i = h.floor() as usize;
+    let j = (i + 1).min(v.len() - 1);
+    v[i] + (h - i as f64) * (v[j] - v[i])
+}
+
+#[test]
+fn aggregates_equal_their_closed_forms() {
+    let d = fresh("agg");
+    // `steps` (states of the run) is 100 d + 1 for a flight of d seconds at dt = 0.01: linear
+    // in the drawn duration. `max_position_error` is the initial distance to the set point,
+    // |(20, 20, 20)| = 20 √3 m, whatever the mass: constant.
+    let f = study_file(
+        &d,
+        "controllers = [\"lqr\"]\nsamples = 40\n[[random]]\nkey = \"simulation.duration\"\ndist = \"choice\"\nvalues = [1.0, 2.0, 3.0, 5.0, 8.0]\n[[random]]\nkey = \"vehicle.mass\"\ndist = \"uniform\"\nlow = 0.8\nhigh = 1.2\n",
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, None)).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let cells = j["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 1);
+    let c = &cells[0]["controllers"][0];
+    assert_eq!(c["count"], 40);
+    assert_eq!(c["ok"], 40);
+    // The durations drawn, from the CSV's key column.
+    let mut rdr = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let durations: Vec<f64> = rdr
+        .records()
+        .map(|r| r.unwrap()[3].parse::<f64>().unwrap())
+        .collect();
+    assert_eq!(durations.len(), 40);
+    let distinct: std::collections::BTreeSet<u64> = durations.iter().map(|d| *d as u64).collect();
+    assert!(distinct.len() >= 3, "the draws cover the choices: {distinct:?}");
+    let steps: Vec<f64> = durations.iter().map(|d| 100.0 * d + 1.0).collect();
+    let s = &c["metrics"]["steps"];
+    let mean = steps.iter().sum::<f64>() / 40.0;
+    let var = steps.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 39.0;
+    let close = |a: &serde_json::Value, b: f64| {
+        let a = a.as_f64().unwrap();
+        assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "{a} vs {b}");
+    };
+    close(&s["mean"], mean);
+    close(&s["std"], var.sqrt());
+    close(&s["min"], q7(steps.clone(), 0.0));
+    close(&s["p5"], q7(steps.clone(), 0.05));
+    close(&s["p50"], q7(steps.clone(), 0.5));
+    close(&s["p95"], q7(steps.clone(), 0.95));
+    close(&s["max"], q7(steps.clone(), 1.0));
+    let m = &c["metrics"]["max_position_error"];
+    let expect = 20.0 * 3f64.sqrt();
+    for k in ["mean", "min", "p5", "p50", "p95", "max"] {
+        close(&m[k], expect);
+    }
+    assert!(m["std"].as_f64().unwrap() < 1e-12);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_killed_study_resumes_without_running_a_row_twice() {
+    let d = fresh("resume");
+    let f = study_file(
+        &d,
+        "controllers = [\"energy\", \"lqr\"]\nduration = 40.0\nsamples = 40\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
+    );
+    let out = d.join("out");
+    let journal = out.join(".runs.journal");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .arg("--threads")
+        .arg("2")
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let rows_seen = loop {
+        let lines = std::fs::read_to_string(&journal)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines > 1 {
+            break lines - 1;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the sweep ended ({status}) before any row was journaled");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        out.join("INCOMPLETE").exists(),
+        "the study was killed before it finished"
+    );
+    assert!(!out.join("runs.parquet").exists());
+    let again = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{err}");
+    let num = |what: &str| -> u64 {
+        let i = err.find(what).unwrap_or_else(|| panic!("{what} in {err}"));
+        err[..i]
+            .trim_end()
+            .rsplit([' ', '('])
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (executed, resumed) = (num(" executed"), num(" resumed"));
+    assert_eq!(executed + resumed, 80, "{err}");
+    // Every complete sample seen in the journal at the kill is kept (rows come in pairs).
+    assert!(resumed >= (rows_seen as u64 / 2) * 2 && resumed > 0, "{err}");
+    assert!(!out.join("INCOMPLETE").exists());
+    // The same result as an uninterrupted run.
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let clean = d.join("clean");
+    run_study(&study, &opts(&clean, Shard::ALL, None)).unwrap();
+    for name in ["study.json", "runs.parquet", "runs.csv"] {
+        assert!(
+            std::fs::read(out.join(name)).unwrap() == std::fs::read(clean.join(name)).unwrap(),
+            "{name} differs after resuming"
+        );
+    }
+    // Re-running a finished study flies nothing.
+    let third = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err3 = String::from_utf8_lossy(&third.stderr);
+    assert!(err3.contains("(0 executed, 80 resumed)"), "{err3}");
+}
+
+#[test]
+fn shipped_studies_run_reduced() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 4, "{names:?}");
+    for p in &names {
+        let full = Study::load(p, Adjust::default()).unwrap();
+        let reduced = Study::load(
+            p,
+            Adjust {
+                limit: Some(2),
+                duration: Some(5.0),
+                ..Adjust::default()
+            },
+        )
+        .unwrap();
+        let rows = reduced.run_in_memory(0..2, None).unwrap();
+        assert_eq!(rows.len(), 2 * reduced.layout.controllers.len());
+        assert!(
+            rows.iter().all(|r| r.status == quadctl::study::RowStatus::Ok),
+            "{}: {:?}",
+            p.display(),
+            rows.iter().map(|r| &r.message).collect::<Vec<_>>()
+        );
+        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        match name.as_str() {
+            "claim4-gust" => assert_eq!(full.layout.total, 6 * 3 * 5 * 2),
+            "mass-uncertainty" => {
+                assert_eq!(full.layout.total, 1000);
+                assert_eq!(full.file.design, quadctl::study::DesignMode::Nominal);
+            }
+            n if n.starts_with("ke-tuning") => {
+                // 10^(-2 + 0.2 i), i = 0..=25.
+                assert_eq!(full.layout.total, 26);
+                let v = &full.layout.grid[0].1;
+                assert_eq!(v[0].as_float(), Some(0.01));
+                assert_eq!(v[25].as_float(), Some(1000.0));
+                assert!((v[10].as_float().unwrap() - 1.0).abs() < 1e-12);
+                assert!((v[15].as_float().unwrap() - 10.0).abs() < 1e-11);
+                assert!((v[1].as_float().unwrap() - 10f64.powf(-1.8)).abs() < 1e-15);
+            }
+            other => panic!("unexpected study {other}"),
+        }
+    }
+}
+
+#[test]
+fn nominal_design_flies_the_base_design_in_the_perturbed_vehicle() {
+    // With design = "nominal" the LQR gain is the base vehicle's: a heavier vehicle flown by
+    // it differs from the same vehicle flown by its own design.
+    let d = fresh("nominal");
+    let body = "controllers = [\"lqr\"]\nduration = 10.0\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [1.0, 1.5]\n";
+    let own = Study::load(&study_file(&d, body), Adjust::default()).unwrap();
+    let own_rows = own.run_in_memory(0..2, Some(1)).unwrap();
+    let nominal = Study::load(
+        &study_file(&d, &format!("design = \"nominal\"\n{body}")),
+        Adjust::default(),
+    )
+    .unwrap();
+    let nom_rows = nominal.run_in_memory(0..2, Some(1)).unwrap();
+    // Mass 1.0 is the base vehicle: the same flight either way.
+    assert_eq!(own_rows[0].metrics, nom_rows[0].metrics);
+    assert_ne!(own_rows[1].metrics, nom_rows[1].metrics);
+}
