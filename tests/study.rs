@@ -371,7 +371,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
     let d = fresh("resume");
     let f = study_file(
         &d,
-        "controllers = [\"energy\", \"lqr\"]\nduration = 40.0\nsamples = 40\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
+        "controllers = [\"energy\", \"lqr\"]\nduration = 50.0\nsamples = 200\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
     );
     let out = d.join("out");
     let journal = out.join(".runs.journal");
@@ -379,7 +379,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
         .arg("sweep")
         .arg(&f)
         .arg("--threads")
-        .arg("2")
+        .arg("1")
         .arg("--out")
         .arg(&out)
         .stderr(std::process::Stdio::null())
@@ -424,7 +424,8 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
             .unwrap()
     };
     let (executed, resumed) = (num(" executed"), num(" resumed"));
-    assert_eq!(executed + resumed, 80, "{err}");
+    assert_eq!(executed + resumed, 400, "{err}");
+    assert!(executed > 0, "the kill came before the end: {err}");
     // Every complete sample seen in the journal at the kill is kept (rows come in pairs).
     assert!(resumed >= (rows_seen as u64 / 2) * 2 && resumed > 0, "{err}");
     assert!(!out.join("INCOMPLETE").exists());
@@ -447,7 +448,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
         .output()
         .unwrap();
     let err3 = String::from_utf8_lossy(&third.stderr);
-    assert!(err3.contains("(0 executed, 80 resumed)"), "{err3}");
+    assert!(err3.contains("(0 executed, 400 resumed)"), "{err3}");
 }
 
 #[test]

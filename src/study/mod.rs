@@ -633,7 +633,10 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         }
         executed += rows.len() as u64;
         unsynced += rows.len();
-        if unsynced >= 256 || last_sync.elapsed().as_secs_f64() > 1.0 {
+        // Synced in batches: every 256 rows or 0.25 s, and after the first sample (so that
+        // an interruption right after it already keeps it).
+        let first = executed == rows.len() as u64;
+        if first || unsynced >= 256 || last_sync.elapsed().as_secs_f64() > 0.25 {
             journal.flush().map_err(|e| io_err(&jpath, e))?;
             journal.get_ref().sync_data().map_err(|e| io_err(&jpath, e))?;
             unsynced = 0;
