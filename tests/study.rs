@@ -14,10 +14,8 @@ static N: AtomicUsize = AtomicUsize::new(0);
 /// A fresh folder under the target's temporary directory.
 fn fresh(tag: &str) -> PathBuf {
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "study-{tag}-{}-{n}",
-        std::process::id()
-    ));
+    let p = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("study-{tag}-{}-{n}", std::process::id()));
     let _ = std::fs::remove_dir_all(&p);
     std::fs::create_dir_all(&p).unwrap();
     p
@@ -74,8 +72,11 @@ fn opts(out: &Path, shard: Shard, threads: Option<usize>) -> RunOptions {
     }
 }
 
+/// A Parquet column: name, physical type, logical type, optional.
+type ColumnInfo = (String, PhysicalType, Option<LogicalType>, bool);
+
 /// Every row of a Parquet file as (column name, field) lists, plus the schema's columns.
-fn read_parquet(p: &Path) -> (Vec<(String, PhysicalType, Option<LogicalType>, bool)>, Vec<Vec<Field>>) {
+fn read_parquet(p: &Path) -> (Vec<ColumnInfo>, Vec<Vec<Field>>) {
     let r = SerializedFileReader::new(std::fs::File::open(p).unwrap()).unwrap();
     let schema = r.metadata().file_metadata().schema_descr_ptr();
     let cols = schema
@@ -127,7 +128,10 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
     for name in ["study.json", "runs.parquet", "runs.csv", "report.html"] {
         let a = std::fs::read(whole.join(name)).unwrap();
         let b = std::fs::read(merged.join(name)).unwrap();
-        assert!(a == b, "{name} differs between the unsharded and the merged study");
+        assert!(
+            a == b,
+            "{name} differs between the unsharded and the merged study"
+        );
     }
     let (_, rows_a) = read_parquet(&whole.join("runs.parquet"));
     let (_, rows_b) = read_parquet(&merged.join("runs.parquet"));
@@ -150,11 +154,21 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
     // A shard missing, or one given twice, is refused.
     let e = merge(&parts[..2], &d.join("m2")).unwrap_err();
     assert!(e.is_bad_input() && e.to_string().contains("missing"), "{e}");
-    let e = merge(&[parts[0].clone(), parts[0].clone(), parts[1].clone()], &d.join("m3"))
-        .unwrap_err();
+    let e = merge(
+        &[parts[0].clone(), parts[0].clone(), parts[1].clone()],
+        &d.join("m3"),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("twice"), "{e}");
     // A journal of another study in the folder is refused.
-    let other = Study::load(&f, Adjust { limit: Some(3), ..Adjust::default() }).unwrap();
+    let other = Study::load(
+        &f,
+        Adjust {
+            limit: Some(3),
+            ..Adjust::default()
+        },
+    )
+    .unwrap();
     let e = run_study(&other, &opts(&whole, Shard::ALL, Some(1))).unwrap_err();
     assert!(matches!(e, StudyError::ForeignJournal { .. }), "{e}");
 }
@@ -167,7 +181,14 @@ fn parquet_has_the_documented_schema_and_matches_the_csv() {
         "[[grid]]\nkey = \"wind.direction\"\nvalues = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]",
     );
     let f = study_file(&d, &body);
-    let study = Study::load(&f, Adjust { limit: Some(4), ..Adjust::default() }).unwrap();
+    let study = Study::load(
+        &f,
+        Adjust {
+            limit: Some(4),
+            ..Adjust::default()
+        },
+    )
+    .unwrap();
     let out = d.join("out");
     run_study(&study, &opts(&out, Shard::ALL, None)).unwrap();
     let (cols, rows) = read_parquet(&out.join("runs.parquet"));
@@ -225,7 +246,11 @@ fn parquet_has_the_documented_schema_and_matches_the_csv() {
                 Field::Str(s) => assert_eq!(text, s),
                 Field::Double(v) => {
                     let x: f64 = text.parse().unwrap();
-                    assert!(x == *v || (x.is_nan() && v.is_nan()), "{} {text} {v}", names[j]);
+                    assert!(
+                        x == *v || (x.is_nan() && v.is_nan()),
+                        "{} {text} {v}",
+                        names[j]
+                    );
                 }
                 Field::Null => {
                     assert_eq!(text, "");
@@ -292,11 +317,18 @@ fn invalid_samples_are_rows_with_their_message() {
         let quadctl::study::KeyValue::Num(m) = r.keys[0] else {
             panic!("mass column")
         };
-        assert!(!(m > 0.0), "a positive mass {m} was refused: {}", r.message);
+        assert!(
+            m <= 0.0 || m.is_nan(),
+            "a positive mass {m} was refused: {}",
+            r.message
+        );
         assert!(r.message.contains("vehicle.mass"), "{}", r.message);
         assert!(r.metrics.iter().all(Option::is_none));
     }
-    for r in rows.iter().filter(|r| r.status != quadctl::study::RowStatus::Invalid) {
+    for r in rows
+        .iter()
+        .filter(|r| r.status != quadctl::study::RowStatus::Invalid)
+    {
         let quadctl::study::KeyValue::Num(m) = r.keys[0] else {
             panic!("mass column")
         };
@@ -341,7 +373,10 @@ fn aggregates_equal_their_closed_forms() {
         .collect();
     assert_eq!(durations.len(), 40);
     let distinct: std::collections::BTreeSet<u64> = durations.iter().map(|d| *d as u64).collect();
-    assert!(distinct.len() >= 3, "the draws cover the choices: {distinct:?}");
+    assert!(
+        distinct.len() >= 3,
+        "the draws cover the choices: {distinct:?}"
+    );
     let steps: Vec<f64> = durations.iter().map(|d| 100.0 * d + 1.0).collect();
     let s = &c["metrics"]["steps"];
     let mean = steps.iter().sum::<f64>() / 40.0;
@@ -427,7 +462,10 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
     assert_eq!(executed + resumed, 400, "{err}");
     assert!(executed > 0, "the kill came before the end: {err}");
     // Every complete sample seen in the journal at the kill is kept (rows come in pairs).
-    assert!(resumed >= (rows_seen as u64 / 2) * 2 && resumed > 0, "{err}");
+    assert!(
+        resumed >= (rows_seen as u64 / 2) * 2 && resumed > 0,
+        "{err}"
+    );
     assert!(!out.join("INCOMPLETE").exists());
     // The same result as an uninterrupted run.
     let study = Study::load(&f, Adjust::default()).unwrap();
@@ -475,7 +513,8 @@ fn shipped_studies_run_reduced() {
         let rows = reduced.run_in_memory(0..2, None).unwrap();
         assert_eq!(rows.len(), 2 * reduced.layout.controllers.len());
         assert!(
-            rows.iter().all(|r| r.status == quadctl::study::RowStatus::Ok),
+            rows.iter()
+                .all(|r| r.status == quadctl::study::RowStatus::Ok),
             "{}: {:?}",
             p.display(),
             rows.iter().map(|r| &r.message).collect::<Vec<_>>()

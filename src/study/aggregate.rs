@@ -48,7 +48,12 @@ pub fn quantile_sorted(x: &[f64], p: f64) -> f64 {
 impl Stats {
     /// The statistics of `values` (in run order; absent entries are `None`).
     pub fn of(values: &[Option<f64>]) -> Stats {
-        let finite: Vec<f64> = values.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+        let finite: Vec<f64> = values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
         let n = finite.len();
         let missing = (values.len() - n) as u64;
         if n == 0 {

@@ -7,7 +7,7 @@
 //!   the sample index alone);
 //! - [`run`]: flying one sample, its rows and the journal line format;
 //! - [`aggregate`]: per-cell statistics (type-7 quantiles);
-//! - [`report`]: `report.html`;
+//! - [`report`]: the `report.html` page;
 //! - this module: loading ([`Study::load`]), running with a resumable journal
 //!   ([`run_study`]), shards and merging ([`merge`]), and [`claim4_small`].
 //!
@@ -189,8 +189,8 @@ impl Study {
     /// Reads a study file and its base scenario.
     pub fn load(path: &Path, adjust: Adjust) -> Result<Study, StudyError> {
         let label = path.display().to_string();
-        let text = crate::scenario::load::read_text(path)
-            .map_err(|e| StudyError::Invalid(e.render()))?;
+        let text =
+            crate::scenario::load::read_text(path).map_err(|e| StudyError::Invalid(e.render()))?;
         let render = |e: ScenarioError| StudyError::Invalid(diagnostic::render(&label, &text, &e));
         let mut file = StudyFile::parse(&text).map_err(render)?;
         file.validate().map_err(render)?;
@@ -200,8 +200,7 @@ impl Study {
         } else {
             path.parent().unwrap_or(Path::new(".")).join(scen)
         };
-        let base0 =
-            Scenario::load(&scen, &[]).map_err(|e| StudyError::Invalid(e.render()))?;
+        let base0 = Scenario::load(&scen, &[]).map_err(|e| StudyError::Invalid(e.render()))?;
         if adjust.samples.is_some() {
             file.samples = adjust.samples.unwrap_or(1);
         }
@@ -214,26 +213,29 @@ impl Study {
         file.validate()
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
         if file.name.is_none() {
-            file.name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned());
+            file.name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
         }
         Study::resolve(&label, file, &base0)
     }
 
     /// Resolves a checked study file against its base scenario (as read, before `set`).
-    pub fn resolve(label: &str, mut file: StudyFile, base0: &Scenario) -> Result<Study, StudyError> {
+    pub fn resolve(
+        label: &str,
+        mut file: StudyFile,
+        base0: &Scenario,
+    ) -> Result<Study, StudyError> {
         file.validate()
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
         let mut fixed = Vec::new();
         for (k, v) in &file.set {
-            fixed.push(Override::new(k, v.clone()).map_err(|e| {
-                StudyError::Invalid(format!("{label}: `set`: {e}"))
-            })?);
+            fixed.push(
+                Override::new(k, v.clone())
+                    .map_err(|e| StudyError::Invalid(format!("{label}: `set`: {e}")))?,
+            );
         }
-        let mut base = base0.with_overrides(&fixed).map_err(|e| {
-            StudyError::Invalid(format!("{label}: `set`: {}", run::describe(&e)))
-        })?;
+        let mut base = base0
+            .with_overrides(&fixed)
+            .map_err(|e| StudyError::Invalid(format!("{label}: `set`: {}", run::describe(&e))))?;
         if let Some(d) = file.duration {
             base = base.with_duration(d).map_err(|e| {
                 StudyError::Invalid(format!("{label}: `duration`: {}", run::describe(&e)))
@@ -251,8 +253,7 @@ impl Study {
                     .map(|d| d.label.clone())
                     .collect();
                 if found.is_empty() {
-                    let have: Vec<&str> =
-                        base.designs().iter().map(|d| d.label.as_str()).collect();
+                    let have: Vec<&str> = base.designs().iter().map(|d| d.label.as_str()).collect();
                     return Err(StudyError::Invalid(format!(
                         "{label}: `controllers`: the base scenario has no controller {name:?} (it has {have:?})"
                     )));
@@ -277,7 +278,9 @@ impl Study {
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
         let layout = Layout::of(&file);
         if layout.total == 0 {
-            return Err(StudyError::Invalid(format!("{label}: the study has no samples")));
+            return Err(StudyError::Invalid(format!(
+                "{label}: the study has no samples"
+            )));
         }
         // Every varied key must exist in the scenario schema: try sample 0's value of each
         // key alone, then all together.
@@ -333,7 +336,11 @@ impl Study {
 
     /// Flies the given samples in memory (sorted by run index), on `threads` threads (all
     /// cores for `None`).
-    pub fn run_in_memory(&self, samples: Range<u64>, threads: Option<usize>) -> Result<Vec<Row>, StudyError> {
+    pub fn run_in_memory(
+        &self,
+        samples: Range<u64>,
+        threads: Option<usize>,
+    ) -> Result<Vec<Row>, StudyError> {
         let ctx = self.context(None);
         let pending: Vec<u64> = samples.collect();
         let mut rows = Vec::new();
@@ -475,12 +482,11 @@ fn read_header(path: &Path) -> Result<(JournalHeader, u64), StudyError> {
     let mut r = std::io::BufReader::new(f);
     let mut line = String::new();
     let n = r.read_line(&mut line).map_err(|e| io_err(path, e))?;
-    let h: JournalHeader = serde_json::from_str(line.trim_end()).map_err(|e| {
-        StudyError::ForeignJournal {
+    let h: JournalHeader =
+        serde_json::from_str(line.trim_end()).map_err(|e| StudyError::ForeignJournal {
             path: path.display().to_string(),
             reason: format!("its header does not parse: {e}"),
-        }
-    })?;
+        })?;
     Ok((h, n as u64))
 }
 
@@ -553,7 +559,12 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
                 path: jpath.display().to_string(),
                 reason: format!(
                     "journal: study {} shard {}/{}; this run: study {} shard {}/{}",
-                    h.study_hash, h.shard[0], h.shard[1], study.hash, opts.shard.index, opts.shard.count
+                    h.study_hash,
+                    h.shard[0],
+                    h.shard[1],
+                    study.hash,
+                    opts.shard.index,
+                    opts.shard.count
                 ),
             });
         }
@@ -578,7 +589,8 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         let mut text = serde_json::to_string(&header).unwrap_or_default();
         text.push('\n');
         let mut f = std::fs::File::create(&jpath).map_err(|e| io_err(&jpath, e))?;
-        f.write_all(text.as_bytes()).map_err(|e| io_err(&jpath, e))?;
+        f.write_all(text.as_bytes())
+            .map_err(|e| io_err(&jpath, e))?;
         f.sync_all().map_err(|e| io_err(&jpath, e))?;
     }
     // Samples whose rows are all journaled are done; a partly journaled sample flies again
@@ -596,7 +608,7 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         .map(|s| u64::from(done[(s - range.start) as usize]))
         .sum::<u64>();
     drop(done);
-    let traces_dir = opts.traces.then(|| &dir);
+    let traces_dir = opts.traces.then_some(&dir);
     let path_of = |run: u64| -> Result<PathBuf, StudyError> {
         let d = traces_dir.ok_or_else(|| StudyError::Table("no trace folder".into()))?;
         Ok(d.resolve(&format!("traces/run-{run}.parquet"))?)
@@ -638,14 +650,20 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         let first = executed == rows.len() as u64;
         if first || unsynced >= 256 || last_sync.elapsed().as_secs_f64() > 0.25 {
             journal.flush().map_err(|e| io_err(&jpath, e))?;
-            journal.get_ref().sync_data().map_err(|e| io_err(&jpath, e))?;
+            journal
+                .get_ref()
+                .sync_data()
+                .map_err(|e| io_err(&jpath, e))?;
             unsynced = 0;
             last_sync = Instant::now();
         }
         Ok(())
     })?;
     journal.flush().map_err(|e| io_err(&jpath, e))?;
-    journal.get_ref().sync_data().map_err(|e| io_err(&jpath, e))?;
+    journal
+        .get_ref()
+        .sync_data()
+        .map_err(|e| io_err(&jpath, e))?;
     drop(journal);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -901,9 +919,11 @@ pub fn comparison(file: &StudyFile, cells: &[Cell]) -> Option<Comparison> {
         "rms_position_error",
         "cost_j",
     ];
-    let metric = order
-        .iter()
-        .find(|m| cells.iter().any(|c| c.ratio.get(**m).copied().flatten().is_some()))?;
+    let metric = order.iter().find(|m| {
+        cells
+            .iter()
+            .any(|c| c.ratio.get(**m).copied().flatten().is_some())
+    })?;
     let mut cmp = Comparison {
         first: a.clone(),
         second: b.clone(),
@@ -1045,7 +1065,13 @@ fn build_outputs(
     let mut json = serde_json::to_string_pretty(&doc).unwrap_or_default();
     json.push('\n');
     dir.write("study.json", json.as_bytes())?;
-    let html = report::html(&meta.file, &meta.layout, &cells, comparison.as_ref(), &points);
+    let html = report::html(
+        &meta.file,
+        &meta.layout,
+        &cells,
+        comparison.as_ref(),
+        &points,
+    );
     dir.write("report.html", html.as_bytes())?;
     Ok(BuildStats {
         rows: expected,
@@ -1261,10 +1287,7 @@ pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, 
         });
     }
     let holding = out.iter().filter(|c| c.holds).count();
-    let min = out
-        .iter()
-        .filter_map(|c| c.ratio)
-        .reduce(f64::min);
+    let min = out.iter().filter_map(|c| c.ratio).reduce(f64::min);
     let verdict = match (holding, min) {
         (0, Some(m)) => format!(
             "claim 4 holds in none of the {} cells: the smallest energy/LQR ratio of the maximum position deviation during the gust is {m:.3} (the claim needs <= {CLAIM4_THRESHOLD})",

@@ -104,7 +104,11 @@ fn value_text(v: &serde_json::Value) -> String {
 
 /// A background colour for `v` in `[lo, hi]` (light blue to light red).
 fn colour(v: f64, lo: f64, hi: f64) -> String {
-    let t = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.5 };
+    let t = if hi > lo {
+        ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
     let (r, g, b) = (
         (120.0 + 135.0 * t) as u8,
         (170.0 + 40.0 * (1.0 - (2.0 * t - 1.0).abs())) as u8,
@@ -113,17 +117,35 @@ fn colour(v: f64, lo: f64, hi: f64) -> String {
     format!("#{r:02x}{g:02x}{b:02x}")
 }
 
-fn heat_table(out: &mut String, title: &str, layout: &Layout, cells: &[Cell], value: &dyn Fn(&Cell) -> Option<f64>, mark: Option<f64>) {
+fn heat_table(
+    out: &mut String,
+    title: &str,
+    layout: &Layout,
+    cells: &[Cell],
+    value: &dyn Fn(&Cell) -> Option<f64>,
+    mark: Option<f64>,
+) {
     let g = &layout.grid;
-    let Some((last_key, last_vals)) = g.last() else { return };
-    let vals: Vec<f64> = cells.iter().filter_map(value).filter(|v| v.is_finite()).collect();
+    let Some((last_key, last_vals)) = g.last() else {
+        return;
+    };
+    let vals: Vec<f64> = cells
+        .iter()
+        .filter_map(value)
+        .filter(|v| v.is_finite())
+        .collect();
     let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let _ = write!(out, "<h3>{}</h3><table class=\"heat\"><tr>", esc(title));
     let row_keys: Vec<&str> = g[..g.len() - 1].iter().map(|(k, _)| k.as_str()).collect();
     let _ = write!(out, "<th>{}</th>", esc(&row_keys.join(" · ")));
     for v in last_vals {
-        let _ = write!(out, "<th>{} = {}</th>", esc(last_key), esc(&KeyValue::of(v).text()));
+        let _ = write!(
+            out,
+            "<th>{} = {}</th>",
+            esc(last_key),
+            esc(&KeyValue::of(v).text())
+        );
     }
     out.push_str("</tr>");
     let n = last_vals.len().max(1);
@@ -154,7 +176,13 @@ fn heat_table(out: &mut String, title: &str, layout: &Layout, cells: &[Cell], va
     out.push_str("</table>");
 }
 
-fn svg_scatter(title: &str, xl: &str, yl: &str, series: &[(String, Vec<(f64, f64)>)], bars: bool) -> String {
+fn svg_scatter(
+    title: &str,
+    xl: &str,
+    yl: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    bars: bool,
+) -> String {
     let (w, h, m) = (640.0, 360.0, 50.0);
     let all: Vec<(f64, f64)> = series
         .iter()
@@ -164,7 +192,12 @@ fn svg_scatter(title: &str, xl: &str, yl: &str, series: &[(String, Vec<(f64, f64
     if all.is_empty() {
         return String::new();
     }
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (x, y) in &all {
         x0 = x0.min(*x);
         x1 = x1.max(*x);
@@ -192,20 +225,56 @@ fn svg_scatter(title: &str, xl: &str, yl: &str, series: &[(String, Vec<(f64, f64
          <text x=\"12\" y=\"{}\" transform=\"rotate(-90 12 {})\" text-anchor=\"middle\">{}</text>\
          <text x=\"{m}\" y=\"{}\" text-anchor=\"start\">{}</text><text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>\
          <text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text><text x=\"{}\" y=\"{m}\" text-anchor=\"end\">{}</text>",
-        w / 2.0, esc(title), h - m, w - m, h - m, h - m,
-        w / 2.0, h - 10.0, esc(xl), h / 2.0, h / 2.0, esc(yl),
-        h - m + 14.0, fmt(Some(x0)), w - m, h - m + 14.0, fmt(Some(x1)),
-        m - 4.0, h - m, fmt(Some(y0)), m - 4.0, fmt(Some(y1)),
+        w / 2.0,
+        esc(title),
+        h - m,
+        w - m,
+        h - m,
+        h - m,
+        w / 2.0,
+        h - 10.0,
+        esc(xl),
+        h / 2.0,
+        h / 2.0,
+        esc(yl),
+        h - m + 14.0,
+        fmt(Some(x0)),
+        w - m,
+        h - m + 14.0,
+        fmt(Some(x1)),
+        m - 4.0,
+        h - m,
+        fmt(Some(y0)),
+        m - 4.0,
+        fmt(Some(y1)),
     );
     for (i, (label, pts)) in series.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         let col = format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2);
-        let _ = write!(s, "<text x=\"{}\" y=\"{}\" fill=\"{col}\" text-anchor=\"end\">{}</text>", w - m, m + 14.0 * i as f64, esc(label));
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{}\" fill=\"{col}\" text-anchor=\"end\">{}</text>",
+            w - m,
+            m + 14.0 * i as f64,
+            esc(label)
+        );
         for (x, y) in pts.iter().filter(|(x, y)| x.is_finite() && y.is_finite()) {
             if bars {
-                let _ = write!(s, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"3\" opacity=\"0.7\"/>", px(*x) + 3.0 * i as f64, py(0.0), px(*x) + 3.0 * i as f64, py(*y));
+                let _ = write!(
+                    s,
+                    "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"3\" opacity=\"0.7\"/>",
+                    px(*x) + 3.0 * i as f64,
+                    py(0.0),
+                    px(*x) + 3.0 * i as f64,
+                    py(*y)
+                );
             } else {
-                let _ = write!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"2\" fill=\"{col}\" opacity=\"0.6\"/>", px(*x), py(*y));
+                let _ = write!(
+                    s,
+                    "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"2\" fill=\"{col}\" opacity=\"0.6\"/>",
+                    px(*x),
+                    py(*y)
+                );
             }
         }
     }
@@ -214,7 +283,13 @@ fn svg_scatter(title: &str, xl: &str, yl: &str, series: &[(String, Vec<(f64, f64
 }
 
 /// The page.
-pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comparison>, points: &Points) -> String {
+pub fn html(
+    file: &StudyFile,
+    layout: &Layout,
+    cells: &[Cell],
+    cmp: Option<&Comparison>,
+    points: &Points,
+) -> String {
     let name = file.name.as_deref().unwrap_or("study");
     let mut out = format!(
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{0}</title><style>\
@@ -222,9 +297,21 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
          table.heat{{border-collapse:collapse;margin-bottom:1em}}</style></head><body><h1>Study {0}</h1>",
         esc(name)
     );
-    let total: u64 = cells.iter().flat_map(|c| &c.controllers).map(|c| c.count).sum();
-    let failed: u64 = cells.iter().flat_map(|c| &c.controllers).map(|c| c.failed).sum();
-    let invalid: u64 = cells.iter().flat_map(|c| &c.controllers).map(|c| c.invalid).sum();
+    let total: u64 = cells
+        .iter()
+        .flat_map(|c| &c.controllers)
+        .map(|c| c.count)
+        .sum();
+    let failed: u64 = cells
+        .iter()
+        .flat_map(|c| &c.controllers)
+        .map(|c| c.failed)
+        .sum();
+    let invalid: u64 = cells
+        .iter()
+        .flat_map(|c| &c.controllers)
+        .map(|c| c.invalid)
+        .sum();
     let _ = write!(
         out,
         "<p>Base scenario <code>{}</code>; controllers {}; {} rows in {} cells; {} failed, {} invalid. Statistics over the ok rows; quantiles by linear interpolation (type 7).</p>",
@@ -239,28 +326,55 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
         let verdict = if c.cells_holding > 0 {
             format!(
                 "holds in {} of {} cells (ratio ≤ {}); smallest ratio {} (cell {}), largest {}",
-                c.cells_holding, c.cells_compared, c.threshold, fmt(c.min_ratio), c.min_ratio_cell.map_or("–".into(), |x| x.to_string()), fmt(c.max_ratio)
+                c.cells_holding,
+                c.cells_compared,
+                c.threshold,
+                fmt(c.min_ratio),
+                c.min_ratio_cell.map_or("–".into(), |x| x.to_string()),
+                fmt(c.max_ratio)
             )
         } else {
             format!(
                 "was not found in any of the {} cells: the smallest ratio is {}, the largest {} (the claim needs ≤ {})",
-                c.cells_compared, fmt(c.min_ratio), fmt(c.max_ratio), CLAIM4_THRESHOLD
+                c.cells_compared,
+                fmt(c.min_ratio),
+                fmt(c.max_ratio),
+                CLAIM4_THRESHOLD
             )
         };
         let _ = write!(
             out,
             "<h2>Comparison</h2><p>Median <code>{}</code> of <b>{}</b> divided by that of <b>{}</b>: the claim “{} at most {} × {}” {}.</p>",
-            esc(&c.metric), esc(&c.first), esc(&c.second), esc(&c.first), c.threshold, esc(&c.second), verdict
+            esc(&c.metric),
+            esc(&c.first),
+            esc(&c.second),
+            esc(&c.first),
+            c.threshold,
+            esc(&c.second),
+            verdict
         );
-        if let Some(cell) = c.min_ratio_cell.and_then(|i| cells.iter().find(|x| x.cell == i)) {
-            let v: Vec<String> = cell.values.iter().map(|(k, v)| format!("{k} = {}", value_text(v))).collect();
+        if let Some(cell) = c
+            .min_ratio_cell
+            .and_then(|i| cells.iter().find(|x| x.cell == i))
+        {
+            let v: Vec<String> = cell
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", value_text(v)))
+                .collect();
             let _ = write!(out, "<p>Smallest ratio at {}.</p>", esc(&v.join(", ")));
         }
     }
     let present: Vec<&str> = HEADLINE
         .iter()
         .copied()
-        .filter(|m| cells.iter().any(|c| c.controllers.iter().any(|x| x.metrics.get(*m).is_some_and(|s| s.n > 0))))
+        .filter(|m| {
+            cells.iter().any(|c| {
+                c.controllers
+                    .iter()
+                    .any(|x| x.metrics.get(*m).is_some_and(|s| s.n > 0))
+            })
+        })
         .collect();
     let primary = present
         .iter()
@@ -285,19 +399,43 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
                 let mut series = Vec::new();
                 for (ci, label) in layout.controllers.iter().enumerate() {
                     let color = PALETTE[ci % PALETTE.len()];
-                    let pick = |f: &dyn Fn(&super::aggregate::Stats) -> Option<f64>| -> Vec<(f64, f64)> {
-                        cells
-                            .iter()
-                            .filter_map(|c| {
-                                let x = xs.get(layout.cell_indices(c.cell)[0]).copied()?;
-                                let s = c.controllers.iter().find(|x| &x.controller == label)?.metrics.get(*m)?;
-                                f(s).filter(|y| y.is_finite()).map(|y| (x, y))
-                            })
-                            .collect()
-                    };
-                    series.push(Series { label: format!("{label} median"), color, dashed: false, markers: true, points: pick(&|s| s.p50) });
-                    series.push(Series { label: format!("{label} p5"), color, dashed: true, markers: false, points: pick(&|s| s.p5) });
-                    series.push(Series { label: format!("{label} p95"), color, dashed: true, markers: false, points: pick(&|s| s.p95) });
+                    let pick =
+                        |f: &dyn Fn(&super::aggregate::Stats) -> Option<f64>| -> Vec<(f64, f64)> {
+                            cells
+                                .iter()
+                                .filter_map(|c| {
+                                    let x = xs.get(layout.cell_indices(c.cell)[0]).copied()?;
+                                    let s = c
+                                        .controllers
+                                        .iter()
+                                        .find(|x| &x.controller == label)?
+                                        .metrics
+                                        .get(*m)?;
+                                    f(s).filter(|y| y.is_finite()).map(|y| (x, y))
+                                })
+                                .collect()
+                        };
+                    series.push(Series {
+                        label: format!("{label} median"),
+                        color,
+                        dashed: false,
+                        markers: true,
+                        points: pick(&|s| s.p50),
+                    });
+                    series.push(Series {
+                        label: format!("{label} p5"),
+                        color,
+                        dashed: true,
+                        markers: false,
+                        points: pick(&|s| s.p5),
+                    });
+                    series.push(Series {
+                        label: format!("{label} p95"),
+                        color,
+                        dashed: true,
+                        markers: false,
+                        points: pick(&|s| s.p95),
+                    });
                 }
                 series.retain(|s| !s.points.is_empty());
                 if series.is_empty() {
@@ -308,7 +446,11 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
                     title: format!("{m} against {key}"),
                     content: Content::Panels(vec![Panel {
                         title: String::new(),
-                        x_label: if numeric { key.clone() } else { format!("{key} (index)") },
+                        x_label: if numeric {
+                            key.clone()
+                        } else {
+                            format!("{key} (index)")
+                        },
                         y_label: m.to_string(),
                         series,
                     }]),
@@ -320,7 +462,12 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
                         out.push_str("</div>");
                     }
                     Err(e) => {
-                        let _ = write!(out, "<p>figure {} failed: {}</p>", esc(&fig.name), esc(&e.reason));
+                        let _ = write!(
+                            out,
+                            "<p>figure {} failed: {}</p>",
+                            esc(&fig.name),
+                            esc(&e.reason)
+                        );
                     }
                 }
             }
@@ -329,7 +476,14 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
             out.push_str("<h2>Heat maps (medians)</h2>");
             if let Some(m) = primary {
                 for label in &layout.controllers {
-                    heat_table(&mut out, &format!("{m}: {label}"), layout, cells, &|c| median(c, label, m), None);
+                    heat_table(
+                        &mut out,
+                        &format!("{m}: {label}"),
+                        layout,
+                        cells,
+                        &|c| median(c, label, m),
+                        None,
+                    );
                 }
                 if let [a, b] = &file.compare[..] {
                     heat_table(
@@ -349,13 +503,26 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
     {
         let mi = HEADLINE.iter().position(|h| *h == m).unwrap_or(0);
         out.push_str("<h2>Random samples</h2>");
-        let _ = write!(out, "<p>The first {} ok rows by run index.</p>", points.len());
+        let _ = write!(
+            out,
+            "<p>The first {} ok rows by run index.</p>",
+            points.len()
+        );
         // Histogram.
-        let vals: Vec<f64> = points.rows.iter().filter_map(|(_, _, v)| v[mi]).filter(|v| v.is_finite()).collect();
+        let vals: Vec<f64> = points
+            .rows
+            .iter()
+            .filter_map(|(_, _, v)| v[mi])
+            .filter(|v| v.is_finite())
+            .collect();
         let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let bins = 30usize;
-        let width = if hi > lo { (hi - lo) / bins as f64 } else { 1.0 };
+        let width = if hi > lo {
+            (hi - lo) / bins as f64
+        } else {
+            1.0
+        };
         let mut hist = Vec::new();
         for (ci, label) in layout.controllers.iter().enumerate() {
             let mut counts = vec![0u64; bins];
@@ -365,9 +532,22 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
                     counts[b] += 1;
                 }
             }
-            hist.push((label.clone(), counts.iter().enumerate().map(|(b, n)| (lo + (b as f64 + 0.5) * width, *n as f64)).collect::<Vec<_>>()));
+            hist.push((
+                label.clone(),
+                counts
+                    .iter()
+                    .enumerate()
+                    .map(|(b, n)| (lo + (b as f64 + 0.5) * width, *n as f64))
+                    .collect::<Vec<_>>(),
+            ));
         }
-        out.push_str(&svg_scatter(&format!("histogram of {m}"), m, "rows", &hist, true));
+        out.push_str(&svg_scatter(
+            &format!("histogram of {m}"),
+            m,
+            "rows",
+            &hist,
+            true,
+        ));
         for (ki, (key, t)) in layout.keys.iter().enumerate().skip(layout.grid.len()) {
             if *t != ColumnType::F64 {
                 continue;
@@ -379,11 +559,22 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
                 .map(|(ci, label)| {
                     (
                         label.clone(),
-                        points.rows.iter().filter(|(c, _, _)| *c == ci).filter_map(|(_, k, v)| Some((k[ki], v[mi]?))).collect(),
+                        points
+                            .rows
+                            .iter()
+                            .filter(|(c, _, _)| *c == ci)
+                            .filter_map(|(_, k, v)| Some((k[ki], v[mi]?)))
+                            .collect(),
                     )
                 })
                 .collect();
-            out.push_str(&svg_scatter(&format!("{m} against {key}"), key, m, &series, false));
+            out.push_str(&svg_scatter(
+                &format!("{m} against {key}"),
+                key,
+                m,
+                &series,
+                false,
+            ));
         }
     }
     out.push_str("<h2>Cells</h2><table class=\"heat\"><tr><th>cell</th><th>values</th><th>controller</th><th>rows</th><th>ok</th><th>failed</th><th>invalid</th>");
@@ -392,12 +583,32 @@ pub fn html(file: &StudyFile, layout: &Layout, cells: &[Cell], cmp: Option<&Comp
     }
     out.push_str("</tr>");
     for c in cells.iter().take(2000) {
-        let v: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}={}", value_text(v))).collect();
+        let v: Vec<String> = c
+            .values
+            .iter()
+            .map(|(k, v)| format!("{k}={}", value_text(v)))
+            .collect();
         for x in &c.controllers {
-            let _ = write!(out, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>", c.cell, esc(&v.join(", ")), esc(&x.controller), x.count, x.ok, x.failed, x.invalid);
+            let _ = write!(
+                out,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
+                c.cell,
+                esc(&v.join(", ")),
+                esc(&x.controller),
+                x.count,
+                x.ok,
+                x.failed,
+                x.invalid
+            );
             for m in &present {
                 let s = x.metrics.get(*m);
-                let _ = write!(out, "<td>{} [{}, {}]</td>", fmt(s.and_then(|s| s.p50)), fmt(s.and_then(|s| s.p5)), fmt(s.and_then(|s| s.p95)));
+                let _ = write!(
+                    out,
+                    "<td>{} [{}, {}]</td>",
+                    fmt(s.and_then(|s| s.p50)),
+                    fmt(s.and_then(|s| s.p5)),
+                    fmt(s.and_then(|s| s.p95))
+                );
             }
             out.push_str("</tr>");
         }

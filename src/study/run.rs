@@ -241,7 +241,7 @@ struct Decimate {
 impl SampleSink for Decimate {
     type Error = std::convert::Infallible;
     fn push(&mut self, s: &Sample) -> Result<(), Self::Error> {
-        if self.seen % self.stride == 0 {
+        if self.seen.is_multiple_of(self.stride) {
             self.kept.push(*s);
         }
         self.seen += 1;
@@ -280,7 +280,11 @@ pub fn sample_overrides(
 }
 
 /// Flies `design` in the plant, reference, initial state and settings of `s`.
-pub fn fly<S: SampleSink>(s: &Scenario, design: &Design, sink: &mut S) -> Result<Outcome, S::Error> {
+pub fn fly<S: SampleSink>(
+    s: &Scenario,
+    design: &Design,
+    sink: &mut S,
+) -> Result<Outcome, S::Error> {
     let plant = Plant {
         model: s.model(),
         wind: s.wind(),

@@ -13,8 +13,8 @@
 
 use super::schema::{Dist, StudyFile};
 use crate::output::table::ColumnType;
-use crate::scenario::overrides::Segment;
 use crate::scenario::KeyPath;
+use crate::scenario::overrides::Segment;
 
 /// φ · 2⁶⁴, the SplitMix64 increment.
 pub const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

@@ -158,7 +158,11 @@ fn need(key: &str, v: Option<f64>, dist: &str) -> Result<f64, ScenarioError> {
     match v {
         Some(x) if x.is_finite() => Ok(x),
         Some(x) => Err(inv(key.into(), x, "a finite number")),
-        None => Err(inv(key.into(), "nothing", format!("a number (required by dist = \"{dist}\")"))),
+        None => Err(inv(
+            key.into(),
+            "nothing",
+            format!("a number (required by dist = \"{dist}\")"),
+        )),
     }
 }
 
@@ -184,10 +188,14 @@ impl StudyFile {
                 ));
             }
             keys.push(&g.key);
-            let given = [g.values.is_some(), g.linspace.is_some(), g.logspace.is_some()]
-                .iter()
-                .filter(|b| **b)
-                .count();
+            let given = [
+                g.values.is_some(),
+                g.linspace.is_some(),
+                g.logspace.is_some(),
+            ]
+            .iter()
+            .filter(|b| **b)
+            .count();
             if given != 1 {
                 return Err(inv(
                     at,
@@ -200,8 +208,10 @@ impl StudyFile {
             {
                 return Err(inv(format!("{at}.values"), "[]", "at least one value"));
             }
-            for (name, spec, log) in [("linspace", g.linspace, false), ("logspace", g.logspace, true)]
-            {
+            for (name, spec, log) in [
+                ("linspace", g.linspace, false),
+                ("logspace", g.logspace, true),
+            ] {
                 let Some([a, b, n]) = spec else { continue };
                 let k = format!("{at}.{name}");
                 if !(a.is_finite() && b.is_finite()) {
@@ -211,7 +221,11 @@ impl StudyFile {
                     return Err(inv(k, format!("[{a}, {b}, {n}]"), "endpoints a, b > 0"));
                 }
                 if !(n >= 1.0 && n.fract() == 0.0 && n <= 1e6) {
-                    return Err(inv(k, format!("[{a}, {b}, {n}]"), "a count n: a whole number 1..1e6"));
+                    return Err(inv(
+                        k,
+                        format!("[{a}, {b}, {n}]"),
+                        "a count n: a whole number 1..1e6",
+                    ));
                 }
             }
         }
@@ -276,10 +290,20 @@ impl StudyFile {
                 Dist::Choice => {
                     match &r.values {
                         Some(v) if !v.is_empty() => {}
-                        _ => return Err(inv(format!("{at}.values"), "nothing", "at least one value")),
+                        _ => {
+                            return Err(inv(
+                                format!("{at}.values"),
+                                "nothing",
+                                "at least one value",
+                            ));
+                        }
                     }
                     if r.relative {
-                        return Err(inv(format!("{at}.relative"), true, "false for dist = \"choice\""));
+                        return Err(inv(
+                            format!("{at}.relative"),
+                            true,
+                            "false for dist = \"choice\"",
+                        ));
                     }
                 }
             }
@@ -287,7 +311,11 @@ impl StudyFile {
         if let Some(k) = &self.seed_key
             && keys.contains(&k.as_str())
         {
-            return Err(inv("seed_key".into(), format!("{k:?}"), "a key no axis varies"));
+            return Err(inv(
+                "seed_key".into(),
+                format!("{k:?}"),
+                "a key no axis varies",
+            ));
         }
         if self.samples == 0 {
             return Err(inv("samples".into(), 0, "at least 1"));
