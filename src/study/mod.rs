@@ -550,7 +550,7 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         shard: [opts.shard.index, opts.shard.count],
         study: study.file.clone(),
     };
-    let mut done = vec![0u8; (range.end - range.start) as usize];
+    let mut done = vec![0u32; (range.end - range.start) as usize];
     let mut resumed = 0u64;
     if jpath.is_file() {
         let (h, _) = read_header(&jpath)?;
@@ -768,7 +768,8 @@ pub struct Cell {
     pub values: Vec<(String, serde_json::Value)>,
     /// Per controller.
     pub controllers: Vec<ControllerCell>,
-    /// With `compare = [A, B]`: per headline metric, the ratio of the medians A / B.
+    /// With `compare = [A, B]`: per headline metric, the ratio of the medians A / B (absent
+    /// when either is absent or B's is below [`RATIO_FLOOR`]).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub ratio: BTreeMap<String, Option<f64>>,
 }
@@ -862,7 +863,7 @@ impl<'a> Aggregator<'a> {
             };
             for m in HEADLINE {
                 let r = match (med(a, m), med(b, m)) {
-                    (Some(x), Some(y)) if y != 0.0 => Some(x / y),
+                    (Some(x), Some(y)) if y.abs() >= RATIO_FLOOR => Some(x / y),
                     _ => None,
                 };
                 ratio.insert(m.to_string(), r);
@@ -904,6 +905,10 @@ pub struct Comparison {
     /// The largest ratio.
     pub max_ratio: Option<f64>,
 }
+
+/// Medians of B below this are not compared (a ratio of two numerical zeros, such as the gust
+/// deviations of a run with a zero gust peak, 1e-11 m, means nothing).
+pub const RATIO_FLOOR: f64 = 1e-6;
 
 /// The ratio threshold of claim 4 (the energy law's deviation at most half of LQR's).
 pub const CLAIM4_THRESHOLD: f64 = 0.5;
