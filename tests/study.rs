@@ -559,3 +559,47 @@ fn nominal_design_flies_the_base_design_in_the_perturbed_vehicle() {
     assert_eq!(own_rows[0].metrics, nom_rows[0].metrics);
     assert_ne!(own_rows[1].metrics, nom_rows[1].metrics);
 }
+
+#[test]
+fn claim4_small_gives_a_consistent_heat_map_and_verdict() {
+    let case2 = quadctl::scenario::Scenario::load(Path::new(&case2()), &[]).unwrap();
+    let r = quadctl::study::claim4_small(&case2, None).unwrap();
+    assert_eq!(r.cells.len(), 2 * 2 * 5 * 2);
+    assert_eq!(r.cells_holding, r.cells.iter().filter(|c| c.holds).count());
+    assert_eq!(r.holds_somewhere, r.cells_holding > 0);
+    for c in &r.cells {
+        if let (Some(e), Some(l), Some(ratio)) = (c.energy, c.lqr, c.ratio) {
+            assert!((ratio - e / l).abs() <= 1e-12 * ratio.abs());
+            assert_eq!(c.holds, ratio <= 0.5);
+        }
+    }
+    // K_E changes only the energy law: LQR's deviation is the same across K_E.
+    let mut compared = 0;
+    for a in &r.cells {
+        for b in &r.cells {
+            if a.peak == b.peak
+                && a.direction == b.direction
+                && a.thrust_model == b.thrust_model
+                && a.k_e != b.k_e
+                && a.lqr.is_some()
+            {
+                assert_eq!(a.lqr, b.lqr);
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 0);
+    // K_E = 0 makes the energy law the LQR law at level attitude (docs/model.md §4.1): off
+    // level they differ (a lot in the 15 m/s gust), so in the paper's 4.5 m/s gust the
+    // deviations agree to 0.1 %.
+    let ke0: Vec<_> = r
+        .cells
+        .iter()
+        .filter(|c| c.k_e == 0.0 && c.peak == 4.5 && c.ratio.is_some())
+        .collect();
+    assert!(!ke0.is_empty());
+    for c in ke0 {
+        assert!((c.ratio.unwrap() - 1.0).abs() < 1e-3, "{c:?}");
+    }
+    assert!(r.verdict.contains("claim 4"));
+}
