@@ -1317,3 +1317,27 @@ pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, 
 pub fn key_type(layout: &Layout, key: &str) -> Option<ColumnType> {
     layout.keys.iter().find(|(k, _)| k == key).map(|(_, t)| *t)
 }
+
+/// The shipped `studies/mass-uncertainty.toml` (for benchmarks).
+pub const MASS_UNCERTAINTY_TOML: &str = include_str!("../../studies/mass-uncertainty.toml");
+
+/// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` (two
+/// controllers each, so `2 · samples` runs of 250 s, metrics only) flown in memory on
+/// `threads` threads, with `case2` the scenario of `scenarios/paper-case2-wind-gust.toml`.
+/// `time_monte_carlo(&case2, 500, t)` is the 1,000-run benchmark.
+pub fn time_monte_carlo(case2: &Scenario, samples: u64, threads: usize) -> Result<f64, StudyError> {
+    let mut file =
+        StudyFile::parse(MASS_UNCERTAINTY_TOML).map_err(|e| StudyError::Invalid(e.to_string()))?;
+    file.limit = Some(samples);
+    let study = Study::resolve("mass-uncertainty", file, case2)?;
+    let start = Instant::now();
+    let rows = study.run_in_memory(0..study.layout.total, Some(threads.max(1)))?;
+    let t = start.elapsed().as_secs_f64();
+    if rows.len() as u64 != 2 * study.layout.total {
+        return Err(StudyError::Incomplete {
+            missing: 2 * study.layout.total - rows.len() as u64,
+            expected: 2 * study.layout.total,
+        });
+    }
+    Ok(t)
+}
