@@ -2,11 +2,13 @@
 
 use crate::control::Design;
 use crate::output::{
-    ControllerSettings, CsvSink, OutputDir, OutputError, Summary, Timing, metrics_json, to_json,
+    ControllerSettings, CsvColumns, CsvSink, OutputDir, OutputError, Summary, Timing, VehicleOut,
+    metrics_json, to_json,
 };
+use crate::plant::from_euler_state;
 use crate::scenario::Scenario;
 use crate::sim::metrics::Accumulator;
-use crate::sim::{Outcome, Plant, Sample, SampleSink, log_len, simulate_into};
+use crate::sim::{Outcome, Plant, RigidBodyPlant, Run, Sample, SampleSink, fly_plant, log_len};
 use std::time::Instant;
 
 /// One controller's flight of a scenario.
@@ -31,27 +33,52 @@ pub fn accumulator(scenario: &Scenario) -> Accumulator {
     )
 }
 
-/// Flies one design of the scenario into `sink`.
+/// The CSV columns of the scenario's flights: the measured state with `[sensors]`, the rotor
+/// columns with the rigid-body plant.
+pub fn csv_columns(scenario: &Scenario) -> CsvColumns {
+    CsvColumns {
+        measured: scenario.sensors().is_some(),
+        rotors: scenario.rigid_body().is_some(),
+    }
+}
+
+/// Flies one design of the scenario into `sink`, on the scenario's plant (`[plant] kind`),
+/// with its sensors and, for an open-loop entry, its schedule.
 pub fn fly_into<S: SampleSink>(
     scenario: &Scenario,
     design: &Design,
     sink: &mut S,
 ) -> Result<(Outcome, f64), S::Error> {
-    let plant = Plant {
-        model: scenario.model(),
-        wind: scenario.wind(),
-        aero: scenario.aero(),
+    let (inputs, rotor_schedule) = design.config.schedules();
+    let run = Run {
+        controller: design.controller.as_ref(),
+        reference: scenario.reference(),
+        cfg: scenario.sim(),
+        sensors: scenario.sensors(),
+        inputs,
     };
     let start = Instant::now();
-    let outcome = simulate_into(
-        &plant,
-        design.controller.as_ref(),
-        scenario.reference(),
-        scenario.x0(),
-        scenario.sim(),
-        accumulator(scenario),
-        sink,
-    )?;
+    let outcome = match scenario.rigid_body() {
+        None => {
+            let plant = Plant {
+                model: scenario.model(),
+                wind: scenario.wind(),
+                aero: scenario.aero(),
+            };
+            fly_plant(&plant, &run, scenario.x0(), accumulator(scenario), sink)?
+        }
+        Some(body) => {
+            let plant = RigidBodyPlant {
+                body,
+                wind: scenario.wind(),
+                aero: scenario.aero(),
+                saturation: scenario.plant().saturation,
+                rotor_schedule,
+            };
+            let x0 = from_euler_state(scenario.x0(), &scenario.initial_rotor_speeds());
+            fly_plant(&plant, &run, &x0, accumulator(scenario), sink)?
+        }
+    };
     Ok((outcome, start.elapsed().as_secs_f64()))
 }
 
@@ -98,6 +125,12 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
         kind: design.config.kind(),
         controller_settings: ControllerSettings::of(&design.config, k_e_effective),
         thrust_model: scenario.model().thrust_model.name().to_string(),
+        plant: scenario.plant().kind.name().to_string(),
+        vehicle: VehicleOut::of(
+            scenario.file().vehicle.preset,
+            scenario.vehicle(),
+            scenario.rigid_body(),
+        ),
         status: f.outcome.status,
         status_message: f.outcome.status.describe(),
         end_time: f.outcome.end_time,
@@ -108,6 +141,14 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
         undefined_metrics,
         energy_damping_bound_m: bound.filter(|b| b.is_finite()),
         warnings,
+        saturated_fraction: f.outcome.rotors.map(|r| r.saturated_fraction),
+        peak_rotor_speed: f.outcome.rotors.map(|r| r.peak_rotor_speed),
+        thrust_to_weight: scenario.rigid_body().map(|b| {
+            let v = b.vehicle();
+            let r = &v.rotors;
+            4.0 * r.k_thrust * r.rotor_speed_max * r.rotor_speed_max / v.weight()
+        }),
+        rotor_energy_j: f.outcome.rotors.map(|r| r.rotor_energy_j),
         timing_file: "timing.json".to_string(),
     }
 }
@@ -167,7 +208,8 @@ pub fn write_flight_in(
         path: path.clone(),
         reason: e.to_string(),
     };
-    let mut sink = CsvSink::new(std::io::Write::by_ref(file.writer())).map_err(ioe)?;
+    let mut sink = CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
+            .map_err(ioe)?;
     for s in &f.samples {
         sink.push(s).map_err(ioe)?;
     }
@@ -189,7 +231,9 @@ pub fn fly_to_dir(
         path: path.clone(),
         reason: e.to_string(),
     };
-    let mut sink = CsvSink::new(std::io::Write::by_ref(file.writer())).map_err(ioe)?;
+    let mut sink =
+        CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
+            .map_err(ioe)?;
     let (outcome, wall_time_s) = fly_into(scenario, design, &mut sink).map_err(ioe)?;
     drop(sink);
     file.commit()?;
@@ -205,5 +249,6 @@ pub fn fly_to_dir(
 
 /// An upper bound of the bytes a run of `scenario` writes per controller.
 pub fn bytes_per_flight(scenario: &Scenario) -> u64 {
-    log_len(scenario.sim()) as u64 * crate::output::CSV_ROW_BYTES + 64 * 1024
+    let per_row = crate::output::CSV_ROW_BYTES / 34 * csv_columns(scenario).count() as u64;
+    log_len(scenario.sim()) as u64 * per_row + 64 * 1024
 }

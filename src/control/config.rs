@@ -33,14 +33,18 @@ pub enum ControllerKind {
     Lqr,
     /// Linear state feedback by pole placement per channel (docs/model.md §4.3).
     PolePlacement,
+    /// A scheduled open-loop input (generalized inputs or rotor speeds), no feedback and no
+    /// Lyapunov function.
+    OpenLoop,
 }
 
 impl ControllerKind {
     /// Every kind, in a fixed order.
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
         ControllerKind::Energy,
         ControllerKind::Lqr,
         ControllerKind::PolePlacement,
+        ControllerKind::OpenLoop,
     ];
 
     /// The name in files and outputs: `energy`, `lqr`, `pole-placement`.
@@ -49,6 +53,7 @@ impl ControllerKind {
             ControllerKind::Energy => "energy",
             ControllerKind::Lqr => "lqr",
             ControllerKind::PolePlacement => "pole-placement",
+            ControllerKind::OpenLoop => "open-loop",
         }
     }
 
@@ -70,6 +75,11 @@ impl ControllerKind {
                 poles: None,
                 allow_unstable: false,
                 feedforward: Feedforward::None,
+            },
+            ControllerKind::OpenLoop => ControllerConfig::OpenLoop {
+                label: None,
+                inputs: None,
+                rotor_speeds: None,
             },
         }
     }
@@ -242,6 +252,70 @@ pub enum ControllerConfig {
         #[serde(default, skip_serializing_if = "Feedforward::is_none")]
         feedforward: Feedforward,
     },
+    /// An open-loop schedule: exactly one of `inputs` (generalized inputs
+    /// `[t, u, τ_ψ, τ_θ, τ_φ]`, N and N·m) or `rotor_speeds` (rotor speed commands
+    /// `[t, Ω₁, Ω₂, Ω₃, Ω₄]`, rad/s, rigid-body plant only). Each row is held from its time `t`
+    /// (s; times `≥ 0`, strictly increasing) until the next; before the first row the vehicle
+    /// gets its hover input (hover rotor speeds). The simulator applies the schedule; the
+    /// designed controller only reports the kind.
+    OpenLoop {
+        /// Label (default `open-loop`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        label: Option<String>,
+        /// Generalized-input schedule.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        inputs: Option<Vec<[f64; 5]>>,
+        /// Rotor-speed schedule.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rotor_speeds: Option<Vec<[f64; 5]>>,
+    },
+}
+
+/// The controller of an open-loop entry: it reports its kind and the hover input; the
+/// simulator replaces its output by the entry's schedule.
+#[derive(Debug, Clone, Copy)]
+pub struct OpenLoop {
+    hover: crate::model::Input,
+}
+
+impl Controller for OpenLoop {
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::OpenLoop
+    }
+
+    fn control(
+        &self,
+        _x: &crate::model::State,
+        _x_ref: &crate::model::State,
+    ) -> Result<crate::model::Input, crate::model::ModelError> {
+        Ok(self.hover)
+    }
+}
+
+fn check_schedule(key: &str, rows: &[[f64; 5]], speeds: bool) -> Result<(), Invalid> {
+    if rows.is_empty() {
+        return Err(Invalid::new(key, "an empty list", "at least one row [t, ...]"));
+    }
+    let mut last = f64::NEG_INFINITY;
+    for (i, r) in rows.iter().enumerate() {
+        for (j, v) in r.iter().enumerate() {
+            crate::validate::finite(&format!("{key}[{i}][{j}]"), *v)?;
+        }
+        if !(r[0] >= 0.0 && r[0] > last) {
+            return Err(Invalid::new(
+                format!("{key}[{i}][0]"),
+                r[0],
+                format!("a time >= 0 s and after the previous row's ({last} s)"),
+            ));
+        }
+        last = r[0];
+        if speeds {
+            for j in 1..5 {
+                crate::validate::non_negative(&format!("{key}[{i}][{j}]"), r[j])?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The longest label allowed.
@@ -277,6 +351,7 @@ impl ControllerConfig {
             ControllerConfig::Energy { .. } => ControllerKind::Energy,
             ControllerConfig::Lqr { .. } => ControllerKind::Lqr,
             ControllerConfig::PolePlacement { .. } => ControllerKind::PolePlacement,
+            ControllerConfig::OpenLoop { .. } => ControllerKind::OpenLoop,
         }
     }
 
@@ -285,7 +360,8 @@ impl ControllerConfig {
         let l = match self {
             ControllerConfig::Energy { label, .. }
             | ControllerConfig::Lqr { label, .. }
-            | ControllerConfig::PolePlacement { label, .. } => label,
+            | ControllerConfig::PolePlacement { label, .. }
+            | ControllerConfig::OpenLoop { label, .. } => label,
         };
         l.as_deref().unwrap_or(self.kind().name())
     }
@@ -305,7 +381,8 @@ impl ControllerConfig {
         match &mut self {
             ControllerConfig::Energy { label, .. }
             | ControllerConfig::Lqr { label, .. }
-            | ControllerConfig::PolePlacement { label, .. } => *label = Some(new.into()),
+            | ControllerConfig::PolePlacement { label, .. }
+            | ControllerConfig::OpenLoop { label, .. } => *label = Some(new.into()),
         }
         self
     }
@@ -316,6 +393,20 @@ impl ControllerConfig {
             ControllerConfig::Energy { feedforward, .. }
             | ControllerConfig::Lqr { feedforward, .. }
             | ControllerConfig::PolePlacement { feedforward, .. } => *feedforward,
+            ControllerConfig::OpenLoop { .. } => Feedforward::None,
+        }
+    }
+
+    /// The open-loop schedules `(inputs, rotor_speeds)` of an open-loop entry (`None`s for the
+    /// other kinds).
+    pub fn schedules(&self) -> (Option<&[[f64; 5]]>, Option<&[[f64; 5]]>) {
+        match self {
+            ControllerConfig::OpenLoop {
+                inputs,
+                rotor_speeds,
+                ..
+            } => (inputs.as_deref(), rotor_speeds.as_deref()),
+            _ => (None, None),
         }
     }
 
@@ -341,6 +432,28 @@ impl ControllerConfig {
                     .map_err(|e| e.within("poles"))?;
             }
             ControllerConfig::PolePlacement { poles: None, .. } => {}
+            ControllerConfig::OpenLoop {
+                inputs,
+                rotor_speeds,
+                ..
+            } => match (inputs, rotor_speeds) {
+                (Some(rows), None) => check_schedule("inputs", rows, false)?,
+                (None, Some(rows)) => check_schedule("rotor_speeds", rows, true)?,
+                (Some(_), Some(_)) => {
+                    return Err(Invalid::new(
+                        "rotor_speeds",
+                        "both `inputs` and `rotor_speeds` given",
+                        "exactly one of `inputs` and `rotor_speeds`",
+                    ));
+                }
+                (None, None) => {
+                    return Err(Invalid::new(
+                        "inputs",
+                        "missing",
+                        "exactly one of `inputs` ([[t, u, tau_psi, tau_theta, tau_phi], ...]) and `rotor_speeds` ([[t, w1, w2, w3, w4], ...])",
+                    ));
+                }
+            },
         }
         Ok(())
     }
@@ -378,6 +491,9 @@ impl ControllerConfig {
                 };
                 Arc::new(LinearFeedback::pole_placement(model, &poles)?)
             }
+            ControllerConfig::OpenLoop { .. } => Arc::new(OpenLoop {
+                hover: model.hover_input(),
+            }),
         };
         let controller: Arc<dyn Controller> = match self.feedforward() {
             Feedforward::None => controller,

@@ -35,9 +35,83 @@ pub fn push_num(out: &mut Vec<u8>, v: f64) {
     }
 }
 
+/// The measured-state columns (sensors on), appended after [`CSV_HEADER`]'s.
+pub const MEASURED_COLUMNS: [&str; 12] = [
+    "measured_x",
+    "measured_y",
+    "measured_z",
+    "measured_psi",
+    "measured_theta",
+    "measured_phi",
+    "measured_xd",
+    "measured_yd",
+    "measured_zd",
+    "measured_psid",
+    "measured_thetad",
+    "measured_phid",
+];
+
+/// The rigid-body columns, appended last.
+pub const ROTOR_COLUMNS: [&str; 13] = [
+    "rotor_speed_1",
+    "rotor_speed_2",
+    "rotor_speed_3",
+    "rotor_speed_4",
+    "rotor_speed_cmd_1",
+    "rotor_speed_cmd_2",
+    "rotor_speed_cmd_3",
+    "rotor_speed_cmd_4",
+    "saturated",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+];
+
+/// The optional column groups of a trajectory CSV (none: exactly [`CSV_HEADER`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CsvColumns {
+    /// [`MEASURED_COLUMNS`] (a `[sensors]` table is given).
+    pub measured: bool,
+    /// [`ROTOR_COLUMNS`] (the rigid-body plant).
+    pub rotors: bool,
+}
+
+impl CsvColumns {
+    /// The header line (without newline): [`CSV_HEADER`], then the measured columns, then
+    /// the rotor columns, each where enabled.
+    pub fn header(&self) -> String {
+        let mut h = CSV_HEADER.to_string();
+        if self.measured {
+            for c in MEASURED_COLUMNS {
+                h.push(',');
+                h.push_str(c);
+            }
+        }
+        if self.rotors {
+            for c in ROTOR_COLUMNS {
+                h.push(',');
+                h.push_str(c);
+            }
+        }
+        h
+    }
+
+    /// The number of columns.
+    pub fn count(&self) -> usize {
+        34 + 12 * usize::from(self.measured) + 13 * usize::from(self.rotors)
+    }
+}
+
 /// Appends one sample as a CSV row with [`CSV_HEADER`]'s columns. A controller without a
 /// Lyapunov function gets `nan` in that column.
 pub fn push_row(out: &mut Vec<u8>, s: &Sample) {
+    push_row_with(out, s, CsvColumns::default());
+}
+
+/// Appends one sample as a CSV row with the columns of `cols` ([`CsvColumns::header`]); a
+/// group the sample lacks is written as `nan`s.
+pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
     push_num(out, s.t);
     for v in
         s.x.iter()
@@ -55,6 +129,32 @@ pub fn push_row(out: &mut Vec<u8>, s: &Sample) {
     for v in s.x_ref.iter().skip(6) {
         out.push(b',');
         push_num(out, *v);
+    }
+    if cols.measured {
+        for i in 0..12 {
+            out.push(b',');
+            push_num(out, s.measured.map_or(f64::NAN, |m| m[i]));
+        }
+    }
+    if cols.rotors {
+        let r = s.rotors;
+        let nan4 = [f64::NAN; 4];
+        let speeds = r.map_or(nan4, |r| r.speeds);
+        let cmds = r.map_or(nan4, |r| r.commands);
+        let q = r.map_or(nan4, |r| r.quaternion);
+        for v in speeds.iter().chain(cmds.iter()) {
+            out.push(b',');
+            push_num(out, *v);
+        }
+        out.push(b',');
+        match r {
+            Some(r) => out.push(if r.saturated { b'1' } else { b'0' }),
+            None => out.extend_from_slice(b"nan"),
+        }
+        for v in q {
+            out.push(b',');
+            push_num(out, v);
+        }
     }
     out.push(b'\n');
 }
@@ -75,16 +175,23 @@ pub fn trajectory_csv(samples: &[Sample]) -> String {
 pub struct CsvSink<W: Write> {
     out: W,
     row: Vec<u8>,
+    cols: CsvColumns,
 }
 
 impl<W: Write> CsvSink<W> {
-    /// Writes the header and returns the sink.
-    pub fn new(mut out: W) -> std::io::Result<CsvSink<W>> {
-        out.write_all(CSV_HEADER.as_bytes())?;
+    /// Writes the header ([`CSV_HEADER`]) and returns the sink.
+    pub fn new(out: W) -> std::io::Result<CsvSink<W>> {
+        Self::with_columns(out, CsvColumns::default())
+    }
+
+    /// Writes the header of `cols` and returns a sink writing those columns.
+    pub fn with_columns(mut out: W, cols: CsvColumns) -> std::io::Result<CsvSink<W>> {
+        out.write_all(cols.header().as_bytes())?;
         out.write_all(b"\n")?;
         Ok(CsvSink {
             out,
             row: Vec::with_capacity(1024),
+            cols,
         })
     }
 
@@ -99,7 +206,7 @@ impl<W: Write> SampleSink for CsvSink<W> {
 
     fn push(&mut self, s: &Sample) -> Result<(), std::io::Error> {
         self.row.clear();
-        push_row(&mut self.row, s);
+        push_row_with(&mut self.row, s, self.cols);
         self.out.write_all(&self.row)
     }
 }
@@ -144,7 +251,9 @@ impl ControllerSettings {
                 k_e_mode: Some(*k_e_mode),
                 poles: None,
             },
-            ControllerConfig::Lqr { .. } => ControllerSettings::default(),
+            ControllerConfig::Lqr { .. } | ControllerConfig::OpenLoop { .. } => {
+                ControllerSettings::default()
+            }
             ControllerConfig::PolePlacement { .. } => {
                 let poles = c.channel_poles().and_then(Result::ok).map(|p| {
                     let f = |v: &[nalgebra::Complex<f64>]| {
@@ -183,8 +292,12 @@ pub struct Summary {
     pub kind: ControllerKind,
     /// Controller settings.
     pub controller_settings: ControllerSettings,
-    /// Thrust model flown.
+    /// Thrust model of the design model (and of the plant flown with `plant = "model"`).
     pub thrust_model: String,
+    /// The plant flown: `model` or `rigid-body`.
+    pub plant: String,
+    /// The resolved vehicle.
+    pub vehicle: VehicleOut,
     /// Why the run ended.
     pub status: Status,
     /// Human-readable status.
@@ -211,9 +324,96 @@ pub struct Summary {
     /// Warnings about the scenario (for example a climb beyond the damping bound).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// Rigid-body plant only: the fraction of control samples whose request the rotors could
+    /// not meet (allocation limited).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub saturated_fraction: Option<f64>,
+    /// Rigid-body plant only: the largest rotor speed acting at any step (rad/s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_rotor_speed: Option<f64>,
+    /// Rigid-body plant only: `Σ k_T Ω_max² / (m g)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thrust_to_weight: Option<f64>,
+    /// Rigid-body plant only: `∫ Σ k_Q Ω_i³ dt` (J), the work of the rotors against their drag
+    /// torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor_energy_j: Option<f64>,
     /// Where the wall time is recorded (`timing.json` beside this file): kept out of the summary
     /// so that the same scenario, version and seed give a byte-identical summary.
     pub timing_file: String,
+}
+
+/// The resolved vehicle in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleOut {
+    /// The preset the values start from.
+    pub preset: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// `[Ixx, Iyy, Izz]` (kg m²).
+    pub inertia: [f64; 3],
+    /// Gravity (m/s²).
+    pub g: f64,
+    /// The rotors (rigid-body plant only: the model plant ignores them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotors: Option<RotorsOut>,
+}
+
+/// The rotor set in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RotorsOut {
+    /// Hub positions `[x, y, z]` (m, body frame).
+    pub positions: [[f64; 3]; 4],
+    /// Spin directions (`±1`).
+    pub directions: [f64; 4],
+    /// Thrust coefficient `k_T` (N/(rad/s)²).
+    pub k_thrust: f64,
+    /// Drag-torque coefficient `k_Q` (N m/(rad/s)²).
+    pub k_torque: f64,
+    /// Motor time constant `τ_m` (s).
+    pub motor_time_constant: f64,
+    /// `Ω_min` (rad/s).
+    pub rotor_speed_min: f64,
+    /// `Ω_max` (rad/s).
+    pub rotor_speed_max: f64,
+    /// Hover rotor speeds (rad/s).
+    pub hover_rotor_speeds: [f64; 4],
+    /// Frame drag `[c_x, c_y, c_z]` (N/(m/s)²).
+    pub drag_coefficients: [f64; 3],
+    /// Rotor drag `[k_d, k_d, k_z]` (N/((rad/s)(m/s))).
+    pub rotor_drag: [f64; 3],
+}
+
+impl VehicleOut {
+    /// The record of `v` (preset `preset`), with its rotors when `body` (the rigid-body plant)
+    /// is given.
+    pub fn of(
+        preset: crate::plant::Preset,
+        v: &crate::plant::Vehicle,
+        body: Option<&crate::plant::RigidBody>,
+    ) -> VehicleOut {
+        VehicleOut {
+            preset: preset.name().to_string(),
+            mass: v.mass,
+            inertia: v.inertia.into(),
+            g: v.g,
+            rotors: body.map(|b| {
+                let r = &b.vehicle().rotors;
+                RotorsOut {
+                    positions: r.positions.map(|p| p.into()),
+                    directions: r.directions,
+                    k_thrust: r.k_thrust,
+                    k_torque: r.k_torque,
+                    motor_time_constant: r.motor_time_constant,
+                    rotor_speed_min: r.rotor_speed_min,
+                    rotor_speed_max: r.rotor_speed_max,
+                    hover_rotor_speeds: b.hover_rotor_speeds(),
+                    drag_coefficients: b.vehicle().drag.frame.into(),
+                    rotor_drag: b.vehicle().drag.rotor.into(),
+                }
+            }),
+        }
+    }
 }
 
 /// Metrics as JSON with non-finite values left out; returns the names left out.

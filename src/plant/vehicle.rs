@@ -12,7 +12,7 @@
 use super::PlantError;
 use super::rigid_body::RigidBody;
 use super::rotors::Rotors;
-use crate::model::Params;
+use crate::model::{Params, ThrustModel};
 use crate::validate::{Invalid, non_negative, positive};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -205,6 +205,15 @@ pub struct VehicleConfig {
     /// Rotor drag `[k_d, k_d, k_z]` (N/((rad/s)(m/s))).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_drag: Option<Vec<f64>>,
+    /// How the design model's thrust acts (`paper`, the default, or `rigid-body`;
+    /// `docs/model.md` §2.4): the model the controllers are designed on, and the plant flown
+    /// with `[plant] kind = "model"`.
+    #[serde(skip_serializing_if = "is_paper")]
+    pub thrust_model: ThrustModel,
+}
+
+fn is_paper(t: &ThrustModel) -> bool {
+    *t == ThrustModel::Paper
 }
 
 fn vec3(key: &str, v: &[f64]) -> Result<Vector3<f64>, Invalid> {

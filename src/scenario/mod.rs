@@ -50,8 +50,9 @@ pub use overrides::{KeyPath, Override, OverrideError};
 pub use schema::ScenarioFile;
 
 use crate::control::{ControllerConfig, Design, DesignError, Weights};
-use crate::model::{Quadrotor, State};
-use crate::sim::SimConfig;
+use crate::model::{Params, Quadrotor, State};
+use crate::plant::{RigidBody, Sensors, Vehicle};
+use crate::sim::{PlantConfig, PlantKind, SimConfig};
 use crate::sim::metrics::GustWindow;
 use crate::sim::reference::{Reference, ReferenceConfig};
 use crate::sim::wind::{Aero, Wind};
@@ -141,6 +142,10 @@ pub struct Scenario {
     designs: Vec<Design>,
     damping_bound: Option<f64>,
     largest_climb: f64,
+    vehicle: Vehicle,
+    body: Option<RigidBody>,
+    rotors0: [f64; 4],
+    sensors: Option<Sensors>,
 }
 
 impl std::fmt::Debug for Scenario {
@@ -161,10 +166,9 @@ fn within(e: Invalid, table: &str) -> ScenarioError {
 
 /// The key to blame for a design failure: an extreme vehicle parameter, else the weight
 /// matrix the error points at, else the controller entry.
-fn design_key(file: &ScenarioFile, index: usize, e: &DesignError) -> String {
+fn design_key(file: &ScenarioFile, v: &Params, index: usize, e: &DesignError) -> String {
     use crate::linalg::riccati::RiccatiError as R;
     let extreme = |v: f64| !(1e-12..=1e12).contains(&v.abs());
-    let v = &file.vehicle;
     for (k, x) in [
         ("mass", v.mass),
         ("ixx", v.ixx),
@@ -224,7 +228,33 @@ impl Scenario {
         if file.name.trim().is_empty() {
             return Err(Invalid::new("name", "\"\"", "a non-empty name").into());
         }
-        let model = file.vehicle.validate().map_err(|e| within(e, "vehicle"))?;
+        // The design model: the vehicle's mass properties (preset and overrides) with the
+        // thrust model. The rotor keys are only checked when the rigid-body plant flies.
+        let vehicle = file.vehicle.resolved().map_err(|e| within(e, "vehicle"))?;
+        let params = {
+            use crate::validate::positive;
+            let v = &vehicle;
+            let p = |k: &str, x: f64| positive(k, x).map_err(|e| within(e, "vehicle"));
+            Params {
+                mass: p("mass", v.mass)?,
+                ixx: p("ixx", v.inertia[0])?,
+                iyy: p("iyy", v.inertia[1])?,
+                izz: p("izz", v.inertia[2])?,
+                g: p("g", v.g)?,
+            }
+        };
+        let model = Quadrotor {
+            params,
+            thrust_model: file.vehicle.thrust_model,
+        };
+        let body = match file.plant.kind {
+            PlantKind::Model => None,
+            PlantKind::RigidBody => Some(
+                file.vehicle
+                    .rigid_body()
+                    .map_err(|e| within(e, "vehicle"))?,
+            ),
+        };
         let sim = file
             .simulation
             .validate()
@@ -243,6 +273,33 @@ impl Scenario {
             .map_err(|e| within(e, "wind"))?;
         file.aero.validate().map_err(|e| within(e, "aero"))?;
         let aero = file.aero;
+        let rotors0 = match (&body, file.initial.rotor_speeds) {
+            (Some(b), Some(w)) => {
+                let r = &b.vehicle().rotors;
+                for (i, wi) in w.iter().enumerate() {
+                    if !(*wi >= r.rotor_speed_min && *wi <= r.rotor_speed_max) {
+                        return Err(Invalid::new(
+                            format!("initial.rotor_speeds[{i}]"),
+                            wi,
+                            format!(
+                                "a speed in [rotor_speed_min, rotor_speed_max] = [{}, {}] rad/s",
+                                r.rotor_speed_min, r.rotor_speed_max
+                            ),
+                        )
+                        .into());
+                    }
+                }
+                w
+            }
+            (Some(b), None) => b.hover_rotor_speeds(),
+            (None, _) => [0.0; 4],
+        };
+        let sensors = match &file.sensors {
+            Some(cfg) => Some(
+                Sensors::new(cfg, file.simulation.seed).map_err(|e| within(e, "sensors"))?,
+            ),
+            None => None,
+        };
         let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;
         if file.controllers.is_empty() {
             return Err(Invalid::new(
@@ -256,6 +313,14 @@ impl Scenario {
         for (i, c) in file.controllers.iter().enumerate() {
             let key = format!("controllers[{i}]");
             c.validate().map_err(|e| within(e, &key))?;
+            if body.is_none() && c.schedules().1.is_some() {
+                return Err(Invalid::new(
+                    format!("{key}.rotor_speeds"),
+                    "a rotor-speed schedule with the model plant",
+                    "`inputs` (generalized inputs), or [plant] kind = \"rigid-body\" (the model has no rotors)",
+                )
+                .into());
+            }
             if let Some(j) = designs.iter().position(|d| d.label == c.label()) {
                 return Err(Invalid::new(
                     format!("{key}.label"),
@@ -269,7 +334,7 @@ impl Scenario {
             }
             let d = c.design(&model, &weights).map_err(|e| {
                 ScenarioError::from(Invalid::new(
-                    design_key(&file, i, &e),
+                    design_key(&file, &model.params, i, &e),
                     "a design that fails",
                     format!("a controller that can be designed: {e}"),
                 ))
@@ -307,6 +372,10 @@ impl Scenario {
             designs,
             damping_bound,
             largest_climb,
+            vehicle,
+            body,
+            rotors0,
+            sensors,
         })
     }
 
@@ -398,9 +467,37 @@ impl Scenario {
         &self.hash
     }
 
-    /// The model (the design model, and the plant flown).
+    /// The design model (and the plant flown with `[plant] kind = "model"`).
     pub fn model(&self) -> &Quadrotor {
         &self.model
+    }
+
+    /// The `[plant]` table.
+    pub fn plant(&self) -> &PlantConfig {
+        &self.file.plant
+    }
+
+    /// The resolved vehicle (preset and overrides; its rotor values matter only to the
+    /// rigid-body plant).
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The validated rigid body, when `[plant] kind = "rigid-body"`.
+    pub fn rigid_body(&self) -> Option<&RigidBody> {
+        self.body.as_ref()
+    }
+
+    /// The rigid body's initial rotor speeds (rad/s; the hover speeds unless
+    /// `[initial] rotor_speeds` is given; zeros for the model plant).
+    pub fn initial_rotor_speeds(&self) -> [f64; 4] {
+        self.rotors0
+    }
+
+    /// The sensors, when a `[sensors]` table is given (seeded from `simulation.seed`; each
+    /// flight measures with a fresh copy).
+    pub fn sensors(&self) -> Option<&Sensors> {
+        self.sensors.as_ref()
     }
 
     /// The numerics.

@@ -2,10 +2,10 @@
 //! (each with its keys, defaults and rules next to the type it configures).
 
 use crate::control::{ControllerConfig, config::WeightsConfig};
-use crate::model::VehicleConfig;
+use crate::plant::{SensorConfig, VehicleConfig};
 use crate::sim::reference::ReferenceSpec;
 use crate::sim::wind::{Aero, WindConfig};
-use crate::sim::{InitialConfig, SimulationConfig};
+use crate::sim::{InitialConfig, PlantConfig, SimulationConfig};
 use serde::{Deserialize, Serialize};
 
 /// The serde image of a scenario file (docs/scenarios.md).
@@ -17,9 +17,16 @@ pub struct ScenarioFile {
     /// Free text.
     #[serde(default)]
     pub description: String,
-    /// Vehicle.
+    /// Vehicle: a preset (default `paper`: m = 1 kg, unit inertias) with overrides, and the
+    /// design model's thrust model.
     #[serde(default)]
     pub vehicle: VehicleConfig,
+    /// The plant flown (default: the design model).
+    #[serde(default, skip_serializing_if = "PlantConfig::is_default")]
+    pub plant: PlantConfig,
+    /// Sensors (default: none, the controller sees the true state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<SensorConfig>,
     /// Numerics.
     pub simulation: SimulationConfig,
     /// Initial state.

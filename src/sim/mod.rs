@@ -16,6 +16,10 @@ pub mod wind;
 
 use crate::control::Controller;
 use crate::model::{Input, ModelError, Quadrotor, State};
+use crate::plant::rigid_body::normalize_quaternion;
+use crate::plant::{
+    PlantState, RigidBody, SaturationPolicy, Sensors, rotor_speeds, to_euler_state, velocity,
+};
 use crate::sim::integrate::rk4_step;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
@@ -103,6 +107,10 @@ pub struct Sample {
     pub energy: f64,
     /// Controller's Lyapunov value, where it defines one.
     pub lyapunov: Option<f64>,
+    /// The measurement the controller used for the input held at `t` (sensors on only).
+    pub measured: Option<State>,
+    /// Rotor speeds, commands, saturation and quaternion (rigid-body plant only).
+    pub rotors: Option<RotorSample>,
 }
 
 /// A run kept in memory: the log and the outcome.
@@ -182,43 +190,418 @@ pub struct Outcome {
     pub metrics: Metrics,
     /// Number of samples logged.
     pub rows: usize,
+    /// Rotor-level metrics (rigid-body plant only).
+    pub rotors: Option<RotorMetrics>,
+}
+
+/// The rotor-level quantities of one logged instant (rigid-body plant only).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorSample {
+    /// Rotor speeds acting at `t` (rad/s): the held command clamped to `[Ω_min, Ω_max]` for
+    /// ideal motors (`τ_m = 0`), else the state's speeds.
+    pub speeds: [f64; 4],
+    /// Rotor speed commands held since the last control sample (rad/s; for an open-loop
+    /// schedule the scheduled values, before clamping).
+    pub commands: [f64; 4],
+    /// Whether the last control sample's request was limited (allocation gave something up,
+    /// or a scheduled speed lay outside `[Ω_min, Ω_max]`).
+    pub saturated: bool,
+    /// The attitude quaternion `[w, x, y, z]` (body → world, unit).
+    pub quaternion: [f64; 4],
+}
+
+/// What a plant holds between control samples, as produced from one controller input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Held<C> {
+    /// The plant's held command (the model: the input itself; the rigid body: rotor speed
+    /// commands).
+    pub command: C,
+    /// The generalized input `[u, τ_ψ, τ_θ, τ_φ]` recorded for this period (logged, fed to
+    /// the metrics).
+    pub input: Input,
+    /// Whether the request was limited by the actuators.
+    pub saturated: bool,
+}
+
+/// Why a plant step failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepError {
+    /// The model hit `|cos θ| < 1e-9` (Euler-Lagrange model only).
+    Singularity {
+        /// The pitch (rad).
+        theta: f64,
+    },
+    /// Anything else (a non-finite derivative).
+    Diverged,
+}
+
+/// A plant the simulator flies: its own state, a command held between control samples, one
+/// integration step, and the 12-entry Euler state the controller sees (`docs/model.md` §5).
+/// [`Plant`] (the Euler-Lagrange model itself) and [`RigidBodyPlant`] (the rotor-level rigid
+/// body of [`crate::plant`]) implement it; [`fly_plant`] is the one loop for both.
+pub trait Dynamics {
+    /// The plant's state.
+    type X: Copy;
+    /// What is held between control samples.
+    type Command: Copy;
+    /// The controller's Euler state `[x, y, z, ψ, θ, φ, ẋ, ẏ, ż, ψ̇, θ̇, φ̇]` of a plant state.
+    fn observe(&self, x: &Self::X) -> State;
+    /// The hover input `[m g, 0, 0, 0]` (held before the first open-loop schedule entry).
+    fn hover_input(&self) -> Input;
+    /// The command held before the first control sample.
+    fn initial_command(&self) -> Self::Command;
+    /// The command for input `u` requested at time `t` by a controller that saw `seen`; `None`
+    /// when it cannot be applied (for example `W(η)` singular in the allocation).
+    fn command(&self, t: f64, u: &Input, seen: &State) -> Option<Held<Self::Command>>;
+    /// One RK4 step of `dt` from `(t, x)` with `cmd` held (wind at every stage time).
+    fn step(
+        &self,
+        t: f64,
+        x: &Self::X,
+        cmd: &Self::Command,
+        dt: f64,
+    ) -> Result<Self::X, StepError>;
+    /// Whether every entry of `x` is finite.
+    fn is_finite(x: &Self::X) -> bool;
+    /// Total mechanical energy (J).
+    fn energy(&self, x: &Self::X) -> f64;
+    /// Air velocity at `t` (m/s, world).
+    fn wind(&self, t: f64) -> Vector3<f64>;
+    /// The rotor-level log of `x` under `cmd` (`None` for plants without rotors).
+    fn rotors(&self, _x: &Self::X, _cmd: &Self::Command, _saturated: bool) -> Option<RotorSample> {
+        None
+    }
+    /// The rotor energy `∫ Σ k_Q Ω³ dt` (J) of the step from `x` to `next` under `cmd`
+    /// (trapezoid rule on the acting speeds; `0` for plants without rotors).
+    fn step_rotor_energy(&self, _x: &Self::X, _next: &Self::X, _cmd: &Self::Command, _dt: f64) -> f64 {
+        0.0
+    }
+}
+
+impl Dynamics for Plant<'_> {
+    type X = State;
+    type Command = Input;
+
+    #[inline]
+    fn observe(&self, x: &State) -> State {
+        *x
+    }
+
+    fn hover_input(&self) -> Input {
+        self.model.hover_input()
+    }
+
+    fn initial_command(&self) -> Input {
+        self.model.hover_input()
+    }
+
+    #[inline]
+    fn command(&self, _t: f64, u: &Input, _seen: &State) -> Option<Held<Input>> {
+        Some(Held {
+            command: *u,
+            input: *u,
+            saturated: false,
+        })
+    }
+
+    #[inline]
+    fn step(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
+        rk4_step(|s, y| self.derivative(s, y, u), t, x, dt).map_err(|e| match e {
+            ModelError::Singularity { theta } => StepError::Singularity { theta },
+            _ => StepError::Diverged,
+        })
+    }
+
+    #[inline]
+    fn is_finite(x: &State) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    fn energy(&self, x: &State) -> f64 {
+        self.model.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
+}
+
+/// The rotor-level rigid body of [`crate::plant`] as a simulated plant: the controller's
+/// generalized input is allocated to rotor speed commands at each control sample
+/// (`τ_B = W(η)⁻ᵀ τ_η` at the attitude the controller saw, then [`SaturationPolicy`]), held,
+/// and the 17-entry state is integrated by RK4 with the wind, the body's own drag and the
+/// scenario's world-frame aerodynamic force ([`AeroForce`], on the air velocity relative to the
+/// body's velocity) evaluated at every stage.
+pub struct RigidBodyPlant<'a> {
+    /// The body.
+    pub body: &'a RigidBody,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The world-frame aerodynamic force.
+    pub aero: &'a dyn AeroForce,
+    /// How limited requests are resolved.
+    pub saturation: SaturationPolicy,
+    /// An open-loop rotor speed schedule `[t, Ω₁, Ω₂, Ω₃, Ω₄]` that replaces the allocation
+    /// (each row held from its time; hover speeds before the first).
+    pub rotor_schedule: Option<&'a [[f64; 5]]>,
+}
+
+/// The scheduled values in force at `t`: the last row whose time is `≤ t + 1e-9` s, or `None`
+/// before the first row.
+pub fn scheduled(rows: &[[f64; 5]], t: f64) -> Option<[f64; 4]> {
+    rows.iter()
+        .take_while(|r| r[0] <= t + 1e-9)
+        .last()
+        .map(|r| [r[1], r[2], r[3], r[4]])
+}
+
+impl RigidBodyPlant<'_> {
+    fn acting(&self, x: &PlantState, cmd: &[f64; 4]) -> [f64; 4] {
+        if self.body.vehicle().rotors.motor_time_constant > 0.0 {
+            rotor_speeds(x)
+        } else {
+            self.body.clamp_command(cmd)
+        }
+    }
+
+    fn rotor_power(&self, speeds: &[f64; 4]) -> f64 {
+        let k = self.body.vehicle().rotors.k_torque;
+        speeds.iter().map(|w| k * w * w * w).sum()
+    }
+}
+
+impl Dynamics for RigidBodyPlant<'_> {
+    type X = PlantState;
+    type Command = [f64; 4];
+
+    fn observe(&self, x: &PlantState) -> State {
+        to_euler_state(x)
+    }
+
+    fn hover_input(&self) -> Input {
+        Input::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn initial_command(&self) -> [f64; 4] {
+        self.body.hover_rotor_speeds()
+    }
+
+    fn command(&self, t: f64, u: &Input, seen: &State) -> Option<Held<[f64; 4]>> {
+        let eta = Vector3::new(seen[3], seen[4], seen[5]);
+        match self.rotor_schedule {
+            Some(rows) => {
+                let cmd = scheduled(rows, t).unwrap_or_else(|| self.body.hover_rotor_speeds());
+                let clamped = self.body.clamp_command(&cmd);
+                let w = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
+                let tau = crate::model::body_to_generalized_torque(
+                    &eta,
+                    &Vector3::new(w[1], w[2], w[3]),
+                );
+                Some(Held {
+                    command: cmd,
+                    input: Input::new(w[0], tau[0], tau[1], tau[2]),
+                    saturated: clamped != cmd,
+                })
+            }
+            None => {
+                let a = self
+                    .body
+                    .allocator()
+                    .allocate(u, &eta, self.saturation)
+                    .ok()?;
+                Some(Held {
+                    command: a.rotor_speeds,
+                    input: *u,
+                    saturated: a.limited,
+                })
+            }
+        }
+    }
+
+    fn step(
+        &self,
+        t: f64,
+        x: &PlantState,
+        cmd: &[f64; 4],
+        dt: f64,
+    ) -> Result<PlantState, StepError> {
+        let mut x0 = *x;
+        self.body.hold(&mut x0, cmd);
+        let mut next = rk4_step(
+            |s, y: &PlantState| {
+                let w = self.wind.velocity(s);
+                let f = self.aero.force(&w, &velocity(y));
+                Ok::<_, StepError>(self.body.derivative_with_force(s, y, cmd, &w, &f))
+            },
+            t,
+            &x0,
+            dt,
+        )?;
+        normalize_quaternion(&mut next);
+        Ok(next)
+    }
+
+    fn is_finite(x: &PlantState) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    fn energy(&self, x: &PlantState) -> f64 {
+        self.body.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
+
+    fn rotors(&self, x: &PlantState, cmd: &[f64; 4], saturated: bool) -> Option<RotorSample> {
+        Some(RotorSample {
+            speeds: self.acting(x, cmd),
+            commands: *cmd,
+            saturated,
+            quaternion: [x[6], x[7], x[8], x[9]],
+        })
+    }
+
+    fn step_rotor_energy(&self, x: &PlantState, next: &PlantState, cmd: &[f64; 4], dt: f64) -> f64 {
+        0.5 * dt * (self.rotor_power(&self.acting(x, cmd)) + self.rotor_power(&self.acting(next, cmd)))
+    }
+}
+
+/// The rotor-level metrics of a rigid-body run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct RotorMetrics {
+    /// Control samples taken.
+    pub control_samples: u64,
+    /// Fraction of the control samples whose request was limited.
+    pub saturated_fraction: f64,
+    /// The largest rotor speed acting at any step (rad/s).
+    pub peak_rotor_speed: f64,
+    /// `∫ Σ k_Q Ω_i³ dt` over the run (J): the mechanical power the rotors spend against their
+    /// drag torque, by the trapezoid rule on the acting speeds of each step.
+    pub rotor_energy_j: f64,
+}
+
+#[derive(Default)]
+struct RotorTally {
+    samples: u64,
+    saturated: u64,
+    peak: f64,
+    energy: f64,
+    any: bool,
+}
+
+impl RotorTally {
+    fn finish(&self) -> Option<RotorMetrics> {
+        self.any.then(|| RotorMetrics {
+            control_samples: self.samples,
+            saturated_fraction: if self.samples > 0 {
+                self.saturated as f64 / self.samples as f64
+            } else {
+                0.0
+            },
+            peak_rotor_speed: self.peak,
+            rotor_energy_j: self.energy,
+        })
+    }
+}
+
+/// What a run flies besides its plant: the controller, the reference, the numerics, and the
+/// optional sensors and open-loop input schedule.
+#[derive(Clone, Copy)]
+pub struct Run<'a> {
+    /// The controller (sampled every `control_every` steps).
+    pub controller: &'a dyn Controller,
+    /// The reference.
+    pub reference: &'a Reference,
+    /// The numerics.
+    pub cfg: &'a SimConfig,
+    /// Sensors: when given, the controller sees a measurement of the true Euler state, taken
+    /// once per control sample (a fresh copy of these sensors, so reruns repeat the noise).
+    pub sensors: Option<&'a Sensors>,
+    /// An open-loop schedule of generalized inputs `[t, u, τ_ψ, τ_θ, τ_φ]` used instead of the
+    /// controller (each row held from its time; the hover input before the first).
+    pub inputs: Option<&'a [[f64; 5]]>,
 }
 
 /// Flies `controller` on `plant` from `x0` following `reference`, feeding the logged samples to
 /// `sink` and the metrics accumulator `acc` at every step. On an early stop the last finite
-/// state is logged too. A sink error ends the run and is returned.
+/// state is logged too. A sink error ends the run and is returned. (The model-plant case of
+/// [`fly_plant`], without sensors.)
 pub fn simulate_into<S: SampleSink>(
     plant: &Plant<'_>,
     controller: &dyn Controller,
     reference: &Reference,
     x0: &State,
     cfg: &SimConfig,
+    acc: Accumulator,
+    sink: &mut S,
+) -> Result<Outcome, S::Error> {
+    let run = Run {
+        controller,
+        reference,
+        cfg,
+        sensors: None,
+        inputs: None,
+    };
+    fly_plant(plant, &run, x0, acc, sink)
+}
+
+/// The simulation loop, for any [`Dynamics`] (`docs/model.md` §5): time `k·dt`; at the start
+/// of each control period the controller is sampled at the (measured, if sensors are on)
+/// Euler state with the reference at that instant and its input converted to the plant's
+/// command, held until the next sample; one RK4 step per `dt`. The metrics accumulator sees
+/// the true Euler state and the recorded input at every step; the run stops when the state is
+/// not finite, when the true Euler `|θ|` passes the singularity guard, or when the controller
+/// (or the allocation) fails. On an early stop the last finite state is logged too.
+pub fn fly_plant<P: Dynamics, S: SampleSink>(
+    plant: &P,
+    run: &Run<'_>,
+    x0: &P::X,
     mut acc: Accumulator,
     sink: &mut S,
 ) -> Result<Outcome, S::Error> {
+    let Run {
+        controller,
+        reference,
+        cfg,
+        sensors,
+        inputs,
+    } = *run;
     let dt = cfg.dt;
     let every = cfg.control_every.max(1);
     let stride = cfg.log_stride.max(1);
+    let mut sensors = sensors.cloned();
     let mut x = *x0;
-    let mut u = plant.model.hover_input();
+    let mut xe = plant.observe(&x);
+    let mut u = plant.hover_input();
+    let mut cmd = plant.initial_command();
+    let mut saturated = false;
+    let mut measured: Option<State> = None;
+    let mut tally = RotorTally::default();
     let mut x_ref = controller.reference_state(&reference.point(0.0));
     let mut rows = 0usize;
     let mut last_logged: Option<usize> = None;
     let log = |sink: &mut S,
                rows: &mut usize,
                t: f64,
-               x: &State,
+               x: &P::X,
+               xe: &State,
                u: &Input,
-               x_ref: &State|
+               x_ref: &State,
+               cmd: &P::Command,
+               saturated: bool,
+               measured: Option<State>|
      -> Result<bool, S::Error> {
         let sample = Sample {
             t,
-            x: *x,
+            x: *xe,
             u: *u,
             x_ref: *x_ref,
-            wind: plant.wind.velocity(t),
-            energy: plant.model.energy(x),
-            lyapunov: controller.lyapunov(x, x_ref),
+            wind: plant.wind(t),
+            energy: plant.energy(x),
+            lyapunov: controller.lyapunov(xe, x_ref),
+            measured,
+            rotors: plant.rotors(x, cmd, saturated),
         };
         // Never log a non-finite number: an overflowing energy or V is a divergence.
         if !(sample.energy.is_finite()
@@ -231,13 +614,19 @@ pub fn simulate_into<S: SampleSink>(
         *rows += 1;
         Ok(true)
     };
-    let done = |status: Status, end_time: f64, final_state: State, acc: &Accumulator, rows| {
+    let done = |status: Status,
+                end_time: f64,
+                final_state: State,
+                acc: &Accumulator,
+                rows,
+                tally: &RotorTally| {
         Ok(Outcome {
             status,
             end_time,
             final_state,
             metrics: acc.finish(),
             rows,
+            rotors: tally.finish(),
         })
     };
     for k in 0..=cfg.steps {
@@ -245,68 +634,108 @@ pub fn simulate_into<S: SampleSink>(
         if k.is_multiple_of(every) {
             let point = reference.point(t);
             x_ref = controller.reference_state(&point);
-            u = match controller.control_at(&x, &point) {
-                Ok(u) if u.iter().all(|v| v.is_finite()) => u,
-                _ => {
-                    if last_logged != Some(k) {
-                        log(sink, &mut rows, t, &x, &u, &x_ref)?;
-                    }
-                    return done(Status::ControllerFailed { t }, t, x, &acc, rows);
+            let seen = match sensors.as_mut() {
+                Some(s) => {
+                    let y = s.measure(&xe);
+                    measured = Some(y);
+                    y
                 }
+                None => xe,
             };
-            if let Some(v) = controller.lyapunov(&x, &x_ref)
+            let request = match inputs {
+                Some(rows) => Ok(scheduled(rows, t)
+                    .map_or_else(|| plant.hover_input(), |r| Input::new(r[0], r[1], r[2], r[3]))),
+                None => controller.control_at(&seen, &point),
+            };
+            let held = match request {
+                Ok(req) if req.iter().all(|v| v.is_finite()) => plant.command(t, &req, &seen),
+                _ => None,
+            };
+            match held {
+                Some(h) => {
+                    u = h.input;
+                    cmd = h.command;
+                    saturated = h.saturated;
+                    tally.samples += 1;
+                    tally.saturated += u64::from(saturated);
+                }
+                None => {
+                    if last_logged != Some(k) {
+                        log(
+                            sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
+                        )?;
+                    }
+                    return done(Status::ControllerFailed { t }, t, xe, &acc, rows, &tally);
+                }
+            }
+            if let Some(v) = controller.lyapunov(&xe, &x_ref)
                 && v.is_finite()
             {
                 acc.lyapunov(v);
             }
         }
         if k.is_multiple_of(stride) || k == cfg.steps {
-            if !log(sink, &mut rows, t, &x, &u, &x_ref)? {
-                return done(Status::Diverged { t }, t, x, &acc, rows);
+            if !log(
+                sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
+            )? {
+                return done(Status::Diverged { t }, t, xe, &acc, rows, &tally);
             }
             last_logged = Some(k);
         }
-        acc.step(t, if k == 0 { 0.0 } else { dt }, &x, &u, &x_ref);
+        acc.step(t, if k == 0 { 0.0 } else { dt }, &xe, &u, &x_ref);
+        if let Some(r) = plant.rotors(&x, &cmd, saturated) {
+            tally.any = true;
+            tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
+        }
         if k == cfg.steps {
             break;
         }
-        let next = rk4_step(|s, y| plant.derivative(s, y, &u), t, &x, dt);
-        let next = match next {
-            Ok(n) if n.iter().all(|v| v.is_finite()) => n,
-            Ok(_) | Err(_) => {
+        let next = match plant.step(t, &x, &cmd, dt) {
+            Ok(n) if P::is_finite(&n) => n,
+            other => {
                 if last_logged != Some(k) {
-                    log(sink, &mut rows, t, &x, &u, &x_ref)?;
+                    log(
+                        sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
+                    )?;
                 }
-                let status = match next {
-                    Err(ModelError::Singularity { theta }) => Status::Singularity { t, theta },
+                let status = match other {
+                    Err(StepError::Singularity { theta }) => Status::Singularity { t, theta },
                     _ => Status::Diverged { t },
                 };
-                return done(status, t, x, &acc, rows);
+                return done(status, t, xe, &acc, rows, &tally);
             }
         };
+        tally.energy += plant.step_rotor_energy(&x, &next, &cmd, dt);
         let t_next = (k + 1) as f64 * dt;
-        if next[4].abs() > cfg.singularity_guard {
+        let next_e = plant.observe(&next);
+        if next_e[4].abs() > cfg.singularity_guard {
             // The state past the guard is finite: it is the last state, logged and measured.
             if last_logged != Some(k) {
-                log(sink, &mut rows, t, &x, &u, &x_ref)?;
+                log(
+                    sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
+                )?;
             }
-            if log(sink, &mut rows, t_next, &next, &u, &x_ref)? {
-                acc.step(t_next, dt, &next, &u, &x_ref);
+            if log(
+                sink, &mut rows, t_next, &next, &next_e, &u, &x_ref, &cmd, saturated, measured,
+            )? {
+                acc.step(t_next, dt, &next_e, &u, &x_ref);
             }
             return done(
                 Status::Singularity {
                     t: t_next,
-                    theta: next[4],
+                    theta: next_e[4],
                 },
                 t_next,
-                next,
+                next_e,
                 &acc,
                 rows,
+                &tally,
             );
         }
         x = next;
+        xe = next_e;
     }
-    done(Status::Ok, cfg.steps as f64 * dt, x, &acc, rows)
+    done(Status::Ok, cfg.steps as f64 * dt, xe, &acc, rows, &tally)
 }
 
 /// [`simulate_into`] with every logged sample kept in memory.
@@ -442,6 +871,47 @@ impl SimulationConfig {
     }
 }
 
+/// Which plant a run flies (`[plant] kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// The Euler-Lagrange design model itself (`docs/model.md` §2), with the scenario's
+    /// thrust model: the paper's setting.
+    #[default]
+    Model,
+    /// The rotor-level Newton-Euler rigid body (`docs/model.md` §8): rotor speeds as states,
+    /// allocation with saturation, motor lag, drag.
+    RigidBody,
+}
+
+impl PlantKind {
+    /// The name in files and outputs: `model`, `rigid-body`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Model => "model",
+            PlantKind::RigidBody => "rigid-body",
+        }
+    }
+}
+
+/// `[plant]`: the system flown (default: the design model).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantConfig {
+    /// `model` (default) or `rigid-body`.
+    pub kind: PlantKind,
+    /// How the rigid body resolves requests its rotors cannot meet: `prioritized` (default)
+    /// or `clip` (`docs/model.md` §8.3; ignored by the model plant).
+    pub saturation: SaturationPolicy,
+}
+
+impl PlantConfig {
+    /// Whether every key is at its default (then the table is left out of generated TOML).
+    pub fn is_default(&self) -> bool {
+        *self == PlantConfig::default()
+    }
+}
+
 /// `[initial]`: the initial state (default: at rest at the origin, level).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -458,6 +928,10 @@ pub struct InitialConfig {
     /// `[ψ̇, θ̇, φ̇]` (rad/s).
     #[serde(default, deserialize_with = "crate::validate::exact")]
     pub euler_rates: [f64; 3],
+    /// Initial rotor speeds `[Ω₁, Ω₂, Ω₃, Ω₄]` (rad/s) of the rigid-body plant (default: the
+    /// hover speeds; ignored by the model plant).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor_speeds: Option<[f64; 4]>,
 }
 
 impl InitialConfig {
