@@ -289,13 +289,14 @@ fn rotor_schedule_needs_the_rigid_body_and_inputs_fly_the_model() {
 const SENSED: &str = r#"
 name = "sensed-hover"
 [vehicle]
-preset = "crazyflie"
+preset = "paper"
+thrust_model = "rigid-body"
 [plant]
 kind = "rigid-body"
 [simulation]
-dt = 0.002
-control_period = 0.002
-duration = 8.0
+dt = 0.01
+control_period = 0.01
+duration = 40.0
 seed = 7
 [reference.z]
 initial = 0.0
@@ -305,8 +306,8 @@ attitude_noise = [0.001, 0.002, 0.003]
 rate_noise = [0.05, 0.05, 0.05]
 velocity_bias = [0.0, 0.0, 0.004]
 [weights]
-q_diag = [100, 100, 100, 10, 10, 10, 1, 1, 1, 0.1, 0.1, 0.1]
-r_diag = [100, 1e6, 1e6, 1e6]
+q_diag = [5, 5, 250, 5, 50, 50, 5, 5, 5, 5, 5, 5]
+r_diag = [1e4, 1e4, 1e4, 1e4]
 [[controllers]]
 kind = "lqr"
 "#;
