@@ -208,7 +208,8 @@ pub fn write_flight_in(
         path: path.clone(),
         reason: e.to_string(),
     };
-    let mut sink = CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
+    let mut sink =
+        CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
             .map_err(ioe)?;
     for s in &f.samples {
         sink.push(s).map_err(ioe)?;

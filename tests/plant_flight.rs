@@ -18,16 +18,14 @@ fn set(s: &Scenario, overrides: &[&str]) -> Scenario {
 /// Case 2, shortened to 20 s, with the gust moved to 5 s so that it blows inside the window,
 /// and the design model's thrust acting as on a rigid body.
 fn case2_rigid_thrust() -> Scenario {
-    let s = Scenario::from_toml(CASE2).unwrap();
-    let s = set(
-        &s,
+    set(
+        &Scenario::from_toml(CASE2).unwrap(),
         &[
             "simulation.duration=20.0",
             "wind.onset=5.0",
             "vehicle.thrust_model=\"rigid-body\"",
         ],
-    );
-    s
+    )
 }
 
 fn csv_of(s: &Scenario, label: &str) -> Vec<u8> {
@@ -75,7 +73,11 @@ fn ideal_gap(model: &Scenario, label: &str) -> f64 {
     // The limits are never reached, so the comparison is of the dynamics alone.
     let r = b.outcome.rotors.unwrap();
     assert_eq!(r.saturated_fraction, 0.0, "{label}");
-    assert!(r.peak_rotor_speed < 1000.0, "{label}: {}", r.peak_rotor_speed);
+    assert!(
+        r.peak_rotor_speed < 1000.0,
+        "{label}: {}",
+        r.peak_rotor_speed
+    );
     let lowest = b
         .samples
         .iter()
@@ -103,7 +105,10 @@ fn ideal_rigid_body_reproduces_the_design_model_while_w_is_constant() {
     for label in ["energy", "lqr"] {
         let run = fly(&model, model.select(Some(label))[0]);
         let far = run.samples.last().unwrap().x;
-        assert!(far[2] > 5.0 && far[3] > 0.2, "{label}: the run moves: {far}");
+        assert!(
+            far[2] > 5.0 && far[3] > 0.2,
+            "{label}: the run moves: {far}"
+        );
         let gap = ideal_gap(&model, label);
         assert!(gap < 1e-8, "{label}: largest state difference {gap:e}");
     }
@@ -220,7 +225,12 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
         if t[i] < 0.5 - 1e-9 {
             // From hover (500 rad/s) toward 600: Ω(t) = 600 − 100 e^{−t/τ}.
             let exact = 600.0 - 100.0 * (-t[i] / tau).exp();
-            assert!((w1[i] - exact).abs() < 1e-6, "t = {}: {} vs {exact}", t[i], w1[i]);
+            assert!(
+                (w1[i] - exact).abs() < 1e-6,
+                "t = {}: {} vs {exact}",
+                t[i],
+                w1[i]
+            );
             assert_eq!(cmd[i], 600.0);
             assert_eq!(sat[i], 0.0);
             checked += 1;
@@ -228,7 +238,12 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
             // 1200 is beyond Ω_max = 1000: clamped, flagged, approached with the same lag.
             let w0 = 600.0 - 100.0 * (-0.5f64 / tau).exp();
             let exact = 1000.0 + (w0 - 1000.0) * (-(t[i] - 0.5) / tau).exp();
-            assert!((w1[i] - exact).abs() < 1e-5, "t = {}: {} vs {exact}", t[i], w1[i]);
+            assert!(
+                (w1[i] - exact).abs() < 1e-5,
+                "t = {}: {} vs {exact}",
+                t[i],
+                w1[i]
+            );
             assert_eq!(cmd[i], 1200.0);
             assert_eq!(sat[i], 1.0);
         }
@@ -236,7 +251,11 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
         assert!((qw[i] - 1.0).abs() < 1e-12);
     }
     assert_eq!(checked, 500);
-    assert!(z[z.len() - 1] > 0.5, "the vehicle climbs: z = {}", z[z.len() - 1]);
+    assert!(
+        z[z.len() - 1] > 0.5,
+        "the vehicle climbs: z = {}",
+        z[z.len() - 1]
+    );
     let f = fly(&s, &s.designs()[0]);
     let sum = summary(&s, &s.designs()[0], &f);
     assert_eq!(sum.kind.name(), "open-loop");
@@ -250,19 +269,21 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
 fn ideal_hover_rotor_energy_is_the_closed_form() {
     // τ_m = 0 and a constant 500 rad/s command (the paper preset's hover): the vehicle stays
     // put and ∫ Σ k_Q Ω³ dt = 4 k_Q 500³ T.
-    let text = OPEN_LOOP
-        .replace("motor_time_constant = 0.05", "")
-        .replace(
-            "[[0.0, 600.0, 600.0, 600.0, 600.0], [0.5, 1200.0, 1200.0, 1200.0, 1200.0]]",
-            "[[0.0, 500.0, 500.0, 500.0, 500.0]]",
-        );
+    let text = OPEN_LOOP.replace("motor_time_constant = 0.05", "").replace(
+        "[[0.0, 600.0, 600.0, 600.0, 600.0], [0.5, 1200.0, 1200.0, 1200.0, 1200.0]]",
+        "[[0.0, 500.0, 500.0, 500.0, 500.0]]",
+    );
     let s = Scenario::from_toml(&text).unwrap();
     let f = fly(&s, &s.designs()[0]);
     assert_eq!(f.outcome.status, Status::Ok);
     let r = f.outcome.rotors.unwrap();
     let k_q = s.rigid_body().unwrap().vehicle().rotors.k_torque;
     let exact = 4.0 * k_q * 500f64.powi(3) * 1.0;
-    assert!((r.rotor_energy_j - exact).abs() < 1e-9 * exact, "{} vs {exact}", r.rotor_energy_j);
+    assert!(
+        (r.rotor_energy_j - exact).abs() < 1e-9 * exact,
+        "{} vs {exact}",
+        r.rotor_energy_j
+    );
     assert_eq!(r.peak_rotor_speed, 500.0);
     assert!(f.outcome.final_state.amax() < 1e-9);
 }
@@ -352,10 +373,16 @@ fn sensors_are_seeded_and_have_the_configured_statistics() {
         let mean = e.iter().sum::<f64>() / n;
         let sd = (e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
         if sigma > 0.0 {
-            assert!((sd / sigma - 1.0).abs() < 0.06, "{name}: sd {sd} vs {sigma}");
+            assert!(
+                (sd / sigma - 1.0).abs() < 0.06,
+                "{name}: sd {sd} vs {sigma}"
+            );
             assert!(mean.abs() < 4.0 * sigma / n.sqrt(), "{name}: mean {mean}");
         } else {
-            assert!(sd < 1e-12 && (mean - bias).abs() < 1e-12, "{name}: {mean} {sd}");
+            assert!(
+                sd < 1e-12 && (mean - bias).abs() < 1e-12,
+                "{name}: {mean} {sd}"
+            );
         }
     }
     // The controller flies on the measurement: without sensors the trajectory differs.
@@ -374,7 +401,10 @@ fn sensors_work_on_the_model_plant() {
     let s = Scenario::from_toml(&text).unwrap();
     let a = csv_of(&s, "lqr");
     let header = std::str::from_utf8(&a).unwrap().lines().next().unwrap();
-    assert_eq!(header, format!("{CSV_HEADER},{}", MEASURED_COLUMNS.join(",")));
+    assert_eq!(
+        header,
+        format!("{CSV_HEADER},{}", MEASURED_COLUMNS.join(","))
+    );
     let m = column(&a, "measured_y");
     let y = column(&a, "y");
     let n = m.len() as f64;
@@ -404,4 +434,3 @@ fn shipped_vehicle_scenarios_fly() {
         }
     }
 }
-

@@ -271,6 +271,9 @@ pub enum ControllerConfig {
     },
 }
 
+/// An open-loop schedule: rows `[t, a, b, c, d]`, each held from its time `t` (s).
+pub type Schedule = [[f64; 5]];
+
 /// The controller of an open-loop entry: it reports its kind and the hover input; the
 /// simulator replaces its output by the entry's schedule.
 #[derive(Debug, Clone, Copy)]
@@ -294,7 +297,11 @@ impl Controller for OpenLoop {
 
 fn check_schedule(key: &str, rows: &[[f64; 5]], speeds: bool) -> Result<(), Invalid> {
     if rows.is_empty() {
-        return Err(Invalid::new(key, "an empty list", "at least one row [t, ...]"));
+        return Err(Invalid::new(
+            key,
+            "an empty list",
+            "at least one row [t, ...]",
+        ));
     }
     let mut last = f64::NEG_INFINITY;
     for (i, r) in rows.iter().enumerate() {
@@ -310,8 +317,8 @@ fn check_schedule(key: &str, rows: &[[f64; 5]], speeds: bool) -> Result<(), Inva
         }
         last = r[0];
         if speeds {
-            for j in 1..5 {
-                crate::validate::non_negative(&format!("{key}[{i}][{j}]"), r[j])?;
+            for (j, w) in r.iter().enumerate().skip(1) {
+                crate::validate::non_negative(&format!("{key}[{i}][{j}]"), *w)?;
             }
         }
     }
@@ -399,7 +406,7 @@ impl ControllerConfig {
 
     /// The open-loop schedules `(inputs, rotor_speeds)` of an open-loop entry (`None`s for the
     /// other kinds).
-    pub fn schedules(&self) -> (Option<&[[f64; 5]]>, Option<&[[f64; 5]]>) {
+    pub fn schedules(&self) -> (Option<&Schedule>, Option<&Schedule>) {
         match self {
             ControllerConfig::OpenLoop {
                 inputs,

@@ -52,10 +52,10 @@ pub use schema::ScenarioFile;
 use crate::control::{ControllerConfig, Design, DesignError, Weights};
 use crate::model::{Params, Quadrotor, State};
 use crate::plant::{RigidBody, Sensors, Vehicle};
-use crate::sim::{PlantConfig, PlantKind, SimConfig};
 use crate::sim::metrics::GustWindow;
 use crate::sim::reference::{Reference, ReferenceConfig};
 use crate::sim::wind::{Aero, Wind};
+use crate::sim::{PlantConfig, PlantKind, SimConfig};
 use crate::validate::Invalid;
 use std::ops::Range;
 use std::sync::Arc;
@@ -295,9 +295,9 @@ impl Scenario {
             (None, _) => [0.0; 4],
         };
         let sensors = match &file.sensors {
-            Some(cfg) => Some(
-                Sensors::new(cfg, file.simulation.seed).map_err(|e| within(e, "sensors"))?,
-            ),
+            Some(cfg) => {
+                Some(Sensors::new(cfg, file.simulation.seed).map_err(|e| within(e, "sensors"))?)
+            }
             None => None,
         };
         let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;

@@ -254,13 +254,8 @@ pub trait Dynamics {
     /// when it cannot be applied (for example `W(η)` singular in the allocation).
     fn command(&self, t: f64, u: &Input, seen: &State) -> Option<Held<Self::Command>>;
     /// One RK4 step of `dt` from `(t, x)` with `cmd` held (wind at every stage time).
-    fn step(
-        &self,
-        t: f64,
-        x: &Self::X,
-        cmd: &Self::Command,
-        dt: f64,
-    ) -> Result<Self::X, StepError>;
+    fn step(&self, t: f64, x: &Self::X, cmd: &Self::Command, dt: f64)
+    -> Result<Self::X, StepError>;
     /// Whether every entry of `x` is finite.
     fn is_finite(x: &Self::X) -> bool;
     /// Total mechanical energy (J).
@@ -273,7 +268,13 @@ pub trait Dynamics {
     }
     /// The rotor energy `∫ Σ k_Q Ω³ dt` (J) of the step from `x` to `next` under `cmd`
     /// (trapezoid rule on the acting speeds; `0` for plants without rotors).
-    fn step_rotor_energy(&self, _x: &Self::X, _next: &Self::X, _cmd: &Self::Command, _dt: f64) -> f64 {
+    fn step_rotor_energy(
+        &self,
+        _x: &Self::X,
+        _next: &Self::X,
+        _cmd: &Self::Command,
+        _dt: f64,
+    ) -> f64 {
         0.0
     }
 }
@@ -393,10 +394,8 @@ impl Dynamics for RigidBodyPlant<'_> {
                 let cmd = scheduled(rows, t).unwrap_or_else(|| self.body.hover_rotor_speeds());
                 let clamped = self.body.clamp_command(&cmd);
                 let w = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
-                let tau = crate::model::body_to_generalized_torque(
-                    &eta,
-                    &Vector3::new(w[1], w[2], w[3]),
-                );
+                let tau =
+                    crate::model::body_to_generalized_torque(&eta, &Vector3::new(w[1], w[2], w[3]));
                 Some(Held {
                     command: cmd,
                     input: Input::new(w[0], tau[0], tau[1], tau[2]),
@@ -463,7 +462,8 @@ impl Dynamics for RigidBodyPlant<'_> {
     }
 
     fn step_rotor_energy(&self, x: &PlantState, next: &PlantState, cmd: &[f64; 4], dt: f64) -> f64 {
-        0.5 * dt * (self.rotor_power(&self.acting(x, cmd)) + self.rotor_power(&self.acting(next, cmd)))
+        0.5 * dt
+            * (self.rotor_power(&self.acting(x, cmd)) + self.rotor_power(&self.acting(next, cmd)))
     }
 }
 
@@ -643,8 +643,10 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                 None => xe,
             };
             let request = match inputs {
-                Some(rows) => Ok(scheduled(rows, t)
-                    .map_or_else(|| plant.hover_input(), |r| Input::new(r[0], r[1], r[2], r[3]))),
+                Some(rows) => Ok(scheduled(rows, t).map_or_else(
+                    || plant.hover_input(),
+                    |r| Input::new(r[0], r[1], r[2], r[3]),
+                )),
                 None => controller.control_at(&seen, &point),
             };
             let held = match request {
