@@ -12,18 +12,30 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 
+/// Allocations made by the thread that set `COUNTING`: the test harness's own threads (output
+/// capture, other tests) allocate concurrently and must not count.
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -33,6 +45,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn the_hot_loop_allocates_nothing() {
+    COUNTING.with(|c| c.set(true));
     let (model, controllers) = paper_controllers();
     let dryden = Wind::Dryden(Box::new(Dryden::new(
         &DrydenParams {
