@@ -631,7 +631,9 @@ fn check_random_solution(
         res,
         natural / denom
     );
-    prop_assert!(res < 1e-9, "{name}: residual {res}");
+    // Absolute bound: round-off on ill-conditioned draws (‖P‖ up to ~1e5) reaches ~1e-9; a
+    // wrong solution has a residual of order 1.
+    prop_assert!(res < 1e-8, "{name}: residual {res}");
     prop_assert!((&sol.p - sol.p.transpose()).amax() <= 1e-12 * sol.p.amax());
     prop_assert!(
         sol.p.clone().cholesky().is_some(),
