@@ -1,9 +1,19 @@
-//! Figures: a small description (`Figure` of `Panel`s of `Series`, or a 3D path plot)
-//! rendered by plotters to SVG text and PNG files, with an embedded DejaVu Sans font.
+//! Figures: a small description (`Figure` of `Panel`s of `Series`, or a 3D path plot beside
+//! its top view and altitude) rendered by plotters to SVG text and PNG files, with an embedded
+//! DejaVu Sans font.
+//!
+//! Both renderings draw the same decimated points with the same layout. Thick polylines are
+//! drawn with round joins in both: the SVG gets `stroke-linejoin="round"`, and the PNG goes
+//! through [`RoundJoin`], because plotters' bitmap rasterizer turns a thick polyline into one
+//! polygon whose self-intersections (at every reversal of a min-max decimated trace) leave
+//! holes and miter spikes far beyond the data.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+use plotters_backend::{
+    BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
+};
 
 use std::sync::Once;
 
@@ -13,6 +23,12 @@ pub const WIDTH: u32 = 1200;
 pub const HEIGHT: u32 = 800;
 /// The font family name registered for the figures.
 const FONT: &str = "sans-serif";
+/// Stroke width of traces (px).
+pub const STROKE: u32 = 2;
+/// Buckets of the min-max decimation of time series (about twice the plot width in px).
+pub const BUCKETS: usize = 1500;
+/// Points kept of a path that is not a function of time (3D paths, top views).
+pub const PATH_POINTS: usize = 3000;
 
 /// The palette (Okabe-Ito, colour-blind safe).
 pub const PALETTE: [RGBColor; 6] = [
@@ -25,6 +41,8 @@ pub const PALETTE: [RGBColor; 6] = [
 ];
 /// Colour of reference lines.
 pub const REFERENCE: RGBColor = RGBColor(90, 90, 90);
+/// Colour of the traces that carry a claim (yaw, `τ_ψ`): drawn last, on top of the others.
+pub const EMPHASIS: RGBColor = RGBColor(0, 0, 0);
 
 /// A plotting failure.
 #[derive(Debug, thiserror::Error)]
@@ -60,6 +78,29 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+impl Series {
+    /// A solid line without markers.
+    pub fn line(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Series {
+        Series {
+            label: label.to_string(),
+            color,
+            dashed: false,
+            markers: false,
+            points,
+        }
+    }
+}
+
+/// The smallest span a y axis may have, so that a change below a stated resolution is never
+/// magnified to fill the panel: `max(relative · max|y|, absolute)`, centred on the data.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MinSpan {
+    /// Fraction of the largest magnitude of the data (e.g. 0.01 for 1 %).
+    pub relative: f64,
+    /// Absolute floor in the axis unit.
+    pub absolute: f64,
+}
+
 /// One set of axes.
 #[derive(Debug, Clone)]
 pub struct Panel {
@@ -69,8 +110,26 @@ pub struct Panel {
     pub x_label: String,
     /// y-axis title with units.
     pub y_label: String,
-    /// The lines.
+    /// The lines, drawn in order (the last on top).
     pub series: Vec<Series>,
+    /// The smallest y span, if any.
+    pub min_span: Option<MinSpan>,
+    /// Equal scales on both axes (a top view).
+    pub equal_aspect: bool,
+}
+
+impl Panel {
+    /// A panel of time series.
+    pub fn new(title: &str, x_label: &str, y_label: &str, series: Vec<Series>) -> Panel {
+        Panel {
+            title: title.to_string(),
+            x_label: x_label.to_string(),
+            y_label: y_label.to_string(),
+            series,
+            min_span: None,
+            equal_aspect: false,
+        }
+    }
 }
 
 /// A 3D path.
@@ -86,13 +145,48 @@ pub struct Path3 {
     pub points: Vec<(f64, f64, f64)>,
 }
 
+/// Shape of a marker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// A filled circle (start).
+    Circle,
+    /// A filled triangle (end).
+    Triangle,
+    /// A cross (set-point).
+    Cross,
+}
+
+/// A labelled point in 3D (start, end, set-point).
+#[derive(Debug, Clone)]
+pub struct Marker3 {
+    /// Legend label (markers sharing a label get one legend entry).
+    pub label: String,
+    /// Colour.
+    pub color: RGBColor,
+    /// Shape.
+    pub shape: Shape,
+    /// The point `(x, y, z)` in m.
+    pub point: (f64, f64, f64),
+}
+
+/// A 3D position plot with its side panels (top view, altitude, ...), stacked on the right.
+#[derive(Debug, Clone)]
+pub struct Position {
+    /// The paths.
+    pub paths: Vec<Path3>,
+    /// Start, end and set-point markers.
+    pub markers: Vec<Marker3>,
+    /// Panels drawn to the right of the 3D plot, top to bottom.
+    pub side: Vec<Panel>,
+}
+
 /// What a figure shows.
 #[derive(Debug, Clone)]
 pub enum Content {
     /// Panels stacked vertically.
     Panels(Vec<Panel>),
-    /// A 3D position plot.
-    Position3d(Vec<Path3>),
+    /// A 3D position plot with side panels.
+    Position(Position),
 }
 
 /// A figure: a file stem (`fig02_position_3d_energy`), a title and its content.
@@ -104,6 +198,47 @@ pub struct Figure {
     pub title: String,
     /// Content.
     pub content: Content,
+}
+
+/// Where a panel's data landed in the image: the pixels of two data corners, from which any
+/// value maps linearly (`px = px0 + (x − x0) (px1 − px0) / (x1 − x0)`, same for y).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PanelGeometry {
+    /// Panel title.
+    pub title: String,
+    /// x range of the axes `(x0, x1)`.
+    pub x_range: (f64, f64),
+    /// y range of the axes `(y0, y1)`.
+    pub y_range: (f64, f64),
+    /// Pixel of `(x0, y0)` (lower left).
+    pub lower_left: (i32, i32),
+    /// Pixel of `(x1, y1)` (upper right).
+    pub upper_right: (i32, i32),
+}
+
+impl PanelGeometry {
+    /// The data value of pixel row `py`.
+    pub fn y_of_row(&self, py: f64) -> f64 {
+        let (y0, y1) = self.y_range;
+        let (r0, r1) = (self.lower_left.1 as f64, self.upper_right.1 as f64);
+        y0 + (py - r0) * (y1 - y0) / (r1 - r0)
+    }
+    /// The pixel row of data value `y`.
+    pub fn row_of_y(&self, y: f64) -> f64 {
+        let (y0, y1) = self.y_range;
+        let (r0, r1) = (self.lower_left.1 as f64, self.upper_right.1 as f64);
+        r0 + (y - y0) * (r1 - r0) / (y1 - y0)
+    }
+    /// The pixel column of data value `x`.
+    pub fn col_of_x(&self, x: f64) -> f64 {
+        let (x0, x1) = self.x_range;
+        let (c0, c1) = (self.lower_left.0 as f64, self.upper_right.0 as f64);
+        c0 + (x - x0) * (c1 - c0) / (x1 - x0)
+    }
+    /// Data units per pixel row.
+    pub fn y_per_pixel(&self) -> f64 {
+        (self.y_range.1 - self.y_range.0) / (self.lower_left.1 - self.upper_right.1) as f64
+    }
 }
 
 /// Min-max decimation of a polyline to about `buckets` × 2 points, keeping each bucket's
@@ -138,6 +273,33 @@ pub fn decimate(points: &[(f64, f64)], buckets: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// Every `len / n`-th point and the last one (for paths that are not functions of time).
+pub fn stride<T: Copy + PartialEq>(points: &[T], n: usize) -> Vec<T> {
+    let step = (points.len() / n.max(1)).max(1);
+    let mut out: Vec<T> = points.iter().step_by(step).copied().collect();
+    if let Some(&last) = points.last()
+        && out.last() != Some(&last)
+    {
+        out.push(last);
+    }
+    out
+}
+
+/// The points a series is drawn with: min-max decimated when x never decreases (a time
+/// series), strided otherwise (a path); non-finite points dropped.
+pub fn drawn_points(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let finite: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if finite.windows(2).all(|w| w[1].0 >= w[0].0) {
+        decimate(&finite, BUCKETS)
+    } else {
+        stride(&finite, PATH_POINTS)
+    }
+}
+
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
@@ -154,6 +316,17 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
         0.5 * lo.abs().max(1e-3)
     };
     (lo - pad, hi + pad)
+}
+
+/// Widens `(lo, hi)` around its centre to at least the panel's minimum span.
+fn widen(lo: f64, hi: f64, min: Option<MinSpan>) -> (f64, f64) {
+    let Some(m) = min else { return (lo, hi) };
+    let need = (m.relative * lo.abs().max(hi.abs())).max(m.absolute);
+    if hi - lo >= need {
+        return (lo, hi);
+    }
+    let c = 0.5 * (lo + hi);
+    (c - 0.5 * need, c + 0.5 * need)
 }
 
 type DrawResult = Result<(), String>;
@@ -178,13 +351,29 @@ fn e2s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> DrawResult {
-    let (x0, x1) = bounds(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0)));
-    let (y0, y1) = bounds(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)));
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel,
+    geometry: &mut Vec<PanelGeometry>,
+) -> DrawResult {
+    let drawn: Vec<Vec<(f64, f64)>> = p.series.iter().map(|s| drawn_points(&s.points)).collect();
+    let (mut x0, mut x1) = bounds(drawn.iter().flatten().map(|q| q.0));
+    let (y0, y1) = bounds(drawn.iter().flatten().map(|q| q.1));
+    let (mut y0, mut y1) = widen(y0, y1, p.min_span);
+    let (w, h) = area.dim_in_pixel();
+    if p.equal_aspect {
+        // Plot area is about (w − 118) × (h − 70 − caption) px: equal metres per pixel.
+        let (pw, ph) = ((w as f64 - 132.0).max(1.0), (h as f64 - 100.0).max(1.0));
+        let per = ((x1 - x0) / pw).max((y1 - y0) / ph);
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        (x0, x1) = (cx - 0.5 * per * pw, cx + 0.5 * per * pw);
+        (y0, y1) = (cy - 0.5 * per * ph, cy + 0.5 * per * ph);
+    }
+    let small = h < 300;
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FONT, 24))
-        .margin(14)
-        .x_label_area_size(56)
+        .caption(&p.title, (FONT, if small { 20 } else { 24 }))
+        .margin(if small { 8 } else { 14 })
+        .x_label_area_size(if small { 46 } else { 56 })
         .y_label_area_size(104)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e2s)?;
@@ -194,35 +383,47 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         .y_desc(p.y_label.as_str())
         .x_label_formatter(&|v| tick(*v, x1 - x0))
         .y_label_formatter(&|v| tick(*v, y1 - y0))
-        .axis_desc_style((FONT, 22))
-        .label_style((FONT, 18))
+        .x_labels(if small { 6 } else { 10 })
+        .y_labels(if small { 5 } else { 10 })
+        .axis_desc_style((FONT, if small { 18 } else { 22 }))
+        .label_style((FONT, if small { 16 } else { 18 }))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
         .map_err(e2s)?;
-    for s in &p.series {
+    let area_px = chart.plotting_area();
+    geometry.push(PanelGeometry {
+        title: p.title.clone(),
+        x_range: (x0, x1),
+        y_range: (y0, y1),
+        lower_left: area_px.map_coordinate(&(x0, y0)),
+        upper_right: area_px.map_coordinate(&(x1, y1)),
+    });
+    for (s, pts) in p.series.iter().zip(drawn) {
         let style = ShapeStyle {
             color: s.color.to_rgba(),
             filled: false,
-            stroke_width: 2,
+            stroke_width: STROKE,
         };
-        let pts = decimate(&s.points, 1500);
-        let color = s.color;
-        let legend = move |(x, y): (i32, i32)| {
-            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-        };
-        if s.dashed {
+        let (color, dashed) = (s.color, s.dashed);
+        let anno = if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, style))
                 .map_err(e2s)?
-                .label(s.label.as_str())
-                .legend(legend);
         } else {
             chart
                 .draw_series(LineSeries::new(pts.clone(), style))
                 .map_err(e2s)?
-                .label(s.label.as_str())
-                .legend(legend);
+        };
+        if !s.label.is_empty() {
+            // The swatch: two pieces of line, with a gap when the trace is dashed.
+            let gap = if dashed { 5 } else { 0 };
+            anno.label(s.label.as_str()).legend(move |c| {
+                let st = Color::stroke_width(&color, 3);
+                EmptyElement::at(c)
+                    + PathElement::new(vec![(0, 0), (9, 0)], st)
+                    + PathElement::new(vec![(9 + gap, 0), (24, 0)], st)
+            });
         }
         if s.markers {
             chart
@@ -237,7 +438,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         chart
             .configure_series_labels()
             .position(emptiest_corner(p, (x0, x1), (y0, y1)))
-            .label_font((FONT, 18))
+            .label_font((FONT, if small { 16 } else { 18 }))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
             .draw()
@@ -275,108 +476,221 @@ fn emptiest_corner(p: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Ser
     best.0
 }
 
-fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, paths: &[Path3]) -> DrawResult {
-    let (x0, x1) = bounds(paths.iter().flat_map(|p| p.points.iter().map(|q| q.0)));
-    let (y0, y1) = bounds(paths.iter().flat_map(|p| p.points.iter().map(|q| q.1)));
-    let (z0, z1) = bounds(paths.iter().flat_map(|p| p.points.iter().map(|q| q.2)));
+fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) -> DrawResult {
+    let all = || {
+        pos.paths
+            .iter()
+            .flat_map(|p| p.points.iter().copied())
+            .chain(pos.markers.iter().map(|m| m.point))
+    };
+    let (x0, x1) = bounds(all().map(|q| q.0));
+    let (y0, y1) = bounds(all().map(|q| q.1));
+    let (z0, z1) = bounds(all().map(|q| q.2));
     // plotters' 3D y axis is vertical: map (x, y, z) -> (x, z, y).
     let mut chart = ChartBuilder::on(area)
-        .margin(30)
+        .margin(40)
         .build_cartesian_3d(x0..x1, z0..z1, y0..y1)
         .map_err(e2s)?;
     chart.with_projection(|mut pb| {
         pb.yaw = 0.6;
         pb.pitch = 0.35;
-        pb.scale = 0.85;
+        pb.scale = 0.8;
         pb.into_matrix()
     });
+    let (sx, sy, sz) = (x1 - x0, y1 - y0, z1 - z0);
     chart
         .configure_axes()
         .label_style((FONT, 16))
         .light_grid_style(RGBColor(225, 225, 225))
         .max_light_lines(4)
+        .x_labels(5)
+        .y_labels(5)
+        .z_labels(5)
+        .x_formatter(&|v| tick(*v, sx))
+        .y_formatter(&|v| tick(*v, sz))
+        .z_formatter(&|v| tick(*v, sy))
         .draw()
         .map_err(e2s)?;
-    for p in paths {
+    for p in &pos.paths {
         let style = ShapeStyle {
             color: p.color.to_rgba(),
             filled: false,
-            stroke_width: 2,
+            stroke_width: STROKE,
         };
-        let color = p.color;
-        let legend = move |(x, y): (i32, i32)| {
-            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-        };
-        let step = (p.points.len() / 3000).max(1);
-        let mut pts: Vec<(f64, f64, f64)> = p
-            .points
-            .iter()
-            .step_by(step)
-            .map(|&(x, y, z)| (x, z, y))
+        let pts: Vec<(f64, f64, f64)> = stride(&p.points, PATH_POINTS)
+            .into_iter()
+            .map(|(x, y, z)| (x, z, y))
             .collect();
-        if let Some(&(x, y, z)) = p.points.last() {
-            pts.push((x, z, y));
-        }
-        if p.dashed {
+        let anno = if p.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts, 10, 6, style))
                 .map_err(e2s)?
-                .label(p.label.as_str())
-                .legend(legend);
         } else {
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(e2s)?
-                .label(p.label.as_str())
-                .legend(legend);
+            chart.draw_series(LineSeries::new(pts, style)).map_err(e2s)?
+        };
+        let (color, gap) = (p.color, if p.dashed { 5 } else { 0 });
+        anno.label(p.label.as_str()).legend(move |c| {
+            let st = Color::stroke_width(&color, 3);
+            EmptyElement::at(c)
+                + PathElement::new(vec![(0, 0), (9, 0)], st)
+                + PathElement::new(vec![(9 + gap, 0), (24, 0)], st)
+        });
+    }
+    let mut seen: Vec<&str> = Vec::new();
+    for m in &pos.markers {
+        let at = (m.point.0, m.point.2, m.point.1);
+        let color = m.color;
+        let first = !seen.contains(&m.label.as_str());
+        seen.push(m.label.as_str());
+        match m.shape {
+            Shape::Circle => {
+                let a = chart
+                    .draw_series(std::iter::once(Circle::new(at, 7, color.filled())))
+                    .map_err(e2s)?;
+                if first {
+                    a.label(m.label.as_str())
+                        .legend(move |c| Circle::new((c.0 + 12, c.1), 6, color.filled()));
+                }
+            }
+            Shape::Triangle => {
+                let a = chart
+                    .draw_series(std::iter::once(TriangleMarker::new(
+                        at,
+                        9,
+                        color.filled(),
+                    )))
+                    .map_err(e2s)?;
+                if first {
+                    a.label(m.label.as_str()).legend(move |c| {
+                        TriangleMarker::new((c.0 + 12, c.1), 8, color.filled())
+                    });
+                }
+            }
+            Shape::Cross => {
+                let a = chart
+                    .draw_series(std::iter::once(Cross::new(at, 8, Color::stroke_width(&color, 3))))
+                    .map_err(e2s)?;
+                if first {
+                    a.label(m.label.as_str()).legend(move |c| {
+                        Cross::new((c.0 + 12, c.1), 7, Color::stroke_width(&color, 3))
+                    });
+                }
+            }
         }
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 18))
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FONT, 17))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()
         .map_err(e2s)?;
-    // The 3D axes take no titles: name them in a corner note.
-    area.draw_text(
-        "axes: x (m), y (m), z (m, vertical)",
-        &(FONT, 18).into_font().color(&RGBColor(60, 60, 60)),
-        (20, area.dim_in_pixel().1 as i32 - 30),
-    )
-    .map_err(e2s)?;
+    // The 3D axes take no titles: draw each beside the edge plotters labels (the lowest on
+    // the screen of the axis' bottom edges; the leftmost vertical edge for z), pushed away
+    // from the box's centre.
+    let plot = chart.plotting_area();
+    let px = |p: (f64, f64, f64)| {
+        let q = plot.map_coordinate(&p);
+        (q.0 as f64, q.1 as f64)
+    };
+    let base = area.get_base_pixel();
+    let (xm, ym) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let centre = px((xm, z0, ym));
+    let lowest = |a: (f64, f64), b: (f64, f64)| if a.1 >= b.1 { a } else { b };
+    let x_edge = lowest(px((xm, z0, y0)), px((xm, z0, y1)));
+    let y_edge = lowest(px((x0, z0, ym)), px((x1, z0, ym)));
+    let away = |m: (f64, f64), d: f64| {
+        let (dx, dy) = (m.0 - centre.0, m.1 - centre.1);
+        let n = (dx * dx + dy * dy).sqrt().max(1e-9);
+        (m.0 + d * dx / n, m.1 + d * dy / n)
+    };
+    let z_top = [
+        px((x0, z1, y0)),
+        px((x0, z1, y1)),
+        px((x1, z1, y0)),
+        px((x1, z1, y1)),
+    ]
+    .into_iter()
+    .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+    let style = TextStyle::from((FONT, 20).into_font())
+        .color(&RGBColor(40, 40, 40))
+        .pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Center,
+        ));
+    for (text, at) in [
+        ("x (m)", away(x_edge, 80.0)),
+        ("y (m)", away(y_edge, 80.0)),
+        ("z (m)", (z_top.0, z_top.1 - 28.0)),
+    ] {
+        area.draw_text(
+            text,
+            &style,
+            (at.0 as i32 - base.0, at.1 as i32 - base.1),
+        )
+        .map_err(e2s)?;
+    }
     Ok(())
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> DrawResult {
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    fig: &Figure,
+    geometry: &mut Vec<PanelGeometry>,
+) -> DrawResult {
     root.fill(&WHITE).map_err(e2s)?;
     let root = root.titled(&fig.title, (FONT, 28)).map_err(e2s)?;
     match &fig.content {
         Content::Panels(panels) => {
             let areas = root.split_evenly((panels.len().max(1), 1));
             for (a, p) in areas.iter().zip(panels) {
-                draw_panel(a, p)?;
+                draw_panel(a, p, geometry)?;
             }
         }
-        Content::Position3d(paths) => draw_3d(&root, paths)?,
+        Content::Position(pos) => {
+            if pos.side.is_empty() {
+                draw_3d(&root, pos)?;
+            } else {
+                let (left, right) = root.split_horizontally(WIDTH * 11 / 20);
+                draw_3d(&left, pos)?;
+                let areas = right.split_evenly((pos.side.len(), 1));
+                for (a, p) in areas.iter().zip(&pos.side) {
+                    draw_panel(a, p, geometry)?;
+                }
+            }
+        }
     }
     root.present().map_err(e2s)?;
     Ok(())
 }
 
-/// Renders a figure as SVG text.
-pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
+/// Gives every SVG polyline round joins and caps, as [`RoundJoin`] draws the PNG's.
+fn round_svg_joins(svg: &str) -> String {
+    svg.replace(
+        "<polyline fill=\"none\"",
+        "<polyline fill=\"none\" stroke-linejoin=\"round\" stroke-linecap=\"round\"",
+    )
+}
+
+/// Renders a figure as SVG text, with the geometry of its panels.
+pub fn render_svg_with_geometry(fig: &Figure) -> Result<(String, Vec<PanelGeometry>), PlotError> {
     register_fonts();
     let mut svg = String::new();
+    let mut geometry = Vec::new();
     {
         let backend = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT));
-        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError {
+        draw(backend.into_drawing_area(), fig, &mut geometry).map_err(|reason| PlotError {
             name: fig.name.clone(),
             reason,
         })?;
     }
-    Ok(svg)
+    Ok((round_svg_joins(&svg), geometry))
+}
+
+/// Renders a figure as SVG text.
+pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
+    render_svg_with_geometry(fig).map(|(s, _)| s)
 }
 
 /// Renders a figure as an RGB pixel buffer (`WIDTH × HEIGHT × 3`).
@@ -384,8 +698,8 @@ pub fn render_rgb(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     register_fonts();
     let mut buf = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
     {
-        let backend = BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT));
-        draw(backend.into_drawing_area(), fig).map_err(|reason| PlotError {
+        let backend = RoundJoin(BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT)));
+        draw(backend.into_drawing_area(), fig, &mut Vec::new()).map_err(|reason| PlotError {
             name: fig.name.clone(),
             reason,
         })?;
@@ -402,11 +716,13 @@ pub struct Rendered {
     pub svg: String,
     /// The PNG bytes.
     pub png: Vec<u8>,
+    /// Where each 2D panel's data landed (the same in both renderings).
+    pub panels: Vec<PanelGeometry>,
 }
 
 /// Renders a figure as SVG and PNG; the caller writes them.
 pub fn render(fig: &Figure) -> Result<Rendered, PlotError> {
-    let svg = render_svg(fig)?;
+    let (svg, panels) = render_svg_with_geometry(fig)?;
     let rgb = render_rgb(fig)?;
     let png = encode_png(&rgb, WIDTH, HEIGHT).map_err(|reason| PlotError {
         name: fig.name.clone(),
@@ -416,6 +732,7 @@ pub fn render(fig: &Figure) -> Result<Rendered, PlotError> {
         name: fig.name.clone(),
         svg,
         png,
+        panels,
     })
 }
 
@@ -426,4 +743,109 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
         .write_image(rgb, w, h, image::ColorType::Rgb8)
         .map_err(|e| e.to_string())?;
     Ok(out)
+}
+
+/// A bitmap backend that draws thick polylines as separate segments joined by filled discs
+/// (round joins), instead of plotters' single polygon, whose self-intersections at the
+/// reversals of a decimated trace leave gaps and spikes. Everything else is passed through.
+pub struct RoundJoin<'a>(pub BitMapBackend<'a>);
+
+type BmErr<'a> = DrawingErrorKind<<BitMapBackend<'a> as DrawingBackend>::ErrorType>;
+
+impl<'a> DrawingBackend for RoundJoin<'a> {
+    type ErrorType = <BitMapBackend<'a> as DrawingBackend>::ErrorType;
+
+    fn get_size(&self) -> (u32, u32) {
+        self.0.get_size()
+    }
+    fn ensure_prepared(&mut self) -> Result<(), BmErr<'a>> {
+        self.0.ensure_prepared()
+    }
+    fn present(&mut self) -> Result<(), BmErr<'a>> {
+        self.0.present()
+    }
+    fn draw_pixel(&mut self, point: BackendCoord, color: BackendColor) -> Result<(), BmErr<'a>> {
+        self.0.draw_pixel(point, color)
+    }
+    fn draw_line<S: BackendStyle>(
+        &mut self,
+        from: BackendCoord,
+        to: BackendCoord,
+        style: &S,
+    ) -> Result<(), BmErr<'a>> {
+        self.0.draw_line(from, to, style)
+    }
+    fn draw_rect<S: BackendStyle>(
+        &mut self,
+        upper_left: BackendCoord,
+        bottom_right: BackendCoord,
+        style: &S,
+        fill: bool,
+    ) -> Result<(), BmErr<'a>> {
+        self.0.draw_rect(upper_left, bottom_right, style, fill)
+    }
+    fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        path: I,
+        style: &S,
+    ) -> Result<(), BmErr<'a>> {
+        let w = style.stroke_width();
+        if w <= 1 {
+            return self.0.draw_path(path, style);
+        }
+        let color = style.color();
+        let r = w / 2;
+        let mut prev: Option<BackendCoord> = None;
+        for p in path {
+            if let Some(a) = prev
+                && a != p
+            {
+                self.0.draw_line(a, p, style)?;
+            }
+            if prev != Some(p) {
+                self.0.draw_circle(p, r, &color, true)?;
+            }
+            prev = Some(p);
+        }
+        Ok(())
+    }
+    fn draw_circle<S: BackendStyle>(
+        &mut self,
+        center: BackendCoord,
+        radius: u32,
+        style: &S,
+        fill: bool,
+    ) -> Result<(), BmErr<'a>> {
+        self.0.draw_circle(center, radius, style, fill)
+    }
+    fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        vert: I,
+        style: &S,
+    ) -> Result<(), BmErr<'a>> {
+        self.0.fill_polygon(vert, style)
+    }
+    fn draw_text<T: BackendTextStyle>(
+        &mut self,
+        text: &str,
+        style: &T,
+        pos: BackendCoord,
+    ) -> Result<(), BmErr<'a>> {
+        self.0.draw_text(text, style, pos)
+    }
+    fn estimate_text_size<T: BackendTextStyle>(
+        &self,
+        text: &str,
+        style: &T,
+    ) -> Result<(u32, u32), BmErr<'a>> {
+        self.0.estimate_text_size(text, style)
+    }
+    fn blit_bitmap(
+        &mut self,
+        pos: BackendCoord,
+        size: (u32, u32),
+        src: &[u8],
+    ) -> Result<(), BmErr<'a>> {
+        self.0.blit_bitmap(pos, size, src)
+    }
 }

@@ -8,7 +8,9 @@ use crate::control::design_lqr;
 use crate::control::{ControllerConfig, ControllerKind, Design, KeMode};
 use crate::output::{OutputDir, OutputError, to_json};
 use crate::paper::printed as paper;
-use crate::report::plots::{self, Content, Figure, PALETTE, Panel, Path3, REFERENCE, Series};
+use crate::report::data::Table;
+use crate::report::figures::{self, Run};
+use crate::report::plots::{self, Content, Figure, MinSpan, PALETTE, Panel, Series};
 use crate::runner::{self, Flight};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::metrics::Metrics;
@@ -432,86 +434,17 @@ fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
     }
 }
 
-fn series(label: &str, color: usize, dashed: bool, points: Vec<(f64, f64)>) -> Series {
-    Series {
+/// A flight as a run to draw.
+pub fn run_of(f: &Flight, label: &str, hover: f64) -> Run {
+    Run {
         label: label.to_string(),
-        color: PALETTE[color % PALETTE.len()],
-        dashed,
-        markers: false,
-        points,
+        table: Table::from_samples(&f.samples),
+        hover_thrust: Some(hover),
     }
 }
 
-fn attitude_panel(f: &Flight, title: &str) -> Panel {
-    let col = |i: usize| {
-        f.samples
-            .iter()
-            .map(|s| (s.t, s.x[i].to_degrees()))
-            .collect::<Vec<_>>()
-    };
-    Panel {
-        title: title.to_string(),
-        x_label: "time (s)".into(),
-        y_label: "angle (deg)".into(),
-        series: vec![
-            series("psi (yaw)", 0, false, col(3)),
-            series("theta (pitch)", 1, false, col(4)),
-            series("phi (roll)", 2, false, col(5)),
-        ],
-    }
-}
-
-fn inputs_panels(f: &Flight, hover: f64) -> Vec<Panel> {
-    let s = &f.samples;
-    vec![
-        Panel {
-            title: "thrust deviation".into(),
-            x_label: "time (s)".into(),
-            y_label: "u - m g (N)".into(),
-            series: vec![series(
-                "u - m g",
-                0,
-                false,
-                s.iter().map(|r| (r.t, r.u[0] - hover)).collect(),
-            )],
-        },
-        Panel {
-            title: "generalized torques".into(),
-            x_label: "time (s)".into(),
-            y_label: "torque (N m)".into(),
-            series: (1..4)
-                .map(|i| {
-                    let name = ["", "tau_psi", "tau_theta", "tau_phi"][i];
-                    series(
-                        name,
-                        i - 1,
-                        false,
-                        s.iter().map(|r| (r.t, r.u[i])).collect(),
-                    )
-                })
-                .collect(),
-        },
-    ]
-}
-
-fn path3(label: &str, color: usize, dashed: bool, f: &Flight, reference: bool) -> Path3 {
-    let pts = f
-        .samples
-        .iter()
-        .map(|s| {
-            if reference {
-                (s.x_ref[0], s.x_ref[1], s.x_ref[2])
-            } else {
-                (s.x[0], s.x[1], s.x[2])
-            }
-        })
-        .collect();
-    Path3 {
-        label: label.to_string(),
-        color: if reference { REFERENCE } else { PALETTE[color] },
-        dashed,
-        points: pts,
-    }
+fn series(label: &str, color: usize, points: Vec<(f64, f64)>) -> Series {
+    Series::line(label, PALETTE[color % PALETTE.len()], points)
 }
 
 fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
@@ -535,46 +468,27 @@ fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
         .filter_map(|s| s.lyapunov.map(|v| (s.t, v)))
         .collect();
     vec![
-        Panel {
-            title: "energy error".into(),
-            x_label: "time (s)".into(),
-            y_label: "energy error (J)".into(),
-            series: vec![series("energy error", 0, false, eps)],
-        },
-        Panel {
-            title: "Lyapunov function".into(),
-            x_label: "time (s)".into(),
-            y_label: "V".into(),
-            series: vec![series("V", 1, false, v)],
-        },
+        Panel::new(
+            "energy error",
+            "time (s)",
+            "energy error (J)",
+            vec![series("energy error", 0, eps)],
+        ),
+        Panel::new(
+            "Lyapunov function",
+            "time (s)",
+            "V (J)",
+            vec![series("V", 1, v)],
+        ),
     ]
 }
 
-fn position_error_panel(c: &Case) -> Panel {
-    Panel {
-        title: String::new(),
-        x_label: "time (s)".into(),
-        y_label: "|p - p_ref| (m)".into(),
-        series: c
-            .flights
-            .iter()
-            .enumerate()
-            .map(|(i, f)| {
-                let pts = f
-                    .samples
-                    .iter()
-                    .map(|s| {
-                        (
-                            s.t,
-                            (s.x.fixed_rows::<3>(0) - s.x_ref.fixed_rows::<3>(0)).norm(),
-                        )
-                    })
-                    .collect();
-                series(&f.label, i, i > 0, pts)
-            })
-            .collect(),
-    }
-}
+/// The smallest span of the sweep panels' y axes: 1 % of the largest value, at least 0.01
+/// of the axis unit.
+pub const SWEEP_MIN_SPAN: MinSpan = MinSpan {
+    relative: 0.01,
+    absolute: 0.01,
+};
 
 fn sweep_panels(c: &Case) -> Vec<Panel> {
     let pts =
@@ -583,7 +497,6 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
         let mut s = series(
             "LQR (K_E = 0)",
             1,
-            false,
             c.sweep
                 .iter()
                 .filter(|p| p.k_e == 0.0)
@@ -594,45 +507,41 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
         s
     };
     let mk = |label: &str, color: usize, g: &dyn Fn(&SweepPoint) -> f64| {
-        let mut s = series(label, color, false, pts(g));
+        let mut s = series(label, color, pts(g));
         s.markers = true;
         s
     };
-    vec![
-        Panel {
-            title: "cost".into(),
-            x_label: "K_E".into(),
-            y_label: "J".into(),
-            series: vec![mk("energy-based", 0, &|p| p.cost_j), lqr(&|p| p.cost_j)],
-        },
-        Panel {
-            title: "peak angle".into(),
-            x_label: "K_E".into(),
-            y_label: "max |theta|, |phi| (deg)".into(),
-            series: vec![
+    let mut panels = vec![
+        Panel::new(
+            "cost",
+            "K_E",
+            "J",
+            vec![mk("energy-based", 0, &|p| p.cost_j), lqr(&|p| p.cost_j)],
+        ),
+        Panel::new(
+            "peak angle",
+            "K_E",
+            "max |θ|, |φ| (deg)",
+            vec![
                 mk("energy-based", 0, &|p| p.peak_angle_deg),
                 lqr(&|p| p.peak_angle_deg),
             ],
-        },
-        Panel {
-            title: "peak inputs".into(),
-            x_label: "K_E".into(),
-            y_label: "peak input (N, N m)".into(),
-            series: vec![
-                mk("max |u - m g| (N)", 0, &|p| p.peak_thrust_deviation),
-                mk("max |tau| (N m)", 2, &|p| p.peak_torque),
+        ),
+        Panel::new(
+            "peak inputs",
+            "K_E",
+            "peak input (N, N m)",
+            vec![
+                mk("max |u − m g| (N)", 0, &|p| p.peak_thrust_deviation),
+                mk("max |τ| (N m)", 2, &|p| p.peak_torque),
                 lqr(&|p| p.peak_thrust_deviation),
             ],
-        },
-    ]
-}
-
-fn fig(name: &str, title: &str, content: Content) -> Figure {
-    Figure {
-        name: name.to_string(),
-        title: title.to_string(),
-        content,
+        ),
+    ];
+    for p in &mut panels {
+        p.min_span = Some(SWEEP_MIN_SPAN);
     }
+    panels
 }
 
 /// The figures with their captions.
@@ -640,98 +549,85 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     let mut out = Vec::new();
     let (c1, c2) = (&cases[0], &cases[1]);
     let hover1 = c1.scenario.model().params.hover_thrust();
+    let hover2 = c2.scenario.model().params.hover_thrust();
+    let markers = "start (circle), end (triangle) and set-points (crosses) marked; right: the x-y top view (equal scales) and the altitude against time";
     if let Some(e) = flight(c1, "energy") {
+        let r = run_of(e, "energy-based", hover1);
         out.push((
-            fig("fig02_position_3d_energy", "Case 1: position, energy-based controller", Content::Position3d(vec![path3("energy-based", 0, false, e, false), path3("reference", 0, true, e, true)])),
-            "Regenerates paper Fig. 2: 3D position of the building inspection with the energy-based controller (17); the reference is dashed.".to_string(),
+            figures::position("fig02_position_3d_energy", "Case 1: position, energy-based controller", &[&r], false),
+            format!("Regenerates paper Fig. 2: 3D position of the building inspection with the energy-based controller (17); the reference is dashed grey, {markers}."),
         ));
         out.push((
-            fig(
-                "fig03_attitude_energy",
-                "Case 1: attitude, energy-based controller",
-                Content::Panels(vec![attitude_panel(e, "")]),
-            ),
-            "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller."
-                .to_string(),
+            figures::attitude("fig03_attitude_energy", "Case 1: attitude, energy-based controller", &[&r]),
+            "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller; yaw, which the claims are about, is drawn last (black).".to_string(),
         ));
         out.push((
-            fig("fig04_inputs_energy", "Case 1: inputs, energy-based controller", Content::Panels(inputs_panels(e, hover1))),
-            "Regenerates paper Fig. 4: thrust deviation u - m g (N) and the generalized torques (N m) with the energy-based controller.".to_string(),
+            figures::inputs("fig04_inputs_energy", "Case 1: inputs, energy-based controller", &[&r]),
+            "Regenerates paper Fig. 4: thrust deviation u − m g (N) and the generalized torques (N m) with the energy-based controller; τ_ψ is drawn last (black).".to_string(),
         ));
     }
     if let Some(p) = flight(c1, "pole-placement") {
+        let r = run_of(p, "pole placement", hover1);
         out.push((
-            fig("fig05_position_3d_pole_placement", "Case 1: position, pole-placement feedback", Content::Position3d(vec![path3("pole placement", 1, false, p, false), path3("reference", 0, true, p, true)])),
-            "Regenerates paper Fig. 5: 3D position with the linear state feedback (pole placement, Ackermann's formula per channel); the reference is dashed.".to_string(),
+            figures::position("fig05_position_3d_pole_placement", "Case 1: position, pole-placement feedback", &[&r], false),
+            format!("Regenerates paper Fig. 5: 3D position with the linear state feedback (pole placement, Ackermann's formula per channel); the reference is dashed grey, {markers}."),
         ));
         out.push((
-            fig(
-                "fig06_attitude_pole_placement",
-                "Case 1: attitude, pole-placement feedback",
-                Content::Panels(vec![attitude_panel(p, "")]),
-            ),
-            "Regenerates paper Fig. 6: attitude (deg) with the linear state feedback.".to_string(),
+            figures::attitude("fig06_attitude_pole_placement", "Case 1: attitude, pole-placement feedback", &[&r]),
+            "Regenerates paper Fig. 6: attitude (deg) with the linear state feedback; yaw drawn last (black).".to_string(),
         ));
         out.push((
-            fig("fig07_inputs_pole_placement", "Case 1: inputs, pole-placement feedback", Content::Panels(inputs_panels(p, hover1))),
-            "Regenerates paper Fig. 7: thrust deviation and torques with the linear state feedback.".to_string(),
+            figures::inputs("fig07_inputs_pole_placement", "Case 1: inputs, pole-placement feedback", &[&r]),
+            "Regenerates paper Fig. 7: thrust deviation and torques with the linear state feedback; τ_ψ drawn last (black).".to_string(),
         ));
     }
     if let Some(e) = c2.flights.first() {
-        let w = |i: usize| {
-            e.samples
-                .iter()
-                .map(|s| (s.t, s.wind[i]))
-                .collect::<Vec<_>>()
-        };
+        let r = run_of(e, &e.label, hover2);
         out.push((
-            fig("fig08_wind", "Case 2: wind", Content::Panels(vec![Panel {
-                title: String::new(),
-                x_label: "time (s)".into(),
-                y_label: "wind speed (m/s)".into(),
-                series: vec![series("wind y (lateral)", 0, false, w(1)), series("wind x", 1, true, w(0))],
-            }])),
-            "Regenerates paper Fig. 8: the lateral wind gust (1-cosine rise and fall; the shape is SPEC's reconstruction).".to_string(),
+            figures::wind("fig08_wind", "Case 2: wind", &[&r]),
+            "Regenerates paper Fig. 8: the lateral wind gust (1-cosine rise and fall; the shape is the project's reconstruction, docs/model.md §7.1).".to_string(),
         ));
     }
     if let (Some(e), Some(l)) = (flight(c2, "energy"), flight(c2, "lqr")) {
+        let (re, rl) = (run_of(e, "energy-based", hover2), run_of(l, "LQR", hover2));
         out.push((
-            fig("fig09_position_3d_case2", "Case 2: position in the gust, energy-based (solid) and LQR (dashed)", Content::Position3d(vec![path3("energy-based", 0, false, e, false), path3("LQR", 1, true, l, false)])),
-            "Regenerates paper Fig. 9: 3D position in the lateral gust, energy-based solid and LQR dashed; the set-point is (20, 20, 20) m.".to_string(),
+            figures::position("fig09_position_3d_case2", "Case 2: position in the gust, energy-based (solid) and LQR (dashed)", &[&re, &rl], true),
+            format!("Regenerates paper Fig. 9: 3D position in the lateral gust, energy-based solid and LQR dashed, {markers}; then y(t) of both, and their difference as its own panel when it is below a pixel of the y(t) panel."),
         ));
         out.push((
-            fig(
-                "fig10_attitude_energy_case2",
-                "Case 2: attitude, energy-based controller",
-                Content::Panels(vec![attitude_panel(e, "")]),
-            ),
-            "Regenerates paper Fig. 10: attitude in the gust with the energy-based controller."
-                .to_string(),
+            figures::attitude("fig10_attitude_energy_case2", "Case 2: attitude, energy-based controller", &[&re]),
+            "Regenerates paper Fig. 10: attitude in the gust with the energy-based controller; yaw drawn last (black).".to_string(),
         ));
         out.push((
-            fig(
-                "fig11_attitude_lqr_case2",
-                "Case 2: attitude, LQR",
-                Content::Panels(vec![attitude_panel(l, "")]),
-            ),
-            "Regenerates paper Fig. 11: attitude in the gust with LQR.".to_string(),
+            figures::attitude("fig11_attitude_lqr_case2", "Case 2: attitude, LQR", &[&rl]),
+            "Regenerates paper Fig. 11: attitude in the gust with LQR; yaw drawn last (black).".to_string(),
         ));
     }
-    for (c, label) in [(c1, "Case 1"), (c2, "Case 2")] {
+    for (c, label, hover) in [(c1, "Case 1", hover1), (c2, "Case 2", hover2)] {
         if let Some(e) = flight(c, "energy") {
             out.push((
-                fig(&format!("ext_energy_lyapunov_{}", c.id), &format!("{label}: energy error and Lyapunov function, energy-based controller"), Content::Panels(energy_lyapunov(c, e))),
+                Figure {
+                    name: format!("ext_energy_lyapunov_{}", c.id),
+                    title: format!("{label}: energy error and Lyapunov function, energy-based controller"),
+                    content: Content::Panels(energy_lyapunov(c, e)),
+                },
                 format!("Beyond the paper ({label}): the energy error of eq. (12) and the Lyapunov candidate V of eq. (10) along the energy-based run."),
             ));
         }
+        let runs: Vec<Run> = c.flights.iter().map(|f| run_of(f, &f.label, hover)).collect();
+        let refs: Vec<&Run> = runs.iter().collect();
         out.push((
-            fig(&format!("ext_position_error_{}", c.id), &format!("{label}: position error"), Content::Panels(vec![position_error_panel(c)])),
-            format!("Beyond the paper ({label}): Euclidean position error against time for both controllers."),
+            figures::position_error(&format!("ext_position_error_{}", c.id), &format!("{label}: position error"), &refs),
+            format!("Beyond the paper ({label}): Euclidean position error against time for every controller flown (the first solid, the others dashed)."),
         ));
         if !c.sweep.is_empty() {
             out.push((
-                fig(&format!("ext_ke_sweep_{}", c.id), &format!("{label}: K_E sweep of the energy-based controller"), Content::Panels(sweep_panels(c))),
-                format!("Beyond the paper ({label}): cost J, peak angle and peak inputs against K_E; K_E = 0 is LQR at level attitude (marked)."),
+                Figure {
+                    name: format!("ext_ke_sweep_{}", c.id),
+                    title: format!("{label}: K_E sweep of the energy-based controller"),
+                    content: Content::Panels(sweep_panels(c)),
+                },
+                format!("Beyond the paper ({label}): cost J, peak angle and peak inputs against K_E; K_E = 0 is LQR at level attitude (marked). Each y axis spans at least 1 % of its largest value and at least 0.01 of its unit, so that differences below that resolution are not magnified."),
             ));
         }
     }

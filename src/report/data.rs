@@ -1,0 +1,244 @@
+//! Logged runs as named columns: from the samples of a flight held in memory, or read back
+//! from a `trajectory.csv` written by `quadctl run` (docs/outputs.md).
+
+use crate::sim::Sample;
+
+/// Why a trajectory CSV could not be read.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CsvError {
+    /// No header line.
+    #[error("the file is empty (no header line)")]
+    Empty,
+    /// A row has a different number of fields from the header.
+    #[error("line {line}: {found} fields, the header has {expected}")]
+    Width {
+        /// 1-based line number.
+        line: usize,
+        /// Fields found.
+        found: usize,
+        /// Fields in the header.
+        expected: usize,
+    },
+    /// A field is not a number.
+    #[error("line {line}, column `{column}`: `{text}` is not a number")]
+    Number {
+        /// 1-based line number.
+        line: usize,
+        /// Column name.
+        column: String,
+        /// The field.
+        text: String,
+    },
+    /// A column every figure needs is missing.
+    #[error("no column `{0}` (the header must hold the columns of docs/outputs.md)")]
+    Missing(&'static str),
+}
+
+/// Columns every trajectory must have to be drawn.
+pub const REQUIRED: [&str; 4] = ["t", "x", "y", "z"];
+
+/// A run's log as named columns of equal length.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Table {
+    names: Vec<String>,
+    cols: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// The columns of [`crate::output::CSV_HEADER`] taken from samples (`lyapunov` is NaN
+    /// where the controller defines none, as in the CSV).
+    pub fn from_samples(samples: &[Sample]) -> Table {
+        let names: Vec<String> = crate::output::CSV_HEADER
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut cols = vec![Vec::with_capacity(samples.len()); names.len()];
+        for s in samples {
+            let row = std::iter::once(s.t)
+                .chain(s.x.iter().copied())
+                .chain(s.u.iter().copied())
+                .chain(s.x_ref.iter().take(6).copied())
+                .chain(s.wind.iter().copied())
+                .chain([s.energy, s.lyapunov.unwrap_or(f64::NAN)]);
+            for (c, v) in cols.iter_mut().zip(row) {
+                c.push(v);
+            }
+        }
+        Table { names, cols }
+    }
+
+    /// Parses CSV text: a header of column names, then rows of numbers. Numbers in Rust's
+    /// float syntax (`nan`, `inf`, `-inf` included); an empty field and `NaN` read as NaN,
+    /// `true`/`false` as 1/0. The columns of [`REQUIRED`] must be present.
+    pub fn parse_csv(text: &str) -> Result<Table, CsvError> {
+        let mut lines = text.lines().enumerate();
+        let header = loop {
+            match lines.next() {
+                Some((_, l)) if l.trim().is_empty() => continue,
+                Some((_, l)) => break l,
+                None => return Err(CsvError::Empty),
+            }
+        };
+        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+        for (i, line) in lines {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').collect();
+            if fields.len() != names.len() {
+                return Err(CsvError::Width {
+                    line: i + 1,
+                    found: fields.len(),
+                    expected: names.len(),
+                });
+            }
+            for ((f, c), name) in fields.iter().zip(cols.iter_mut()).zip(&names) {
+                c.push(number(f).ok_or_else(|| CsvError::Number {
+                    line: i + 1,
+                    column: name.clone(),
+                    text: f.to_string(),
+                })?);
+            }
+        }
+        let t = Table { names, cols };
+        for r in REQUIRED {
+            if t.col(r).is_none() {
+                return Err(CsvError::Missing(r));
+            }
+        }
+        Ok(t)
+    }
+
+    /// A column by name.
+    pub fn col(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.cols[i].as_slice())
+    }
+
+    /// Whether the column exists and holds at least one finite value.
+    pub fn has_data(&self, name: &str) -> bool {
+        self.col(name)
+            .is_some_and(|c| c.iter().any(|v| v.is_finite()))
+    }
+
+    /// Column names in file order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Rows.
+    pub fn len(&self) -> usize {
+        self.cols.first().map_or(0, Vec::len)
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `(t, column)` pairs, or an empty list when the column is missing.
+    pub fn series(&self, name: &str) -> Vec<(f64, f64)> {
+        self.map(name, |v| v)
+    }
+
+    /// `(t, f(column))` pairs, or an empty list when the column is missing.
+    pub fn map(&self, name: &str, f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+        match (self.col("t"), self.col(name)) {
+            (Some(t), Some(c)) => t.iter().zip(c).map(|(&t, &v)| (t, f(v))).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// `(x, y, z)` positions, or of the reference with `reference`.
+    pub fn positions(&self, reference: bool) -> Vec<(f64, f64, f64)> {
+        let names = if reference {
+            ["x_ref", "y_ref", "z_ref"]
+        } else {
+            ["x", "y", "z"]
+        };
+        match (self.col(names[0]), self.col(names[1]), self.col(names[2])) {
+            (Some(x), Some(y), Some(z)) => x
+                .iter()
+                .zip(y)
+                .zip(z)
+                .map(|((&x, &y), &z)| (x, y, z))
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// `(t, |p − p_ref|)` (m), or an empty list without the reference columns.
+    pub fn position_error(&self) -> Vec<(f64, f64)> {
+        let (p, r) = (self.positions(false), self.positions(true));
+        match self.col("t") {
+            Some(t) if r.len() == p.len() => t
+                .iter()
+                .zip(p.iter().zip(&r))
+                .map(|(&t, (p, r))| {
+                    let d = (p.0 - r.0, p.1 - r.1, p.2 - r.2);
+                    (t, (d.0 * d.0 + d.1 * d.1 + d.2 * d.2).sqrt())
+                })
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+}
+
+fn number(f: &str) -> Option<f64> {
+    let f = f.trim();
+    match f {
+        "" | "NaN" | "nan" => Some(f64::NAN),
+        "true" => Some(1.0),
+        "false" => Some(0.0),
+        _ => f.parse::<f64>().ok(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_numbers_nan_and_flags() {
+        let t = Table::parse_csv("t,x,y,z,saturated\n0,1.5,nan,-inf,false\n0.01,2e-3,,3,true\n")
+            .unwrap();
+        assert_eq!(t.len(), 2);
+        assert_eq!(t.col("x"), Some(&[1.5, 2e-3][..]));
+        assert!(t.col("y").unwrap().iter().all(|v| v.is_nan()));
+        assert_eq!(t.col("z").unwrap()[0], f64::NEG_INFINITY);
+        assert_eq!(t.col("saturated"), Some(&[0.0, 1.0][..]));
+        assert!(!t.has_data("y"));
+        assert!(t.has_data("x"));
+    }
+
+    #[test]
+    fn rejects_ragged_rows_bad_numbers_and_missing_columns() {
+        assert_eq!(
+            Table::parse_csv("t,x,y,z\n0,1,2\n"),
+            Err(CsvError::Width {
+                line: 2,
+                found: 3,
+                expected: 4
+            })
+        );
+        assert!(matches!(
+            Table::parse_csv("t,x,y,z\n0,1,2,abc\n"),
+            Err(CsvError::Number { line: 2, .. })
+        ));
+        assert_eq!(
+            Table::parse_csv("t,x,z\n0,1,2\n"),
+            Err(CsvError::Missing("y"))
+        );
+        assert_eq!(Table::parse_csv(""), Err(CsvError::Empty));
+    }
+
+    #[test]
+    fn position_error_is_euclidean() {
+        let t = Table::parse_csv("t,x,y,z,x_ref,y_ref,z_ref\n0,3,4,0,0,0,0\n1,1,1,1,1,1,1\n")
+            .unwrap();
+        assert_eq!(t.position_error(), vec![(0.0, 5.0), (1.0, 0.0)]);
+    }
+}
