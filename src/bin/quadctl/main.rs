@@ -4,6 +4,7 @@
 mod bench;
 mod common;
 mod gains;
+mod report;
 mod reproduce;
 mod run;
 
@@ -50,6 +51,11 @@ enum Command {
     /// DIR/<label>/trajectory.csv, summary.json and timing.json (see docs/outputs.md).
     #[command(after_help = EXIT_CODES)]
     Run(run::Args),
+    /// Draw the figures (position, attitude, inputs, wind, position error, Lyapunov function,
+    /// rotor speeds) and an offline report.html for folders written by `quadctl run`,
+    /// overlaying their controllers.
+    #[command(after_help = EXIT_CODES)]
+    Report(report::Args),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +65,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::main(a),
         Command::Bench(a) => bench::main(a),
         Command::Reproduce(a) => reproduce::main(a),
+        Command::Report(a) => report::main(a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

@@ -1,0 +1,381 @@
+//! Figures drawn as the data say: the extremes drawn in the SVG and the PNG map back to the
+//! data's extremes through the axes, the PNG traces have no gaps, sweep axes keep a minimum
+//! span; and `quadctl report` on folders written by `quadctl run`.
+
+use quadctl::report::data::Table;
+use quadctl::report::figures::{self, Run};
+use quadctl::report::plots::{
+    self, Content, Figure, MinSpan, PALETTE, Panel, PanelGeometry, Series,
+};
+use quadctl::scenario::Scenario;
+use std::path::{Path, PathBuf};
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadctl-report-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The pole-placement flight of case 1 (the paper's Fig. 7 run), as a run to draw.
+fn fig7_run() -> Run {
+    let s = Scenario::from_toml(quadctl::reproduce::CASE1_TOML).unwrap();
+    let d = s
+        .designs()
+        .iter()
+        .find(|d| d.label == "pole-placement")
+        .expect("case 1 flies pole placement")
+        .clone();
+    let f = quadctl::runner::fly(&s, &d);
+    assert!(f.outcome.status.is_ok());
+    Run {
+        label: "pole placement".into(),
+        table: Table::from_samples(&f.samples),
+        hover_thrust: Some(s.model().params.hover_thrust()),
+    }
+}
+
+fn hex(c: plotters::style::RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
+}
+
+/// The 2 px polylines of colour `color` lying inside panel `g` (pixel coordinates).
+fn svg_polylines(svg: &str, color: &str, g: &PanelGeometry) -> Vec<Vec<(i32, i32)>> {
+    let doc = roxmltree::Document::parse(svg).unwrap();
+    let (left, right) = (g.lower_left.0 - 2, g.upper_right.0 + 2);
+    let (top, bottom) = (g.upper_right.1 - 40, g.lower_left.1 + 40);
+    let mut out = Vec::new();
+    for n in doc.descendants().filter(|n| n.has_tag_name("polyline")) {
+        if !n
+            .attribute("stroke")
+            .is_some_and(|s| s.eq_ignore_ascii_case(color))
+            || n.attribute("stroke-width") != Some("2")
+        {
+            continue;
+        }
+        let pts: Vec<(i32, i32)> = n
+            .attribute("points")
+            .unwrap_or("")
+            .split_whitespace()
+            .filter_map(|p| {
+                let (x, y) = p.split_once(',')?;
+                Some((x.parse().ok()?, y.parse().ok()?))
+            })
+            .collect();
+        if pts
+            .iter()
+            .all(|&(x, y)| x >= left && x <= right && y >= top && y <= bottom)
+        {
+            out.push(pts);
+        }
+    }
+    out
+}
+
+/// Per column of panel `g`, the rows of the PNG's pixels of exactly `color`.
+fn png_columns(png: &[u8], color: plotters::style::RGBColor, g: &PanelGeometry) -> Vec<Vec<u32>> {
+    let img = image::load_from_memory(png).unwrap().to_rgb8();
+    let (c0, c1) = (g.lower_left.0.max(0) as u32, g.upper_right.0 as u32);
+    // Rows of the whole figure (a spike may leave the panel).
+    (c0..=c1)
+        .map(|x| {
+            (0..img.height())
+                .filter(|&y| {
+                    let p = img.get_pixel(x, y);
+                    (p[0], p[1], p[2]) == (color.0, color.1, color.2)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn extremes(points: &[(f64, f64)]) -> (f64, f64) {
+    points
+        .iter()
+        .map(|p| p.1)
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)))
+}
+
+fn is_background(p: &image::Rgb<u8>) -> bool {
+    // White and the two grid greys: what shows through a gap in a trace.
+    matches!((p[0], p[1], p[2]), (255, 255, 255) | (235, 235, 235) | (215, 215, 215))
+}
+
+/// Checks one trace of a rendered panel (drawn without a legend) against its data: the
+/// SVG's and the PNG's highest and lowest points map back to the data's extremes within a
+/// pixel or two, and every point along the SVG polyline's centre line is painted in the PNG
+/// (no gaps).
+fn check_trace(r: &plots::Rendered, panel: usize, s: &Series) {
+    let g = &r.panels[panel];
+    let (lo, hi) = extremes(&s.points);
+    assert!(lo.is_finite() && hi > lo, "{}: no data range", s.label);
+    let px = g.y_per_pixel();
+    // SVG: the polyline points map back through the axis transform.
+    let lines = svg_polylines(&r.svg, &hex(s.color), g);
+    let rows: Vec<f64> = lines.iter().flatten().map(|p| p.1 as f64).collect();
+    assert!(!rows.is_empty(), "{} '{}': no polyline", r.name, s.label);
+    let top = rows.iter().copied().fold(f64::INFINITY, f64::min);
+    let bottom = rows.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (g.y_of_row(top) - hi).abs() <= 1.5 * px,
+        "{} '{}': SVG top {} vs data max {hi} ({px} per px)",
+        r.name,
+        s.label,
+        g.y_of_row(top)
+    );
+    assert!(
+        (g.y_of_row(bottom) - lo).abs() <= 1.5 * px,
+        "{} '{}': SVG bottom {} vs data min {lo}",
+        r.name,
+        s.label,
+        g.y_of_row(bottom)
+    );
+    // PNG: the topmost and bottommost trace pixels sit at the data's rows (2 px stroke).
+    let cols = png_columns(&r.png, s.color, g);
+    let drawn: Vec<u32> = cols.iter().flatten().copied().collect();
+    assert!(!drawn.is_empty(), "{} '{}': no PNG pixels", r.name, s.label);
+    let (ptop, pbot) = (
+        *drawn.iter().min().unwrap() as f64,
+        *drawn.iter().max().unwrap() as f64,
+    );
+    let (want_top, want_bot) = (g.row_of_y(hi), g.row_of_y(lo));
+    assert!(
+        (ptop - want_top).abs() <= 2.5,
+        "{} '{}': PNG topmost trace row {ptop}, data max {hi} is row {want_top:.1}",
+        r.name,
+        s.label
+    );
+    assert!(
+        (pbot - want_bot).abs() <= 2.5,
+        "{} '{}': PNG bottommost trace row {pbot}, data min {lo} is row {want_bot:.1}",
+        r.name,
+        s.label
+    );
+    // The SVG and the PNG draw the same extremes.
+    assert!((ptop - top).abs() <= 2.5 && (pbot - bottom).abs() <= 2.5);
+    // No gaps: every point of the centre line, every half pixel, has a painted pixel within
+    // one pixel of it.
+    let img = image::load_from_memory(&r.png).unwrap().to_rgb8();
+    let mut checked = 0usize;
+    for line in &lines {
+        for w in line.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let len = (((b.0 - a.0).pow(2) + (b.1 - a.1).pow(2)) as f64).sqrt();
+            let n = (2.0 * len).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let f = k as f64 / n as f64;
+                let (x, y) = (
+                    (a.0 as f64 + f * (b.0 - a.0) as f64).round() as i64,
+                    (a.1 as f64 + f * (b.1 - a.1) as f64).round() as i64,
+                );
+                let painted = (-1..=1).any(|dx| {
+                    (-1..=1).any(|dy| {
+                        let (u, v) = ((x + dx) as u32, (y + dy) as u32);
+                        u < img.width() && v < img.height() && !is_background(img.get_pixel(u, v))
+                    })
+                });
+                assert!(
+                    painted,
+                    "{} '{}': gap in the PNG trace at pixel ({x}, {y}) on the segment {a:?}-{b:?}",
+                    r.name,
+                    s.label
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 1000, "{}: only {checked} points checked", s.label);
+}
+
+/// The figure with every legend label removed (the legend's swatches share the traces'
+/// colours); the layout does not depend on it.
+fn without_legend(mut fig: Figure) -> Figure {
+    if let Content::Panels(panels) = &mut fig.content {
+        for p in panels {
+            for s in &mut p.series {
+                s.label.clear();
+            }
+        }
+    }
+    fig
+}
+
+#[test]
+fn fig7_inputs_are_drawn_at_the_data_extremes_without_gaps() {
+    let run = fig7_run();
+    let fig = figures::inputs("fig07", "inputs", &[&run]);
+    let Content::Panels(panels) = &fig.content else {
+        panic!("inputs is a panel figure")
+    };
+    assert_eq!(panels.len(), 2);
+    // τ_ψ is drawn last (on top).
+    assert_eq!(panels[1].series.last().unwrap().label, "τ_ψ");
+    let r = plots::render(&without_legend(fig.clone())).unwrap();
+    assert_eq!(r.panels.len(), 2);
+    // The thrust deviation's data extremes, from the samples independently of the figure.
+    let mg = run.hover_thrust.unwrap();
+    let u = run.table.col("u").unwrap();
+    let max_du = u.iter().map(|u| u - mg).fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(extremes(&panels[0].series[0].points).1, max_du);
+    check_trace(&r, 0, &panels[0].series[0]);
+    // Torques: the pitch and roll torques (τ_ψ stays near zero in case 1).
+    for s in &panels[1].series[..2] {
+        check_trace(&r, 1, s);
+    }
+}
+
+#[test]
+fn a_zigzag_trace_has_no_spike_in_the_png() {
+    // Alternating extremes (what min-max decimation makes of noise) with one sharp peak.
+    let pts: Vec<(f64, f64)> = (0..4000)
+        .map(|i| {
+            let t = i as f64 * 0.05;
+            let v = if i == 3000 {
+                9.7
+            } else if i % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            (t, v)
+        })
+        .collect();
+    let s = Series::line("", PALETTE[0], pts);
+    let fig = Figure {
+        name: "zigzag".into(),
+        title: "zigzag".into(),
+        content: Content::Panels(vec![Panel::new("", "t (s)", "v", vec![s.clone()])]),
+    };
+    let r = plots::render(&fig).unwrap();
+    check_trace(&r, 0, &s);
+}
+
+#[test]
+fn sweep_axes_keep_their_minimum_span() {
+    // A change of 0.001 deg at 14.07 deg must not fill the axis: 1 % of the value at least.
+    let pts = vec![(0.0, 14.0716), (10.0, 14.0726), (20.0, 14.0720)];
+    let mut p = Panel::new("peak angle", "K_E", "deg", vec![Series::line("a", PALETTE[0], pts)]);
+    p.min_span = Some(MinSpan {
+        relative: 0.01,
+        absolute: 0.01,
+    });
+    let fig = Figure {
+        name: "sweep".into(),
+        title: "sweep".into(),
+        content: Content::Panels(vec![p.clone()]),
+    };
+    let r = plots::render(&fig).unwrap();
+    let (y0, y1) = r.panels[0].y_range;
+    assert!(y1 - y0 >= 0.01 * 14.0726 * 0.999, "span {}", y1 - y0);
+    assert!(y0 < 14.0716 && y1 > 14.0726);
+    // The reproduce sweep panels use such a floor.
+    assert!(quadctl::reproduce::SWEEP_MIN_SPAN.relative >= 0.01);
+    // Without the floor the axis would magnify the change.
+    p.min_span = None;
+    let fig = Figure {
+        content: Content::Panels(vec![p]),
+        ..fig
+    };
+    let r = plots::render(&fig).unwrap();
+    assert!(r.panels[0].y_range.1 - r.panels[0].y_range.0 < 0.01);
+}
+
+fn quadctl() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_quadctl"))
+}
+
+fn figures_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| {
+            let n = e.ok()?.file_name().into_string().ok()?;
+            n.strip_suffix(".png").map(str::to_string)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn report_on_a_case2_run_has_every_figure() {
+    let d = temp("case2");
+    let st = quadctl()
+        .args(["run", "scenarios/paper-case2-wind-gust.toml", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = quadctl().arg("report").arg(&d).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let out = d.join("report");
+    // No rotor columns in the paper model's CSV: no rotor figure; V exists (energy law).
+    assert_eq!(
+        figures_in(&out),
+        ["attitude", "inputs", "lyapunov", "position", "position_error", "wind"]
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for f in figures_in(&out) {
+        assert!(html.contains(&format!("<figure id=\"{f}\">")), "{f}");
+        let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
+        // The page inlines the same SVG as the file.
+        assert!(html.contains(svg.trim()), "{f}: inline SVG differs from {f}.svg");
+    }
+    assert!(html.contains("<td class=\"l\">energy</td>") && html.contains("<td class=\"l\">lqr</td>"));
+    assert!(!html.contains("<script"));
+    // Both controllers are in the position figure's legend.
+    let svg = std::fs::read_to_string(out.join("position.svg")).unwrap();
+    assert!(svg.contains("\nenergy\n") && svg.contains("\nlqr\n"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
+    let d = temp("rotors");
+    std::fs::create_dir_all(d.join("pp")).unwrap();
+    std::fs::write(d.join("scenario.toml"), quadctl::reproduce::CASE2_TOML).unwrap();
+    let mut csv = String::from(
+        "t,x,y,z,psi,theta,phi,u,tau_psi,tau_theta,tau_phi,x_ref,y_ref,z_ref,wind_x,wind_y,wind_z,lyapunov,rotor_speed_1,rotor_speed_2,rotor_speed_3,rotor_speed_4,saturated\n",
+    );
+    for i in 0..500 {
+        let t = i as f64 * 0.1;
+        let w = 400.0 + 10.0 * (t * 0.3).sin();
+        csv.push_str(&format!(
+            "{t},{},{},{},0,0.01,0,9.81,0,0,0,1,1,1,0,0,0,nan,{w},{},{w},{},{}\n",
+            t.sin(),
+            t.cos(),
+            0.1 * t,
+            w + 1.0,
+            w - 1.0,
+            u8::from(i % 100 < 10)
+        ));
+    }
+    std::fs::write(d.join("pp/trajectory.csv"), csv).unwrap();
+    let out = temp("rotors-out");
+    let st = quadctl()
+        .arg("report")
+        .arg(&d)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let f = figures_in(&out);
+    assert!(f.contains(&"rotors".to_string()), "{f:?}");
+    assert!(!f.contains(&"lyapunov".to_string()), "{f:?}");
+    let svg = std::fs::read_to_string(out.join("rotors.svg")).unwrap();
+    assert!(svg.contains("rotor 4") && svg.contains("saturation"));
+    // A malformed CSV is bad input (exit 2), naming the file.
+    std::fs::write(d.join("pp/trajectory.csv"), "t,x,y,z\n0,1,2\n").unwrap();
+    let st = quadctl()
+        .arg("report")
+        .arg(&d)
+        .arg("--out")
+        .arg(temp("bad"))
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("trajectory.csv"));
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
