@@ -1,4 +1,4 @@
-//! The paper's claims (SPEC §4) tested against measured numbers by stated rules.
+//! The paper's claims (docs/model.md §6.3) tested against measured numbers by stated rules.
 
 use serde::Serialize;
 
@@ -47,7 +47,7 @@ fn m(name: &str, value: f64, unit: &'static str) -> Measured {
 /// A row of the claims table.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
-    /// Claim number in SPEC §4.
+    /// Claim number (docs/model.md §6.3).
     pub id: u8,
     /// The claim.
     pub claim: &'static str,
@@ -99,7 +99,7 @@ pub const YAW_ZERO_DEG: f64 = 0.1;
 /// Relative margin for "larger/smaller" and "alike" comparisons.
 pub const MARGIN: f64 = 0.10;
 
-/// Evaluates the five claims of SPEC §4.
+/// Evaluates the five claims (docs/model.md §6.3).
 pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     let mut out = Vec::new();
 
@@ -135,15 +135,15 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
         },
     });
 
-    // 2. Smaller pitch/roll, yaw at zero.
+    // 2. Smaller pitch/roll, yaw at zero; the linear feedback's yaw changes.
     let [te, pe, ye] = c.c1_energy_angles;
     let [tp, pp, yp] = c.c1_pp_angles;
-    let smaller = usize::from(te < tp) + usize::from(pe < pp);
-    let yaw_zero = ye < YAW_ZERO_DEG;
+    let parts = [te < tp, pe < pp, ye < YAW_ZERO_DEG, yp >= YAW_ZERO_DEG];
+    let n_true = parts.iter().filter(|b| **b).count();
     out.push(Claim {
         id: 2,
-        claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw stays at zero (Figs. 3 vs 6).",
-        rule: "holds if the energy-based peak |theta| and |phi| are both below the pole-placement ones and its peak |psi| is below 0.1 deg; partly if some but not all of these three hold; does not hold if none does",
+        claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw does not change, whereas the linear feedback shows small changes in the yaw angle (Figs. 3 vs 6).",
+        rule: "holds if the energy-based peak |theta| and |phi| are both below the pole-placement ones, its peak |psi| is below 0.1 deg and the pole-placement peak |psi| is at least 0.1 deg; partly if some but not all of these four hold; does not hold if none does",
         measured: vec![
             m("energy: max |theta|", te, "deg"),
             m("pole placement: max |theta|", tp, "deg"),
@@ -152,9 +152,9 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("energy: max |psi|", ye, "deg"),
             m("pole placement: max |psi|", yp, "deg"),
         ],
-        verdict: match (smaller, yaw_zero) {
-            (2, true) => Verdict::Holds,
-            (0, false) => Verdict::DoesNotHold,
+        verdict: match n_true {
+            4 => Verdict::Holds,
+            0 => Verdict::DoesNotHold,
             _ => Verdict::Partly,
         },
     });
@@ -263,6 +263,7 @@ mod tests {
             c1_energy_thrust: 70.0,
             c1_energy_torque: 5.0,
             c1_energy_angles: [30.0, 30.0, 2.0],
+            c1_pp_angles: [27.0, 29.0, 0.0],
             c1_energy_rms: 9.0,
             c2_lqr_before: 5.0,
             c2_energy_during: 10.0,
@@ -306,5 +307,12 @@ mod tests {
             ..all_hold()
         };
         assert_eq!(evaluate(&c)[3].verdict, Verdict::DoesNotHold);
+        // Claim 2 also needs the linear feedback's yaw to change: a pole-placement yaw that
+        // stays at zero makes it partial even with everything else holding.
+        let c = ClaimInputs {
+            c1_pp_angles: [27.0, 29.0, 0.0],
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[1].verdict, Verdict::Partly);
     }
 }

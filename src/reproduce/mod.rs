@@ -2,6 +2,7 @@
 //! a `K_E` sweep, the figures, the claims checked, and a self-contained HTML report.
 
 pub mod claims;
+pub mod findings;
 pub mod html;
 
 use crate::control::design_lqr;
@@ -144,7 +145,7 @@ fn progress(on: bool, msg: &str) {
     }
 }
 
-fn peak_torque(m: &Metrics) -> f64 {
+pub(crate) fn peak_torque(m: &Metrics) -> f64 {
     m.max_abs_torque
         .psi
         .max(m.max_abs_torque.theta)
@@ -278,6 +279,7 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
     let design = design_lqr(cases[0].scenario.model(), cases[0].scenario.weights())?;
     let comparison = paper::compare_p(&design.p);
     let claims = claims::evaluate(&claim_inputs(&cases, &comparison));
+    let found = findings::findings(&cases);
 
     progress(opts.progress, "drawing figures");
     let figs = figures(&cases);
@@ -334,11 +336,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
             .map(|((n, c), r)| (n.as_str(), c.as_str(), r.svg.as_str()))
             .collect::<Vec<_>>(),
         truncated: if truncated { opts.duration } else { None },
+        findings: &found,
     });
     dir.write("report.html", page.as_bytes())?;
     dir.write(
         "summary.md",
-        html::summary_paragraph(&claims, &cases).as_bytes(),
+        html::summary_paragraph(&claims, &cases, &found).as_bytes(),
     )?;
     dir.finish()?;
     Ok(Outcome {
@@ -392,7 +395,7 @@ pub struct ControllerMetrics {
     pub metrics: Metrics,
 }
 
-fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
+pub(crate) fn flight<'a>(c: &'a Case, name: &str) -> Option<&'a Flight> {
     c.flights.iter().find(|f| f.label == name)
 }
 
