@@ -97,7 +97,9 @@ fn run_chromium(bin: &Path, page: &Path, work: &Path, extra: &[String]) -> (Stri
 fn page_requests(netlog: &str) -> Vec<String> {
     let v: serde_json::Value = serde_json::from_str(netlog).expect("net log is JSON");
     let types = &v["constants"]["logEventTypes"];
-    let start = types["URL_REQUEST_START_JOB"].as_i64().expect("event type id");
+    let start = types["URL_REQUEST_START_JOB"]
+        .as_i64()
+        .expect("event type id");
     let events = v["events"].as_array().expect("events");
     assert!(!events.is_empty(), "empty net log");
     events
@@ -120,7 +122,10 @@ fn render(bin: &Path, page: &Path, work: &Path) -> Rendered {
         bin,
         page,
         &work.join("dom"),
-        &[format!("--log-net-log={}", netlog.display()), "--dump-dom".into()],
+        &[
+            format!("--log-net-log={}", netlog.display()),
+            "--dump-dom".into(),
+        ],
     );
     let shot = work.join("shot.png");
     run_chromium(
@@ -151,7 +156,14 @@ fn console_lines(log: &str) -> Vec<&str> {
 fn http_sources(dom: &str) -> Vec<String> {
     let lower = dom.to_ascii_lowercase();
     let mut found = Vec::new();
-    for pat in ["src=\"http", "href=\"http", "url(http", "url(\"http", "src='http", "href='http"] {
+    for pat in [
+        "src=\"http",
+        "href=\"http",
+        "url(http",
+        "url(\"http",
+        "src='http",
+        "href='http",
+    ] {
         let mut i = 0;
         while let Some(k) = lower[i..].find(pat) {
             found.push(lower[i + k..(i + k + 60).min(lower.len())].to_string());
@@ -162,7 +174,9 @@ fn http_sources(dom: &str) -> Vec<String> {
 }
 
 fn non_white_fraction(png: &[u8]) -> f64 {
-    let img = image::load_from_memory(png).expect("screenshot is an image").to_rgb8();
+    let img = image::load_from_memory(png)
+        .expect("screenshot is an image")
+        .to_rgb8();
     let n = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
     n as f64 / (img.width() * img.height()) as f64
 }
@@ -191,16 +205,32 @@ fn check_page(bin: &Path, page: &Path, figures: &[String], tables: &[&str], work
     }
     let n_tables = source.matches("<table").count();
     assert!(n_tables >= tables.len());
-    assert_eq!(r.dom.matches("<table").count(), n_tables, "every table is rendered");
+    assert_eq!(
+        r.dom.matches("<table").count(),
+        n_tables,
+        "every table is rendered"
+    );
     assert_eq!(
         r.dom.matches("<caption>").count(),
         n_tables,
         "every table has a heading"
     );
     assert!(!r.dom.contains("<script"), "the page has a script");
-    assert_eq!(http_sources(&r.dom), Vec::<String>::new(), "network sources");
-    assert_eq!(r.page_requests, Vec::<String>::new(), "the page requested URLs");
-    assert_eq!(console_lines(&r.log), Vec::<&str>::new(), "console messages");
+    assert_eq!(
+        http_sources(&r.dom),
+        Vec::<String>::new(),
+        "network sources"
+    );
+    assert_eq!(
+        r.page_requests,
+        Vec::<String>::new(),
+        "the page requested URLs"
+    );
+    assert_eq!(
+        console_lines(&r.log),
+        Vec::<&str>::new(),
+        "console messages"
+    );
     let ink = non_white_fraction(&r.screenshot);
     assert!(ink > 0.01, "the screenshot is blank ({ink})");
 }
@@ -250,9 +280,17 @@ fn reports_render_offline_in_chromium() {
         .arg(&run)
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let st = quadctl().arg("report").arg(&run).output().unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let out = run.join("report");
     check_page(
         &bin,
@@ -277,7 +315,16 @@ fn reports_render_offline_in_chromium() {
         &bin,
         &rep.join("report.html"),
         &pngs(&rep),
-        &["runs", "claims", "metrics-case1", "metrics-case2", "sweep-case1", "sweep-case2", "P12", "P22"],
+        &[
+            "runs",
+            "claims",
+            "metrics-case1",
+            "metrics-case2",
+            "sweep-case1",
+            "sweep-case2",
+            "P12",
+            "P22",
+        ],
         &work.join("reproduce"),
     );
     for d in [&work, &run, &rep] {

@@ -93,12 +93,17 @@ fn extremes(points: &[(f64, f64)]) -> (f64, f64) {
         .iter()
         .map(|p| p.1)
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        })
 }
 
 fn is_background(p: &image::Rgb<u8>) -> bool {
     // White and the two grid greys: what shows through a gap in a trace.
-    matches!((p[0], p[1], p[2]), (255, 255, 255) | (235, 235, 235) | (215, 215, 215))
+    matches!(
+        (p[0], p[1], p[2]),
+        (255, 255, 255) | (235, 235, 235) | (215, 215, 215)
+    )
 }
 
 /// Checks one trace of a rendered panel (drawn without a legend) against its data: the
@@ -177,8 +182,7 @@ fn check_trace(r: &plots::Rendered, panel: usize, s: &Series) {
                 assert!(
                     painted,
                     "{} '{}': gap in the PNG trace at pixel ({x}, {y}) on the segment {a:?}-{b:?}",
-                    r.name,
-                    s.label
+                    r.name, s.label
                 );
                 checked += 1;
             }
@@ -254,7 +258,12 @@ fn a_zigzag_trace_has_no_spike_in_the_png() {
 fn sweep_axes_keep_their_minimum_span() {
     // A change of 0.001 deg at 14.07 deg must not fill the axis: 1 % of the value at least.
     let pts = vec![(0.0, 14.0716), (10.0, 14.0726), (20.0, 14.0720)];
-    let mut p = Panel::new("peak angle", "K_E", "deg", vec![Series::line("a", PALETTE[0], pts)]);
+    let mut p = Panel::new(
+        "peak angle",
+        "K_E",
+        "deg",
+        vec![Series::line("a", PALETTE[0], pts)],
+    );
     p.min_span = Some(MinSpan {
         relative: 0.01,
         absolute: 0.01,
@@ -269,7 +278,7 @@ fn sweep_axes_keep_their_minimum_span() {
     assert!(y1 - y0 >= 0.01 * 14.0726 * 0.999, "span {}", y1 - y0);
     assert!(y0 < 14.0716 && y1 > 14.0726);
     // The reproduce sweep panels use such a floor.
-    assert!(quadctl::reproduce::SWEEP_MIN_SPAN.relative >= 0.01);
+    const { assert!(quadctl::reproduce::SWEEP_MIN_SPAN.relative >= 0.01) };
     // Without the floor the axis would magnify the change.
     p.min_span = None;
     let fig = Figure {
@@ -304,23 +313,43 @@ fn report_on_a_case2_run_has_every_figure() {
         .arg(&d)
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let st = quadctl().arg("report").arg(&d).output().unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let out = d.join("report");
     // No rotor columns in the paper model's CSV: no rotor figure; V exists (energy law).
     assert_eq!(
         figures_in(&out),
-        ["attitude", "inputs", "lyapunov", "position", "position_error", "wind"]
+        [
+            "attitude",
+            "inputs",
+            "lyapunov",
+            "position",
+            "position_error",
+            "wind"
+        ]
     );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     for f in figures_in(&out) {
         assert!(html.contains(&format!("<figure id=\"{f}\">")), "{f}");
         let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
         // The page inlines the same SVG as the file.
-        assert!(html.contains(svg.trim()), "{f}: inline SVG differs from {f}.svg");
+        assert!(
+            html.contains(svg.trim()),
+            "{f}: inline SVG differs from {f}.svg"
+        );
     }
-    assert!(html.contains("<td class=\"l\">energy</td>") && html.contains("<td class=\"l\">lqr</td>"));
+    assert!(
+        html.contains("<td class=\"l\">energy</td>") && html.contains("<td class=\"l\">lqr</td>")
+    );
     assert!(!html.contains("<script"));
     // Both controllers are in the position figure's legend.
     let svg = std::fs::read_to_string(out.join("position.svg")).unwrap();
@@ -358,7 +387,11 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let f = figures_in(&out);
     assert!(f.contains(&"rotors".to_string()), "{f:?}");
     assert!(!f.contains(&"lyapunov".to_string()), "{f:?}");
@@ -378,4 +411,3 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
     let _ = std::fs::remove_dir_all(&d);
     let _ = std::fs::remove_dir_all(&out);
 }
-

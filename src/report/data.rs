@@ -237,8 +237,8 @@ mod tests {
 
     #[test]
     fn position_error_is_euclidean() {
-        let t = Table::parse_csv("t,x,y,z,x_ref,y_ref,z_ref\n0,3,4,0,0,0,0\n1,1,1,1,1,1,1\n")
-            .unwrap();
+        let t =
+            Table::parse_csv("t,x,y,z,x_ref,y_ref,z_ref\n0,3,4,0,0,0,0\n1,1,1,1,1,1,1\n").unwrap();
         assert_eq!(t.position_error(), vec![(0.0, 5.0), (1.0, 0.0)]);
     }
 }

@@ -6,8 +6,7 @@
 
 use super::data::Table;
 use super::plots::{
-    Content, Figure, MinSpan, PALETTE, Panel, Path3, Position, REFERENCE, Series, Shape,
-    Marker3,
+    Content, Figure, Marker3, MinSpan, PALETTE, Panel, Path3, Position, REFERENCE, Series, Shape,
 };
 
 /// A run to draw: its legend label, its columns and its hover thrust `m g` (N), when known,
@@ -64,9 +63,10 @@ pub fn set_points(t: &Table, max: usize) -> Vec<(f64, f64, f64)> {
         if !(p.0.is_finite() && p.1.is_finite() && p.2.is_finite()) {
             continue;
         }
-        if out.iter().all(|q| {
-            (q.0 - p.0).abs() + (q.1 - p.1).abs() + (q.2 - p.2).abs() > 1e-9
-        }) {
+        if out
+            .iter()
+            .all(|q| (q.0 - p.0).abs() + (q.1 - p.1).abs() + (q.2 - p.2).abs() > 1e-9)
+        {
             out.push(p);
             if out.len() >= max {
                 break;
@@ -100,10 +100,7 @@ pub fn position(name: &str, title: &str, runs: &[&Run], lateral: bool) -> Figure
                 dashed: true,
                 points: r.clone(),
             });
-            top.push(reference(
-                "",
-                r.iter().map(|p| (p.0, p.1)).collect(),
-            ));
+            top.push(reference("", r.iter().map(|p| (p.0, p.1)).collect()));
         }
         alt.push(reference("z_ref", first.table.series("z_ref")));
         lat.push(reference("y_ref", first.table.series("y_ref")));
@@ -147,7 +144,10 @@ pub fn position(name: &str, title: &str, runs: &[&Run], lateral: bool) -> Figure
     top_view.equal_aspect = true;
     let mut side = vec![top_view, Panel::new("altitude", T, "z (m)", alt)];
     if lateral && !runs.is_empty() {
-        let ys: Vec<f64> = lat.iter().flat_map(|s| s.points.iter().map(|p| p.1)).collect();
+        let ys: Vec<f64> = lat
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .collect();
         let span = span(&ys);
         side.push(Panel::new("lateral position", T, "y (m)", lat));
         // The difference from the first run, where it is below a pixel of the y(t) panel.
@@ -164,11 +164,7 @@ pub fn position(name: &str, title: &str, runs: &[&Run], lateral: bool) -> Figure
                 .map(|(&t, (a, b))| (t, a - b))
                 .collect();
             largest = d.iter().fold(largest, |m, p| m.max(p.1.abs()));
-            diffs.push(trace(
-                &format!("{} − {}", run.label, runs[0].label),
-                i,
-                d,
-            ));
+            diffs.push(trace(&format!("{} − {}", run.label, runs[0].label), i, d));
         }
         if !diffs.is_empty() && largest < span / SIDE_PLOT_ROWS {
             side.push(Panel::new(
@@ -216,20 +212,24 @@ pub fn attitude(name: &str, title: &str, runs: &[&Run]) -> Figure {
             ],
         )]
     } else {
-        [("psi", "ψ (yaw)"), ("theta", "θ (pitch)"), ("phi", "φ (roll)")]
-            .iter()
-            .map(|(c, n)| {
-                Panel::new(
-                    n,
-                    T,
-                    &format!("{} (deg)", &n[..n.find(' ').unwrap_or(n.len())]),
-                    runs.iter()
-                        .enumerate()
-                        .map(|(i, r)| trace(&r.label, i, deg(r, c)))
-                        .collect(),
-                )
-            })
-            .collect()
+        [
+            ("psi", "ψ (yaw)"),
+            ("theta", "θ (pitch)"),
+            ("phi", "φ (roll)"),
+        ]
+        .iter()
+        .map(|(c, n)| {
+            Panel::new(
+                n,
+                T,
+                &format!("{} (deg)", &n[..n.find(' ').unwrap_or(n.len())]),
+                runs.iter()
+                    .enumerate()
+                    .map(|(i, r)| trace(&r.label, i, deg(r, c)))
+                    .collect(),
+            )
+        })
+        .collect()
     };
     fig(name, title, Content::Panels(panels))
 }
@@ -307,9 +307,11 @@ pub fn wind(name: &str, title: &str, runs: &[&Run]) -> Figure {
             .col(c)
             .is_some_and(|v| v.iter().any(|w| w.is_finite() && *w != 0.0))
     };
-    let same = runs
-        .windows(2)
-        .all(|w| comps.iter().all(|(c, _)| w[0].table.col(c) == w[1].table.col(c)));
+    let same = runs.windows(2).all(|w| {
+        comps
+            .iter()
+            .all(|(c, _)| w[0].table.col(c) == w[1].table.col(c))
+    });
     let panels = if same || runs.len() < 2 {
         let series: Vec<Series> = runs
             .first()
@@ -326,7 +328,13 @@ pub fn wind(name: &str, title: &str, runs: &[&Run]) -> Figure {
             .unwrap_or_default();
         let series = if series.is_empty() {
             runs.first()
-                .map(|r| vec![Series::line("wind (zero)", PALETTE[0], r.table.series("wind_x"))])
+                .map(|r| {
+                    vec![Series::line(
+                        "wind (zero)",
+                        PALETTE[0],
+                        r.table.series("wind_x"),
+                    )]
+                })
                 .unwrap_or_default()
         } else {
             series
@@ -421,7 +429,9 @@ pub fn rotors(name: &str, title: &str, runs: &[&Run]) -> Option<Figure> {
             ROTOR_COLUMNS
                 .iter()
                 .enumerate()
-                .map(|(k, c)| Series::line(&format!("rotor {}", k + 1), PALETTE[k], r.table.series(c)))
+                .map(|(k, c)| {
+                    Series::line(&format!("rotor {}", k + 1), PALETTE[k], r.table.series(c))
+                })
                 .collect(),
         ));
     } else {

@@ -100,11 +100,22 @@ fn read(path: &Path) -> Result<String, ReportError> {
 
 /// `m g` and the controller order from a scenario text: through the scenario loader, else
 /// from the `[vehicle]` table directly (a scenario from another version).
-fn scenario_facts(text: &str) -> (Option<f64>, Vec<String>, Option<String>, String, Option<String>) {
+fn scenario_facts(
+    text: &str,
+) -> (
+    Option<f64>,
+    Vec<String>,
+    Option<String>,
+    String,
+    Option<String>,
+) {
     match crate::scenario::Scenario::from_toml(text) {
         Ok(s) => (
             Some(s.model().params.hover_thrust()),
-            s.controllers().iter().map(|c| c.label().to_string()).collect(),
+            s.controllers()
+                .iter()
+                .map(|c| c.label().to_string())
+                .collect(),
             Some(s.name().to_string()),
             s.description().to_string(),
             None,
@@ -124,7 +135,9 @@ fn scenario_facts(text: &str) -> (Option<f64>, Vec<String>, Option<String>, Stri
                 Vec::new(),
                 name,
                 String::new(),
-                Some(format!("scenario.toml does not load in this version ({e}); runs ordered by name")),
+                Some(format!(
+                    "scenario.toml does not load in this version ({e}); runs ordered by name"
+                )),
             )
         }
     }
@@ -155,7 +168,12 @@ pub fn load_folder(path: &Path) -> Result<Folder, ReportError> {
         .filter(|e| e.path().join("trajectory.csv").is_file())
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
         .collect();
-    dirs.sort_by_key(|d| (order.iter().position(|o| o == d).unwrap_or(usize::MAX), d.clone()));
+    dirs.sort_by_key(|d| {
+        (
+            order.iter().position(|o| o == d).unwrap_or(usize::MAX),
+            d.clone(),
+        )
+    });
     if dirs.is_empty() {
         return Err(ReportError::NoRuns(path.to_path_buf()));
     }
@@ -228,7 +246,9 @@ pub fn report_figures(runs: &[&Run]) -> Vec<(plots::Figure, String)> {
         ),
         (
             figures::inputs("inputs", "Inputs", runs),
-            format!("Thrust deviation u − m g (N) and the generalized torques τ_ψ, τ_θ, τ_φ (N m) of {which}; τ_ψ is drawn last."),
+            format!(
+                "Thrust deviation u − m g (N) and the generalized torques τ_ψ, τ_θ, τ_φ (N m) of {which}; τ_ψ is drawn last."
+            ),
         ),
         (
             figures::wind("wind", "Wind", runs),
@@ -364,12 +384,19 @@ fn report_page(
             esc(&f.path.display().to_string()),
             esc(&f.scenario),
             esc(&f.description),
-            esc(&f.runs.iter().map(|r| r.controller.as_str()).collect::<Vec<_>>().join(", ")),
+            esc(&f
+                .runs
+                .iter()
+                .map(|r| r.controller.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")),
             esc(&f.notes.join("; "))
         );
     }
     h.push_str("</table>\n<h2>Runs</h2>\n<table id=\"runs\"><caption>Metrics of each run (from its summary.json; n/a where absent)</caption><tr><th class=\"l\">run</th><th class=\"l\">status</th><th>end time (s)</th><th>rows</th><th>RMS position error (m)</th><th>max position error (m)</th><th>final position error (m)</th><th>max |ψ| (deg)</th><th>max |θ| (deg)</th><th>max |φ| (deg)</th><th>max |u − m g| (N)</th><th>max |τ_ψ| (N m)</th><th>max |τ_θ| (N m)</th><th>max |τ_φ| (N m)</th><th>cost J</th></tr>\n");
-    let summaries = folders.iter().flat_map(|f| f.runs.iter().map(|r| &r.summary));
+    let summaries = folders
+        .iter()
+        .flat_map(|f| f.runs.iter().map(|r| &r.summary));
     for (run, s) in runs.iter().zip(summaries) {
         let status = s
             .as_ref()

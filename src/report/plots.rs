@@ -526,7 +526,9 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
                 .draw_series(DashedLineSeries::new(pts, 10, 6, style))
                 .map_err(e2s)?
         } else {
-            chart.draw_series(LineSeries::new(pts, style)).map_err(e2s)?
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(e2s)?
         };
         let (color, gap) = (p.color, if p.dashed { 5 } else { 0 });
         anno.label(p.label.as_str()).legend(move |c| {
@@ -554,21 +556,20 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
             }
             Shape::Triangle => {
                 let a = chart
-                    .draw_series(std::iter::once(TriangleMarker::new(
-                        at,
-                        9,
-                        color.filled(),
-                    )))
+                    .draw_series(std::iter::once(TriangleMarker::new(at, 9, color.filled())))
                     .map_err(e2s)?;
                 if first {
-                    a.label(m.label.as_str()).legend(move |c| {
-                        TriangleMarker::new((c.0 + 12, c.1), 8, color.filled())
-                    });
+                    a.label(m.label.as_str())
+                        .legend(move |c| TriangleMarker::new((c.0 + 12, c.1), 8, color.filled()));
                 }
             }
             Shape::Cross => {
                 let a = chart
-                    .draw_series(std::iter::once(Cross::new(at, 8, Color::stroke_width(&color, 3))))
+                    .draw_series(std::iter::once(Cross::new(
+                        at,
+                        8,
+                        Color::stroke_width(&color, 3),
+                    )))
                     .map_err(e2s)?;
                 if first {
                     a.label(m.label.as_str()).legend(move |c| {
@@ -624,12 +625,8 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
         ("y (m)", away(y_edge, 80.0)),
         ("z (m)", (z_top.0, z_top.1 - 28.0)),
     ] {
-        area.draw_text(
-            text,
-            &style,
-            (at.0 as i32 - base.0, at.1 as i32 - base.1),
-        )
-        .map_err(e2s)?;
+        area.draw_text(text, &style, (at.0 as i32 - base.0, at.1 as i32 - base.1))
+            .map_err(e2s)?;
     }
     Ok(())
 }

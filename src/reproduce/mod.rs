@@ -603,7 +603,8 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
         ));
         out.push((
             figures::attitude("fig11_attitude_lqr_case2", "Case 2: attitude, LQR", &[&rl]),
-            "Regenerates paper Fig. 11: attitude in the gust with LQR; yaw drawn last (black).".to_string(),
+            "Regenerates paper Fig. 11: attitude in the gust with LQR; yaw drawn last (black)."
+                .to_string(),
         ));
     }
     for (c, label, hover) in [(c1, "Case 1", hover1), (c2, "Case 2", hover2)] {
@@ -617,7 +618,11 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
                 format!("Beyond the paper ({label}): the energy error of eq. (12) and the Lyapunov candidate V of eq. (10) along the energy-based run."),
             ));
         }
-        let runs: Vec<Run> = c.flights.iter().map(|f| run_of(f, &f.label, hover)).collect();
+        let runs: Vec<Run> = c
+            .flights
+            .iter()
+            .map(|f| run_of(f, &f.label, hover))
+            .collect();
         let refs: Vec<&Run> = runs.iter().collect();
         out.push((
             figures::position_error(&format!("ext_position_error_{}", c.id), &format!("{label}: position error"), &refs),

@@ -19,10 +19,7 @@ pub struct Args {
 }
 
 pub fn main(a: Args) -> Result<u8, Failure> {
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| a.dirs[0].join("report"));
+    let out = a.out.clone().unwrap_or_else(|| a.dirs[0].join("report"));
     let opts = quadctl::report::Options {
         dirs: a.dirs,
         out: out.clone(),
