@@ -82,7 +82,7 @@ const SIDE_PLOT_ROWS: f64 = 110.0;
 
 /// The position figure: the 3D path of every run with the reference dashed grey, start
 /// (circle), end (triangle) and set-point (cross) markers, beside the x-y top view and the
-/// altitude against time. With `lateral`, it adds y(t) of every run and, when the runs'
+/// altitude against time (start drawn as a ring, so an end at the same place shows). With `lateral`, it adds y(t) of every run and, when the runs'
 /// y differ by less than a pixel of that panel, the difference from the first run as its
 /// own panel.
 pub fn position(name: &str, title: &str, runs: &[&Run], lateral: bool) -> Figure {

@@ -148,7 +148,7 @@ pub struct Path3 {
 /// Shape of a marker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shape {
-    /// A filled circle (start).
+    /// A ring (start), open so that an end marker at the same place shows through.
     Circle,
     /// A filled triangle (end).
     Triangle,
@@ -547,11 +547,16 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
         match m.shape {
             Shape::Circle => {
                 let a = chart
-                    .draw_series(std::iter::once(Circle::new(at, 7, color.filled())))
+                    .draw_series(std::iter::once(Circle::new(
+                        at,
+                        9,
+                        Color::stroke_width(&color, 3),
+                    )))
                     .map_err(e2s)?;
                 if first {
-                    a.label(m.label.as_str())
-                        .legend(move |c| Circle::new((c.0 + 12, c.1), 6, color.filled()));
+                    a.label(m.label.as_str()).legend(move |c| {
+                        Circle::new((c.0 + 12, c.1), 6, Color::stroke_width(&color, 3))
+                    });
                 }
             }
             Shape::Triangle => {
