@@ -411,3 +411,58 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
     let _ = std::fs::remove_dir_all(&d);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn reproduce_states_findings_with_the_runs_numbers() {
+    let out = temp("findings");
+    quadctl::reproduce::reproduce(&quadctl::reproduce::Options {
+        out: out.clone(),
+        duration: Some(30.0),
+        sweep: vec![0.0, 3.0],
+        progress: false,
+        force: false,
+        overrides: Vec::new(),
+    })
+    .unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let ctrl = |case: usize, name: &str| {
+        m["cases"][case]["controllers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["controller"] == name)
+            .unwrap_or_else(|| panic!("{name}"))["metrics"]
+            .clone()
+    };
+    // The yaw excursion of case 2, as the metrics measured it (every step is logged).
+    for name in ["energy", "lqr"] {
+        let psi = ctrl(1, name)["max_abs_angle_deg"]["psi"].as_f64().unwrap();
+        let text = format!("{psi:.2}°");
+        assert!(
+            summary.contains(&text),
+            "summary.md lacks {name}'s yaw {text}"
+        );
+    }
+    // The case 1 torque peaks against the paper's axes.
+    let tau = &ctrl(0, "energy")["max_abs_torque"];
+    let peak = ["psi", "theta", "phi"]
+        .iter()
+        .map(|k| tau[k].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(summary.contains(&format!("±{peak:.3} N m")));
+    for heading in [
+        "Claims 1-2 come from the baseline's gains",
+        "Why claim 4 fails",
+        "yaw excursion",
+        "Magnitudes against the paper's figures",
+    ] {
+        assert!(
+            summary.contains(heading) && html.contains(heading),
+            "{heading}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

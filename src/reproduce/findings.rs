@@ -151,7 +151,7 @@ pub fn findings(cases: &[Case]) -> Vec<Finding> {
         out.push(Finding {
             title: "Claims 1-2 come from the baseline's gains, not the energy term".into(),
             text: format!(
-                "In case 1, LQR on the same weights matches the energy-based law to within {} (largest relative difference, in {}; the others: {}). LQR's inputs are as small against the pole placement's as the energy law's are (peak |u − m g| ratio {:.3}, peak |τ| ratio {:.3}), so claims 1 and 2 hold because the pole-placement baseline has higher gains, not because of the energy term.{gains}",
+                "In case 1, LQR on the same weights matches the energy-based law to within {} (largest relative difference, in {}; the others: {}). LQR's inputs are as small against the pole placement's as the energy law's are (peak |u − m g| ratio {:.3}, peak |τ| ratio {:.3}), so the smaller inputs and angles behind claims 1 and 2 come from the pole-placement baseline's higher gains, not from the energy term.{gains}",
                 pct(worst.1),
                 worst.0,
                 diffs
