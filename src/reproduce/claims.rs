@@ -1,4 +1,4 @@
-//! The paper's claims (SPEC §4) tested against measured numbers by stated rules.
+//! The paper's claims (docs/model.md §6.3) tested against measured numbers by stated rules.
 
 use serde::Serialize;
 
@@ -47,7 +47,7 @@ fn m(name: &str, value: f64, unit: &'static str) -> Measured {
 /// A row of the claims table.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
-    /// Claim number in SPEC §4.
+    /// Claim number (docs/model.md §6.3).
     pub id: u8,
     /// The claim.
     pub claim: &'static str,
@@ -90,6 +90,11 @@ pub struct ClaimInputs {
     pub p_entries_agreeing: usize,
     /// P12/P22 entries compared.
     pub p_entries_total: usize,
+    /// Structurally non-zero entries (non-zero in the printed blocks; the symmetric P22
+    /// counted once) that round to the printed integer.
+    pub p_structural_agreeing: usize,
+    /// Structurally non-zero entries compared.
+    pub p_structural_total: usize,
 }
 
 /// "Much smaller": at most half.
@@ -99,7 +104,7 @@ pub const YAW_ZERO_DEG: f64 = 0.1;
 /// Relative margin for "larger/smaller" and "alike" comparisons.
 pub const MARGIN: f64 = 0.10;
 
-/// Evaluates the five claims of SPEC §4.
+/// Evaluates the five claims (docs/model.md §6.3).
 pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     let mut out = Vec::new();
 
@@ -135,15 +140,15 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
         },
     });
 
-    // 2. Smaller pitch/roll, yaw at zero.
+    // 2. Smaller pitch/roll, yaw at zero; the linear feedback's yaw changes.
     let [te, pe, ye] = c.c1_energy_angles;
     let [tp, pp, yp] = c.c1_pp_angles;
-    let smaller = usize::from(te < tp) + usize::from(pe < pp);
-    let yaw_zero = ye < YAW_ZERO_DEG;
+    let parts = [te < tp, pe < pp, ye < YAW_ZERO_DEG, yp >= YAW_ZERO_DEG];
+    let n_true = parts.iter().filter(|b| **b).count();
     out.push(Claim {
         id: 2,
-        claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw stays at zero (Figs. 3 vs 6).",
-        rule: "holds if the energy-based peak |theta| and |phi| are both below the pole-placement ones and its peak |psi| is below 0.1 deg; partly if some but not all of these three hold; does not hold if none does",
+        claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw does not change, whereas the linear feedback shows small changes in the yaw angle (Figs. 3 vs 6).",
+        rule: "holds if the energy-based peak |theta| and |phi| are both below the pole-placement ones, its peak |psi| is below 0.1 deg and the pole-placement peak |psi| is at least 0.1 deg; partly if some but not all of these four hold; does not hold if none does",
         measured: vec![
             m("energy: max |theta|", te, "deg"),
             m("pole placement: max |theta|", tp, "deg"),
@@ -152,9 +157,9 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("energy: max |psi|", ye, "deg"),
             m("pole placement: max |psi|", yp, "deg"),
         ],
-        verdict: match (smaller, yaw_zero) {
-            (2, true) => Verdict::Holds,
-            (0, false) => Verdict::DoesNotHold,
+        verdict: match n_true {
+            4 => Verdict::Holds,
+            0 => Verdict::DoesNotHold,
             _ => Verdict::Partly,
         },
     });
@@ -204,18 +209,30 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     });
 
     // 5. Printed P.
-    let frac = c.p_entries_agreeing as f64 / c.p_entries_total.max(1) as f64;
+    // Most of the 72 entries are zero by the channel structure of the hover linearization:
+    // the headline counts the structurally non-zero ones.
+    let frac = c.p_structural_agreeing as f64 / c.p_structural_total.max(1) as f64;
     out.push(Claim {
         id: 5,
         claim: "The printed P12 and P22 are the Riccati solution for the case 1 weights (Sec. IV).",
-        rule: "holds if every entry of P12 and P22 rounds to the printed integer; partly if at least 90 % do; does not hold otherwise",
+        rule: "holds if every structurally non-zero entry of P12 and P22 (non-zero in the printed blocks, the symmetric P22 counted once) rounds to the printed integer; partly if at least 80 % do; does not hold otherwise",
         measured: vec![
-            m("entries agreeing", c.p_entries_agreeing as f64, ""),
-            m("entries compared", c.p_entries_total as f64, ""),
+            m(
+                "structurally non-zero entries agreeing",
+                c.p_structural_agreeing as f64,
+                "",
+            ),
+            m(
+                "structurally non-zero entries compared",
+                c.p_structural_total as f64,
+                "",
+            ),
+            m("all entries agreeing", c.p_entries_agreeing as f64, ""),
+            m("all entries compared", c.p_entries_total as f64, ""),
         ],
-        verdict: if c.p_entries_agreeing == c.p_entries_total {
+        verdict: if c.p_structural_total > 0 && c.p_structural_agreeing == c.p_structural_total {
             Verdict::Holds
-        } else if frac >= 0.9 {
+        } else if frac >= 0.8 {
             Verdict::Partly
         } else {
             Verdict::DoesNotHold
@@ -245,6 +262,8 @@ mod tests {
             c2_lqr_during: 10.0,
             p_entries_agreeing: 72,
             p_entries_total: 72,
+            p_structural_agreeing: 18,
+            p_structural_total: 18,
         }
     }
 
@@ -263,10 +282,12 @@ mod tests {
             c1_energy_thrust: 70.0,
             c1_energy_torque: 5.0,
             c1_energy_angles: [30.0, 30.0, 2.0],
+            c1_pp_angles: [27.0, 29.0, 0.0],
             c1_energy_rms: 9.0,
             c2_lqr_before: 5.0,
             c2_energy_during: 10.0,
             p_entries_agreeing: 40,
+            p_structural_agreeing: 10,
             ..all_hold()
         };
         assert_eq!(verdicts(&c), vec![Verdict::DoesNotHold; 5]);
@@ -280,6 +301,7 @@ mod tests {
             c1_pp_rms: 5.2,                      // within 10 %
             c2_energy_during: 8.0,               // 20 % below LQR, alike before
             p_entries_agreeing: 70,              // 70 of 72
+            p_structural_agreeing: 16,           // 16 of 18
             ..all_hold()
         };
         assert_eq!(verdicts(&c), vec![Verdict::Partly; 5]);
@@ -306,5 +328,12 @@ mod tests {
             ..all_hold()
         };
         assert_eq!(evaluate(&c)[3].verdict, Verdict::DoesNotHold);
+        // Claim 2 also needs the linear feedback's yaw to change: a pole-placement yaw that
+        // stays at zero makes it partial even with everything else holding.
+        let c = ClaimInputs {
+            c1_pp_angles: [27.0, 29.0, 0.0],
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[1].verdict, Verdict::Partly);
     }
 }

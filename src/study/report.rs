@@ -453,6 +453,8 @@ pub fn html(
                         },
                         y_label: m.to_string(),
                         series,
+                        min_span: None,
+                        equal_aspect: false,
                     }]),
                 };
                 match render_svg(&fig) {

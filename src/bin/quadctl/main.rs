@@ -5,6 +5,7 @@ mod bench;
 mod common;
 mod gains;
 mod merge;
+mod report;
 mod reproduce;
 mod run;
 mod sweep;
@@ -60,6 +61,11 @@ enum Command {
     /// Join the shard folders of a study (`quadctl sweep --shard I/N`) into one study folder.
     #[command(after_help = EXIT_CODES)]
     Merge(merge::Args),
+    /// Draw the figures (position, attitude, inputs, wind, position error, Lyapunov function,
+    /// rotor speeds) and an offline report.html for folders written by `quadctl run`,
+    /// overlaying their controllers.
+    #[command(after_help = EXIT_CODES)]
+    Report(report::Args),
 }
 
 fn main() -> ExitCode {
@@ -71,6 +77,7 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => reproduce::main(a),
         Command::Sweep(a) => sweep::main(a),
         Command::Merge(a) => merge::main(a),
+        Command::Report(a) => report::main(a),
     };
     match result {
         Ok(code) => ExitCode::from(code),
