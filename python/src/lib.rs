@@ -1,0 +1,770 @@
+//! The native half of the `quadctl` Python package (`quadctl._quadctl`).
+//!
+//! The public Python API is `quadctl/__init__.py`: it converts array-likes to float64 arrays,
+//! checks shapes and finiteness with clear `ValueError`s, and wraps the results here in Python
+//! classes. This module checks shapes again (it can be called directly) and never panics on
+//! input: every failure is a Python exception.
+//!
+//! The GIL is released (`py.detach`) around every solve, design and flight, so Python threads
+//! run them in parallel.
+#![warn(missing_docs)]
+// PyO3's `PyResult` carries a `PyErr`; the error paths are cold.
+#![allow(clippy::result_large_err)]
+
+use nalgebra::{Complex, DMatrix};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{Complex64, IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use quadctl::control::{ChannelPoles, ControllerKind, design_lqr, hover_pole_placement};
+use quadctl::linalg::place::PlaceError as CorePlaceError;
+use quadctl::linalg::riccati::RiccatiError as CoreRiccatiError;
+use quadctl::scenario::diagnostic::{key_at, line_col, missing_field, render, span_of};
+use quadctl::scenario::{LoadError, Override, OverrideError, Scenario, ScenarioError as CoreSE};
+use quadctl::sim::Sample;
+
+create_exception!(
+    quadctl,
+    RiccatiError,
+    PyValueError,
+    "The Riccati equation could not be solved: the message says why (weights not symmetric or \
+     not definite, (A, B) not stabilizable, (Q, A) not detectable, no convergence). \
+     Attribute `kind`: a kebab-case name of the cause."
+);
+create_exception!(
+    quadctl,
+    PlaceError,
+    PyValueError,
+    "Pole placement failed: the message says why ((A, B) not controllable, a complex pole \
+     without its conjugate, repeated poles with several inputs, an inaccurate placement). \
+     Attribute `kind`: a kebab-case name of the cause."
+);
+create_exception!(
+    quadctl,
+    ScenarioError,
+    PyValueError,
+    "A scenario is invalid or cannot be read. Attributes: `file` (str or None), `line` and \
+     `column` (1-based int or None), `key` (dotted key path or None), `message` (the rendered \
+     diagnostic, as str(error)) and `reason` (the one-line cause)."
+);
+
+// ---------------------------------------------------------------------------------------
+// Matrices
+
+fn to_dmatrix(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<DMatrix<f64>> {
+    let v = a.as_array();
+    let (r, c) = v.dim();
+    let m = DMatrix::from_fn(r, c, |i, j| v[[i, j]]);
+    if let Some((i, j)) = (0..r)
+        .flat_map(|i| (0..c).map(move |j| (i, j)))
+        .find(|&(i, j)| !m[(i, j)].is_finite())
+    {
+        return Err(PyValueError::new_err(format!(
+            "{name} has a non-finite entry at [{i}, {j}]"
+        )));
+    }
+    Ok(m)
+}
+
+fn to_array2(m: &DMatrix<f64>) -> Array2<f64> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)])
+}
+
+fn shape_error(name: &str, found: (usize, usize), want: &str) -> PyErr {
+    PyValueError::new_err(format!(
+        "{name} has shape ({}, {}), expected {want}",
+        found.0, found.1
+    ))
+}
+
+/// Checks `A` n×n (n ≥ 1), `B` n×m (m ≥ 1), and optionally `Q` n×n and `R` m×m.
+fn check_shapes(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: Option<&DMatrix<f64>>,
+    r: Option<&DMatrix<f64>>,
+) -> PyResult<()> {
+    let n = a.nrows();
+    if n == 0 || a.ncols() != n {
+        return Err(shape_error("A", a.shape(), "a non-empty square matrix"));
+    }
+    if b.nrows() != n || b.ncols() == 0 {
+        return Err(shape_error("B", b.shape(), &format!("({n}, m) with m >= 1")));
+    }
+    let m = b.ncols();
+    if let Some(q) = q {
+        if q.shape() != (n, n) {
+            return Err(shape_error("Q", q.shape(), &format!("({n}, {n})")));
+        }
+    }
+    if let Some(r) = r {
+        if r.shape() != (m, m) {
+            return Err(shape_error("R", r.shape(), &format!("({m}, {m})")));
+        }
+    }
+    Ok(())
+}
+
+fn riccati_kind(e: &CoreRiccatiError) -> &'static str {
+    match e {
+        CoreRiccatiError::DimensionMismatch { .. } => "dimension-mismatch",
+        CoreRiccatiError::NonFinite { .. } => "non-finite",
+        CoreRiccatiError::QNotSymmetric { .. } => "q-not-symmetric",
+        CoreRiccatiError::QIndefinite { .. } => "q-indefinite",
+        CoreRiccatiError::RNotSymmetric { .. } => "r-not-symmetric",
+        CoreRiccatiError::RNotPositiveDefinite { .. } => "r-not-positive-definite",
+        CoreRiccatiError::NotStabilizable { .. } => "not-stabilizable",
+        CoreRiccatiError::NotDetectable { .. } => "not-detectable",
+        CoreRiccatiError::NoConvergence { .. } => "no-convergence",
+    }
+}
+
+fn place_kind(e: &CorePlaceError) -> &'static str {
+    match e {
+        CorePlaceError::WrongCount { .. } => "wrong-count",
+        CorePlaceError::MissingConjugate { .. } => "missing-conjugate",
+        CorePlaceError::NonFinite { .. } => "non-finite",
+        CorePlaceError::Uncontrollable { .. } => "uncontrollable",
+        CorePlaceError::Unsupported(_) => "unsupported",
+        CorePlaceError::Inaccurate { .. } => "inaccurate",
+    }
+}
+
+fn with_kind(py: Python<'_>, err: PyErr, kind: &str) -> PyErr {
+    // Setting an attribute on a fresh exception instance cannot fail in practice; if it did,
+    // the exception is still raised with its message.
+    let _ = err.value(py).setattr("kind", kind);
+    err
+}
+
+fn riccati_error(py: Python<'_>, e: &CoreRiccatiError) -> PyErr {
+    with_kind(py, RiccatiError::new_err(e.to_string()), riccati_kind(e))
+}
+
+fn place_error(py: Python<'_>, e: &CorePlaceError) -> PyErr {
+    with_kind(py, PlaceError::new_err(e.to_string()), place_kind(e))
+}
+
+fn poles_to_array(p: &[Complex<f64>]) -> Array1<Complex64> {
+    p.iter().map(|c| Complex64::new(c.re, c.im)).collect()
+}
+
+/// The stabilizing solution of the CARE `AᵀP + PA − PBR⁻¹BᵀP + Q = 0`.
+///
+/// Returns `(P, K, poles, residual)`: `K = R⁻¹BᵀP`, the eigenvalues of `A − BK` sorted by real
+/// part, and the relative residual. Raises `ValueError` for bad shapes or non-finite entries
+/// and `RiccatiError` when the equation has no stabilizing solution or it was not found.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn care<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Py<PyAny>, Py<PyAny>, Py<PyAny>, f64)> {
+    let a = to_dmatrix("A", &a)?;
+    let b = to_dmatrix("B", &b)?;
+    let q = to_dmatrix("Q", &q)?;
+    let r = to_dmatrix("R", &r)?;
+    check_shapes(&a, &b, Some(&q), Some(&r))?;
+    let sol = py
+        .detach(|| quadctl::linalg::riccati::care(&a, &b, &q, &r))
+        .map_err(|e| riccati_error(py, &e))?;
+    Ok((
+        to_array2(&sol.p).into_pyarray(py).into_any().unbind(),
+        to_array2(&sol.k).into_pyarray(py).into_any().unbind(),
+        poles_to_array(&sol.closed_loop_poles)
+            .into_pyarray(py)
+            .into_any()
+            .unbind(),
+        sol.residual,
+    ))
+}
+
+/// A gain `K` (m×n) with the eigenvalues of `A − BK` at `poles` (conjugate pairs complete).
+///
+/// Raises `ValueError` for bad shapes, a wrong number of poles or non-finite entries, and
+/// `PlaceError` when the placement is impossible or inaccurate.
+#[pyfunction]
+fn place<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<Py<PyAny>> {
+    let a = to_dmatrix("A", &a)?;
+    let b = to_dmatrix("B", &b)?;
+    check_shapes(&a, &b, None, None)?;
+    let poles: Vec<Complex<f64>> = poles
+        .as_array()
+        .iter()
+        .map(|c| Complex::new(c.re, c.im))
+        .collect();
+    if poles.len() != a.nrows() {
+        return Err(PyValueError::new_err(format!(
+            "{} poles given for a system of order {}",
+            poles.len(),
+            a.nrows()
+        )));
+    }
+    if let Some(i) = poles
+        .iter()
+        .position(|p| !(p.re.is_finite() && p.im.is_finite()))
+    {
+        return Err(PyValueError::new_err(format!("pole {i} is not finite")));
+    }
+    let k = py
+        .detach(|| quadctl::linalg::place::place(&a, &b, &poles))
+        .map_err(|e| place_error(py, &e))?;
+    Ok(to_array2(&k).into_pyarray(py).into_any().unbind())
+}
+
+// ---------------------------------------------------------------------------------------
+// Scenarios
+
+/// Where the scenario text came from, for diagnostics.
+fn origin_label(origin: Option<&str>) -> &str {
+    origin.unwrap_or("<string>")
+}
+
+/// The key an override error is about.
+fn override_key(e: &OverrideError) -> Option<String> {
+    match e {
+        OverrideError::Form { .. } => None,
+        OverrideError::Key { key, .. } | OverrideError::Value { key, .. } => Some(key.clone()),
+        OverrideError::Path { text, .. } => text.split_once('=').map(|(k, _)| k.trim().into()),
+    }
+}
+
+/// A `quadctl.ScenarioError` with its attributes: the place in `text`, the key and the
+/// rendered message.
+fn scenario_error(py: Python<'_>, origin: Option<&str>, text: &str, e: &CoreSE) -> PyErr {
+    let rendered = render(origin_label(origin), text, e);
+    let (span, key) = match e {
+        CoreSE::Parse { message, span } => {
+            let key = span
+                .as_ref()
+                .and_then(|s| key_at(text, s))
+                .or_else(|| missing_field(message));
+            (span.clone(), key)
+        }
+        CoreSE::Invalid { key, .. } => (span_of(text, key), Some(key.clone())),
+        CoreSE::Override(o) => (None, override_key(o)),
+        CoreSE::InOverride { set, .. } => (
+            None,
+            e.key()
+                .map(str::to_string)
+                .or_else(|| set.split_once('=').map(|(k, _)| k.trim().to_string())),
+        ),
+    };
+    let (line, column) = match span {
+        Some(s) => {
+            let (l, c) = line_col(text, s.start);
+            (Some(l), Some(c))
+        }
+        None => (None, None),
+    };
+    make_scenario_error(py, origin, line, column, key, rendered, e.to_string())
+}
+
+fn make_scenario_error(
+    py: Python<'_>,
+    file: Option<&str>,
+    line: Option<usize>,
+    column: Option<usize>,
+    key: Option<String>,
+    message: String,
+    reason: String,
+) -> PyErr {
+    let err = ScenarioError::new_err(message.clone());
+    let v = err.value(py);
+    // Attribute assignment on a fresh exception instance does not fail in practice.
+    let _ = v.setattr("file", file);
+    let _ = v.setattr("line", line);
+    let _ = v.setattr("column", column);
+    let _ = v.setattr("key", key);
+    let _ = v.setattr("message", message);
+    let _ = v.setattr("reason", reason);
+    err
+}
+
+fn load_error(py: Python<'_>, e: LoadError) -> PyErr {
+    match e {
+        LoadError::Scenario { path, text, error } => scenario_error(py, Some(&path), &text, &error),
+        LoadError::Io { .. } => PyOSError::new_err(e.to_string()),
+        LoadError::TooLarge { ref path } | LoadError::Encoding { ref path, .. } => {
+            let msg = e.to_string();
+            make_scenario_error(py, Some(path), None, None, None, msg.clone(), msg)
+        }
+    }
+}
+
+/// A Python value as a TOML value: bool, int, float, str, lists/tuples (and numpy arrays or
+/// scalars through `tolist()`/`item()`), dicts with str keys.
+fn to_toml_value(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract::<bool>()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return v.extract::<i64>().map(toml::Value::Integer).map_err(|_| {
+            PyValueError::new_err(format!("integer {v} does not fit a TOML integer (64 bits)"))
+        });
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract::<f64>()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(v.extract::<String>()?));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let mut out = Vec::new();
+        for item in v.try_iter()? {
+            out.push(to_toml_value(&item?)?);
+        }
+        return Ok(toml::Value::Array(out));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, val) in d.iter() {
+            let key: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!("table keys must be str, not {}", k.get_type()))
+            })?;
+            t.insert(key, to_toml_value(&val)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    // numpy arrays and scalars (np.int64, np.bool_, np.float32): their Python equivalents.
+    if v.hasattr("tolist")? {
+        let plain = v.call_method0("tolist")?;
+        if !plain.is(v) {
+            return to_toml_value(&plain);
+        }
+    }
+    Err(PyTypeError::new_err(format!(
+        "cannot convert a {} to a TOML value (use bool, int, float, str, list or dict)",
+        v.get_type()
+    )))
+}
+
+/// A validated, immutable scenario: the model, simulation settings, reference, wind, weights
+/// and designed controllers of a scenario file (`docs/scenarios.md`).
+///
+/// Build one with `Scenario.load(path)` or `Scenario.from_toml(text)`; derive variants with
+/// `set(key, value)` and `with_overrides({...})`, which return new validated scenarios.
+#[pyclass(module = "quadctl", frozen, name = "Scenario")]
+struct PyScenario {
+    inner: Scenario,
+    /// The file it was read from (for diagnostics), if any.
+    origin: Option<String>,
+}
+
+#[pymethods]
+impl PyScenario {
+    /// Reads and validates a scenario file. Raises `FileNotFoundError`/`OSError` when the file
+    /// cannot be read and `ScenarioError` when it is not a valid scenario.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyScenario> {
+        // A missing or unreadable file: the OS error as the matching Python OSError subclass.
+        std::fs::metadata(&path)?;
+        let s = py
+            .detach(|| Scenario::load(&path, &[]))
+            .map_err(|e| load_error(py, e))?;
+        Ok(PyScenario {
+            inner: s,
+            origin: Some(path.display().to_string()),
+        })
+    }
+
+    /// Validates a scenario from its TOML text. Raises `ScenarioError` (with `file` None).
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, text: &str) -> PyResult<PyScenario> {
+        let s = py
+            .detach(|| Scenario::from_toml(text))
+            .map_err(|e| scenario_error(py, None, text, &e))?;
+        Ok(PyScenario {
+            inner: s,
+            origin: None,
+        })
+    }
+
+    /// A new scenario with `key` (a TOML key path as for `--set`: `wind.peak`,
+    /// `controllers[0].k_e`) set to `value`, validated again.
+    fn set(&self, py: Python<'_>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<PyScenario> {
+        let ov = self.make_override(py, key, value)?;
+        self.apply(py, vec![ov])
+    }
+
+    /// A new scenario with every `key: value` of `overrides` applied in order, validated again.
+    fn with_overrides(
+        &self,
+        py: Python<'_>,
+        overrides: &Bound<'_, PyDict>,
+    ) -> PyResult<PyScenario> {
+        let mut ovs = Vec::with_capacity(overrides.len());
+        for (k, v) in overrides.iter() {
+            let key: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!("override keys must be str, not {}", k.get_type()))
+            })?;
+            ovs.push(self.make_override(py, &key, &v)?);
+        }
+        self.apply(py, ovs)
+    }
+
+    /// The TOML this scenario was validated from (with overrides applied).
+    fn to_toml(&self) -> &str {
+        self.inner.to_toml()
+    }
+
+    /// The scenario's name.
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    /// The scenario's description.
+    #[getter]
+    fn description(&self) -> &str {
+        self.inner.description()
+    }
+
+    /// The labels of its `[[controllers]]`, in file order.
+    #[getter]
+    fn controllers(&self) -> Vec<String> {
+        self.inner
+            .controllers()
+            .iter()
+            .map(|c| c.label().to_string())
+            .collect()
+    }
+
+    /// The kinds of its `[[controllers]]` (`energy`, `lqr`, `pole-placement`), in file order.
+    #[getter]
+    fn kinds(&self) -> Vec<&'static str> {
+        self.inner
+            .controllers()
+            .iter()
+            .map(|c| c.kind().name())
+            .collect()
+    }
+
+    /// FNV-1a 64 hash of the resolved text (as in `summary.json`).
+    #[getter]
+    fn hash(&self) -> &str {
+        self.inner.hash()
+    }
+
+    /// The final time (s).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    /// The integration step (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.sim().dt
+    }
+
+    /// The seed of everything random.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed()
+    }
+
+    /// The file it was read from, or None.
+    #[getter]
+    fn file(&self) -> Option<&str> {
+        self.origin.as_deref()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario(name={:?}, controllers={:?})",
+            self.inner.name(),
+            self.controllers()
+        )
+    }
+}
+
+impl PyScenario {
+    fn make_override(
+        &self,
+        py: Python<'_>,
+        key: &str,
+        value: &Bound<'_, PyAny>,
+    ) -> PyResult<Override> {
+        let v = to_toml_value(value)?;
+        Override::new(key, v).map_err(|e| {
+            let ce = CoreSE::Override(e);
+            scenario_error(py, self.origin.as_deref(), self.inner.to_toml(), &ce)
+        })
+    }
+
+    fn apply(&self, py: Python<'_>, ovs: Vec<Override>) -> PyResult<PyScenario> {
+        let s = py
+            .detach(|| self.inner.with_overrides(&ovs))
+            .map_err(|e| scenario_error(py, self.origin.as_deref(), self.inner.to_toml(), &e))?;
+        Ok(PyScenario {
+            inner: s,
+            origin: self.origin.clone(),
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Flights
+
+/// The CSV columns (`trajectory.csv`), in order.
+const N_COLUMNS: usize = 28;
+
+/// The log as a 28×N table, row `i` holding CSV column `i`.
+fn table(samples: &[Sample]) -> Array2<f64> {
+    let n = samples.len();
+    let mut out = Array2::<f64>::zeros((N_COLUMNS, n));
+    for (j, s) in samples.iter().enumerate() {
+        let values = std::iter::once(s.t)
+            .chain(s.x.iter().copied())
+            .chain(s.u.iter().copied())
+            .chain(s.x_ref.iter().copied().take(6))
+            .chain(s.wind.iter().copied())
+            .chain([s.energy, s.lyapunov.unwrap_or(f64::NAN)]);
+        for (i, v) in values.enumerate() {
+            out[[i, j]] = v;
+        }
+    }
+    out
+}
+
+struct Flown {
+    label: String,
+    status: String,
+    status_message: String,
+    end_time: f64,
+    final_state: Vec<f64>,
+    summary_json: String,
+    table: Array2<f64>,
+    wall_time_s: f64,
+}
+
+/// The scenario restricted to `controller` (a label, or a kind flown with its defaults when
+/// the scenario does not list it), as `quadctl run --controller` does.
+fn restrict(s: &Scenario, controller: Option<&str>) -> Result<Scenario, String> {
+    let Some(name) = controller else {
+        return Ok(s.clone());
+    };
+    let mut s = s.clone();
+    if s.select(Some(name)).is_empty() {
+        let kind: ControllerKind = serde_json::from_value(serde_json::Value::String(name.into()))
+            .map_err(|_| {
+                let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
+                format!(
+                    "controller {name:?}: the scenario has no controller with that label or kind; \
+                     its labels are {}; the kinds are energy, lqr, pole-placement",
+                    labels.join(", ")
+                )
+            })?;
+        s = s
+            .with_controller(kind.default_config())
+            .map_err(|e| e.to_string())?;
+    }
+    s.with_controllers(|c| c.matches(name))
+        .map_err(|e| e.to_string())
+}
+
+fn fly_all(s: &Scenario) -> Vec<Flown> {
+    use rayon::prelude::*;
+    s.designs()
+        .par_iter()
+        .map(|d| {
+            let f = quadctl::runner::fly(s, d);
+            let summary = quadctl::runner::summary(s, d, &f);
+            let status = serde_json::to_value(f.outcome.status)
+                .ok()
+                .and_then(|v| v.get("kind").and_then(|k| k.as_str().map(str::to_string)))
+                .unwrap_or_else(|| "unknown".into());
+            Flown {
+                label: f.label.clone(),
+                status,
+                status_message: f.outcome.status.describe(),
+                end_time: f.outcome.end_time,
+                final_state: f.outcome.final_state.iter().copied().collect(),
+                summary_json: quadctl::output::to_json(&summary),
+                table: table(&f.samples),
+                wall_time_s: f.wall_time_s,
+            }
+        })
+        .collect()
+}
+
+/// Flies the scenario's controllers (only `controller`, a label or kind, when given) with the
+/// GIL released; returns one dict per flight with `label`, `status`, `status_message`,
+/// `end_time`, `final_state`, `summary_json`, `table` (28×N, row i = CSV column i) and
+/// `wall_time_s`.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller=None))]
+fn fly<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+    controller: Option<&str>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let s = &scenario.get().inner;
+    let flown = py
+        .detach(|| restrict(s, controller).map(|s| fly_all(&s)))
+        .map_err(PyValueError::new_err)?;
+    let mut out = Vec::with_capacity(flown.len());
+    for f in flown {
+        let d = PyDict::new(py);
+        d.set_item("label", f.label)?;
+        d.set_item("status", f.status)?;
+        d.set_item("status_message", f.status_message)?;
+        d.set_item("end_time", f.end_time)?;
+        d.set_item("final_state", Array1::from(f.final_state).into_pyarray(py))?;
+        d.set_item("summary_json", f.summary_json)?;
+        d.set_item("table", f.table.into_pyarray(py))?;
+        d.set_item("wall_time_s", f.wall_time_s)?;
+        out.push(d);
+    }
+    Ok(out)
+}
+
+/// The hover designs of a scenario, as `quadctl gains --scenario`: a dict with `A`, `B` (the
+/// hover linearization), `Q`, `R`, the LQR `P`, `K`, `poles` (of `A − BK`) and `residual`,
+/// and `pole_placement_K` (from the scenario's pole-placement entry, or the default poles).
+#[pyfunction]
+fn gains<'py>(py: Python<'py>, scenario: &Bound<'py, PyScenario>) -> PyResult<Bound<'py, PyDict>> {
+    let s = &scenario.get().inner;
+    type Designed = (
+        DMatrix<f64>,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        Vec<Complex<f64>>,
+        f64,
+        DMatrix<f64>,
+    );
+    let designed: Result<Designed, String> = py.detach(|| {
+        let model = s.model();
+        let w = s.weights();
+        let poles = s
+            .controllers()
+            .iter()
+            .find(|c| c.kind() == ControllerKind::PolePlacement)
+            .and_then(|c| c.channel_poles())
+            .transpose()
+            .map_err(|e| e.to_string())?
+            .unwrap_or_else(ChannelPoles::default);
+        let d = design_lqr(model, w).map_err(|e| format!("LQR design: {e}"))?;
+        let pp =
+            hover_pole_placement(model, &poles).map_err(|e| format!("pole placement: {e}"))?;
+        let (a, b) = model.linearize_hover();
+        let dm = |m: &dyn Fn(usize, usize) -> f64, r, c| DMatrix::from_fn(r, c, m);
+        Ok((
+            dm(&|i, j| a[(i, j)], 12, 12),
+            dm(&|i, j| b[(i, j)], 12, 4),
+            dm(&|i, j| w.q[(i, j)], 12, 12),
+            dm(&|i, j| w.r[(i, j)], 4, 4),
+            dm(&|i, j| d.p[(i, j)], 12, 12),
+            dm(&|i, j| d.k[(i, j)], 4, 12),
+            d.closed_loop_poles.clone(),
+            d.residual,
+            dm(&|i, j| pp[(i, j)], 4, 12),
+        ))
+    });
+    let (a, b, q, r, p, k, poles, residual, pp) = designed.map_err(PyValueError::new_err)?;
+    let out = PyDict::new(py);
+    out.set_item("A", to_array2(&a).into_pyarray(py))?;
+    out.set_item("B", to_array2(&b).into_pyarray(py))?;
+    out.set_item("Q", to_array2(&q).into_pyarray(py))?;
+    out.set_item("R", to_array2(&r).into_pyarray(py))?;
+    out.set_item("P", to_array2(&p).into_pyarray(py))?;
+    out.set_item("K", to_array2(&k).into_pyarray(py))?;
+    out.set_item("poles", poles_to_array(&poles).into_pyarray(py))?;
+    out.set_item("residual", residual)?;
+    out.set_item("pole_placement_K", to_array2(&pp).into_pyarray(py))?;
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------------------
+// Studies (behind the `study` feature until the engine is merged)
+
+/// Runs a study in process (`quadctl sweep STUDY --out OUT [--shard I/N] [--threads T]`) with
+/// the GIL released; returns the run's one-line summary. `shard` is `"I/N"` (1-based).
+/// Written against `quadctl::study` as on branch h-study: adapt here if its API changes.
+#[cfg(feature = "study")]
+#[pyfunction]
+#[pyo3(signature = (study, out, shard=None, threads=None))]
+fn sweep(
+    py: Python<'_>,
+    study: std::path::PathBuf,
+    out: std::path::PathBuf,
+    shard: Option<String>,
+    threads: Option<usize>,
+) -> PyResult<String> {
+    use quadctl::study::{Adjust, RunOptions, Shard, Study, StudyError, run_study};
+    let shard = match shard {
+        Some(s) => s
+            .parse::<Shard>()
+            .map_err(|e| PyValueError::new_err(format!("shard {e}")))?,
+        None => Shard::ALL,
+    };
+    py.detach(|| -> Result<String, StudyError> {
+        let st = Study::load(&study, Adjust::default())?;
+        let opts = RunOptions {
+            out,
+            shard,
+            threads,
+            traces: false,
+            progress: false,
+        };
+        Ok(run_study(&st, &opts)?.line())
+    })
+    .map_err(study_error)
+}
+
+/// Joins shard folders into one study folder (`quadctl merge DIR... --out OUT`) with the GIL
+/// released; returns the number of runs.
+#[cfg(feature = "study")]
+#[pyfunction]
+fn merge(py: Python<'_>, parts: Vec<std::path::PathBuf>, out: std::path::PathBuf) -> PyResult<u64> {
+    py.detach(|| quadctl::study::merge(&parts, &out))
+        .map_err(study_error)
+}
+
+#[cfg(feature = "study")]
+fn study_error(e: quadctl::study::StudyError) -> PyErr {
+    if e.is_bad_input() {
+        PyValueError::new_err(e.to_string())
+    } else {
+        pyo3::exceptions::PyRuntimeError::new_err(e.to_string())
+    }
+}
+
+/// The native module `quadctl._quadctl`.
+#[pymodule]
+fn _quadctl(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("RiccatiError", py.get_type::<RiccatiError>())?;
+    m.add("PlaceError", py.get_type::<PlaceError>())?;
+    m.add("ScenarioError", py.get_type::<ScenarioError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add(
+        "COLUMNS",
+        quadctl::output::CSV_HEADER.split(',').collect::<Vec<_>>(),
+    )?;
+    m.add("HAS_STUDY", cfg!(feature = "study"))?;
+    m.add_class::<PyScenario>()?;
+    m.add_function(wrap_pyfunction!(care, m)?)?;
+    m.add_function(wrap_pyfunction!(place, m)?)?;
+    m.add_function(wrap_pyfunction!(fly, m)?)?;
+    m.add_function(wrap_pyfunction!(gains, m)?)?;
+    #[cfg(feature = "study")]
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    #[cfg(feature = "study")]
+    m.add_function(wrap_pyfunction!(merge, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,43 @@
+"""The public API: every name documented, typed in the stub, and the package typed."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+from pathlib import Path
+
+import quadctl
+
+PKG = Path(quadctl.__file__).parent
+
+
+def test_every_public_name_has_a_docstring():
+    assert quadctl.__all__  # non-empty
+    for name in quadctl.__all__:
+        obj = getattr(quadctl, name)
+        if callable(obj) or inspect.isclass(obj):
+            assert inspect.getdoc(obj), name
+    for cls in (quadctl.Scenario, quadctl.Flight, quadctl.Gains):
+        members = [m for m in dir(cls) if not m.startswith("_")]
+        assert members
+        for m in members:
+            assert inspect.getdoc(getattr(cls, m)), f"{cls.__name__}.{m}"
+
+
+def test_stub_covers_the_public_api():
+    stub = ast.parse((PKG / "__init__.pyi").read_text())
+    names = set()
+    for node in stub.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            names.add(node.target.id)
+    missing = set(quadctl.__all__) - names
+    assert not missing, missing
+    assert (PKG / "py.typed").is_file()
+
+
+def test_version_and_columns():
+    assert quadctl.__version__.count(".") == 2
+    assert quadctl.COLUMNS[0] == "t" and len(quadctl.COLUMNS) == 28
+    assert isinstance(quadctl.HAS_STUDY, bool)
