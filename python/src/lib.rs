@@ -91,7 +91,11 @@ fn check_shapes(
         return Err(shape_error("A", a.shape(), "a non-empty square matrix"));
     }
     if b.nrows() != n || b.ncols() == 0 {
-        return Err(shape_error("B", b.shape(), &format!("({n}, m) with m >= 1")));
+        return Err(shape_error(
+            "B",
+            b.shape(),
+            &format!("({n}, m) with m >= 1"),
+        ));
     }
     let m = b.ncols();
     if let Some(q) = q {
@@ -559,13 +563,13 @@ fn restrict(s: &Scenario, controller: Option<&str>) -> Result<Scenario, String> 
     if s.select(Some(name)).is_empty() {
         let kind: ControllerKind = serde_json::from_value(serde_json::Value::String(name.into()))
             .map_err(|_| {
-                let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
-                format!(
-                    "controller {name:?}: the scenario has no controller with that label or kind; \
+            let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
+            format!(
+                "controller {name:?}: the scenario has no controller with that label or kind; \
                      its labels are {}; the kinds are energy, lqr, pole-placement",
-                    labels.join(", ")
-                )
-            })?;
+                labels.join(", ")
+            )
+        })?;
         s = s
             .with_controller(kind.default_config())
             .map_err(|e| e.to_string())?;
@@ -659,8 +663,7 @@ fn gains<'py>(py: Python<'py>, scenario: &Bound<'py, PyScenario>) -> PyResult<Bo
             .map_err(|e| e.to_string())?
             .unwrap_or_else(ChannelPoles::default);
         let d = design_lqr(model, w).map_err(|e| format!("LQR design: {e}"))?;
-        let pp =
-            hover_pole_placement(model, &poles).map_err(|e| format!("pole placement: {e}"))?;
+        let pp = hover_pole_placement(model, &poles).map_err(|e| format!("pole placement: {e}"))?;
         let (a, b) = model.linearize_hover();
         let dm = |m: &dyn Fn(usize, usize) -> f64, r, c| DMatrix::from_fn(r, c, m);
         Ok((

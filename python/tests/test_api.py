@@ -18,8 +18,17 @@ def test_every_public_name_has_a_docstring():
         if callable(obj) or inspect.isclass(obj):
             assert inspect.getdoc(obj), name
     for cls in (quadctl.Scenario, quadctl.Flight, quadctl.Gains):
-        members = [m for m in dir(cls) if not m.startswith("_")]
-        assert members
+        # Methods and properties carry docstrings; plain attributes are in the class docstring.
+        members = [
+            m for m in dir(cls)
+            if not m.startswith("_") and (callable(getattr(cls, m)) or isinstance(getattr(cls, m), property)
+                                          or type(getattr(cls, m)).__name__ == "getset_descriptor")
+        ]
+        assert members or cls is quadctl.Gains
+        doc = inspect.getdoc(cls) or ""
+        for m in dir(cls):
+            if not m.startswith("_") and m not in members:
+                assert m in doc, f"{cls.__name__}.{m} is not described in the class docstring"
         for m in members:
             assert inspect.getdoc(getattr(cls, m)), f"{cls.__name__}.{m}"
 

@@ -107,17 +107,20 @@ def test_controller_selection():
 
 def test_diverging_flight_reports_its_status():
     # An unstable pole-placement design on purpose: the run must end early and say so.
+    # An unstable (x, θ) channel: the pitch grows until the singularity guard stops the run.
     s = quadctl.Scenario.load(CASE1).with_overrides(
         {
             "controllers[1].allow_unstable": True,
-            "controllers[1].poles.z": [0.5, -2.0],
-            "simulation.duration": 60.0,
+            "controllers[1].poles.x": [0.5, -1.0, -1.2, -1.4],
         }
     )
     f = quadctl.run(s, controller="pole-placement")["pole-placement"]
-    assert f.status != "ok" and f.end_time < 60.0
-    assert f.summary["status"]["kind"] == f.status
-    assert len(f) < 6001
+    assert f.status == "singularity" and f.end_time < 250.0
+    assert f.summary["status"]["kind"] == f.status and f.status_message
+    assert len(f) < 25001 and f.t[-1] == pytest.approx(f.end_time)
+    # The last logged state is the one past the guard (85°), and the status names its pitch.
+    assert abs(f.state[-1, 4]) > np.radians(85) and f.final_state[4] == f.state[-1, 4]
+    assert f.summary["status"]["theta"] == f.state[-1, 4]
 
 
 def test_gains_match_cli_and_scipy(cli):

@@ -106,7 +106,8 @@ def test_invalid_file_names_the_file(tmp_path: Path):
     assert e.file == str(bad)
     assert e.key == "wind.peak"
     assert (e.line, e.column) == line_col_of(text, "nan")
-    assert e.message.startswith(f"{bad}:{e.line}:{e.column}")
+    assert f"{bad}:{e.line}:{e.column}: `wind.peak`" in e.message.splitlines()[0]
+    assert "peak = nan" in e.message  # the offending line is shown
 
 
 def test_syntax_error_and_unknown_key():

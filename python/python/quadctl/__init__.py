@@ -82,7 +82,7 @@ def _matrix(name: str, x: Any) -> np.ndarray:
         raise ValueError(f"{name} must be real, but it has complex entries")
     if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_):
         raise ValueError(f"{name} must be numeric, got an array of dtype {arr.dtype}")
-    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    arr = np.asarray(arr, dtype=np.float64)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     if arr.ndim != 2:
@@ -96,7 +96,7 @@ def _matrix(name: str, x: Any) -> np.ndarray:
     if bad.size:
         i, j = (int(v) for v in bad[0])
         raise ValueError(f"{name} has a non-finite entry at [{i}, {j}]: {arr[i, j]}")
-    return arr
+    return np.ascontiguousarray(arr)
 
 
 def _system(A: Any, B: Any) -> Tuple[np.ndarray, np.ndarray, int, int]:
