@@ -179,3 +179,22 @@ def test_two_threads_fly_concurrently_as_sequentially():
             assert seq[label].summary == par[label].summary
     # The two scenarios differ, so equal results are not vacuous.
     assert not np.array_equal(sequential[0]["lqr"].state, sequential[1]["lqr"].state)
+
+
+def test_lqr_flight_matches_an_independent_numpy_model():
+    # examples/python/benchmark.py writes the model of docs/model.md §2 (paper thrust model),
+    # the gust and quadratic drag of §7 and the LQR law in plain numpy with its own RK4. The
+    # flight covers the gust's onset (100 s) so wind and drag are exercised.
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("benchmark", ROOT / "examples" / "python" / "benchmark.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    s = quadctl.Scenario.load(CASE2).set("simulation.duration", 106.0)
+    f = quadctl.run(s, controller="lqr")["lqr"]
+    xs = bench.numpy_flight(quadctl.gains(s).K, duration=106.0)
+    assert xs.shape == f.state.shape
+    assert np.max(f.wind[:, 1]) > 0.5  # the gust has started
+    np.testing.assert_allclose(f.state, xs, rtol=0, atol=1e-11)

@@ -107,3 +107,37 @@ def test_dask_example(tmp_path: Path):
     assert "runs.parquet: merged == single-process" in p.stdout, out
     assert "study.json: merged == single-process" in p.stdout, out
     assert "OK:" in p.stdout, out
+
+
+TINY_STUDY = """\
+name = "tiny"
+scenario = {scenario!r}
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+seed = 3
+duration = 5.0
+
+[[grid]]
+key = "wind.peak"
+linspace = [1.0, 5.0, 3]
+"""
+
+
+def test_sweep_and_merge_through_the_engine(tmp_path: Path, monkeypatch):
+    if not (quadctl.HAS_STUDY or cli_has_sweep()):
+        pytest.skip("no studies engine: neither the `study` feature nor a quadctl with sweep")
+    exe = quadctl_binary()
+    if exe is not None:
+        monkeypatch.setenv("QUADCTL_BIN", str(exe))
+    study = tmp_path / "tiny.toml"
+    study.write_text(TINY_STUDY.format(scenario=str(ROOT / "scenarios" / "paper-case2-wind-gust.toml")))
+    parts = [quadctl.sweep(study, tmp_path / f"part{i}", shard=(i, 2), threads=1) for i in (1, 2)]
+    merged = quadctl.merge(parts, tmp_path / "merged")
+    single = quadctl.sweep(study, tmp_path / "single", threads=2)
+    for name in ("runs.parquet", "study.json"):
+        assert (merged / name).read_bytes() == (single / name).read_bytes(), name
+    t = quadctl.read_study(merged)
+    assert len(t["controller"]) == 6  # 3 grid points x 2 controllers
+    assert sorted(set(t["controller"].tolist())) == ["energy", "lqr"]
+    with pytest.raises(ValueError):
+        quadctl.sweep(tmp_path / "missing.toml", tmp_path / "x")
