@@ -98,15 +98,11 @@ fn check_shapes(
         ));
     }
     let m = b.ncols();
-    if let Some(q) = q {
-        if q.shape() != (n, n) {
-            return Err(shape_error("Q", q.shape(), &format!("({n}, {n})")));
-        }
+    if let Some(q) = q.filter(|q| q.shape() != (n, n)) {
+        return Err(shape_error("Q", q.shape(), &format!("({n}, {n})")));
     }
-    if let Some(r) = r {
-        if r.shape() != (m, m) {
-            return Err(shape_error("R", r.shape(), &format!("({m}, {m})")));
-        }
+    if let Some(r) = r.filter(|r| r.shape() != (m, m)) {
+        return Err(shape_error("R", r.shape(), &format!("({m}, {m})")));
     }
     Ok(())
 }
