@@ -11,16 +11,24 @@
    (§4.2), with the gain from ``quadctl.gains``. The two trajectories are compared as well.
 
 Timings are the best of several repeats (wall clock); the machine's load shows in them.
+BLAS runs single-threaded (set OPENBLAS_NUM_THREADS etc. yourself to change that): on a small
+shared machine a multi-threaded BLAS makes scipy's timings swing by 5x from run to run, and
+quadctl's solver does not use BLAS.
 """
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-import quadctl
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import quadctl  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE2 = ROOT / "scenarios" / "paper-case2-wind-gust.toml"
@@ -130,9 +138,10 @@ def main() -> None:
     a, b, q, r = g.A, g.B, g.Q, g.R
     tq = best(lambda: quadctl.care(a, b, q, r), repeats=7, number=20)
     ts = best(lambda: scipy.linalg.solve_continuous_are(a, b, q, r), repeats=7, number=20)
-    err = np.linalg.norm(quadctl.care(a, b, q, r) - scipy.linalg.solve_continuous_are(a, b, q, r))
+    xs = scipy.linalg.solve_continuous_are(a, b, q, r)
+    err = np.linalg.norm(quadctl.care(a, b, q, r) - xs) / np.linalg.norm(xs)
     print(f"care 12x4 (paper case 1): quadctl {tq * 1e3:.3f} ms, scipy {ts * 1e3:.3f} ms, "
-          f"scipy/quadctl = {ts / tq:.2f}, |X_q - X_s|_F = {err:.2e}")
+          f"scipy/quadctl = {ts / tq:.2f}, relative difference {err:.2e}")
     rng = np.random.default_rng(0)
     n, mm = 30, 3
     a = rng.standard_normal((n, n))
