@@ -107,29 +107,26 @@ fn check_shapes(
     Ok(())
 }
 
-fn riccati_kind(e: &CoreRiccatiError) -> &'static str {
-    match e {
-        CoreRiccatiError::DimensionMismatch { .. } => "dimension-mismatch",
-        CoreRiccatiError::NonFinite { .. } => "non-finite",
-        CoreRiccatiError::QNotSymmetric { .. } => "q-not-symmetric",
-        CoreRiccatiError::QIndefinite { .. } => "q-indefinite",
-        CoreRiccatiError::RNotSymmetric { .. } => "r-not-symmetric",
-        CoreRiccatiError::RNotPositiveDefinite { .. } => "r-not-positive-definite",
-        CoreRiccatiError::NotStabilizable { .. } => "not-stabilizable",
-        CoreRiccatiError::NotDetectable { .. } => "not-detectable",
-        CoreRiccatiError::NoConvergence { .. } => "no-convergence",
+/// The kebab-case name of an error's variant (`NotStabilizable { .. }` → `not-stabilizable`),
+/// taken from its `Debug` form so that variants added to the core need no change here.
+fn variant_kind(e: &impl std::fmt::Debug) -> String {
+    let debug = format!("{e:?}");
+    let name = debug
+        .split(|c: char| !c.is_ascii_alphanumeric())
+        .next()
+        .unwrap_or_default();
+    let mut out = String::with_capacity(name.len() + 4);
+    for (i, c) in name.chars().enumerate() {
+        if c.is_ascii_uppercase() {
+            if i > 0 {
+                out.push('-');
+            }
+            out.push(c.to_ascii_lowercase());
+        } else {
+            out.push(c);
+        }
     }
-}
-
-fn place_kind(e: &CorePlaceError) -> &'static str {
-    match e {
-        CorePlaceError::WrongCount { .. } => "wrong-count",
-        CorePlaceError::MissingConjugate { .. } => "missing-conjugate",
-        CorePlaceError::NonFinite { .. } => "non-finite",
-        CorePlaceError::Uncontrollable { .. } => "uncontrollable",
-        CorePlaceError::Unsupported(_) => "unsupported",
-        CorePlaceError::Inaccurate { .. } => "inaccurate",
-    }
+    out
 }
 
 fn with_kind(py: Python<'_>, err: PyErr, kind: &str) -> PyErr {
@@ -140,11 +137,11 @@ fn with_kind(py: Python<'_>, err: PyErr, kind: &str) -> PyErr {
 }
 
 fn riccati_error(py: Python<'_>, e: &CoreRiccatiError) -> PyErr {
-    with_kind(py, RiccatiError::new_err(e.to_string()), riccati_kind(e))
+    with_kind(py, RiccatiError::new_err(e.to_string()), &variant_kind(e))
 }
 
 fn place_error(py: Python<'_>, e: &CorePlaceError) -> PyErr {
-    with_kind(py, PlaceError::new_err(e.to_string()), place_kind(e))
+    with_kind(py, PlaceError::new_err(e.to_string()), &variant_kind(e))
 }
 
 fn poles_to_array(p: &[Complex<f64>]) -> Array1<Complex64> {
@@ -170,6 +167,7 @@ fn care<'py>(
     let q = to_dmatrix("Q", &q)?;
     let r = to_dmatrix("R", &r)?;
     check_shapes(&a, &b, Some(&q), Some(&r))?;
+    // After the merge of h-linalg (where `care` returns only P) this is `care_solution`.
     let sol = py
         .detach(|| quadctl::linalg::riccati::care(&a, &b, &q, &r))
         .map_err(|e| riccati_error(py, &e))?;
