@@ -34,7 +34,8 @@
 //!
 //! ## Layers
 //!
-//! - [`validate`], [`paper`]: field checks; the paper's printed values.
+//! - [`validate`], [`paper`], [`rng`]: field checks; the paper's printed values; the random
+//!   generator.
 //! - [`model`], [`linalg`]: the Euler-Lagrange model; Riccati, Lyapunov, pole placement.
 //! - [`control`]: the controllers behind one [`control::Controller`] trait.
 //! - [`plant`]: the rotor-level rigid body, allocation, motors, sensors.
@@ -118,6 +119,7 @@ pub mod paper;
 pub mod plant;
 pub mod report;
 pub mod reproduce;
+pub mod rng;
 pub mod runner;
 pub mod scenario;
 pub mod sim;

@@ -13,9 +13,9 @@
 //! Angles are not wrapped after the noise is added.
 
 use crate::model::State;
+use crate::rng::Rng;
 use crate::validate::{Invalid, finite, non_negative};
 use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
 
 /// The stream id mixed into `simulation.seed` for the sensor noise (ASCII "SENSORS\0"), so the
 /// sensor noise is independent of the wind turbulence drawn from the same seed.
@@ -126,53 +126,6 @@ fn splitmix64(x: u64) -> u64 {
 /// `splitmix64(seed ^ splitmix64(stream))`.
 pub fn stream_seed(seed: u64, stream: u64) -> u64 {
     splitmix64(seed ^ splitmix64(stream))
-}
-
-/// xoshiro256** seeded by SplitMix64 (the same generator as the wind's, kept here because the
-/// plant sits below the simulator).
-#[derive(Debug, Clone)]
-struct Rng {
-    s: [u64; 4],
-}
-
-impl Rng {
-    fn new(seed: u64) -> Rng {
-        let mut sm = seed;
-        let mut next = || {
-            sm = sm.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = sm;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        };
-        Rng {
-            s: [next(), next(), next(), next()],
-        }
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        let result = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = self.s[1] << 17;
-        self.s[2] ^= self.s[0];
-        self.s[3] ^= self.s[1];
-        self.s[1] ^= self.s[2];
-        self.s[0] ^= self.s[3];
-        self.s[2] ^= t;
-        self.s[3] = self.s[3].rotate_left(45);
-        result
-    }
-
-    /// Uniform on (0, 1).
-    fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-
-    /// Standard normal (Box-Muller, one value per call).
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
-    }
 }
 
 /// The measurement of one run: noise generator, biases and the delay line (allocated once).
