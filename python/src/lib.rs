@@ -515,22 +515,16 @@ impl PyScenario {
 // ---------------------------------------------------------------------------------------
 // Flights
 
-/// The CSV columns (`trajectory.csv`), in order.
-const N_COLUMNS: usize = 28;
-
-/// The log as a 28×N table, row `i` holding CSV column `i`.
-fn table(samples: &[Sample]) -> Array2<f64> {
-    let n = samples.len();
-    let mut out = Array2::<f64>::zeros((N_COLUMNS, n));
+/// The log as a table with one row per column of the flight's `trajectory.csv` (the core's
+/// `output::row_values`, so the columns are exactly the CSV's).
+fn table(samples: &[Sample], cols: quadctl::output::CsvColumns) -> Array2<f64> {
+    let n_cols = cols.header().split(',').count();
+    let mut out = Array2::<f64>::zeros((n_cols, samples.len()));
+    let mut row = Vec::with_capacity(n_cols);
     for (j, s) in samples.iter().enumerate() {
-        let values = std::iter::once(s.t)
-            .chain(s.x.iter().copied())
-            .chain(s.u.iter().copied())
-            .chain(s.x_ref.iter().copied().take(6))
-            .chain(s.wind.iter().copied())
-            .chain([s.energy, s.lyapunov.unwrap_or(f64::NAN)]);
-        for (i, v) in values.enumerate() {
-            out[[i, j]] = v;
+        quadctl::output::row_values(s, cols, &mut row);
+        for (i, v) in row.iter().enumerate() {
+            out[[i, j]] = *v;
         }
     }
     out
@@ -544,6 +538,7 @@ struct Flown {
     final_state: Vec<f64>,
     summary_json: String,
     table: Array2<f64>,
+    columns: Vec<String>,
     wall_time_s: f64,
 }
 
@@ -590,7 +585,12 @@ fn fly_all(s: &Scenario) -> Vec<Flown> {
                 end_time: f.outcome.end_time,
                 final_state: f.outcome.final_state.iter().copied().collect(),
                 summary_json: quadctl::output::to_json(&summary),
-                table: table(&f.samples),
+                table: table(&f.samples, quadctl::runner::csv_columns(s)),
+                columns: quadctl::runner::csv_columns(s)
+                    .header()
+                    .split(',')
+                    .map(str::to_string)
+                    .collect(),
                 wall_time_s: f.wall_time_s,
             }
         })
@@ -599,7 +599,7 @@ fn fly_all(s: &Scenario) -> Vec<Flown> {
 
 /// Flies the scenario's controllers (only `controller`, a label or kind, when given) with the
 /// GIL released; returns one dict per flight with `label`, `status`, `status_message`,
-/// `end_time`, `final_state`, `summary_json`, `table` (28×N, row i = CSV column i) and
+/// `end_time`, `final_state`, `summary_json`, `table` (C×N, row i = CSV column i), `columns` and
 /// `wall_time_s`.
 #[pyfunction]
 #[pyo3(signature = (scenario, controller=None))]
@@ -622,6 +622,7 @@ fn fly<'py>(
         d.set_item("final_state", Array1::from(f.final_state).into_pyarray(py))?;
         d.set_item("summary_json", f.summary_json)?;
         d.set_item("table", f.table.into_pyarray(py))?;
+        d.set_item("columns", f.columns)?;
         d.set_item("wall_time_s", f.wall_time_s)?;
         out.push(d);
     }

@@ -48,5 +48,7 @@ def test_stub_covers_the_public_api():
 
 def test_version_and_columns():
     assert quadctl.__version__.count(".") == 2
-    assert quadctl.COLUMNS[0] == "t" and len(quadctl.COLUMNS) == 28
+    # The base columns of trajectory.csv (a flight adds measured/rotor columns when present).
+    assert quadctl.COLUMNS[0] == "t" and len(quadctl.COLUMNS) == 34
+    assert quadctl.COLUMNS[-6:] == ("xd_ref", "yd_ref", "zd_ref", "psid_ref", "thetad_ref", "phid_ref")
     assert isinstance(quadctl.HAS_STUDY, bool)

@@ -111,6 +111,33 @@ pub fn push_row(out: &mut Vec<u8>, s: &Sample) {
 
 /// Appends one sample as a CSV row with the columns of `cols` ([`CsvColumns::header`]); a
 /// group the sample lacks is written as `nan`s.
+/// The values of one row in the columns of `cols.header()` (for tables held in memory, such as
+/// the Python bindings'); `saturated` as 1.0 or 0.0. `push_row_with` writes the same values
+/// (a unit test checks that they agree column by column).
+pub fn row_values(s: &Sample, cols: CsvColumns, out: &mut Vec<f64>) {
+    out.clear();
+    out.push(s.t);
+    out.extend(s.x.iter());
+    out.extend(s.u.iter());
+    out.extend(s.x_ref.iter().take(6));
+    out.extend(s.wind.iter());
+    out.push(s.energy);
+    out.push(s.lyapunov.unwrap_or(f64::NAN));
+    out.extend(s.x_ref.iter().skip(6));
+    if cols.measured {
+        out.extend((0..12).map(|i| s.measured.map_or(f64::NAN, |m| m[i])));
+    }
+    if cols.rotors {
+        let r = s.rotors;
+        let nan4 = [f64::NAN; 4];
+        out.extend(r.map_or(nan4, |r| r.speeds));
+        out.extend(r.map_or(nan4, |r| r.commands));
+        out.push(r.map_or(f64::NAN, |r| if r.saturated { 1.0 } else { 0.0 }));
+        out.extend(r.map_or(nan4, |r| r.quaternion));
+    }
+}
+
+/// Appends one sample as a CSV row in the columns of `cols.header()`.
 pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
     push_num(out, s.t);
     for v in
@@ -475,4 +502,43 @@ pub struct Timing {
 /// Serializes to pretty JSON (infallible for these types; errors become a JSON string).
 pub fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn row_values_match_the_csv_row_and_header() {
+        let mut s = Sample {
+            t: 0.25,
+            x: crate::model::State::from_fn(|i, _| i as f64 * 0.5 - 1.0),
+            u: crate::model::Input::new(9.81, 0.1, -0.2, 0.3),
+            x_ref: crate::model::State::from_fn(|i, _| 2.0 + i as f64),
+            wind: nalgebra::Vector3::new(0.0, 4.5, -1.0),
+            energy: 123.5,
+            lyapunov: Some(7.25),
+            measured: Some(crate::model::State::from_fn(|i, _| 10.0 + i as f64)),
+            rotors: None,
+        };
+        for (measured, rotors) in [(false, false), (true, false), (true, true), (false, true)] {
+            if rotors {
+                s.rotors = Some(crate::sim::RotorSample {
+                    speeds: [1.0, 2.0, 3.0, 4.0],
+                    commands: [5.0, 6.0, 7.0, 8.0],
+                    saturated: true,
+                    quaternion: [1.0, 0.0, 0.0, 0.0],
+                });
+            }
+            let cols = CsvColumns { measured, rotors };
+            let mut text = Vec::new();
+            push_row_with(&mut text, &s, cols);
+            let text = String::from_utf8(text).unwrap();
+            let parsed: Vec<f64> = text.trim().split(',').map(|v| v.parse().unwrap()).collect();
+            let mut values = Vec::new();
+            row_values(&s, cols, &mut values);
+            assert_eq!(cols.header().split(',').count(), values.len());
+            assert_eq!(parsed, values, "measured {measured}, rotors {rotors}");
+        }
+    }
 }

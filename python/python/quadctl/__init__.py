@@ -269,8 +269,8 @@ class Flight:
         self.summary: Dict[str, Any] = json.loads(raw["summary_json"])
         self.metrics: Optional[Dict[str, Any]] = self.summary.get("metrics")
         self.wall_time_s: float = raw["wall_time_s"]
-        self.columns: List[str] = list(COLUMNS)
-        self.data: Dict[str, np.ndarray] = {c: table[i] for i, c in enumerate(COLUMNS)}
+        self.columns: List[str] = list(raw["columns"])
+        self.data: Dict[str, np.ndarray] = {c: table[i] for i, c in enumerate(self.columns)}
 
     def __len__(self) -> int:
         """The number of logged samples N."""
