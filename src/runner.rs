@@ -224,6 +224,27 @@ pub fn write_flight(
     write_flight_in(dir, "", scenario, design, f)
 }
 
+/// Writes `rel` in `dir` as a trajectory CSV with the scenario's columns, its rows from
+/// `fill`, and puts it in place; an I/O error names the file.
+fn write_csv<R>(
+    dir: &OutputDir,
+    rel: &str,
+    scenario: &Scenario,
+    fill: impl FnOnce(&mut CsvSink<&mut crate::output::AtomicFile>) -> std::io::Result<R>,
+) -> Result<R, OutputError> {
+    let mut file = dir.create(rel)?;
+    let path = file.writer().target().display().to_string();
+    let ioe = |e: std::io::Error| OutputError::Io {
+        path: path.clone(),
+        reason: e.to_string(),
+    };
+    let mut sink = CsvSink::with_columns(file.writer(), csv_columns(scenario)).map_err(ioe)?;
+    let r = fill(&mut sink).map_err(ioe)?;
+    drop(sink);
+    file.commit()?;
+    Ok(r)
+}
+
 /// [`write_flight`] under the subfolder `base` of `dir` (`""` for the folder itself).
 pub fn write_flight_in(
     dir: &OutputDir,
@@ -237,20 +258,12 @@ pub fn write_flight_in(
     } else {
         format!("{base}/")
     };
-    let mut file = dir.create(&format!("{base}{}/trajectory.csv", f.label))?;
-    let path = file.writer().target().display().to_string();
-    let ioe = |e: std::io::Error| OutputError::Io {
-        path: path.clone(),
-        reason: e.to_string(),
-    };
-    let mut sink =
-        CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
-            .map_err(ioe)?;
-    for s in &f.samples {
-        sink.push(s).map_err(ioe)?;
-    }
-    drop(sink);
-    file.commit()?;
+    write_csv(
+        dir,
+        &format!("{base}{}/trajectory.csv", f.label),
+        scenario,
+        |sink| f.samples.iter().try_for_each(|s| sink.push(s)),
+    )?;
     write_summary(dir, &base, scenario, design, f)
 }
 
@@ -261,18 +274,12 @@ pub fn fly_to_dir(
     scenario: &Scenario,
     design: &Design,
 ) -> Result<Flight, OutputError> {
-    let mut file = dir.create(&format!("{}/trajectory.csv", design.label))?;
-    let path = file.writer().target().display().to_string();
-    let ioe = |e: std::io::Error| OutputError::Io {
-        path: path.clone(),
-        reason: e.to_string(),
-    };
-    let mut sink =
-        CsvSink::with_columns(std::io::Write::by_ref(file.writer()), csv_columns(scenario))
-            .map_err(ioe)?;
-    let (outcome, wall_time_s) = fly_into(scenario, design, &mut sink).map_err(ioe)?;
-    drop(sink);
-    file.commit()?;
+    let (outcome, wall_time_s) = write_csv(
+        dir,
+        &format!("{}/trajectory.csv", design.label),
+        scenario,
+        |sink| fly_into(scenario, design, sink),
+    )?;
     let f = Flight {
         label: design.label.clone(),
         outcome,
