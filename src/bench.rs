@@ -130,8 +130,92 @@ pub struct BenchReport {
     pub sweep_ms_all_cores: f64,
     /// `sweep_ms_1_thread / sweep_ms_all_cores`.
     pub sweep_speedup: f64,
+    /// Vehicle-steps per second of whole case-2 flights (250 s, metrics, no log) in the
+    /// batched engine's `WideF64x4` lanes on one thread, by controller ([`time_fleet`]).
+    pub batched_steps_per_second: BTreeMap<String, f64>,
+    /// The same flights one by one in the scalar engine, on one thread.
+    pub scalar_flight_steps_per_second: BTreeMap<String, f64>,
+    /// Batched vehicle-steps per second on all cores (energy law).
+    pub batched_steps_per_second_all_cores: f64,
+    /// `batched_steps_per_second_all_cores / batched_steps_per_second["energy"]`.
+    pub batched_speedup: f64,
     /// Cores available.
     pub cores: usize,
+}
+
+/// How [`time_fleet`] flies its vehicles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// One at a time ([`crate::sim::fly_plant`]).
+    Scalar,
+    /// Four at a time in SIMD lanes ([`crate::sim::batch`]).
+    Lanes4,
+}
+
+/// Vehicle-steps per second (best of 3) flying `vehicles` copies of the paper's case-2 flight
+/// (`duration` s, the controller labelled `label`, metrics only) on a pool of `threads`
+/// threads, each vehicle with its own mass (`1 + 0.01 i` kg: the lanes do not share a model).
+pub fn time_fleet(label: &str, vehicles: usize, duration: f64, threads: usize, engine: Engine) -> f64 {
+    use crate::sim::batch::{self, Lane4, Vehicle};
+    use rayon::prelude::*;
+    let Ok(base) = Scenario::from_toml(crate::reproduce::CASE2_TOML) else {
+        return f64::NAN;
+    };
+    let fleet: Vec<Scenario> = (0..vehicles)
+        .filter_map(|i| {
+            let mass = toml::Value::Float(1.0 + 0.01 * i as f64);
+            let ov = crate::scenario::overrides::Override::new("vehicle.mass", mass).ok()?;
+            base.with_overrides(&[ov]).ok()?.with_duration(duration).ok()
+        })
+        .collect();
+    if fleet.len() != vehicles {
+        return f64::NAN;
+    }
+    let Some(jobs) = fleet
+        .iter()
+        .map(|s| s.designs().iter().find(|d| d.label == label).map(|d| (s, d.clone())))
+        .collect::<Option<Vec<_>>>()
+    else {
+        return f64::NAN;
+    };
+    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+        return f64::NAN;
+    };
+    let steps = jobs.first().map_or(0, |(s, _)| s.sim().steps + 1) * vehicles;
+    let t = best_of(3, || {
+        pool.install(|| match engine {
+            Engine::Scalar => {
+                let v: Vec<_> = jobs
+                    .par_iter()
+                    .map(|(s, d)| crate::runner::fly_metrics(s, d).outcome.status)
+                    .collect();
+                black_box(v);
+            }
+            Engine::Lanes4 => {
+                let v: Vec<_> = jobs
+                    .par_chunks(4)
+                    .map(|chunk| {
+                        let vs = chunk
+                            .iter()
+                            .map(|(s, d)| Vehicle {
+                                model: s.model(),
+                                wind: s.wind(),
+                                aero: s.aero(),
+                                controller: d.controller.as_ref(),
+                                reference: s.reference(),
+                                x0: *s.x0(),
+                                cfg: s.sim(),
+                                acc: crate::runner::accumulator(s),
+                            })
+                            .collect();
+                        batch::fly::<Lane4>(vs).map(|o| o.len())
+                    })
+                    .collect();
+                black_box(v);
+            }
+        })
+    });
+    steps as f64 / t
 }
 
 /// The state dimensions of [`BenchReport::care_us_by_n`].
@@ -366,7 +450,20 @@ pub fn run() -> BenchReport {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let sweep_ms_1_thread = time_sweep(1);
     let sweep_ms_all_cores = time_sweep(cores);
+    let fleet = 32;
+    let mut batched = BTreeMap::new();
+    let mut scalar = BTreeMap::new();
+    for label in ["energy", "lqr"] {
+        batched.insert(label.to_string(), time_fleet(label, fleet, 250.0, 1, Engine::Lanes4));
+        scalar.insert(label.to_string(), time_fleet(label, fleet, 250.0, 1, Engine::Scalar));
+    }
+    let batched_all = time_fleet("energy", fleet, 250.0, cores, Engine::Lanes4);
+    let batched_speedup = batched_all / batched.get("energy").copied().unwrap_or(f64::NAN);
     BenchReport {
+        batched_steps_per_second: batched,
+        scalar_flight_steps_per_second: scalar,
+        batched_steps_per_second_all_cores: batched_all,
+        batched_speedup,
         sweep_ms_1_thread,
         sweep_ms_all_cores,
         sweep_speedup: sweep_ms_1_thread / sweep_ms_all_cores,

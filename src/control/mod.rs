@@ -88,6 +88,22 @@ pub trait Controller: Send + Sync {
     fn energy_gain(&self) -> Option<f64> {
         None
     }
+    /// The law's concrete form, for engines that fly it in SIMD lanes
+    /// ([`crate::sim::batch`]); [`Law::Other`] (the default) for anything else.
+    fn law(&self) -> Law<'_> {
+        Law::Other
+    }
+}
+
+/// A controller's concrete form: what the batched engine can fly in lanes.
+#[derive(Clone, Copy)]
+pub enum Law<'a> {
+    /// The energy-based law.
+    Energy(&'a EnergyBased),
+    /// A linear state feedback (LQR or pole placement).
+    Linear(&'a LinearFeedback),
+    /// Anything else (feed-forward wrappers, open loop, user laws).
+    Other,
 }
 
 /// Weights of the quadratic cost `J = ½ ∫ (x̄ᵀ Q x̄ + δuᵀ R δu) dt`.
@@ -257,6 +273,16 @@ impl EnergyBased {
         &self.p
     }
 
+    /// The design model.
+    pub fn model(&self) -> &Quadrotor {
+        &self.model
+    }
+
+    /// `R⁻¹`.
+    pub fn r_inv(&self) -> &Matrix4<f64> {
+        &self.r_inv
+    }
+
     /// The largest altitude error below the set-point (m) for which the closed loop's vertical
     /// damping stays positive near level attitude (docs/model.md §4.5):
     /// `k_ż / (K_E m g (R⁻¹)₀₀)`, with `k_ż` the LQR gain on `ż`. Infinite when `K_E = 0`.
@@ -332,6 +358,10 @@ impl Controller for EnergyBased {
     fn energy_gain(&self) -> Option<f64> {
         Some(self.k_e)
     }
+
+    fn law(&self) -> Law<'_> {
+        Law::Energy(self)
+    }
 }
 
 /// A linear state feedback `u = [m g, 0, 0, 0] − K x̄` (LQR or pole placement), with the yaw
@@ -385,6 +415,16 @@ impl LinearFeedback {
         &self.k
     }
 
+    /// The design model.
+    pub fn model(&self) -> &Quadrotor {
+        &self.model
+    }
+
+    /// The Riccati solution of an LQR design (`None` for pole placement).
+    pub fn riccati(&self) -> Option<&StateMatrix> {
+        self.p.as_ref()
+    }
+
     fn error(&self, x: &State, x_ref: &State) -> State {
         let mut e = match heading_frame(&self.model, x, x_ref) {
             Some((xf, rf)) => xf - rf,
@@ -408,6 +448,10 @@ impl Controller for LinearFeedback {
         let p = self.p.as_ref()?;
         let e = self.error(x, x_ref);
         Some(e.dot(&(p * e)))
+    }
+
+    fn law(&self) -> Law<'_> {
+        Law::Linear(self)
     }
 }
 

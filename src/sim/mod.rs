@@ -7,6 +7,7 @@
 //! stops early with a [`Status`] when the state is not finite, `|θ|` passes the singularity
 //! guard, or the model or controller fails.
 
+pub mod batch;
 pub mod integrate;
 pub mod metrics;
 pub mod reference;

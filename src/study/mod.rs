@@ -704,11 +704,14 @@ fn execute(
         let stop = &stop;
         let worker = scope.spawn(move || {
             pool.install(|| {
-                pending.par_iter().for_each_with(tx, |tx, &s| {
+                // Chunks of one lane batch (`crate::sim::batch`): four samples fly together.
+                pending.par_chunks(4).for_each_with(tx, |tx, chunk| {
                     if stop.load(Ordering::Relaxed) {
                         return;
                     }
-                    let _ = tx.send(run::run_sample(ctx, s));
+                    for rows in run::run_samples(ctx, chunk) {
+                        let _ = tx.send(rows);
+                    }
                 });
             });
         });

@@ -7,7 +7,7 @@ use crate::control::Design;
 use crate::output::table::{Column, ColumnType, Schema, TableWriter, Value};
 use crate::scenario::{Override, OverrideError, Scenario, ScenarioError};
 use crate::sim::metrics::Metrics;
-use crate::sim::{Discard, Outcome, Plant, Sample, SampleSink, Status, simulate_into};
+use crate::sim::{Discard, Outcome, Sample, SampleSink, Status, batch};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -279,30 +279,28 @@ pub fn sample_overrides(
     Ok((ovs, keys))
 }
 
-/// Flies `design` in the plant, reference, initial state and settings of `s`.
+/// Flies `design` in the plant (`[plant] kind`: the design model or the rotor-level rigid
+/// body), sensors, reference, initial state and settings of `s`: the same flight as
+/// `quadctl run` ([`crate::runner::fly_into`]).
 pub fn fly<S: SampleSink>(
     s: &Scenario,
     design: &Design,
     sink: &mut S,
 ) -> Result<Outcome, S::Error> {
-    let plant = Plant {
-        model: s.model(),
-        wind: s.wind(),
-        aero: s.aero(),
-    };
-    simulate_into(
-        &plant,
-        design.controller.as_ref(),
-        s.reference(),
-        s.x0(),
-        s.sim(),
-        crate::runner::accumulator(s),
-        sink,
-    )
+    crate::runner::fly_into(s, design, sink).map(|(o, _)| o)
 }
 
 /// The rows of one sample (one per controller, in label order).
 pub fn run_sample(ctx: &Context<'_>, sample: u64) -> Result<Vec<Row>, StudyError> {
+    run_samples(ctx, &[sample])
+        .pop()
+        .unwrap_or_else(|| Ok(Vec::new()))
+}
+
+/// A sample's scenario and key values, or its rows when it is invalid.
+type Prepared = Result<(Scenario, Vec<KeyValue>), Vec<Row>>;
+
+fn prepare(ctx: &Context<'_>, sample: u64) -> Prepared {
     let l = ctx.layout.controllers.len() as u64;
     let invalid = |keys: Vec<KeyValue>, message: String| -> Vec<Row> {
         ctx.layout
@@ -325,69 +323,148 @@ pub fn run_sample(ctx: &Context<'_>, sample: u64) -> Result<Vec<Row>, StudyError
         Ok(x) => x,
         Err(m) => {
             let n = ctx.layout.keys.len();
-            return Ok(invalid(vec![KeyValue::Num(f64::NAN); n], m));
+            return Err(invalid(vec![KeyValue::Num(f64::NAN); n], m));
         }
     };
-    let s = match ctx.base.with_overrides(&ovs) {
-        Ok(s) => s,
-        Err(e) => return Ok(invalid(keys, describe(&e))),
-    };
-    let mut rows = Vec::with_capacity(l as usize);
-    for (c, label) in ctx.layout.controllers.iter().enumerate() {
-        let designs = match ctx.file.design {
-            DesignMode::Own => s.designs(),
-            DesignMode::Nominal => ctx.base.designs(),
-        };
-        let Some(d) = designs.iter().find(|d| &d.label == label) else {
-            rows.push(Row {
-                run: sample * l + c as u64,
-                sample,
-                controller: label.clone(),
-                keys: keys.clone(),
-                status: RowStatus::Invalid,
-                message: format!("the sample has no controller labelled {label:?}"),
-                end_time: None,
-                metrics: vec![None; METRIC_COLUMNS],
-            });
-            continue;
-        };
-        let run = sample * l + c as u64;
-        let outcome = match ctx.traces {
-            None => match fly(&s, d, &mut Discard) {
-                Ok(o) => o,
-                Err(never) => match never {},
-            },
-            Some(path_of) => {
-                let mut sink = Decimate {
-                    stride: ctx.file.trace_stride,
-                    seen: 0,
-                    kept: Vec::new(),
-                };
-                let o = match fly(&s, d, &mut sink) {
-                    Ok(o) => o,
-                    Err(never) => match never {},
-                };
-                write_trace(&path_of(run)?, &sink.kept)?;
-                o
-            }
-        };
-        let status = RowStatus::of(&outcome.status);
-        rows.push(Row {
-            run,
-            sample,
-            controller: label.clone(),
-            keys: keys.clone(),
-            status,
-            message: if status == RowStatus::Ok {
-                String::new()
-            } else {
-                outcome.status.describe()
-            },
-            end_time: Some(outcome.end_time),
-            metrics: metric_values(&outcome.metrics),
-        });
+    match ctx.base.with_overrides(&ovs) {
+        Ok(s) => Ok((s, keys)),
+        Err(e) => Err(invalid(keys, describe(&e))),
     }
-    Ok(rows)
+}
+
+/// The design labelled `label` that flies in sample scenario `s`.
+fn design_of<'a>(ctx: &'a Context<'_>, s: &'a Scenario, label: &str) -> Option<&'a Design> {
+    let designs = match ctx.file.design {
+        DesignMode::Own => s.designs(),
+        DesignMode::Nominal => ctx.base.designs(),
+    };
+    designs.iter().find(|d| d.label == label)
+}
+
+/// The flight of `d` in `s` as a vehicle of the batched engine, when it qualifies (the
+/// design-model plant, no sensors, a batched law; traces need the scalar engine's samples).
+fn batch_vehicle<'a>(
+    ctx: &Context<'_>,
+    s: &'a Scenario,
+    d: &'a Design,
+) -> Option<(batch::BatchKey, batch::Vehicle<'a>)> {
+    if ctx.traces.is_some() || s.rigid_body().is_some() || s.sensors().is_some() {
+        return None;
+    }
+    let v = batch::Vehicle {
+        model: s.model(),
+        wind: s.wind(),
+        aero: s.aero(),
+        controller: d.controller.as_ref(),
+        reference: s.reference(),
+        x0: *s.x0(),
+        cfg: s.sim(),
+        acc: crate::runner::accumulator(s),
+    };
+    batch::key(&v).ok().map(|k| (k, v))
+}
+
+/// The rows of several samples (each: one row per controller, in label order). Every flight
+/// the batched engine can fly goes through its SIMD lanes, grouped by batch key
+/// ([`crate::sim::batch`]); the others (rigid-body plant, sensors, feed-forward, open loop,
+/// traces) fly one by one. A lane's result does not depend on the other vehicles of its batch,
+/// so a study's rows do not depend on how its samples were chunked or on the thread count.
+pub fn run_samples(ctx: &Context<'_>, samples: &[u64]) -> Vec<Result<Vec<Row>, StudyError>> {
+    let l = ctx.layout.controllers.len();
+    let preps: Vec<Prepared> = samples.iter().map(|&s| prepare(ctx, s)).collect();
+    let mut batched: Vec<Vec<Option<Outcome>>> = vec![vec![None; l]; preps.len()];
+    for (c, label) in ctx.layout.controllers.iter().enumerate() {
+        let mut groups: Vec<(batch::BatchKey, Vec<usize>, Vec<batch::Vehicle<'_>>)> = Vec::new();
+        for (i, p) in preps.iter().enumerate() {
+            let Ok((s, _)) = p else { continue };
+            let Some(d) = design_of(ctx, s, label) else {
+                continue;
+            };
+            let Some((k, v)) = batch_vehicle(ctx, s, d) else {
+                continue;
+            };
+            match groups.iter_mut().find(|(g, _, _)| *g == k) {
+                Some((_, idx, vs)) => {
+                    idx.push(i);
+                    vs.push(v);
+                }
+                None => groups.push((k, vec![i], vec![v])),
+            }
+        }
+        for (_, idx, vs) in groups {
+            // One key per group, so the engine accepts it; on a refusal the scalar engine
+            // flies them below.
+            if let Ok(outs) = batch::fly::<batch::Lane4>(vs) {
+                for (i, o) in idx.into_iter().zip(outs) {
+                    batched[i][c] = Some(o);
+                }
+            }
+        }
+    }
+    preps
+        .into_iter()
+        .zip(samples)
+        .zip(batched)
+        .map(|((p, &sample), mut done)| {
+            let (s, keys) = match p {
+                Ok(x) => x,
+                Err(rows) => return Ok(rows),
+            };
+            let mut rows = Vec::with_capacity(l);
+            for (c, label) in ctx.layout.controllers.iter().enumerate() {
+                let run = sample * l as u64 + c as u64;
+                let Some(d) = design_of(ctx, &s, label) else {
+                    rows.push(Row {
+                        run,
+                        sample,
+                        controller: label.clone(),
+                        keys: keys.clone(),
+                        status: RowStatus::Invalid,
+                        message: format!("the sample has no controller labelled {label:?}"),
+                        end_time: None,
+                        metrics: vec![None; METRIC_COLUMNS],
+                    });
+                    continue;
+                };
+                let outcome = match (done[c].take(), ctx.traces) {
+                    (Some(o), _) => o,
+                    (None, None) => match fly(&s, d, &mut Discard) {
+                        Ok(o) => o,
+                        Err(never) => match never {},
+                    },
+                    (None, Some(path_of)) => {
+                        let mut sink = Decimate {
+                            stride: ctx.file.trace_stride,
+                            seen: 0,
+                            kept: Vec::new(),
+                        };
+                        let o = match fly(&s, d, &mut sink) {
+                            Ok(o) => o,
+                            Err(never) => match never {},
+                        };
+                        write_trace(&path_of(run)?, &sink.kept)?;
+                        o
+                    }
+                };
+                let status = RowStatus::of(&outcome.status);
+                rows.push(Row {
+                    run,
+                    sample,
+                    controller: label.clone(),
+                    keys: keys.clone(),
+                    status,
+                    message: if status == RowStatus::Ok {
+                        String::new()
+                    } else {
+                        outcome.status.describe()
+                    },
+                    end_time: Some(outcome.end_time),
+                    metrics: metric_values(&outcome.metrics),
+                });
+            }
+            Ok(rows)
+        })
+        .collect()
 }
 
 /// A one-line description of a sample's scenario error.

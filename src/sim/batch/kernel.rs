@@ -1,0 +1,473 @@
+//! The design model, the energy-based and linear laws, the aerodynamic force and RK4 over any
+//! lane type: `f64` (one vehicle) or `simba`'s `WideF64x4` (four vehicles in one AVX2
+//! register). Every expression is the scalar engine's, term for term and in the same order,
+//! written once over [`Lanes`]; instantiated at `f64` it reproduces the scalar engine bit for
+//! bit (tested), and over `WideF64x4` it differs only through the lane crate's `sin_cos`
+//! (checked against `f64::sin_cos` in the tests).
+//!
+//! Failures do not return early: each function returns, beside its value, the lanes where the
+//! scalar code would have failed, and the caller stops those lanes alone.
+
+use crate::model::{SINGULAR_COS_THETA, State, ThrustModel};
+use nalgebra::{Matrix3, SMatrix, SVector, SimdBool, SimdRealField, SimdValue};
+use nalgebra::{Vector3, Vector4};
+
+/// A lane type: `f64`, or several `f64` lanes evaluated together.
+pub trait Lanes: SimdRealField<Element = f64> + Copy {}
+impl<T: SimdRealField<Element = f64> + Copy> Lanes for T {}
+
+/// The lanes' boolean mask.
+pub type Mask<T> = <T as SimdValue>::SimdBool;
+
+/// A state in lanes.
+pub type StateL<T> = SVector<T, 12>;
+
+#[inline(always)]
+fn c<T: Lanes>(v: f64) -> T {
+    T::splat(v)
+}
+
+/// The lanes where `v` is finite (`v − v = 0` holds exactly for finite `v` only).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub fn finite<T: Lanes>(v: T) -> Mask<T> {
+    (v - v).simd_eq(T::zero())
+}
+
+/// The lanes where every entry of `v` is finite.
+#[inline(always)]
+pub fn all_finite<T: Lanes, const N: usize>(v: &SVector<T, N>) -> Mask<T> {
+    let mut m = finite(v[0]);
+    for i in 1..N {
+        m = m & finite(v[i]);
+    }
+    m
+}
+
+/// Whether lane `l` of mask `m` is set.
+#[inline(always)]
+pub fn bit<T: Lanes>(m: Mask<T>, l: usize) -> bool {
+    (m.bitmask() >> l) & 1 == 1
+}
+
+/// Builds a lane value from one `f64` per lane (`f(lane)`).
+#[inline]
+pub fn pack<T: Lanes>(f: impl Fn(usize) -> f64) -> T {
+    let mut v = T::splat(f(0));
+    for l in 1..T::LANES {
+        v.replace(l, f(l));
+    }
+    v
+}
+
+/// One lane of a state.
+#[inline]
+pub fn lane_state<T: Lanes>(x: &StateL<T>, l: usize) -> State {
+    State::from_fn(|i, _| x[i].extract(l))
+}
+
+/// The sines and cosines of the Euler angles, in lanes.
+#[derive(Clone, Copy)]
+pub struct TrigL<T> {
+    s_psi: T,
+    c_psi: T,
+    s_th: T,
+    c_th: T,
+    s_ph: T,
+    c_ph: T,
+}
+
+impl<T: Lanes> TrigL<T> {
+    #[inline(always)]
+    fn new(psi: T, theta: T, phi: T) -> TrigL<T> {
+        let (s_psi, c_psi) = psi.simd_sin_cos();
+        let (s_th, c_th) = theta.simd_sin_cos();
+        let (s_ph, c_ph) = phi.simd_sin_cos();
+        TrigL {
+            s_psi,
+            c_psi,
+            s_th,
+            c_th,
+            s_ph,
+            c_ph,
+        }
+    }
+}
+
+/// The model's parameters, one value per lane; the thrust model is shared.
+#[derive(Clone, Copy)]
+pub struct BodyL<T> {
+    /// Mass (kg).
+    pub mass: T,
+    /// Body inertias (kg m²).
+    pub ixx: T,
+    /// `Iyy`.
+    pub iyy: T,
+    /// `Izz`.
+    pub izz: T,
+    /// Gravity (m/s²).
+    pub g: T,
+    /// The thrust model of every lane.
+    pub thrust_model: ThrustModel,
+}
+
+/// The aerodynamic force in lanes (all lanes of one kind).
+#[derive(Clone, Copy)]
+pub enum AeroL<T> {
+    /// None.
+    None,
+    /// Quadratic: the coefficient `½ ρ C_d A` per lane.
+    Quadratic(T),
+    /// Linear: the coefficient per lane.
+    Linear(T),
+}
+
+impl<T: Lanes> AeroL<T> {
+    /// `F(v_air, v)` ([`crate::sim::wind::Aero`]'s formulas).
+    #[inline(always)]
+    pub fn force(&self, v_air: &Vector3<T>, v: &Vector3<T>) -> Vector3<T> {
+        match *self {
+            AeroL::None => Vector3::zeros(),
+            AeroL::Quadratic(k) => {
+                let rel = v_air - v;
+                rel * (k * rel.norm())
+            }
+            AeroL::Linear(k) => (v_air - v) * k,
+        }
+    }
+}
+
+impl<T: Lanes> BodyL<T> {
+    #[inline(always)]
+    fn thrust_direction(&self, t: &TrigL<T>) -> Vector3<T> {
+        match self.thrust_model {
+            ThrustModel::Paper => Vector3::new(-t.s_th, t.c_th * t.s_ph, t.c_th * t.c_ph),
+            ThrustModel::RigidBody => Vector3::new(
+                t.c_psi * t.s_th * t.c_ph + t.s_psi * t.s_ph,
+                t.s_psi * t.s_th * t.c_ph - t.c_psi * t.s_ph,
+                t.c_th * t.c_ph,
+            ),
+        }
+    }
+
+    /// `J(η)`'s entries `(j11, j12, j13, j22)` (`j33 = Ixx`, `j23 = 0`).
+    #[inline(always)]
+    fn inertia_entries(&self, t: &TrigL<T>) -> (T, T, T, T) {
+        let (ixx, iyy, izz) = (self.ixx, self.iyy, self.izz);
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let j11 = ixx * sth * sth + iyy * cth * cth * sph * sph + izz * cth * cth * cph * cph;
+        let j12 = (iyy - izz) * cth * sph * cph;
+        let j13 = -ixx * sth;
+        let j22 = iyy * cph * cph + izz * sph * sph;
+        (j11, j12, j13, j22)
+    }
+
+    #[inline(always)]
+    fn inertia_eta(&self, t: &TrigL<T>) -> Matrix3<T> {
+        let (j11, j12, j13, j22) = self.inertia_entries(t);
+        let z = T::zero();
+        Matrix3::new(j11, j12, j13, j12, j22, z, j13, z, self.ixx)
+    }
+
+    #[inline(always)]
+    fn coriolis_eta(&self, t: &TrigL<T>, etad: &Vector3<T>) -> Matrix3<T> {
+        let (ixx, iyy, izz) = (self.ixx, self.iyy, self.izz);
+        let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let h = c::<T>(0.5);
+        let mh = c::<T>(-0.5);
+        let dyz = iyy - izz;
+        let c2ph = cph * cph - sph * sph;
+        let scth = sth * cth;
+        let sph2 = sph * sph;
+        let cph2 = cph * cph;
+        let spcp = sph * cph;
+        let cth2 = cth * cth;
+        let c11 = ixx * thd * scth - iyy * thd * scth * sph2 - izz * thd * scth * cph2
+            + dyz * phd * cth2 * spcp;
+        let c12 = ixx * psd * scth
+            - h * ixx * phd * cth
+            - iyy * psd * scth * sph2
+            - izz * psd * scth * cph2
+            - dyz * thd * sth * spcp
+            + h * dyz * phd * cth * c2ph;
+        let c13 = mh * ixx * thd * cth + dyz * psd * cth2 * spcp + h * dyz * thd * cth * c2ph;
+        let c21 = -ixx * psd * scth
+            + h * ixx * phd * cth
+            + iyy * psd * scth * sph2
+            + izz * psd * scth * cph2
+            + h * dyz * phd * cth * c2ph;
+        let c22 = -dyz * phd * spcp;
+        let c23 = h * ixx * psd * cth - dyz * thd * spcp + h * dyz * psd * cth * c2ph;
+        let c31 = mh * ixx * thd * cth - dyz * psd * cth2 * spcp - h * dyz * thd * cth * c2ph;
+        let c32 = mh * ixx * psd * cth + dyz * thd * spcp - h * dyz * psd * cth * c2ph;
+        Matrix3::new(c11, c12, c13, c21, c22, c23, c31, c32, T::zero())
+    }
+
+    /// `J(η)⁻¹ r` by the adjugate of the structured `J`, with the lanes where it is singular.
+    #[inline(always)]
+    fn solve_inertia(&self, t: &TrigL<T>, r: &Vector3<T>) -> (Vector3<T>, Mask<T>) {
+        let (j11, j12, j13, j22) = self.inertia_entries(t);
+        let j33 = self.ixx;
+        let det = j11 * j22 * j33 - j12 * j12 * j33 - j13 * j13 * j22;
+        let scale = j11.simd_abs() * j22.simd_abs() * j33.simd_abs();
+        let bad = det.simd_abs().simd_le(c::<T>(1e-14) * scale) | !finite(det);
+        let a11 = j22 * j33;
+        let a12 = -j12 * j33;
+        let a13 = -j13 * j22;
+        let a22 = j11 * j33 - j13 * j13;
+        let a23 = j12 * j13;
+        let a33 = j11 * j22 - j12 * j12;
+        let v = Vector3::new(
+            a11 * r[0] + a12 * r[1] + a13 * r[2],
+            a12 * r[0] + a22 * r[1] + a23 * r[2],
+            a13 * r[0] + a23 * r[1] + a33 * r[2],
+        ) / det;
+        (v, bad)
+    }
+
+    /// `½ vᵀ M(q) v` for the generalized velocity `v`.
+    #[inline(always)]
+    fn kinetic(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> T {
+        let rot = Vector3::new(v[3], v[4], v[5]);
+        c::<T>(0.5)
+            * (self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                + rot.dot(&(self.inertia_eta(t) * rot)))
+    }
+
+    /// The total energy `T + m g z`.
+    #[inline(always)]
+    pub fn energy(&self, x: &StateL<T>) -> T {
+        let t = TrigL::new(x[3], x[4], x[5]);
+        self.kinetic(&t, &qd(x)) + self.mass * self.g * x[2]
+    }
+
+    /// The state derivative for input `u` and external force `f_ext`, with the lanes where the
+    /// scalar model reports a singularity and those where the result is not finite.
+    #[inline(always)]
+    pub fn derivative(
+        &self,
+        x: &StateL<T>,
+        u: &Vector4<T>,
+        f_ext: &Vector3<T>,
+    ) -> (StateL<T>, Mask<T>, Mask<T>) {
+        let t = TrigL::new(x[3], x[4], x[5]);
+        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let d = self.thrust_direction(&t);
+        let acc = (d * u[0] + f_ext) / self.mass - Vector3::new(T::zero(), T::zero(), self.g);
+        let etad = Vector3::new(x[9], x[10], x[11]);
+        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(&t, &etad) * etad;
+        let (etadd, bad) = self.solve_inertia(&t, &rhs);
+        let out = SVector::<T, 6>::new(acc[0], acc[1], acc[2], etadd[0], etadd[1], etadd[2]);
+        let nonfinite = !all_finite(&out);
+        let mut dx = StateL::<T>::zeros();
+        for i in 0..6 {
+            dx[i] = x[i + 6];
+            dx[i + 6] = out[i];
+        }
+        (dx, sing | bad, nonfinite)
+    }
+}
+
+#[inline(always)]
+fn q<T: Lanes>(x: &StateL<T>) -> SVector<T, 6> {
+    x.fixed_rows::<6>(0).into_owned()
+}
+
+#[inline(always)]
+fn qd<T: Lanes>(x: &StateL<T>) -> SVector<T, 6> {
+    x.fixed_rows::<6>(6).into_owned()
+}
+
+/// [`crate::control::wrap_angle`] per lane (lanes already in `(−π, π]` pass unchanged; the
+/// rare others go through the scalar function).
+#[inline(always)]
+fn wrap<T: Lanes>(d: T) -> T {
+    use std::f64::consts::PI;
+    let inside = d.simd_gt(c::<T>(-PI)) & d.simd_le(c::<T>(PI));
+    if inside.all() {
+        return d;
+    }
+    let mut out = d;
+    for l in 0..T::LANES {
+        out.replace(l, crate::control::wrap_angle(d.extract(l)));
+    }
+    out
+}
+
+/// The state and reference in the current heading's frame for the `rigid-body` thrust model
+/// (`crate::control`'s `heading_frame`), lane by lane; lanes at `ψ = 0` are unchanged.
+#[inline(always)]
+fn heading_frame<T: Lanes>(
+    body: &BodyL<T>,
+    x: &StateL<T>,
+    x_ref: &StateL<T>,
+) -> (StateL<T>, StateL<T>) {
+    if body.thrust_model != ThrustModel::RigidBody {
+        return (*x, *x_ref);
+    }
+    let psi = x[3];
+    let at_zero = psi.simd_eq(T::zero());
+    if at_zero.all() {
+        return (*x, *x_ref);
+    }
+    let (s, cs) = psi.simd_sin_cos();
+    let rot = |v: &StateL<T>| {
+        let mut o = *v;
+        for base in [0usize, 6] {
+            let (a, b) = (v[base], v[base + 1]);
+            o[base] = cs * a + s * b;
+            o[base + 1] = -s * a + cs * b;
+        }
+        o[3] = v[3] - psi;
+        StateL::from_fn(|i, _| v[i].select(at_zero, o[i]))
+    };
+    (rot(x), rot(x_ref))
+}
+
+/// The energy-based law's design, one per lane ([`crate::control::EnergyBased`]).
+#[derive(Clone)]
+pub struct EnergyL<T: Lanes> {
+    /// The model.
+    pub body: BodyL<T>,
+    /// `P`.
+    pub p: SMatrix<T, 12, 12>,
+    /// `P₂₁`.
+    pub p21: SMatrix<T, 6, 6>,
+    /// `P₂₂`.
+    pub p22: SMatrix<T, 6, 6>,
+    /// `R⁻¹`.
+    pub r_inv: SMatrix<T, 4, 4>,
+    /// `K_E`.
+    pub k_e: T,
+}
+
+impl<T: Lanes> EnergyL<T> {
+    #[inline(always)]
+    fn energy_error(&self, t: &TrigL<T>, x: &StateL<T>, x_ref: &StateL<T>) -> T {
+        let e2 = qd(x) - qd(x_ref);
+        let b = &self.body;
+        b.kinetic(t, &e2) + b.mass * b.g * (x[2] - x_ref[2])
+    }
+
+    /// The input, with the lanes where the law fails (singular `M(q)`).
+    #[inline(always)]
+    pub fn control(&self, x: &StateL<T>, x_ref: &StateL<T>) -> (Vector4<T>, Mask<T>) {
+        let (x, x_ref) = heading_frame(&self.body, x, x_ref);
+        let b = &self.body;
+        let t = TrigL::new(x[3], x[4], x[5]);
+        let mut e1 = q(&x) - q(&x_ref);
+        e1[3] = wrap(e1[3]);
+        let e2 = qd(&x) - qd(&x_ref);
+        let eps = self.energy_error(&t, &x, &x_ref);
+        let v = self.p21 * e1 + self.p22 * e2;
+        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let (rot, bad) = b.solve_inertia(&t, &Vector3::new(v[3], v[4], v[5]));
+        let m = b.mass;
+        let mv = SVector::<T, 6>::new(v[0] / m, v[1] / m, v[2] / m, rot[0], rot[1], rot[2]);
+        let w = e2 * (self.k_e * eps) + mv;
+        let d = b.thrust_direction(&t);
+        let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
+        let du = -(self.r_inv * bt_w);
+        let z = T::zero();
+        (Vector4::new(b.mass * b.g, z, z, z) + du, sing | bad)
+    }
+
+    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`.
+    #[inline(always)]
+    pub fn lyapunov(&self, x: &StateL<T>, x_ref: &StateL<T>) -> T {
+        let (x, x_ref) = heading_frame(&self.body, x, x_ref);
+        let mut e = x - x_ref;
+        e[3] = wrap(e[3]);
+        let t = TrigL::new(x[3], x[4], x[5]);
+        let eps = self.energy_error(&t, &x, &x_ref);
+        let h = c::<T>(0.5);
+        h * self.k_e * eps * eps + h * e.dot(&(self.p * e))
+    }
+}
+
+/// A linear feedback, one per lane ([`crate::control::LinearFeedback`]).
+#[derive(Clone)]
+pub struct LinearL<T: Lanes> {
+    /// The model.
+    pub body: BodyL<T>,
+    /// `K`.
+    pub k: SMatrix<T, 4, 12>,
+    /// The LQR design's `P` (`None` for pole placement: no Lyapunov function).
+    pub p: Option<SMatrix<T, 12, 12>>,
+}
+
+impl<T: Lanes> LinearL<T> {
+    #[inline(always)]
+    fn error(&self, x: &StateL<T>, x_ref: &StateL<T>) -> StateL<T> {
+        let (xf, rf) = heading_frame(&self.body, x, x_ref);
+        let mut e = xf - rf;
+        e[3] = wrap(e[3]);
+        e
+    }
+
+    /// `u = [m g, 0, 0, 0] − K x̄`.
+    #[inline(always)]
+    pub fn control(&self, x: &StateL<T>, x_ref: &StateL<T>) -> Vector4<T> {
+        let b = &self.body;
+        let z = T::zero();
+        Vector4::new(b.mass * b.g, z, z, z) - self.k * self.error(x, x_ref)
+    }
+
+    /// `V = x̄ᵀ P x̄` (LQR).
+    #[inline(always)]
+    pub fn lyapunov(&self, x: &StateL<T>, x_ref: &StateL<T>) -> Option<T> {
+        let p = self.p.as_ref()?;
+        let e = self.error(x, x_ref);
+        Some(e.dot(&(p * e)))
+    }
+}
+
+/// The first failure of an RK4 step, per lane.
+#[derive(Clone, Copy)]
+pub struct StepFail<T: Lanes> {
+    /// Lanes that hit the singularity (the scalar `ModelError::Singularity`).
+    pub singular: Mask<T>,
+    /// Lanes whose derivative was not finite first (`ModelError::NonFinite`).
+    pub nonfinite: Mask<T>,
+    /// The pitch of the stage state that was singular.
+    pub theta: T,
+}
+
+/// One RK4 step of the model with the held input `u`, the air velocity at `t`, `t + dt/2`
+/// and `t + dt` (`wind[0..3]`) and the aerodynamic force `aero` at every stage
+/// ([`crate::sim::integrate::rk4_step`] over [`crate::sim::Plant::derivative`]).
+#[inline(always)]
+pub fn rk4<T: Lanes>(
+    body: &BodyL<T>,
+    aero: &AeroL<T>,
+    wind: &[Vector3<T>; 3],
+    x: &StateL<T>,
+    u: &Vector4<T>,
+    dt: f64,
+) -> (StateL<T>, StepFail<T>) {
+    let none = T::zero().simd_ne(T::zero());
+    let mut fail = StepFail {
+        singular: none,
+        nonfinite: none,
+        theta: T::zero(),
+    };
+    let mut stage = |w: &Vector3<T>, y: &StateL<T>| {
+        let v = Vector3::new(y[6], y[7], y[8]);
+        let f = aero.force(w, &v);
+        let (dx, sing, nonfin) = body.derivative(y, u, &f);
+        let fresh = !(fail.singular | fail.nonfinite);
+        let s_new = sing & fresh;
+        fail.theta = y[4].select(s_new, fail.theta);
+        fail.singular = fail.singular | s_new;
+        fail.nonfinite = fail.nonfinite | (nonfin & !sing & fresh);
+        dx
+    };
+    let half = c::<T>(0.5 * dt);
+    let k1 = stage(&wind[0], x);
+    let k2 = stage(&wind[1], &(x + k1 * half));
+    let k3 = stage(&wind[1], &(x + k2 * half));
+    let k4 = stage(&wind[2], &(x + k3 * c::<T>(dt)));
+    let next = x + (k1 + (k2 + k3) * c::<T>(2.0) + k4) * c::<T>(dt / 6.0);
+    (next, fail)
+}

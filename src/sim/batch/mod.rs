@@ -1,0 +1,458 @@
+//! The batched engine: many independent vehicles flown together in SIMD lanes
+//! (`docs/performance.md`).
+//!
+//! Studies fly thousands of variations of one scenario. This engine flies them four at a time
+//! in `simba`'s `WideF64x4` lanes (structure of arrays: each lane is one vehicle with its own
+//! mass, inertia, gains, wind and initial state), through the generic model, laws and RK4 of
+//! [`kernel`]. Each lane keeps its own status: a lane that diverges, hits the singularity or
+//! whose controller fails stops alone, with the status, end time, final state, logged-row count
+//! and metrics that [`crate::sim::fly_plant`] gives for that vehicle flown alone (equal to
+//! about 1e-12 relative; bit for bit at lane type `f64`). The wind field, the reference and
+//! the metrics accumulator stay scalar, per lane.
+//!
+//! What it flies: the design-model plant ([`crate::sim::Plant`]) with any wind field and any
+//! [`Aero`] kind, the energy-based law, LQR and pole placement (without feed-forward), without
+//! sensors, metrics only (no samples kept). [`key`] says whether a vehicle qualifies and which
+//! vehicles may share a batch; everything else flies in the scalar engine.
+
+pub mod kernel;
+
+use crate::control::{Controller, Law};
+use crate::model::{Quadrotor, State, ThrustModel};
+use crate::sim::metrics::Accumulator;
+use crate::sim::reference::Reference;
+use crate::sim::wind::{Aero, WindField};
+use crate::sim::{Outcome, SimConfig, Status};
+use kernel::{AeroL, BodyL, EnergyL, Lanes, LinearL, Mask, StateL, lane_state, pack};
+use nalgebra::{SMatrix, Vector3, Vector4};
+
+/// The lane type of the batched engine: four `f64` in one AVX2 register.
+pub type Lane4 = simba::simd::WideF64x4;
+
+/// The widest lane type the engine accepts.
+pub const MAX_LANES: usize = 8;
+
+/// One vehicle to fly in a batch.
+pub struct Vehicle<'a> {
+    /// The design model (the plant).
+    pub model: &'a Quadrotor,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The aerodynamic force.
+    pub aero: &'a Aero,
+    /// The controller.
+    pub controller: &'a dyn Controller,
+    /// The reference.
+    pub reference: &'a Reference,
+    /// The initial state.
+    pub x0: State,
+    /// The numerics (shared by a batch).
+    pub cfg: &'a SimConfig,
+    /// The metrics accumulator.
+    pub acc: Accumulator,
+}
+
+/// Why a vehicle cannot fly in lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Unsupported {
+    /// The controller is not one of the batched laws (feed-forward, open loop, user laws).
+    #[error(
+        "the controller is not the energy-based law, LQR or pole placement without feed-forward"
+    )]
+    Law,
+    /// The vehicles of one batch differ in a shared setting.
+    #[error("the vehicles of a batch differ in {0}")]
+    Mixed(&'static str),
+}
+
+/// What vehicles sharing a batch must have in common: the law's form, the thrust model, the
+/// aerodynamic force's kind and the numerics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchKey {
+    law: LawKind,
+    thrust_model: ThrustModel,
+    aero: u8,
+    dt: f64,
+    control_every: usize,
+    steps: usize,
+    log_stride: usize,
+    guard: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LawKind {
+    Energy,
+    Linear { lyapunov: bool },
+}
+
+/// The batch key of `v`, or why it must fly in the scalar engine.
+pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
+    let law = match v.controller.law() {
+        Law::Energy(_) => LawKind::Energy,
+        Law::Linear(l) => LawKind::Linear {
+            lyapunov: l.riccati().is_some(),
+        },
+        Law::Other => return Err(Unsupported::Law),
+    };
+    let aero = match v.aero {
+        Aero::None => 0,
+        Aero::Quadratic { .. } => 1,
+        Aero::Linear { .. } => 2,
+    };
+    Ok(BatchKey {
+        law,
+        thrust_model: v.model.thrust_model,
+        aero,
+        dt: v.cfg.dt,
+        control_every: v.cfg.control_every.max(1),
+        steps: v.cfg.steps,
+        log_stride: v.cfg.log_stride.max(1),
+        guard: v.cfg.singularity_guard,
+    })
+}
+
+enum LawL<T: Lanes> {
+    Energy(EnergyL<T>),
+    Linear(LinearL<T>),
+}
+
+impl<T: Lanes> LawL<T> {
+    fn control(&self, x: &StateL<T>, xr: &StateL<T>) -> (Vector4<T>, Mask<T>) {
+        match self {
+            LawL::Energy(e) => e.control(x, xr),
+            LawL::Linear(l) => (l.control(x, xr), T::zero().simd_ne(T::zero())),
+        }
+    }
+
+    fn lyapunov(&self, x: &StateL<T>, xr: &StateL<T>) -> Option<T> {
+        match self {
+            LawL::Energy(e) => Some(e.lyapunov(x, xr)),
+            LawL::Linear(l) => l.lyapunov(x, xr),
+        }
+    }
+}
+
+fn pack_mat<T: Lanes, const R: usize, const C: usize>(
+    n: usize,
+    m: impl Fn(usize) -> SMatrix<f64, R, C>,
+) -> SMatrix<T, R, C> {
+    let ms: Vec<SMatrix<f64, R, C>> = (0..T::LANES).map(|l| m(l.min(n - 1))).collect();
+    SMatrix::from_fn(|r, c| pack(|l| ms[l][(r, c)]))
+}
+
+/// Flies every vehicle, `T::LANES` at a time, and returns their outcomes in order. All must
+/// share one [`BatchKey`] (else [`Unsupported`] and nothing is flown).
+pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
+    const { assert!(T::LANES <= MAX_LANES) };
+    let Some(first) = vehicles.first() else {
+        return Ok(Vec::new());
+    };
+    let k0 = key(first)?;
+    for v in &vehicles {
+        let k = key(v)?;
+        if k.law != k0.law {
+            return Err(Unsupported::Mixed("the controller"));
+        }
+        if k.thrust_model != k0.thrust_model {
+            return Err(Unsupported::Mixed("the thrust model"));
+        }
+        if k.aero != k0.aero {
+            return Err(Unsupported::Mixed("the aerodynamic force's kind"));
+        }
+        if k != k0 {
+            return Err(Unsupported::Mixed("the numerics ([simulation])"));
+        }
+    }
+    let mut out = Vec::with_capacity(vehicles.len());
+    let mut rest = vehicles;
+    while !rest.is_empty() {
+        let tail = rest.split_off(rest.len().min(T::LANES));
+        out.extend(fly_chunk::<T>(rest));
+        rest = tail;
+    }
+    Ok(out)
+}
+
+/// The per-lane bookkeeping of one vehicle.
+struct LaneRun<'a> {
+    v: Vehicle<'a>,
+    x_ref: State,
+    rows: usize,
+    last_logged: Option<usize>,
+    /// Set when the lane stopped: its outcome's status, end time and final state.
+    stopped: Option<(Status, f64, State)>,
+}
+
+impl LaneRun<'_> {
+    /// The scalar engine's log check of `(t, x)`: a sample is logged when its energy, Lyapunov
+    /// value and wind are finite.
+    fn log_scalar(&mut self, t: f64, x: &State) -> bool {
+        let e = self.v.model.energy(x);
+        let v = self.v.controller.lyapunov(x, &self.x_ref);
+        let w = self.v.wind.velocity(t);
+        let ok = e.is_finite() && v.is_none_or(f64::is_finite) && w.iter().all(|c| c.is_finite());
+        self.rows += usize::from(ok);
+        ok
+    }
+
+    fn stop(&mut self, status: Status, t: f64, x: State) {
+        self.stopped = Some((status, t, x));
+    }
+
+    fn active(&self) -> bool {
+        self.stopped.is_none()
+    }
+}
+
+fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
+    let n = vehicles.len();
+    let cfg = *vehicles[0].cfg;
+    let lane = |l: usize| l.min(n - 1);
+    let mut runs: Vec<LaneRun<'_>> = vehicles
+        .into_iter()
+        .map(|v| LaneRun {
+            x_ref: v.controller.reference_state(&v.reference.point(0.0)),
+            v,
+            rows: 0,
+            last_logged: None,
+            stopped: None,
+        })
+        .collect();
+    let params = |l: usize| runs[lane(l)].v.model.params;
+    let body = BodyL::<T> {
+        mass: pack(|l| params(l).mass),
+        ixx: pack(|l| params(l).ixx),
+        iyy: pack(|l| params(l).iyy),
+        izz: pack(|l| params(l).izz),
+        g: pack(|l| params(l).g),
+        thrust_model: runs[0].v.model.thrust_model,
+    };
+    let aero = match runs[0].v.aero {
+        Aero::None => AeroL::None,
+        Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match *runs[lane(l)].v.aero {
+            Aero::Quadratic { rho, cd_a } => 0.5 * rho * cd_a,
+            _ => 0.0,
+        })),
+        Aero::Linear { .. } => AeroL::Linear(pack(|l| match *runs[lane(l)].v.aero {
+            Aero::Linear { coefficient } => coefficient,
+            _ => 0.0,
+        })),
+    };
+    let law: LawL<T> = {
+        let energy = |l: usize| match runs[lane(l)].v.controller.law() {
+            Law::Energy(e) => Some(e),
+            _ => None,
+        };
+        let linear = |l: usize| match runs[lane(l)].v.controller.law() {
+            Law::Linear(f) => Some(f),
+            _ => None,
+        };
+        if energy(0).is_some() {
+            let p = |l: usize| energy(l).map_or_else(SMatrix::zeros, |e| *e.p());
+            LawL::Energy(EnergyL {
+                body,
+                p: pack_mat(n, p),
+                p21: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 0).into_owned()),
+                p22: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 6).into_owned()),
+                r_inv: pack_mat(n, |l| energy(l).map_or_else(SMatrix::zeros, |e| *e.r_inv())),
+                k_e: pack(|l| energy(l).map_or(0.0, |e| e.k_e())),
+            })
+        } else {
+            let has_p = linear(0).is_some_and(|f| f.riccati().is_some());
+            LawL::Linear(LinearL {
+                body,
+                k: pack_mat(n, |l| linear(l).map_or_else(SMatrix::zeros, |f| *f.gain())),
+                p: has_p.then(|| {
+                    pack_mat(n, |l| {
+                        linear(l)
+                            .and_then(|f| f.riccati().copied())
+                            .unwrap_or_else(SMatrix::zeros)
+                    })
+                }),
+            })
+        }
+    };
+    let dt = cfg.dt;
+    let half = 0.5 * dt;
+    let every = cfg.control_every.max(1);
+    let stride = cfg.log_stride.max(1);
+    let x0: StateL<T> = StateL::from_fn(|i, _| pack(|l| runs[lane(l)].v.x0[i]));
+    let mut x = x0;
+    let mut u: Vector4<T> = {
+        let z = T::zero();
+        Vector4::new(body.mass * body.g, z, z, z)
+    };
+    let lane_u = |u: &Vector4<T>, l: usize| crate::model::Input::from_fn(|i, _| u[i].extract(l));
+    let pack_ref =
+        |runs: &[LaneRun<'_>]| StateL::<T>::from_fn(|i, _| pack(|l| runs[lane(l)].x_ref[i]));
+    let mut xr = pack_ref(&runs);
+    for k in 0..=cfg.steps {
+        if runs.iter().all(|r| !r.active()) {
+            break;
+        }
+        let t = k as f64 * dt;
+        let mut v_now: Option<Option<T>> = None;
+        if k.is_multiple_of(every) {
+            for r in runs.iter_mut().filter(|r| r.active()) {
+                let point = r.v.reference.point(t);
+                r.x_ref = r.v.controller.reference_state(&point);
+            }
+            xr = pack_ref(&runs);
+            let (u_new, fail) = law.control(&x, &xr);
+            let bad = fail | !kernel::all_finite(&u_new);
+            for (l, r) in runs.iter_mut().enumerate() {
+                if r.active() && kernel::bit::<T>(bad, l) {
+                    let xl = lane_state(&x, l);
+                    if r.last_logged != Some(k) {
+                        r.log_scalar(t, &xl);
+                    }
+                    r.stop(Status::ControllerFailed { t }, t, xl);
+                }
+            }
+            u = u_new;
+            let v = law.lyapunov(&x, &xr);
+            if let Some(v) = v {
+                for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
+                    let vl = v.extract(l);
+                    if vl.is_finite() {
+                        let w = r.v.wind.velocity(t);
+                        r.v.acc.lyapunov(vl, &r.x_ref, &w);
+                    }
+                }
+            }
+            v_now = Some(v);
+        }
+        if k.is_multiple_of(stride) || k == cfg.steps {
+            let e = body.energy(&x);
+            let v = v_now.unwrap_or_else(|| law.lyapunov(&x, &xr));
+            for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
+                let w = r.v.wind.velocity(t);
+                let ok = e.extract(l).is_finite()
+                    && v.is_none_or(|v| v.extract(l).is_finite())
+                    && w.iter().all(|c| c.is_finite());
+                if ok {
+                    r.rows += 1;
+                    r.last_logged = Some(k);
+                } else {
+                    r.stop(Status::Diverged { t }, t, lane_state(&x, l));
+                }
+            }
+        }
+        let step_dt = if k == 0 { 0.0 } else { dt };
+        for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
+            let xl = lane_state(&x, l);
+            r.v.acc.step(t, step_dt, &xl, &lane_u(&u, l), &r.x_ref);
+        }
+        if k == cfg.steps {
+            break;
+        }
+        let wind_at = |s: f64| {
+            let mut ws = [Vector3::zeros(); MAX_LANES];
+            for (l, w) in ws.iter_mut().enumerate().take(T::LANES) {
+                *w = runs[lane(l)].v.wind.velocity(s);
+            }
+            Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
+        };
+        let winds = [wind_at(t), wind_at(t + half), wind_at(t + dt)];
+        let (next, fail) = kernel::rk4(&body, &aero, &winds, &x, &u, dt);
+        let finite = kernel::all_finite(&next);
+        let t_next = (k + 1) as f64 * dt;
+        for (l, r) in runs.iter_mut().enumerate() {
+            if !r.active() {
+                continue;
+            }
+            let xl = lane_state(&x, l);
+            let status = if kernel::bit::<T>(fail.singular, l) {
+                Some(Status::Singularity {
+                    t,
+                    theta: fail.theta.extract(l),
+                })
+            } else if kernel::bit::<T>(fail.nonfinite, l) || !kernel::bit::<T>(finite, l) {
+                Some(Status::Diverged { t })
+            } else {
+                None
+            };
+            if let Some(status) = status {
+                if r.last_logged != Some(k) {
+                    r.log_scalar(t, &xl);
+                }
+                r.stop(status, t, xl);
+                continue;
+            }
+            let nl = lane_state(&next, l);
+            if nl[4].abs() > cfg.singularity_guard {
+                if r.last_logged != Some(k) {
+                    r.log_scalar(t, &xl);
+                }
+                if r.log_scalar(t_next, &nl) {
+                    let ul = lane_u(&u, l);
+                    let xr_l = r.x_ref;
+                    r.v.acc.step(t_next, dt, &nl, &ul, &xr_l);
+                }
+                r.stop(
+                    Status::Singularity {
+                        t: t_next,
+                        theta: nl[4],
+                    },
+                    t_next,
+                    nl,
+                );
+            }
+        }
+        x = next;
+        // A stopped lane flies its initial state again (so it never computes on NaN or
+        // subnormal numbers); its results are already fixed.
+        for (l, r) in runs.iter().enumerate() {
+            if !r.active() {
+                for i in 0..12 {
+                    x[i].replace(l, x0[i].extract(l));
+                }
+            }
+        }
+    }
+    let end = cfg.steps as f64 * dt;
+    runs.into_iter()
+        .enumerate()
+        .map(|(l, r)| {
+            let (status, end_time, final_state) = r
+                .stopped
+                .unwrap_or_else(|| (Status::Ok, end, lane_state(&x, l)));
+            Outcome {
+                status,
+                end_time,
+                final_state,
+                metrics: r.v.acc.finish(),
+                rows: r.rows,
+                rotors: None,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{SimdComplexField, SimdValue};
+
+    /// The lane crate's `sin_cos` against `f64::sin_cos`, on the angles a flight sees and
+    /// beyond: within 2 ulp of the magnitude-1 result.
+    #[test]
+    fn lane_sin_cos_is_within_two_ulp() {
+        let mut worst = 0.0f64;
+        let mut n = 0;
+        for i in 0..200_000 {
+            let a = -20.0 + 40.0 * (i as f64) / 200_000.0 + 1e-7 * (i % 7) as f64;
+            let v = Lane4::splat(a);
+            let (s, c) = v.simd_sin_cos();
+            let (rs, rc) = a.sin_cos();
+            worst = worst
+                .max((s.extract(0) - rs).abs())
+                .max((c.extract(3) - rc).abs());
+            n += 1;
+        }
+        assert_eq!(n, 200_000);
+        assert!(worst <= 2.0 * f64::EPSILON, "worst |Δ| = {worst:e}");
+        assert_eq!(<Lane4 as SimdValue>::LANES, 4);
+        assert_eq!(<f64 as SimdValue>::LANES, 1);
+    }
+}
