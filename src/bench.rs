@@ -155,7 +155,13 @@ pub enum Engine {
 /// Vehicle-steps per second (best of 3) flying `vehicles` copies of the paper's case-2 flight
 /// (`duration` s, the controller labelled `label`, metrics only) on a pool of `threads`
 /// threads, each vehicle with its own mass (`1 + 0.01 i` kg: the lanes do not share a model).
-pub fn time_fleet(label: &str, vehicles: usize, duration: f64, threads: usize, engine: Engine) -> f64 {
+pub fn time_fleet(
+    label: &str,
+    vehicles: usize,
+    duration: f64,
+    threads: usize,
+    engine: Engine,
+) -> f64 {
     use crate::sim::batch::{self, Lane4, Vehicle};
     use rayon::prelude::*;
     let Ok(base) = Scenario::from_toml(crate::reproduce::CASE2_TOML) else {
@@ -165,7 +171,10 @@ pub fn time_fleet(label: &str, vehicles: usize, duration: f64, threads: usize, e
         .filter_map(|i| {
             let mass = toml::Value::Float(1.0 + 0.01 * i as f64);
             let ov = crate::scenario::overrides::Override::new("vehicle.mass", mass).ok()?;
-            base.with_overrides(&[ov]).ok()?.with_duration(duration).ok()
+            base.with_overrides(&[ov])
+                .ok()?
+                .with_duration(duration)
+                .ok()
         })
         .collect();
     if fleet.len() != vehicles {
@@ -173,7 +182,12 @@ pub fn time_fleet(label: &str, vehicles: usize, duration: f64, threads: usize, e
     }
     let Some(jobs) = fleet
         .iter()
-        .map(|s| s.designs().iter().find(|d| d.label == label).map(|d| (s, d.clone())))
+        .map(|s| {
+            s.designs()
+                .iter()
+                .find(|d| d.label == label)
+                .map(|d| (s, d.clone()))
+        })
         .collect::<Option<Vec<_>>>()
     else {
         return f64::NAN;
@@ -454,8 +468,14 @@ pub fn run() -> BenchReport {
     let mut batched = BTreeMap::new();
     let mut scalar = BTreeMap::new();
     for label in ["energy", "lqr"] {
-        batched.insert(label.to_string(), time_fleet(label, fleet, 250.0, 1, Engine::Lanes4));
-        scalar.insert(label.to_string(), time_fleet(label, fleet, 250.0, 1, Engine::Scalar));
+        batched.insert(
+            label.to_string(),
+            time_fleet(label, fleet, 250.0, 1, Engine::Lanes4),
+        );
+        scalar.insert(
+            label.to_string(),
+            time_fleet(label, fleet, 250.0, 1, Engine::Scalar),
+        );
     }
     let batched_all = time_fleet("energy", fleet, 250.0, cores, Engine::Lanes4);
     let batched_speedup = batched_all / batched.get("energy").copied().unwrap_or(f64::NAN);
