@@ -150,6 +150,8 @@ pub enum Engine {
     Scalar,
     /// Four at a time in SIMD lanes ([`crate::sim::batch`]).
     Lanes4,
+    /// One at a time through the batched engine's kernels at lane type `f64`.
+    Lanes1,
 }
 
 /// Vehicle-steps per second (best of 3) flying `vehicles` copies of the paper's case-2 flight
@@ -205,9 +207,10 @@ pub fn time_fleet(
                     .collect();
                 black_box(v);
             }
-            Engine::Lanes4 => {
+            Engine::Lanes4 | Engine::Lanes1 => {
+                let width = if engine == Engine::Lanes4 { 4 } else { 1 };
                 let v: Vec<_> = jobs
-                    .par_chunks(4)
+                    .par_chunks(width)
                     .map(|chunk| {
                         let vs = chunk
                             .iter()
@@ -222,7 +225,11 @@ pub fn time_fleet(
                                 acc: crate::runner::accumulator(s),
                             })
                             .collect();
-                        batch::fly::<Lane4>(vs).map(|o| o.len())
+                        if width == 4 {
+                            batch::fly::<Lane4>(vs).map(|o| o.len())
+                        } else {
+                            batch::fly::<f64>(vs).map(|o| o.len())
+                        }
                     })
                     .collect();
                 black_box(v);

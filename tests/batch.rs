@@ -168,6 +168,82 @@ fn f64_lanes_are_the_scalar_engine_bit_for_bit() {
     assert_eq!(flown, 4);
 }
 
+fn assert_bits(g: &Outcome, w: &Outcome, what: &str) {
+    assert_eq!(g.status, w.status, "{what}");
+    assert_eq!(g.rows, w.rows, "{what}");
+    assert_eq!(g.end_time.to_bits(), w.end_time.to_bits(), "{what}");
+    for (a, b) in g.final_state.iter().zip(w.final_state.iter()) {
+        assert_eq!(a.to_bits(), b.to_bits(), "{what}");
+    }
+    assert_eq!(g.metrics, w.metrics, "{what}");
+}
+
+#[test]
+fn f64_lanes_are_bit_for_bit_on_other_vehicles_too() {
+    // The rigid-body thrust model (the heading frame, yaw away from 0), linear drag, no drag,
+    // a start past the guard's reach and a diverging gain: every law, bit for bit at f64.
+    let cases = [
+        custom(
+            1.3,
+            [0.8, 1.2, 1.5],
+            true,
+            4.0,
+            3.0,
+            2,
+            [1.0, 2.0, 0.0],
+            [0.4, 0.1, -0.1],
+            8.0,
+        ),
+        custom(
+            0.7,
+            [1.0, 1.0, 2.0],
+            true,
+            0.0,
+            0.0,
+            0,
+            [0.0; 3],
+            [0.0; 3],
+            8.0,
+        ),
+        custom(
+            1.0,
+            [1.0, 1.0, 1.0],
+            false,
+            3.0,
+            2.0,
+            1,
+            [0.0; 3],
+            [0.0, 1.45, 0.0],
+            8.0,
+        ),
+        custom(
+            0.5,
+            [0.01, 0.01, 0.02],
+            false,
+            1e5,
+            2.0,
+            1,
+            [0.0, 0.0, -20.0],
+            [0.0; 3],
+            8.0,
+        ),
+    ];
+    let mut flown = 0;
+    let mut stopped = 0;
+    for (i, s) in cases.iter().enumerate() {
+        let s = s.as_ref().expect("fixed scenario");
+        for label in ["energy", "lqr", "pole-placement"] {
+            let want = scalar(s, label);
+            let got = batch::fly::<f64>(vec![vehicle(s, label)]).expect("batchable");
+            assert_bits(&got[0], &want, &format!("case {i} {label}"));
+            flown += 1;
+            stopped += usize::from(want.status != Status::Ok);
+        }
+    }
+    assert_eq!(flown, 12);
+    assert!(stopped >= 2, "only {stopped} flights stopped early");
+}
+
 #[test]
 fn paper_flights_in_lanes_match_the_scalar_engine() {
     let s = paper(130.0, true);

@@ -404,6 +404,10 @@ impl Tracker {
 pub struct Accumulator {
     q: nalgebra::SMatrix<f64, 12, 12>,
     r: nalgebra::Matrix4<f64>,
+    /// The diagonals of `Q` and `R` when they are diagonal (the usual case): `Q x̄` is then
+    /// `diag(Q) ∘ x̄`, the same numbers as the full product for a finite `x̄`.
+    q_diag: Option<State>,
+    r_diag: Option<Input>,
     hover: Input,
     gust: Option<GustWindow>,
     m: Metrics,
@@ -435,9 +439,13 @@ pub struct Accumulator {
 impl Accumulator {
     /// An empty accumulator; `hover` is `[m g, 0, 0, 0]`.
     pub fn new(w: &Weights, hover: &Input, gust: Option<GustWindow>) -> Accumulator {
+        let diagonal =
+            |m: &[f64], n: usize| (0..n).all(|j| (0..n).all(|i| i == j || m[j * n + i] == 0.0));
         Accumulator {
             q: w.q,
             r: w.r,
+            q_diag: diagonal(w.q.as_slice(), 12).then(|| w.q.diagonal()),
+            r_diag: diagonal(w.r.as_slice(), 4).then(|| w.r.diagonal()),
             hover: *hover,
             gust,
             m: Metrics::default(),
@@ -555,7 +563,11 @@ impl Accumulator {
         m.max_abs_torque.phi = m.max_abs_torque.phi.max(du[3].abs());
         let mut xb: State = x - x_ref;
         xb[3] = wrap_angle(xb[3]);
-        let state_term = xb.dot(&(self.q * xb));
+        let qx = match &self.q_diag {
+            Some(d) if xb.iter().all(|v| v.is_finite()) => xb.component_mul(d),
+            _ => self.q * xb,
+        };
+        let state_term = xb.dot(&qx);
         let mut dj = 0.0;
         if let Some(prev) = self.last_state_term {
             // The interval that ends here: trapezoid for the state, held input for the input.
@@ -567,7 +579,11 @@ impl Accumulator {
             self.m.control_effort.tau_phi += dt * self.held_abs[3];
         }
         self.last_state_term = Some(state_term);
-        self.held_input_term = du.dot(&(self.r * du));
+        let rdu = match &self.r_diag {
+            Some(d) if du.iter().all(|v| v.is_finite()) => du.component_mul(d),
+            _ => self.r * du,
+        };
+        self.held_input_term = du.dot(&rdu);
         self.held_abs = du.abs();
         self.input_sq += du.component_mul(&du);
         if let Some((settle, start, end)) = self.gust {
@@ -728,4 +744,46 @@ pub fn compute(
         }
     }
     acc.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The diagonal shortcut for `x̄ᵀ Q x̄` and `δuᵀ R δu` gives the same numbers, bit for bit,
+    /// as the full products on a long random flight-like sequence.
+    #[test]
+    fn diagonal_weights_shortcut_is_exact() {
+        let w = Weights::paper_case2();
+        let hover = Input::new(9.81, 0.0, 0.0, 0.0);
+        let mut fast = Accumulator::new(&w, &hover, None);
+        assert!(fast.q_diag.is_some() && fast.r_diag.is_some());
+        let mut full = fast.clone();
+        full.q_diag = None;
+        full.r_diag = None;
+        let mut rng = crate::rng::Rng::new(7);
+        let x_ref = State::from_fn(|i, _| if i < 3 { 20.0 } else { 0.0 });
+        for k in 0..5_000 {
+            let x = State::from_fn(|_, _| 10.0 * rng.normal());
+            let u = Input::from_fn(|_, _| 9.81 + rng.normal());
+            let t = k as f64 * 0.01;
+            let dt = if k == 0 { 0.0 } else { 0.01 };
+            fast.step(t, dt, &x, &u, &x_ref);
+            full.step(t, dt, &x, &u, &x_ref);
+        }
+        let (a, b) = (fast.finish(), full.finish());
+        assert_eq!(a.cost_j.to_bits(), b.cost_j.to_bits());
+        assert!(a.cost_j > 0.0);
+        // Debug prints every number in shortest round-trip form (NaN fields compare too).
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+
+    #[test]
+    fn dense_weights_take_the_full_product() {
+        let mut w = Weights::paper_case2();
+        w.q[(0, 1)] = 0.5;
+        w.q[(1, 0)] = 0.5;
+        let acc = Accumulator::new(&w, &Input::zeros(), None);
+        assert!(acc.q_diag.is_none() && acc.r_diag.is_some());
+    }
 }

@@ -78,8 +78,9 @@ pub struct TrigL<T> {
 }
 
 impl<T: Lanes> TrigL<T> {
+    /// The sines and cosines of `(ψ, θ, φ)`.
     #[inline(always)]
-    fn new(psi: T, theta: T, phi: T) -> TrigL<T> {
+    pub fn new(psi: T, theta: T, phi: T) -> TrigL<T> {
         let (s_psi, c_psi) = psi.simd_sin_cos();
         let (s_th, c_th) = theta.simd_sin_cos();
         let (s_ph, c_ph) = phi.simd_sin_cos();
@@ -90,6 +91,23 @@ impl<T: Lanes> TrigL<T> {
             c_th,
             s_ph,
             c_ph,
+        }
+    }
+
+    /// Those of the state `x`.
+    #[inline(always)]
+    pub fn of(x: &StateL<T>) -> TrigL<T> {
+        TrigL::new(x[3], x[4], x[5])
+    }
+
+    /// Those of the state seen in its own heading's frame (`ψ = 0`: `sin 0 = 0`, `cos 0 = 1`
+    /// exactly; pitch and roll unchanged).
+    #[inline(always)]
+    fn level_heading(&self) -> TrigL<T> {
+        TrigL {
+            s_psi: T::zero(),
+            c_psi: T::one(),
+            ..*self
         }
     }
 }
@@ -235,11 +253,10 @@ impl<T: Lanes> BodyL<T> {
                 + rot.dot(&(self.inertia_eta(t) * rot)))
     }
 
-    /// The total energy `T + m g z`.
+    /// The total energy `T + m g z`, with `t` the trigonometry of `x`.
     #[inline(always)]
-    pub fn energy(&self, x: &StateL<T>) -> T {
-        let t = TrigL::new(x[3], x[4], x[5]);
-        self.kinetic(&t, &qd(x)) + self.mass * self.g * x[2]
+    pub fn energy(&self, t: &TrigL<T>, x: &StateL<T>) -> T {
+        self.kinetic(t, &qd(x)) + self.mass * self.g * x[2]
     }
 
     /// The state derivative for input `u` and external force `f_ext`, with the lanes where the
@@ -247,17 +264,17 @@ impl<T: Lanes> BodyL<T> {
     #[inline(always)]
     pub fn derivative(
         &self,
+        t: &TrigL<T>,
         x: &StateL<T>,
         u: &Vector4<T>,
         f_ext: &Vector3<T>,
     ) -> (StateL<T>, Mask<T>, Mask<T>) {
-        let t = TrigL::new(x[3], x[4], x[5]);
         let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
-        let d = self.thrust_direction(&t);
+        let d = self.thrust_direction(t);
         let acc = (d * u[0] + f_ext) / self.mass - Vector3::new(T::zero(), T::zero(), self.g);
         let etad = Vector3::new(x[9], x[10], x[11]);
-        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(&t, &etad) * etad;
-        let (etadd, bad) = self.solve_inertia(&t, &rhs);
+        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(t, &etad) * etad;
+        let (etadd, bad) = self.solve_inertia(t, &rhs);
         let out = SVector::<T, 6>::new(acc[0], acc[1], acc[2], etadd[0], etadd[1], etadd[2]);
         let nonfinite = !all_finite(&out);
         let mut dx = StateL::<T>::zeros();
@@ -296,10 +313,12 @@ fn wrap<T: Lanes>(d: T) -> T {
 }
 
 /// The state and reference in the current heading's frame for the `rigid-body` thrust model
-/// (`crate::control`'s `heading_frame`), lane by lane; lanes at `ψ = 0` are unchanged.
+/// (`crate::control`'s `heading_frame`), lane by lane; lanes at `ψ = 0` are unchanged. `trig`
+/// is that of `x`.
 #[inline(always)]
 fn heading_frame<T: Lanes>(
     body: &BodyL<T>,
+    trig: &TrigL<T>,
     x: &StateL<T>,
     x_ref: &StateL<T>,
 ) -> (StateL<T>, StateL<T>) {
@@ -311,7 +330,7 @@ fn heading_frame<T: Lanes>(
     if at_zero.all() {
         return (*x, *x_ref);
     }
-    let (s, cs) = psi.simd_sin_cos();
+    let (s, cs) = (trig.s_psi, trig.c_psi);
     let rot = |v: &StateL<T>| {
         let mut o = *v;
         for base in [0usize, 6] {
@@ -323,6 +342,17 @@ fn heading_frame<T: Lanes>(
         StateL::from_fn(|i, _| v[i].select(at_zero, o[i]))
     };
     (rot(x), rot(x_ref))
+}
+
+/// The trigonometry of the state in the law's frame: the state's own, or with the
+/// `rigid-body` thrust model the heading-frame state's (its yaw is `ψ − ψ = 0` exactly, in the
+/// lanes at `ψ = 0` too).
+#[inline(always)]
+fn frame_trig<T: Lanes>(body: &BodyL<T>, trig: &TrigL<T>) -> TrigL<T> {
+    match body.thrust_model {
+        ThrustModel::Paper => *trig,
+        ThrustModel::RigidBody => trig.level_heading(),
+    }
 }
 
 /// The energy-based law's design, one per lane ([`crate::control::EnergyBased`]).
@@ -350,12 +380,17 @@ impl<T: Lanes> EnergyL<T> {
         b.kinetic(t, &e2) + b.mass * b.g * (x[2] - x_ref[2])
     }
 
-    /// The input, with the lanes where the law fails (singular `M(q)`).
+    /// The input, with the lanes where the law fails (singular `M(q)`); `trig` is that of `x`.
     #[inline(always)]
-    pub fn control(&self, x: &StateL<T>, x_ref: &StateL<T>) -> (Vector4<T>, Mask<T>) {
-        let (x, x_ref) = heading_frame(&self.body, x, x_ref);
+    pub fn control(
+        &self,
+        trig: &TrigL<T>,
+        x: &StateL<T>,
+        x_ref: &StateL<T>,
+    ) -> (Vector4<T>, Mask<T>) {
+        let (x, x_ref) = heading_frame(&self.body, trig, x, x_ref);
         let b = &self.body;
-        let t = TrigL::new(x[3], x[4], x[5]);
+        let t = frame_trig(b, trig);
         let mut e1 = q(&x) - q(&x_ref);
         e1[3] = wrap(e1[3]);
         let e2 = qd(&x) - qd(&x_ref);
@@ -373,13 +408,13 @@ impl<T: Lanes> EnergyL<T> {
         (Vector4::new(b.mass * b.g, z, z, z) + du, sing | bad)
     }
 
-    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`.
+    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`.
     #[inline(always)]
-    pub fn lyapunov(&self, x: &StateL<T>, x_ref: &StateL<T>) -> T {
-        let (x, x_ref) = heading_frame(&self.body, x, x_ref);
+    pub fn lyapunov(&self, trig: &TrigL<T>, x: &StateL<T>, x_ref: &StateL<T>) -> T {
+        let (x, x_ref) = heading_frame(&self.body, trig, x, x_ref);
         let mut e = x - x_ref;
         e[3] = wrap(e[3]);
-        let t = TrigL::new(x[3], x[4], x[5]);
+        let t = frame_trig(&self.body, trig);
         let eps = self.energy_error(&t, &x, &x_ref);
         let h = c::<T>(0.5);
         h * self.k_e * eps * eps + h * e.dot(&(self.p * e))
@@ -399,26 +434,26 @@ pub struct LinearL<T: Lanes> {
 
 impl<T: Lanes> LinearL<T> {
     #[inline(always)]
-    fn error(&self, x: &StateL<T>, x_ref: &StateL<T>) -> StateL<T> {
-        let (xf, rf) = heading_frame(&self.body, x, x_ref);
+    fn error(&self, trig: &TrigL<T>, x: &StateL<T>, x_ref: &StateL<T>) -> StateL<T> {
+        let (xf, rf) = heading_frame(&self.body, trig, x, x_ref);
         let mut e = xf - rf;
         e[3] = wrap(e[3]);
         e
     }
 
-    /// `u = [m g, 0, 0, 0] − K x̄`.
+    /// `u = [m g, 0, 0, 0] − K x̄`; `trig` is that of `x`.
     #[inline(always)]
-    pub fn control(&self, x: &StateL<T>, x_ref: &StateL<T>) -> Vector4<T> {
+    pub fn control(&self, trig: &TrigL<T>, x: &StateL<T>, x_ref: &StateL<T>) -> Vector4<T> {
         let b = &self.body;
         let z = T::zero();
-        Vector4::new(b.mass * b.g, z, z, z) - self.k * self.error(x, x_ref)
+        Vector4::new(b.mass * b.g, z, z, z) - self.k * self.error(trig, x, x_ref)
     }
 
-    /// `V = x̄ᵀ P x̄` (LQR).
+    /// `V = x̄ᵀ P x̄` (LQR); `trig` is that of `x`.
     #[inline(always)]
-    pub fn lyapunov(&self, x: &StateL<T>, x_ref: &StateL<T>) -> Option<T> {
+    pub fn lyapunov(&self, trig: &TrigL<T>, x: &StateL<T>, x_ref: &StateL<T>) -> Option<T> {
         let p = self.p.as_ref()?;
-        let e = self.error(x, x_ref);
+        let e = self.error(trig, x, x_ref);
         Some(e.dot(&(p * e)))
     }
 }
@@ -436,12 +471,14 @@ pub struct StepFail<T: Lanes> {
 
 /// One RK4 step of the model with the held input `u`, the air velocity at `t`, `t + dt/2`
 /// and `t + dt` (`wind[0..3]`) and the aerodynamic force `aero` at every stage
-/// ([`crate::sim::integrate::rk4_step`] over [`crate::sim::Plant::derivative`]).
+/// ([`crate::sim::integrate::rk4_step`] over [`crate::sim::Plant::derivative`]); `trig` is
+/// that of `x` (the first stage's).
 #[inline(always)]
 pub fn rk4<T: Lanes>(
     body: &BodyL<T>,
     aero: &AeroL<T>,
     wind: &[Vector3<T>; 3],
+    trig: &TrigL<T>,
     x: &StateL<T>,
     u: &Vector4<T>,
     dt: f64,
@@ -452,10 +489,10 @@ pub fn rk4<T: Lanes>(
         nonfinite: none,
         theta: T::zero(),
     };
-    let mut stage = |w: &Vector3<T>, y: &StateL<T>| {
+    let mut stage = |w: &Vector3<T>, t: &TrigL<T>, y: &StateL<T>| {
         let v = Vector3::new(y[6], y[7], y[8]);
         let f = aero.force(w, &v);
-        let (dx, sing, nonfin) = body.derivative(y, u, &f);
+        let (dx, sing, nonfin) = body.derivative(t, y, u, &f);
         let fresh = !(fail.singular | fail.nonfinite);
         let s_new = sing & fresh;
         fail.theta = y[4].select(s_new, fail.theta);
@@ -464,10 +501,13 @@ pub fn rk4<T: Lanes>(
         dx
     };
     let half = c::<T>(0.5 * dt);
-    let k1 = stage(&wind[0], x);
-    let k2 = stage(&wind[1], &(x + k1 * half));
-    let k3 = stage(&wind[1], &(x + k2 * half));
-    let k4 = stage(&wind[2], &(x + k3 * c::<T>(dt)));
+    let k1 = stage(&wind[0], trig, x);
+    let y2 = x + k1 * half;
+    let k2 = stage(&wind[1], &TrigL::of(&y2), &y2);
+    let y3 = x + k2 * half;
+    let k3 = stage(&wind[1], &TrigL::of(&y3), &y3);
+    let y4 = x + k3 * c::<T>(dt);
+    let k4 = stage(&wind[2], &TrigL::of(&y4), &y4);
     let next = x + (k1 + (k2 + k3) * c::<T>(2.0) + k4) * c::<T>(dt / 6.0);
     (next, fail)
 }

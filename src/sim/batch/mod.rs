@@ -23,7 +23,7 @@ use crate::sim::metrics::Accumulator;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{Aero, WindField};
 use crate::sim::{Outcome, SimConfig, Status};
-use kernel::{AeroL, BodyL, EnergyL, Lanes, LinearL, Mask, StateL, lane_state, pack};
+use kernel::{AeroL, BodyL, EnergyL, Lanes, LinearL, Mask, StateL, TrigL, lane_state, pack};
 use nalgebra::{SMatrix, Vector3, Vector4};
 
 /// The lane type of the batched engine: four `f64` in one AVX2 register.
@@ -117,17 +117,17 @@ enum LawL<T: Lanes> {
 }
 
 impl<T: Lanes> LawL<T> {
-    fn control(&self, x: &StateL<T>, xr: &StateL<T>) -> (Vector4<T>, Mask<T>) {
+    fn control(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> (Vector4<T>, Mask<T>) {
         match self {
-            LawL::Energy(e) => e.control(x, xr),
-            LawL::Linear(l) => (l.control(x, xr), T::zero().simd_ne(T::zero())),
+            LawL::Energy(e) => e.control(t, x, xr),
+            LawL::Linear(l) => (l.control(t, x, xr), T::zero().simd_ne(T::zero())),
         }
     }
 
-    fn lyapunov(&self, x: &StateL<T>, xr: &StateL<T>) -> Option<T> {
+    fn lyapunov(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> Option<T> {
         match self {
-            LawL::Energy(e) => Some(e.lyapunov(x, xr)),
-            LawL::Linear(l) => l.lyapunov(x, xr),
+            LawL::Energy(e) => Some(e.lyapunov(t, x, xr)),
+            LawL::Linear(l) => l.lyapunov(t, x, xr),
         }
     }
 }
@@ -291,6 +291,9 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             break;
         }
         let t = k as f64 * dt;
+        // The sines and cosines of this step's state, for the law, V, the energy and the
+        // first RK4 stage.
+        let trig = TrigL::of(&x);
         let mut v_now: Option<Option<T>> = None;
         if k.is_multiple_of(every) {
             for r in runs.iter_mut().filter(|r| r.active()) {
@@ -298,7 +301,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 r.x_ref = r.v.controller.reference_state(&point);
             }
             xr = pack_ref(&runs);
-            let (u_new, fail) = law.control(&x, &xr);
+            let (u_new, fail) = law.control(&trig, &x, &xr);
             let bad = fail | !kernel::all_finite(&u_new);
             for (l, r) in runs.iter_mut().enumerate() {
                 if r.active() && kernel::bit::<T>(bad, l) {
@@ -310,7 +313,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 }
             }
             u = u_new;
-            let v = law.lyapunov(&x, &xr);
+            let v = law.lyapunov(&trig, &x, &xr);
             if let Some(v) = v {
                 for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
                     let vl = v.extract(l);
@@ -323,8 +326,8 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             v_now = Some(v);
         }
         if k.is_multiple_of(stride) || k == cfg.steps {
-            let e = body.energy(&x);
-            let v = v_now.unwrap_or_else(|| law.lyapunov(&x, &xr));
+            let e = body.energy(&trig, &x);
+            let v = v_now.unwrap_or_else(|| law.lyapunov(&trig, &x, &xr));
             for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
                 let w = r.v.wind.velocity(t);
                 let ok = e.extract(l).is_finite()
@@ -354,7 +357,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
         };
         let winds = [wind_at(t), wind_at(t + half), wind_at(t + dt)];
-        let (next, fail) = kernel::rk4(&body, &aero, &winds, &x, &u, dt);
+        let (next, fail) = kernel::rk4(&body, &aero, &winds, &trig, &x, &u, dt);
         let finite = kernel::all_finite(&next);
         let t_next = (k + 1) as f64 * dt;
         for (l, r) in runs.iter_mut().enumerate() {
