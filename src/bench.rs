@@ -7,6 +7,7 @@ use crate::linalg::riccati::care;
 use crate::model::{Params, Quadrotor, State, ThrustModel};
 use crate::scenario::Scenario;
 use crate::sim::wind::{Aero, Gust, Wind};
+
 use crate::sim::{Plant, closed_loop_step, simulate};
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -89,6 +90,43 @@ pub fn run_steps(plant: &Plant<'_>, c: &dyn Controller, n: usize) -> State {
     x
 }
 
+/// [`run_steps`] in SIMD lanes: `n` closed-loop steps of each of `T::LANES` vehicles (the
+/// bench state, each lane's position offset by its index) through
+/// [`crate::sim::batch::LanesDesign::closed_loop_step`], the same law, gust and drag, the air
+/// velocity evaluated per lane as the engine does. Returns the lanes' state.
+pub fn run_steps_lanes<T: crate::sim::batch::kernel::Lanes>(
+    model: &Quadrotor,
+    wind: &Wind,
+    aero: &Aero,
+    c: &dyn Controller,
+    n: usize,
+) -> Option<crate::sim::batch::kernel::StateL<T>> {
+    use crate::sim::batch::LanesDesign;
+    use crate::sim::batch::kernel::{StateL, pack};
+    use crate::sim::wind::WindField;
+    let parts: Vec<(&Quadrotor, &Aero, &dyn Controller)> = vec![(model, aero, c); T::LANES];
+    let design = LanesDesign::<T>::new(&parts).ok()?;
+    let (x0, r) = bench_state();
+    let x0 = StateL::<T>::from_fn(|i, _| pack(|l| x0[i] + if i == 0 { l as f64 } else { 0.0 }));
+    let r = StateL::<T>::from_fn(|i, _| T::splat(r[i]));
+    let mut x = x0;
+    let dt = 0.01;
+    for k in 0..n {
+        if k % 1000 == 0 {
+            x = x0;
+        }
+        let t = 120.0 + (k % 1000) as f64 * dt;
+        let w = |s: f64| {
+            let v = wind.velocity(s);
+            nalgebra::Vector3::from_fn(|i, _| pack::<T>(|_| v[i]))
+        };
+        let winds = [w(t), w(t + 0.5 * dt), w(t + dt)];
+        let (next, _, _) = design.closed_loop_step(&x, &r, &winds, dt);
+        x = next;
+    }
+    Some(x)
+}
+
 /// Best-of-`reps` wall time of `f` (s).
 pub fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
@@ -135,6 +173,13 @@ pub struct BenchReport {
     pub batched_steps_per_second: BTreeMap<String, f64>,
     /// The same flights one by one in the scalar engine, on one thread.
     pub scalar_flight_steps_per_second: BTreeMap<String, f64>,
+    /// Closed-loop steps per second (the [`BenchReport::steps_per_second`] workload: control
+    /// and one RK4 step with gust and drag, no metrics) per vehicle, in `WideF64x4` lanes on
+    /// one thread, by controller ([`run_steps_lanes`]).
+    pub batched_closed_loop_steps_per_second: BTreeMap<String, f64>,
+    /// The same through the lane kernels at lane type `f64` (one vehicle; bit for bit the
+    /// scalar engine's numbers).
+    pub kernel_f64_steps_per_second: BTreeMap<String, f64>,
     /// Batched vehicle-steps per second on all cores (energy law).
     pub batched_steps_per_second_all_cores: f64,
     /// `batched_steps_per_second_all_cores / batched_steps_per_second["energy"]`.
@@ -394,6 +439,24 @@ pub fn run() -> BenchReport {
     let mut sps = BTreeMap::new();
     let mut ns = BTreeMap::new();
     let mut ns_still = BTreeMap::new();
+    let mut lanes_sps = BTreeMap::new();
+    let mut kernel_sps = BTreeMap::new();
+    for (name, c) in &controllers {
+        let t = best_of(5, || {
+            black_box(run_steps_lanes::<crate::sim::batch::Lane4>(
+                &model,
+                &wind,
+                &aero,
+                c.as_ref(),
+                n / 4,
+            ));
+        });
+        lanes_sps.insert(name.to_string(), n as f64 / t);
+        let t = best_of(5, || {
+            black_box(run_steps_lanes::<f64>(&model, &wind, &aero, c.as_ref(), n));
+        });
+        kernel_sps.insert(name.to_string(), n as f64 / t);
+    }
     for (name, c) in &controllers {
         let t = best_of(5, || {
             black_box(run_steps(&windy, c.as_ref(), n));
@@ -487,6 +550,8 @@ pub fn run() -> BenchReport {
     let batched_all = time_fleet("energy", fleet, 250.0, cores, Engine::Lanes4);
     let batched_speedup = batched_all / batched.get("energy").copied().unwrap_or(f64::NAN);
     BenchReport {
+        batched_closed_loop_steps_per_second: lanes_sps,
+        kernel_f64_steps_per_second: kernel_sps,
         batched_steps_per_second: batched,
         scalar_flight_steps_per_second: scalar,
         batched_steps_per_second_all_cores: batched_all,

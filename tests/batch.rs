@@ -246,19 +246,24 @@ fn f64_lanes_are_bit_for_bit_on_other_vehicles_too() {
 
 #[test]
 fn paper_flights_in_lanes_match_the_scalar_engine() {
-    let s = paper(130.0, true);
-    let labels: Vec<String> = s.designs().iter().map(|d| d.label.clone()).collect();
-    for label in &labels {
-        let want = scalar(&s, label);
-        // Five copies: one full batch of four and a batch of one padded with copies.
-        let got =
-            batch::fly::<Lane4>((0..5).map(|_| vehicle(&s, label)).collect()).expect("batchable");
-        assert_eq!(got.len(), 5);
-        for g in &got {
-            assert_eq!(g.status, Status::Ok);
-            assert_close(g, &want, 1e-9, label);
+    // Case 1's set-point steps and case 2's gust with drag.
+    let mut flown = 0;
+    for s in [paper(60.0, false), paper(130.0, true)] {
+        let labels: Vec<String> = s.designs().iter().map(|d| d.label.clone()).collect();
+        for label in &labels {
+            flown += 1;
+            let want = scalar(&s, label);
+            // Five copies: one full batch of four and a batch of one padded with copies.
+            let got = batch::fly::<Lane4>((0..5).map(|_| vehicle(&s, label)).collect())
+                .expect("batchable");
+            assert_eq!(got.len(), 5);
+            for g in &got {
+                assert_eq!(g.status, Status::Ok);
+                assert_close(g, &want, 1e-9, label);
+            }
         }
     }
+    assert_eq!(flown, 4);
 }
 
 /// A scenario with the given vehicle, gain, wind, drag and initial state.

@@ -112,6 +112,11 @@ impl Reference {
         }
     }
 
+    /// Whether the reference never changes (set-points without steps, no trajectory).
+    pub fn is_constant(&self) -> bool {
+        self.trajectory.is_none() && self.channels.iter().all(|c| c.steps.is_empty())
+    }
+
     /// The reference state at time `t`: step schedules (velocities zero), or the trajectory's
     /// position, yaw and their rates (level attitude).
     pub fn state(&self, t: f64) -> State {

@@ -13,8 +13,92 @@ use nalgebra::{Matrix3, SMatrix, SVector, SimdBool, SimdRealField, SimdValue};
 use nalgebra::{Vector3, Vector4};
 
 /// A lane type: `f64`, or several `f64` lanes evaluated together.
-pub trait Lanes: SimdRealField<Element = f64> + Copy {}
-impl<T: SimdRealField<Element = f64> + Copy> Lanes for T {}
+pub trait Lanes: SimdRealField<Element = f64> + Copy {
+    /// `(sin x, cos x)` lane by lane: `f64::sin_cos` for `f64` (so the kernels reproduce the
+    /// scalar engine bit for bit), [`poly_sin_cos`] for SIMD lanes.
+    fn lane_sin_cos(self) -> (Self, Self);
+}
+
+impl Lanes for f64 {
+    #[inline(always)]
+    fn lane_sin_cos(self) -> (f64, f64) {
+        self.sin_cos()
+    }
+}
+
+impl Lanes for simba::simd::WideF64x4 {
+    #[inline(always)]
+    fn lane_sin_cos(self) -> (Self, Self) {
+        poly_sin_cos(self)
+    }
+}
+
+/// The largest `|x|` for which [`poly_sin_cos`] reduces the argument itself (beyond it, and
+/// for non-finite lanes, a lane goes through `f64::sin_cos`).
+pub const POLY_SIN_COS_RANGE: f64 = 1.0e5;
+
+/// `(sin x, cos x)` per lane: `x = q π/2 + r` with `q = round(2x/π)` and `r` by a three-part
+/// Cody-Waite subtraction with fused multiply-adds (exact to about 2⁻¹⁰⁰ relative for
+/// `|x| ≤ 10⁵`), then the minimax polynomials of Cephes' `sin.c` on `|r| ≤ π/4` (degree 13
+/// for sine, 14 for cosine), swapped and signed by the quadrant. Within 2 ulp of
+/// `f64::sin_cos` (tested). Branch-free except for the rare lane outside
+/// [`POLY_SIN_COS_RANGE`].
+#[inline(always)]
+pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+    const S: [f64; 6] = [
+        1.589_623_015_765_465_680_60e-10,
+        -2.505_074_776_285_780_728_66e-8,
+        2.755_731_362_138_572_452_13e-6,
+        -1.984_126_982_958_953_859_96e-4,
+        8.333_333_333_322_118_588_78e-3,
+        -1.666_666_666_666_663_072_95e-1,
+    ];
+    const C: [f64; 6] = [
+        -1.135_853_652_138_768_173_00e-11,
+        2.087_570_084_197_473_167_78e-9,
+        -2.755_731_417_929_673_881_12e-7,
+        2.480_158_728_885_170_453_48e-5,
+        -1.388_888_888_887_305_641_16e-3,
+        4.166_666_666_666_659_292_18e-2,
+    ];
+    let k = |v: f64| T::splat(v);
+    let q = (x * k(std::f64::consts::FRAC_2_PI)).simd_round();
+    let r = (-q).simd_mul_add(k(PIO2_1), x);
+    let r = (-q).simd_mul_add(k(PIO2_2), r);
+    let r = (-q).simd_mul_add(k(PIO2_3), r);
+    let z = r * r;
+    let mut ps = k(S[0]);
+    let mut pc = k(C[0]);
+    for i in 1..6 {
+        ps = ps.simd_mul_add(z, k(S[i]));
+        pc = pc.simd_mul_add(z, k(C[i]));
+    }
+    let sin_r = (r * z).simd_mul_add(ps, r);
+    let cos_r = (z * z).simd_mul_add(pc, k(-0.5).simd_mul_add(z, k(1.0)));
+    // The quadrant q mod 4 as 0, 1, 2 or 3.
+    let m = q - k(4.0) * (q * k(0.25)).simd_floor();
+    let odd = (m - k(2.0) * (m * k(0.5)).simd_floor()).simd_eq(k(1.0));
+    let s = cos_r.select(odd, sin_r);
+    let c = sin_r.select(odd, cos_r);
+    let s_neg = m.simd_ge(k(2.0));
+    let c_neg = m.simd_eq(k(1.0)) | m.simd_eq(k(2.0));
+    let mut s = (-s).select(s_neg, s);
+    let mut c = (-c).select(c_neg, c);
+    let inside = x.simd_abs().simd_le(k(POLY_SIN_COS_RANGE));
+    if !inside.all() {
+        for l in 0..T::LANES {
+            if (inside.bitmask() >> l) & 1 == 0 {
+                let (a, b) = x.extract(l).sin_cos();
+                s.replace(l, a);
+                c.replace(l, b);
+            }
+        }
+    }
+    (s, c)
+}
 
 /// The lanes' boolean mask.
 pub type Mask<T> = <T as SimdValue>::SimdBool;
@@ -81,9 +165,9 @@ impl<T: Lanes> TrigL<T> {
     /// The sines and cosines of `(ψ, θ, φ)`.
     #[inline(always)]
     pub fn new(psi: T, theta: T, phi: T) -> TrigL<T> {
-        let (s_psi, c_psi) = psi.simd_sin_cos();
-        let (s_th, c_th) = theta.simd_sin_cos();
-        let (s_ph, c_ph) = phi.simd_sin_cos();
+        let (s_psi, c_psi) = psi.lane_sin_cos();
+        let (s_th, c_th) = theta.lane_sin_cos();
+        let (s_ph, c_ph) = phi.lane_sin_cos();
         TrigL {
             s_psi,
             c_psi,

@@ -173,6 +173,117 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
     Ok(out)
 }
 
+/// The models, aerodynamic forces and laws of up to `T::LANES` vehicles, packed in lanes.
+pub struct LanesDesign<T: Lanes> {
+    body: BodyL<T>,
+    aero: AeroL<T>,
+    law: LawL<T>,
+}
+
+impl<T: Lanes> LanesDesign<T> {
+    /// Packs `(model, aero, controller)` per lane (lanes past the end repeat the last
+    /// vehicle). All must share one [`BatchKey`]'s law, thrust model and aerodynamic kind.
+    pub fn new(
+        parts: &[(&Quadrotor, &Aero, &dyn Controller)],
+    ) -> Result<LanesDesign<T>, Unsupported> {
+        let Some(first) = parts.first() else {
+            return Err(Unsupported::Mixed("nothing: no vehicle"));
+        };
+        let kind = |c: &dyn Controller| match c.law() {
+            Law::Energy(_) => Ok(0),
+            Law::Linear(l) => Ok(1 + u8::from(l.riccati().is_some())),
+            Law::Other => Err(Unsupported::Law),
+        };
+        let k0 = kind(first.2)?;
+        for (m, a, c) in parts {
+            if kind(*c)? != k0 {
+                return Err(Unsupported::Mixed("the controller"));
+            }
+            if m.thrust_model != first.0.thrust_model {
+                return Err(Unsupported::Mixed("the thrust model"));
+            }
+            if std::mem::discriminant(*a) != std::mem::discriminant(first.1) {
+                return Err(Unsupported::Mixed("the aerodynamic force's kind"));
+            }
+        }
+        Ok(Self::build(parts))
+    }
+
+    fn build(parts: &[(&Quadrotor, &Aero, &dyn Controller)]) -> LanesDesign<T> {
+        let n = parts.len();
+        let lane = |l: usize| l.min(n - 1);
+        let params = |l: usize| parts[lane(l)].0.params;
+        let body = BodyL::<T> {
+            mass: pack(|l| params(l).mass),
+            ixx: pack(|l| params(l).ixx),
+            iyy: pack(|l| params(l).iyy),
+            izz: pack(|l| params(l).izz),
+            g: pack(|l| params(l).g),
+            thrust_model: parts[0].0.thrust_model,
+        };
+        let aero = match parts[0].1 {
+            Aero::None => AeroL::None,
+            Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match *parts[lane(l)].1 {
+                Aero::Quadratic { rho, cd_a } => 0.5 * rho * cd_a,
+                _ => 0.0,
+            })),
+            Aero::Linear { .. } => AeroL::Linear(pack(|l| match *parts[lane(l)].1 {
+                Aero::Linear { coefficient } => coefficient,
+                _ => 0.0,
+            })),
+        };
+        let energy = |l: usize| match parts[lane(l)].2.law() {
+            Law::Energy(e) => Some(e),
+            _ => None,
+        };
+        let linear = |l: usize| match parts[lane(l)].2.law() {
+            Law::Linear(f) => Some(f),
+            _ => None,
+        };
+        let law = if energy(0).is_some() {
+            let p = |l: usize| energy(l).map_or_else(SMatrix::zeros, |e| *e.p());
+            LawL::Energy(EnergyL {
+                body,
+                p: pack_mat(n, p),
+                p21: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 0).into_owned()),
+                p22: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 6).into_owned()),
+                r_inv: pack_mat(n, |l| energy(l).map_or_else(SMatrix::zeros, |e| *e.r_inv())),
+                k_e: pack(|l| energy(l).map_or(0.0, |e| e.k_e())),
+            })
+        } else {
+            let has_p = linear(0).is_some_and(|f| f.riccati().is_some());
+            LawL::Linear(LinearL {
+                body,
+                k: pack_mat(n, |l| linear(l).map_or_else(SMatrix::zeros, |f| *f.gain())),
+                p: has_p.then(|| {
+                    pack_mat(n, |l| {
+                        linear(l)
+                            .and_then(|f| f.riccati().copied())
+                            .unwrap_or_else(SMatrix::zeros)
+                    })
+                }),
+            })
+        };
+        LanesDesign { body, aero, law }
+    }
+
+    /// One closed-loop step of every lane (the law sampled at `x` against `x_ref`, then one
+    /// RK4 step of `dt` in the air velocities `wind` at `t`, `t + dt/2`, `t + dt`): the next
+    /// state, the input, and the lanes that failed (law or step).
+    pub fn closed_loop_step(
+        &self,
+        x: &StateL<T>,
+        x_ref: &StateL<T>,
+        wind: &[Vector3<T>; 3],
+        dt: f64,
+    ) -> (StateL<T>, Vector4<T>, Mask<T>) {
+        let trig = TrigL::of(x);
+        let (u, bad) = self.law.control(&trig, x, x_ref);
+        let (next, fail) = kernel::rk4(&self.body, &self.aero, wind, &trig, x, &u, dt);
+        (next, u, bad | fail.singular | fail.nonfinite)
+    }
+}
+
 /// The per-lane bookkeeping of one vehicle.
 struct LaneRun<'a> {
     v: Vehicle<'a>,
@@ -218,60 +329,11 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             stopped: None,
         })
         .collect();
-    let params = |l: usize| runs[lane(l)].v.model.params;
-    let body = BodyL::<T> {
-        mass: pack(|l| params(l).mass),
-        ixx: pack(|l| params(l).ixx),
-        iyy: pack(|l| params(l).iyy),
-        izz: pack(|l| params(l).izz),
-        g: pack(|l| params(l).g),
-        thrust_model: runs[0].v.model.thrust_model,
-    };
-    let aero = match runs[0].v.aero {
-        Aero::None => AeroL::None,
-        Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match *runs[lane(l)].v.aero {
-            Aero::Quadratic { rho, cd_a } => 0.5 * rho * cd_a,
-            _ => 0.0,
-        })),
-        Aero::Linear { .. } => AeroL::Linear(pack(|l| match *runs[lane(l)].v.aero {
-            Aero::Linear { coefficient } => coefficient,
-            _ => 0.0,
-        })),
-    };
-    let law: LawL<T> = {
-        let energy = |l: usize| match runs[lane(l)].v.controller.law() {
-            Law::Energy(e) => Some(e),
-            _ => None,
-        };
-        let linear = |l: usize| match runs[lane(l)].v.controller.law() {
-            Law::Linear(f) => Some(f),
-            _ => None,
-        };
-        if energy(0).is_some() {
-            let p = |l: usize| energy(l).map_or_else(SMatrix::zeros, |e| *e.p());
-            LawL::Energy(EnergyL {
-                body,
-                p: pack_mat(n, p),
-                p21: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 0).into_owned()),
-                p22: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 6).into_owned()),
-                r_inv: pack_mat(n, |l| energy(l).map_or_else(SMatrix::zeros, |e| *e.r_inv())),
-                k_e: pack(|l| energy(l).map_or(0.0, |e| e.k_e())),
-            })
-        } else {
-            let has_p = linear(0).is_some_and(|f| f.riccati().is_some());
-            LawL::Linear(LinearL {
-                body,
-                k: pack_mat(n, |l| linear(l).map_or_else(SMatrix::zeros, |f| *f.gain())),
-                p: has_p.then(|| {
-                    pack_mat(n, |l| {
-                        linear(l)
-                            .and_then(|f| f.riccati().copied())
-                            .unwrap_or_else(SMatrix::zeros)
-                    })
-                }),
-            })
-        }
-    };
+    let parts: Vec<(&Quadrotor, &Aero, &dyn Controller)> = runs
+        .iter()
+        .map(|r| (r.v.model, r.v.aero, r.v.controller))
+        .collect();
+    let LanesDesign { body, aero, law } = LanesDesign::<T>::build(&parts);
     let dt = cfg.dt;
     let half = 0.5 * dt;
     let every = cfg.control_every.max(1);
@@ -286,21 +348,32 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
     let pack_ref =
         |runs: &[LaneRun<'_>]| StateL::<T>::from_fn(|i, _| pack(|l| runs[lane(l)].x_ref[i]));
     let mut xr = pack_ref(&runs);
+    // A reference that never changes is evaluated once (the batched laws regulate to the
+    // reference point's state itself: they have no feed-forward).
+    let constant_ref = runs.iter().all(|r| r.v.reference.is_constant());
     for k in 0..=cfg.steps {
         if runs.iter().all(|r| !r.active()) {
             break;
         }
         let t = k as f64 * dt;
+        // The air velocity of each lane now (for the first RK4 stage, V's bookkeeping and the
+        // log check).
+        let mut w_now = [Vector3::zeros(); MAX_LANES];
+        for (l, w) in w_now.iter_mut().enumerate().take(T::LANES) {
+            *w = runs[lane(l)].v.wind.velocity(t);
+        }
         // The sines and cosines of this step's state, for the law, V, the energy and the
         // first RK4 stage.
         let trig = TrigL::of(&x);
         let mut v_now: Option<Option<T>> = None;
         if k.is_multiple_of(every) {
-            for r in runs.iter_mut().filter(|r| r.active()) {
-                let point = r.v.reference.point(t);
-                r.x_ref = r.v.controller.reference_state(&point);
+            if !constant_ref {
+                for r in runs.iter_mut().filter(|r| r.active()) {
+                    let point = r.v.reference.point(t);
+                    r.x_ref = r.v.controller.reference_state(&point);
+                }
+                xr = pack_ref(&runs);
             }
-            xr = pack_ref(&runs);
             let (u_new, fail) = law.control(&trig, &x, &xr);
             let bad = fail | !kernel::all_finite(&u_new);
             for (l, r) in runs.iter_mut().enumerate() {
@@ -318,8 +391,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
                     let vl = v.extract(l);
                     if vl.is_finite() {
-                        let w = r.v.wind.velocity(t);
-                        r.v.acc.lyapunov(vl, &r.x_ref, &w);
+                        r.v.acc.lyapunov(vl, &r.x_ref, &w_now[l]);
                     }
                 }
             }
@@ -329,7 +401,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             let e = body.energy(&trig, &x);
             let v = v_now.unwrap_or_else(|| law.lyapunov(&trig, &x, &xr));
             for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
-                let w = r.v.wind.velocity(t);
+                let w = w_now[l];
                 let ok = e.extract(l).is_finite()
                     && v.is_none_or(|v| v.extract(l).is_finite())
                     && w.iter().all(|c| c.is_finite());
@@ -356,7 +428,8 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             }
             Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
         };
-        let winds = [wind_at(t), wind_at(t + half), wind_at(t + dt)];
+        let now = Vector3::from_fn(|i, _| pack(|l| w_now[l][i]));
+        let winds = [now, wind_at(t + half), wind_at(t + dt)];
         let (next, fail) = kernel::rk4(&body, &aero, &winds, &trig, &x, &u, dt);
         let finite = kernel::all_finite(&next);
         let t_next = (k + 1) as f64 * dt;
@@ -434,27 +507,44 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
 
 #[cfg(test)]
 mod tests {
+    use super::kernel::{Lanes, POLY_SIN_COS_RANGE};
     use super::*;
-    use nalgebra::{SimdComplexField, SimdValue};
+    use nalgebra::SimdValue;
 
-    /// The lane crate's `sin_cos` against `f64::sin_cos`, on the angles a flight sees and
-    /// beyond: within 2 ulp of the magnitude-1 result.
+    /// The lanes' `sin_cos` against `f64::sin_cos` on the angles a flight sees and beyond
+    /// (to the reduction's range, and past it where lanes fall back to `f64::sin_cos`): within
+    /// 2 ulp of the magnitude-1 result, and every lane of a vector agrees with the same value
+    /// flown alone.
     #[test]
     fn lane_sin_cos_is_within_two_ulp() {
         let mut worst = 0.0f64;
         let mut n = 0;
-        for i in 0..200_000 {
-            let a = -20.0 + 40.0 * (i as f64) / 200_000.0 + 1e-7 * (i % 7) as f64;
-            let v = Lane4::splat(a);
-            let (s, c) = v.simd_sin_cos();
-            let (rs, rc) = a.sin_cos();
-            worst = worst
-                .max((s.extract(0) - rs).abs())
-                .max((c.extract(3) - rc).abs());
+        let mut rng = crate::rng::Rng::new(11);
+        for i in 0..400_000 {
+            let a = match i % 4 {
+                0 => -20.0 + 40.0 * rng.uniform(),
+                1 => (rng.uniform() - 0.5) * 1e-3,
+                2 => (rng.uniform() - 0.5) * 2.0 * POLY_SIN_COS_RANGE,
+                _ => (rng.uniform() - 0.5) * 1e9,
+            };
+            let v = Lane4::from([a, -a, 0.5 * a, 1.0]);
+            let (s, c) = v.lane_sin_cos();
+            for (l, x) in [a, -a, 0.5 * a, 1.0].into_iter().enumerate() {
+                let (rs, rc) = x.sin_cos();
+                worst = worst
+                    .max((s.extract(l) - rs).abs())
+                    .max((c.extract(l) - rc).abs());
+            }
             n += 1;
         }
-        assert_eq!(n, 200_000);
+        assert_eq!(n, 400_000);
         assert!(worst <= 2.0 * f64::EPSILON, "worst |Δ| = {worst:e}");
+        let (s, c) = Lane4::from([0.0, f64::NAN, f64::INFINITY, -0.0]).lane_sin_cos();
+        assert_eq!((s.extract(0), c.extract(0)), (0.0, 1.0));
+        assert!(s.extract(1).is_nan() && c.extract(1).is_nan());
+        assert!(s.extract(2).is_nan() && c.extract(2).is_nan());
+        assert_eq!(c.extract(3), 1.0);
+        eprintln!("worst |Δ| = {worst:e}");
         assert_eq!(<Lane4 as SimdValue>::LANES, 4);
         assert_eq!(<f64 as SimdValue>::LANES, 1);
     }
