@@ -8,21 +8,33 @@ use quadctl::sim::reference::Reference;
 use quadctl::sim::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use quadctl::sim::{Plant, SimConfig, log_len, simulate_into};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
 struct Counting;
 
-/// Allocations made by the thread that set `COUNTING`: the test harness's own threads (output
-/// capture, other tests) allocate concurrently and must not count.
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
+    /// Whether this thread counts its allocations: the test harness's own threads (output
+    /// capture) and the other tests allocate concurrently and must not count.
     static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    /// This thread's allocations while counting.
+    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
+/// The allocations counted on this thread so far.
+struct Allocations;
+
+impl Allocations {
+    fn load(&self, _: Ordering) -> usize {
+        MINE.with(|c| c.get())
+    }
+}
+
+static ALLOCATIONS: Allocations = Allocations;
+
 fn count() {
-    if COUNTING.with(|c| c.get()) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    // `try_with`: the allocator may run while this thread's locals are being torn down.
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        let _ = MINE.try_with(|c| c.set(c.get() + 1));
     }
 }
 
@@ -109,4 +121,81 @@ fn the_hot_loop_allocates_nothing() {
     let v: Vec<u64> = Vec::with_capacity(10);
     std::hint::black_box(&v);
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
+}
+
+/// The batched engine's step loop allocates nothing: a flight's allocations (setting up the
+/// lanes, the outcomes) are the same for 1,000 and for 3,000 steps, for both laws and four
+/// lanes of different vehicles.
+#[test]
+fn the_batched_loop_allocates_nothing_per_step() {
+    use quadctl::sim::batch::{self, Lane4, Vehicle};
+    let (model, controllers) = paper_controllers();
+    let gust = Wind::Gust(Gust {
+        onset: 2.0,
+        ..Gust::paper()
+    });
+    let aero = Aero::Quadratic {
+        rho: 1.225,
+        cd_a: 0.2,
+    };
+    let reference = Reference::hover(1.0, -1.0, 2.0, 0.3);
+    let models: Vec<quadctl::model::Quadrotor> = (0..4)
+        .map(|i| {
+            let mut m = model;
+            m.params.mass = 1.0 + 0.1 * i as f64;
+            m
+        })
+        .collect();
+    let w = Weights::paper_case2();
+    let mut flown = 0;
+    for (name, c) in &controllers {
+        let count_for = |steps: usize| -> usize {
+            let cfg = SimConfig {
+                dt: 0.01,
+                control_every: 1,
+                steps,
+                log_stride: 1,
+                singularity_guard: 85f64.to_radians(),
+            };
+            let vehicles: Vec<Vehicle<'_>> = models
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    let mut x0 = bench_state().0;
+                    x0[0] += i as f64;
+                    Vehicle {
+                        model: m,
+                        wind: &gust,
+                        aero: &aero,
+                        controller: c.as_ref(),
+                        reference: &reference,
+                        x0,
+                        cfg: &cfg,
+                        acc: Accumulator::new(&w, &m.hover_input(), None),
+                    }
+                })
+                .collect();
+            COUNTING.with(|c| c.set(true));
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let out = batch::fly::<Lane4>(vehicles);
+            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            COUNTING.with(|c| c.set(false));
+            let out = out.expect("one batch key");
+            assert_eq!(out.len(), 4);
+            assert!(
+                out.iter().all(|o| o.metrics.steps as usize == steps + 1),
+                "{name}"
+            );
+            after - before
+        };
+        let short = count_for(1000);
+        let long = count_for(3000);
+        assert_eq!(
+            short, long,
+            "{name}: allocations grow with the flight's length"
+        );
+        assert!(short > 0, "the counter sees the set-up allocations");
+        flown += 1;
+    }
+    assert_eq!(flown, 3);
 }

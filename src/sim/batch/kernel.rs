@@ -44,10 +44,13 @@ pub const POLY_SIN_COS_RANGE: f64 = 1.0e5;
 /// `f64::sin_cos` (tested). Branch-free except for the rare lane outside
 /// [`POLY_SIN_COS_RANGE`].
 #[inline(always)]
+// The coefficients are written as published (more digits than a double holds; each rounds to
+// the nearest double).
+#[allow(clippy::excessive_precision)]
 pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
-    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
-    const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+    const PIO2_1: f64 = 1.570_796_326_734_125_6;
+    const PIO2_2: f64 = 6.077_100_506_303_966e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
     const S: [f64; 6] = [
         1.589_623_015_765_465_680_60e-10,
         -2.505_074_776_285_780_728_66e-8,
