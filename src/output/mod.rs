@@ -20,12 +20,31 @@ pub const CSV_HEADER: &str = "t,x,y,z,psi,theta,phi,xd,yd,zd,psid,thetad,phid,u,
 /// An upper bound of the bytes of one CSV row (34 numbers of at most 24 characters).
 pub const CSV_ROW_BYTES: u64 = 34 * 25;
 
-/// Appends a float in the shortest form that parses back to the same value (Ryu); NaN as
-/// `nan` and infinities as `inf`/`-inf`, which every CSV reader in Python, MATLAB, pandas,
-/// polars and DuckDB parses as floats.
+/// The shortest decimal text that parses back to the finite `v`, in two pieces to append in
+/// order, written as Ryu writes it (`20.0`, `0.001`, `1e-7`, `1.5e23`): Żmij's digits (the
+/// `zmij` crate, about twice as fast as `ryu` here) with the `+` of a positive exponent
+/// dropped, which makes the text identical to Ryu's (tested on millions of doubles).
+pub fn shortest(buf: &mut zmij::Buffer, v: f64) -> (&str, &str) {
+    let s = buf.format_finite(v);
+    // Both write plain decimals below 1e16; only exponent notation can hold a `+`.
+    if v.abs() < 1e15 {
+        return (s, "");
+    }
+    match s.find('+') {
+        Some(i) => (&s[..i], &s[i + 1..]),
+        None => (s, ""),
+    }
+}
+
+/// Appends a float in the shortest form that parses back to the same value ([`shortest`]);
+/// NaN as `nan` and infinities as `inf`/`-inf`, which every CSV reader in Python, MATLAB,
+/// pandas, polars and DuckDB parses as floats.
 pub fn push_num(out: &mut Vec<u8>, v: f64) {
     if v.is_finite() {
-        out.extend_from_slice(ryu::Buffer::new().format_finite(v).as_bytes());
+        let mut buf = zmij::Buffer::new();
+        let (a, b) = shortest(&mut buf, v);
+        out.extend_from_slice(a.as_bytes());
+        out.extend_from_slice(b.as_bytes());
     } else if v.is_nan() {
         out.extend_from_slice(b"nan");
     } else if v > 0.0 {
@@ -137,9 +156,52 @@ pub fn row_values(s: &Sample, cols: CsvColumns, out: &mut Vec<f64>) {
     }
 }
 
+/// The text of each column's last number, so that a value repeated from the row before
+/// (references, wind, constant inputs: half of a typical row) is copied, not formatted again.
+#[derive(Debug, Clone, Default)]
+pub struct RowCache {
+    last: Vec<(u64, u8, [u8; 32])>,
+}
+
+impl RowCache {
+    fn push(&mut self, out: &mut Vec<u8>, col: usize, v: f64) {
+        if col >= self.last.len() {
+            self.last.resize(col + 1, (u64::MAX, 0, [0; 32]));
+        }
+        let (bits, len, text) = &mut self.last[col];
+        // NaN payloads and the sentinel never match a finite value's bits by accident: an
+        // entry is only ever stored for finite values.
+        if *bits == v.to_bits() && *len > 0 {
+            out.extend_from_slice(&text[..usize::from(*len)]);
+            return;
+        }
+        let start = out.len();
+        push_num(out, v);
+        let written = &out[start..];
+        if v.is_finite() && written.len() <= 32 {
+            text[..written.len()].copy_from_slice(written);
+            *len = written.len() as u8;
+            *bits = v.to_bits();
+        } else {
+            *len = 0;
+        }
+    }
+}
+
 /// Appends one sample as a CSV row in the columns of `cols.header()`.
 pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
-    push_num(out, s.t);
+    push_row_cached(out, s, cols, &mut RowCache::default());
+}
+
+/// [`push_row_with`], reusing the text of values unchanged since the previous row written
+/// with the same `cache` (the same bytes either way).
+pub fn push_row_cached(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns, cache: &mut RowCache) {
+    let mut col = 0usize;
+    let mut num = |out: &mut Vec<u8>, v: f64| {
+        cache.push(out, col, v);
+        col += 1;
+    };
+    num(out, s.t);
     for v in
         s.x.iter()
             .chain(s.u.iter())
@@ -147,20 +209,20 @@ pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
             .chain(s.wind.iter())
     {
         out.push(b',');
-        push_num(out, *v);
+        num(out, *v);
     }
     out.push(b',');
-    push_num(out, s.energy);
+    num(out, s.energy);
     out.push(b',');
-    push_num(out, s.lyapunov.unwrap_or(f64::NAN));
+    num(out, s.lyapunov.unwrap_or(f64::NAN));
     for v in s.x_ref.iter().skip(6) {
         out.push(b',');
-        push_num(out, *v);
+        num(out, *v);
     }
     if cols.measured {
         for i in 0..12 {
             out.push(b',');
-            push_num(out, s.measured.map_or(f64::NAN, |m| m[i]));
+            num(out, s.measured.map_or(f64::NAN, |m| m[i]));
         }
     }
     if cols.rotors {
@@ -171,7 +233,7 @@ pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
         let q = r.map_or(nan4, |r| r.quaternion);
         for v in speeds.iter().chain(cmds.iter()) {
             out.push(b',');
-            push_num(out, *v);
+            num(out, *v);
         }
         out.push(b',');
         match r {
@@ -180,7 +242,7 @@ pub fn push_row_with(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns) {
         }
         for v in q {
             out.push(b',');
-            push_num(out, v);
+            num(out, v);
         }
     }
     out.push(b'\n');
@@ -191,8 +253,9 @@ pub fn trajectory_csv(samples: &[Sample]) -> String {
     let mut out = Vec::with_capacity(samples.len() * 400 + CSV_HEADER.len() + 1);
     out.extend_from_slice(CSV_HEADER.as_bytes());
     out.push(b'\n');
+    let mut cache = RowCache::default();
     for s in samples {
-        push_row(&mut out, s);
+        push_row_cached(&mut out, s, CsvColumns::default(), &mut cache);
     }
     String::from_utf8(out).unwrap_or_default()
 }
@@ -203,6 +266,7 @@ pub struct CsvSink<W: Write> {
     out: W,
     row: Vec<u8>,
     cols: CsvColumns,
+    cache: RowCache,
 }
 
 impl<W: Write> CsvSink<W> {
@@ -219,6 +283,7 @@ impl<W: Write> CsvSink<W> {
             out,
             row: Vec::with_capacity(1024),
             cols,
+            cache: RowCache::default(),
         })
     }
 
@@ -233,7 +298,7 @@ impl<W: Write> SampleSink for CsvSink<W> {
 
     fn push(&mut self, s: &Sample) -> Result<(), std::io::Error> {
         self.row.clear();
-        push_row_with(&mut self.row, s, self.cols);
+        push_row_cached(&mut self.row, s, self.cols, &mut self.cache);
         self.out.write_all(&self.row)
     }
 }
@@ -506,6 +571,34 @@ pub fn to_json<T: Serialize>(v: &T) -> String {
 
 #[cfg(test)]
 mod tests {
+
+    /// [`push_num`]'s text is Ryu's, byte for byte, on random bit patterns (subnormals, huge
+    /// and tiny exponents), decimal-looking values and powers of ten: the CSV text of every
+    /// earlier result is unchanged by the switch to Żmij's digits.
+    #[test]
+    fn shortest_text_is_ryus() {
+        let mut rng = crate::rng::Rng::new(3);
+        let mut checked = 0;
+        let mut out = Vec::new();
+        for i in 0..2_000_000u64 {
+            let v = match i % 4 {
+                0 => f64::from_bits(rng.next_u64()),
+                1 => (rng.uniform() - 0.5) * 10f64.powi((i % 61) as i32 - 30),
+                2 => (i % 100_003) as f64 / 100.0,
+                _ => 10f64.powi((i % 600) as i32 - 300),
+            };
+            if !v.is_finite() {
+                continue;
+            }
+            out.clear();
+            push_num(&mut out, v);
+            let want = ryu::Buffer::new().format_finite(v).to_string();
+            assert_eq!(std::str::from_utf8(&out).ok(), Some(want.as_str()), "{v:e}");
+            checked += 1;
+        }
+        assert!(checked > 1_900_000, "{checked}");
+    }
+
     use super::*;
 
     #[test]

@@ -309,7 +309,10 @@ fn push_csv_str(out: &mut String, s: &str) {
 /// Appends a float: shortest round-trip form, `NaN`, `inf`, `-inf`.
 fn push_csv_f64(out: &mut String, v: f64) {
     if v.is_finite() {
-        out.push_str(ryu::Buffer::new().format_finite(v));
+        let mut buf = zmij::Buffer::new();
+        let (a, b) = super::shortest(&mut buf, v);
+        out.push_str(a);
+        out.push_str(b);
     } else if v.is_nan() {
         out.push_str("NaN");
     } else if v > 0.0 {
