@@ -94,15 +94,16 @@ pub fn run_steps(plant: &Plant<'_>, c: &dyn Controller, n: usize) -> State {
 /// bench state, each lane's position offset by its index) through
 /// [`crate::sim::batch::LanesDesign::closed_loop_step`], the same law, gust and drag, the air
 /// velocity evaluated per lane as the engine does. Returns the lanes' state.
-pub fn run_steps_lanes<T: crate::sim::batch::kernel::Lanes>(
+pub fn run_steps_lanes<T: crate::lanes::Lanes>(
     model: &Quadrotor,
     wind: &Wind,
     aero: &Aero,
     c: &dyn Controller,
     n: usize,
-) -> Option<crate::sim::batch::kernel::StateL<T>> {
+) -> Option<crate::sim::batch::StateL<T>> {
+    use crate::lanes::pack;
     use crate::sim::batch::LanesDesign;
-    use crate::sim::batch::kernel::{StateL, pack};
+    use crate::sim::batch::StateL;
     use crate::sim::wind::WindField;
     let parts: Vec<(&Quadrotor, &Aero, &dyn Controller)> = vec![(model, aero, c); T::LANES];
     let design = LanesDesign::<T>::new(&parts).ok()?;

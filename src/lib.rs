@@ -112,6 +112,7 @@
 
 pub mod bench;
 pub mod control;
+pub mod lanes;
 pub mod linalg;
 pub mod model;
 pub mod output;

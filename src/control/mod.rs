@@ -5,6 +5,7 @@
 
 pub mod config;
 pub mod flat;
+pub mod lanes;
 
 pub use config::{
     ControllerConfig, ControllerKind, Design, Feedforward, KeMode, PoleSpec, PolesSpec,
@@ -12,7 +13,7 @@ pub use config::{
 
 use crate::linalg::place::{PlaceError, ackermann};
 use crate::linalg::riccati::{Lqr, RiccatiError, lqr};
-use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Trig, Vec6, q_of, qd_of};
+use crate::model::{Input, ModelError, Quadrotor, State, StateMatrix, Trig};
 use nalgebra::{Complex, DMatrix, DVector, Matrix4, SMatrix};
 use thiserror::Error;
 
@@ -158,33 +159,6 @@ pub fn wrap_angle(d: f64) -> f64 {
     if w > PI { w - TAU } else { w }
 }
 
-/// The state and reference seen by a law designed at `ψ = 0`, for the `rigid-body` thrust
-/// model (docs/model.md §4.6): positions and velocities of both rotated by `Rz(−ψ)` with `ψ`
-/// the current heading, and yaw measured from it, as flight controllers do. With that thrust
-/// model `Rz(−ψ) R(ψ, θ, φ) e₃ = R(0, θ, φ) e₃`, so the translational dynamics seen in this
-/// frame do not depend on the heading and every law is invariant to the yaw set-point. The
-/// `paper` thrust model is yaw-independent and is never transformed; a zero heading is the
-/// identity and is skipped.
-#[inline]
-fn heading_frame(model: &Quadrotor, x: &State, x_ref: &State) -> Option<(State, State)> {
-    let psi = x[3];
-    if model.thrust_model != crate::model::ThrustModel::RigidBody || psi == 0.0 {
-        return None;
-    }
-    let (s, c) = psi.sin_cos();
-    let rot = |v: &State| {
-        let mut o = *v;
-        for base in [0usize, 6] {
-            let (a, b) = (v[base], v[base + 1]);
-            o[base] = c * a + s * b;
-            o[base + 1] = -s * a + c * b;
-        }
-        o[3] = v[3] - psi;
-        o
-    };
-    Some((rot(x), rot(x_ref)))
-}
-
 /// The energy-based sub-optimal controller of docs/model.md §4.1 (paper eqs. (10)-(18),
 /// Remark 1):
 ///
@@ -200,11 +174,8 @@ fn heading_frame(model: &Quadrotor, x: &State, x_ref: &State) -> Option<(State, 
 #[derive(Debug, Clone)]
 pub struct EnergyBased {
     model: Quadrotor,
-    p: StateMatrix,
-    p21: SMatrix<f64, 6, 6>,
-    p22: SMatrix<f64, 6, 6>,
-    r_inv: Matrix4<f64>,
-    k_e: f64,
+    /// The design as the generic law at `f64` (the one implementation of the law).
+    law: lanes::EnergyL<f64>,
     vertical_gain: f64,
 }
 
@@ -254,23 +225,31 @@ impl EnergyBased {
         }
         Ok(EnergyBased {
             model,
-            p: design.p,
-            p21: design.p.fixed_view::<6, 6>(6, 0).into_owned(),
-            p22: design.p.fixed_view::<6, 6>(6, 6).into_owned(),
-            r_inv,
-            k_e,
+            law: lanes::EnergyL {
+                body: model.lanes(),
+                p: design.p,
+                p21: design.p.fixed_view::<6, 6>(6, 0).into_owned(),
+                p22: design.p.fixed_view::<6, 6>(6, 6).into_owned(),
+                r_inv,
+                k_e,
+            },
             vertical_gain,
         })
     }
 
     /// The energy gain `K_E` in force (after normalization, if any).
     pub fn k_e(&self) -> f64 {
-        self.k_e
+        self.law.k_e
     }
 
     /// The Riccati solution `P` used.
     pub fn p(&self) -> &StateMatrix {
-        &self.p
+        &self.law.p
+    }
+
+    /// The law as the generic [`lanes::EnergyL`] at `f64`.
+    pub fn lanes(&self) -> &lanes::EnergyL<f64> {
+        &self.law
     }
 
     /// The design model.
@@ -280,14 +259,15 @@ impl EnergyBased {
 
     /// `R⁻¹`.
     pub fn r_inv(&self) -> &Matrix4<f64> {
-        &self.r_inv
+        &self.law.r_inv
     }
 
     /// The largest altitude error below the set-point (m) for which the closed loop's vertical
     /// damping stays positive near level attitude (docs/model.md §4.5):
     /// `k_ż / (K_E m g (R⁻¹)₀₀)`, with `k_ż` the LQR gain on `ż`. Infinite when `K_E = 0`.
     pub fn damping_bound(&self) -> f64 {
-        let den = self.k_e * self.model.params.mass * self.model.params.g * self.r_inv[(0, 0)];
+        let den =
+            self.law.k_e * self.model.params.mass * self.model.params.g * self.law.r_inv[(0, 0)];
         if den > 0.0 {
             self.vertical_gain / den
         } else {
@@ -297,38 +277,7 @@ impl EnergyBased {
 
     /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)` (eq. (12)).
     pub fn energy_error(&self, x: &State, x_ref: &State) -> f64 {
-        self.energy_error_trig(&Trig::new(x[3], x[4], x[5]), x, x_ref)
-    }
-
-    fn energy_error_trig(&self, t: &Trig, x: &State, x_ref: &State) -> f64 {
-        let e2 = qd_of(x) - qd_of(x_ref);
-        let par = self.model.params;
-        self.model.kinetic(t, &e2) + par.mass * par.g * (x[2] - x_ref[2])
-    }
-
-    fn control_in_frame(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
-        // The angles' sines and cosines once; M(q) and B(q) by their structure.
-        let t = Trig::new(x[3], x[4], x[5]);
-        let mut e1: Vec6 = q_of(x) - q_of(x_ref);
-        e1[3] = wrap_angle(e1[3]);
-        let e2: Vec6 = qd_of(x) - qd_of(x_ref);
-        let eps = self.energy_error_trig(&t, x, x_ref);
-        let w = e2 * (self.k_e * eps)
-            + self
-                .model
-                .mass_matrix_solve_trig(&t, x[4], &(self.p21 * e1 + self.p22 * e2))?;
-        let d = self.model.thrust_direction(&t);
-        let bt_w =
-            nalgebra::Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
-        let du = -(self.r_inv * bt_w);
-        Ok(self.model.hover_input() + du)
-    }
-
-    fn lyapunov_in_frame(&self, x: &State, x_ref: &State) -> f64 {
-        let mut e = x - x_ref;
-        e[3] = wrap_angle(e[3]);
-        let eps = self.energy_error(x, x_ref);
-        0.5 * self.k_e * eps * eps + 0.5 * e.dot(&(self.p * e))
+        self.law.energy_error(&Trig::of(x), x, x_ref)
     }
 }
 
@@ -338,17 +287,15 @@ impl Controller for EnergyBased {
     }
 
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
-        match heading_frame(&self.model, x, x_ref) {
-            Some((xf, rf)) => self.control_in_frame(&xf, &rf),
-            None => self.control_in_frame(x, x_ref),
+        let (u, singular) = self.law.control(&Trig::of(x), x, x_ref);
+        if singular {
+            return Err(ModelError::Singularity { theta: x[4] });
         }
+        Ok(u)
     }
 
     fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
-        Some(match heading_frame(&self.model, x, x_ref) {
-            Some((xf, rf)) => self.lyapunov_in_frame(&xf, &rf),
-            None => self.lyapunov_in_frame(x, x_ref),
-        })
+        Some(self.law.lyapunov(&Trig::of(x), x, x_ref))
     }
 
     fn damping_bound(&self) -> Option<f64> {
@@ -356,7 +303,7 @@ impl Controller for EnergyBased {
     }
 
     fn energy_gain(&self) -> Option<f64> {
-        Some(self.k_e)
+        Some(self.law.k_e)
     }
 
     fn law(&self) -> Law<'_> {
@@ -371,10 +318,9 @@ impl Controller for EnergyBased {
 pub struct LinearFeedback {
     kind: ControllerKind,
     model: Quadrotor,
-    hover: Input,
-    k: Gain,
-    /// The Riccati solution of an LQR design (its Lyapunov function is `x̄ᵀ P x̄`).
-    p: Option<StateMatrix>,
+    /// The gain and, for LQR, the Riccati solution (its Lyapunov function is `x̄ᵀ P x̄`), as
+    /// the generic law at `f64`.
+    law: lanes::LinearL<f64>,
 }
 
 impl LinearFeedback {
@@ -383,9 +329,11 @@ impl LinearFeedback {
         LinearFeedback {
             kind,
             model: *model,
-            hover: model.hover_input(),
-            k,
-            p: None,
+            law: lanes::LinearL {
+                body: model.lanes(),
+                k,
+                p: None,
+            },
         }
     }
 
@@ -394,7 +342,7 @@ impl LinearFeedback {
     pub fn lqr(model: &Quadrotor, w: &Weights) -> Result<LinearFeedback, DesignError> {
         let d = design_lqr(model, w)?;
         let mut f = Self::new(ControllerKind::Lqr, model, d.k);
-        f.p = Some(d.p);
+        f.law.p = Some(d.p);
         Ok(f)
     }
 
@@ -412,7 +360,12 @@ impl LinearFeedback {
 
     /// The gain `K`.
     pub fn gain(&self) -> &Gain {
-        &self.k
+        &self.law.k
+    }
+
+    /// The law as the generic [`lanes::LinearL`] at `f64`.
+    pub fn lanes(&self) -> &lanes::LinearL<f64> {
+        &self.law
     }
 
     /// The design model.
@@ -422,16 +375,16 @@ impl LinearFeedback {
 
     /// The Riccati solution of an LQR design (`None` for pole placement).
     pub fn riccati(&self) -> Option<&StateMatrix> {
-        self.p.as_ref()
+        self.law.p.as_ref()
     }
 
-    fn error(&self, x: &State, x_ref: &State) -> State {
-        let mut e = match heading_frame(&self.model, x, x_ref) {
-            Some((xf, rf)) => xf - rf,
-            None => x - x_ref,
-        };
-        e[3] = wrap_angle(e[3]);
-        e
+    /// `(sin ψ, cos ψ)` of `x` where the law needs them (the heading frame of the
+    /// `rigid-body` thrust model).
+    fn heading(&self, x: &State) -> (f64, f64) {
+        match self.model.thrust_model {
+            crate::model::ThrustModel::RigidBody => x[3].sin_cos(),
+            crate::model::ThrustModel::Paper => (0.0, 1.0),
+        }
     }
 }
 
@@ -441,13 +394,11 @@ impl Controller for LinearFeedback {
     }
 
     fn control(&self, x: &State, x_ref: &State) -> Result<Input, ModelError> {
-        Ok(self.hover - self.k * self.error(x, x_ref))
+        Ok(self.law.control(self.heading(x), x, x_ref))
     }
 
     fn lyapunov(&self, x: &State, x_ref: &State) -> Option<f64> {
-        let p = self.p.as_ref()?;
-        let e = self.error(x, x_ref);
-        Some(e.dot(&(p * e)))
+        self.law.lyapunov(self.heading(x), x, x_ref)
     }
 
     fn law(&self) -> Law<'_> {

@@ -12,7 +12,8 @@
 //! symbols of the first kind, `G = [0, 0, m g, 0, 0, 0]`. The model is immutable: every function
 //! takes the state it works on.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use crate::lanes::{Lanes, Mask, all_finite, finite};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -153,28 +154,32 @@ impl ThrustModel {
 
 /// Sines and cosines of the three Euler angles, computed once per evaluation.
 #[derive(Debug, Clone, Copy)]
-pub struct Trig {
-    /// sin ψ
-    pub s_psi: f64,
-    /// cos ψ
-    pub c_psi: f64,
-    /// sin θ
-    pub s_th: f64,
-    /// cos θ
-    pub c_th: f64,
-    /// sin φ
-    pub s_ph: f64,
-    /// cos φ
-    pub c_ph: f64,
+pub struct TrigL<T> {
+    /// `sin ψ`.
+    pub s_psi: T,
+    /// `cos ψ`.
+    pub c_psi: T,
+    /// `sin θ`.
+    pub s_th: T,
+    /// `cos θ`.
+    pub c_th: T,
+    /// `sin φ`.
+    pub s_ph: T,
+    /// `cos φ`.
+    pub c_ph: T,
 }
 
-impl Trig {
-    /// Sines and cosines of `η = [ψ, θ, φ]`.
-    pub fn new(psi: f64, theta: f64, phi: f64) -> Trig {
-        let (s_psi, c_psi) = psi.sin_cos();
-        let (s_th, c_th) = theta.sin_cos();
-        let (s_ph, c_ph) = phi.sin_cos();
-        Trig {
+/// The sines and cosines of one vehicle's Euler angles.
+pub type Trig = TrigL<f64>;
+
+impl<T: Lanes> TrigL<T> {
+    /// The sines and cosines of `(ψ, θ, φ)`.
+    #[inline(always)]
+    pub fn new(psi: T, theta: T, phi: T) -> TrigL<T> {
+        let (s_psi, c_psi) = psi.lane_sin_cos();
+        let (s_th, c_th) = theta.lane_sin_cos();
+        let (s_ph, c_ph) = phi.lane_sin_cos();
+        TrigL {
             s_psi,
             c_psi,
             s_th,
@@ -184,9 +189,26 @@ impl Trig {
         }
     }
 
-    /// Sines and cosines of the angles in a generalized-coordinate vector `q`.
-    pub fn of_q(q: &Vec6) -> Trig {
-        Trig::new(q[3], q[4], q[5])
+    /// Those of the state `x`.
+    #[inline(always)]
+    pub fn of(x: &SVector<T, 12>) -> TrigL<T> {
+        TrigL::new(x[3], x[4], x[5])
+    }
+
+    /// Those of the generalized coordinates `q`.
+    #[inline(always)]
+    pub fn of_q(q: &SVector<T, 6>) -> TrigL<T> {
+        TrigL::new(q[3], q[4], q[5])
+    }
+
+    /// Those of the same attitude at heading `ψ = 0` (`sin 0 = 0`, `cos 0 = 1` exactly).
+    #[inline(always)]
+    pub fn level_heading(&self) -> TrigL<T> {
+        TrigL {
+            s_psi: T::zero(),
+            c_psi: T::one(),
+            ..*self
+        }
     }
 }
 
@@ -266,13 +288,7 @@ impl Quadrotor {
 
     /// The rotational inertia `J(η)` (docs/model.md §2.1).
     pub fn inertia_eta(&self, t: &Trig) -> Matrix3<f64> {
-        let Params { ixx, iyy, izz, .. } = self.params;
-        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
-        let j11 = ixx * sth * sth + iyy * cth * cth * sph * sph + izz * cth * cth * cph * cph;
-        let j12 = (iyy - izz) * cth * sph * cph;
-        let j13 = -ixx * sth;
-        let j22 = iyy * cph * cph + izz * sph * sph;
-        Matrix3::new(j11, j12, j13, j12, j22, 0.0, j13, 0.0, ixx)
+        self.lanes().inertia_eta(t)
     }
 
     /// The generalized inertia `M(q) = blockdiag(m I₃, J(η))`.
@@ -288,35 +304,7 @@ impl Quadrotor {
 
     /// The rotational Coriolis matrix `C_η(η, η̇)` from Christoffel symbols (docs/model.md §2.2).
     pub fn coriolis_eta(&self, t: &Trig, etad: &Vector3<f64>) -> Matrix3<f64> {
-        let Params { ixx, iyy, izz, .. } = self.params;
-        let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
-        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
-        let dyz = iyy - izz;
-        let c2ph = cph * cph - sph * sph;
-        let scth = sth * cth;
-        let sph2 = sph * sph;
-        let cph2 = cph * cph;
-        let spcp = sph * cph;
-        let cth2 = cth * cth;
-        let c11 = ixx * thd * scth - iyy * thd * scth * sph2 - izz * thd * scth * cph2
-            + dyz * phd * cth2 * spcp;
-        let c12 = ixx * psd * scth
-            - 0.5 * ixx * phd * cth
-            - iyy * psd * scth * sph2
-            - izz * psd * scth * cph2
-            - dyz * thd * sth * spcp
-            + 0.5 * dyz * phd * cth * c2ph;
-        let c13 = -0.5 * ixx * thd * cth + dyz * psd * cth2 * spcp + 0.5 * dyz * thd * cth * c2ph;
-        let c21 = -ixx * psd * scth
-            + 0.5 * ixx * phd * cth
-            + iyy * psd * scth * sph2
-            + izz * psd * scth * cph2
-            + 0.5 * dyz * phd * cth * c2ph;
-        let c22 = -dyz * phd * spcp;
-        let c23 = 0.5 * ixx * psd * cth - dyz * thd * spcp + 0.5 * dyz * psd * cth * c2ph;
-        let c31 = -0.5 * ixx * thd * cth - dyz * psd * cth2 * spcp - 0.5 * dyz * thd * cth * c2ph;
-        let c32 = -0.5 * ixx * psd * cth + dyz * thd * spcp - 0.5 * dyz * psd * cth * c2ph;
-        Matrix3::new(c11, c12, c13, c21, c22, c23, c31, c32, 0.0)
+        self.lanes().coriolis_eta(t, etad)
     }
 
     /// The Coriolis matrix `C(q, q̇) = blockdiag(0₃, C_η)`.
@@ -337,14 +325,7 @@ impl Quadrotor {
 
     /// The unit thrust direction in inertial axes for this thrust model.
     pub fn thrust_direction(&self, t: &Trig) -> Vector3<f64> {
-        match self.thrust_model {
-            ThrustModel::Paper => Vector3::new(-t.s_th, t.c_th * t.s_ph, t.c_th * t.c_ph),
-            ThrustModel::RigidBody => Vector3::new(
-                t.c_psi * t.s_th * t.c_ph + t.s_psi * t.s_ph,
-                t.s_psi * t.s_th * t.c_ph - t.c_psi * t.s_ph,
-                t.c_th * t.c_ph,
-            ),
-        }
+        self.lanes().thrust_direction(t)
     }
 
     /// The input matrix `B(q)`: column 0 the thrust direction, columns 1..3 the generalized
@@ -363,15 +344,12 @@ impl Quadrotor {
 
     /// The total energy `E = ½ q̇ᵀ M q̇ + m g z` (J).
     pub fn energy(&self, x: &State) -> f64 {
-        let t = Trig::new(x[3], x[4], x[5]);
-        self.kinetic(&t, &qd_of(x)) + self.params.mass * self.params.g * x[2]
+        self.lanes().energy(&Trig::of(x), x)
     }
 
     /// `½ vᵀ M(q) v` for a generalized velocity `v`, with the angles' sines and cosines given.
     pub fn kinetic(&self, t: &Trig, v: &Vec6) -> f64 {
-        let rot = Vector3::new(v[3], v[4], v[5]);
-        0.5 * (self.params.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            + rot.dot(&(self.inertia_eta(t) * rot)))
+        self.lanes().kinetic(t, v)
     }
 
     /// `M(q)⁻¹ v` with the angles' sines and cosines given (see [`Quadrotor::mass_matrix_solve`]).
@@ -381,45 +359,21 @@ impl Quadrotor {
         theta: f64,
         v: &Vec6,
     ) -> Result<Vec6, ModelError> {
-        if t.c_th.abs() < SINGULAR_COS_THETA {
+        let (out, singular) = self.lanes().mass_matrix_solve(t, v);
+        if singular {
             return Err(ModelError::Singularity { theta });
         }
-        let rot = solve_inertia(&self.inertia_eta(t), &Vector3::new(v[3], v[4], v[5]))
-            .ok_or(ModelError::Singularity { theta })?;
-        let m = self.params.mass;
-        Ok(Vec6::new(
-            v[0] / m,
-            v[1] / m,
-            v[2] / m,
-            rot[0],
-            rot[1],
-            rot[2],
-        ))
+        Ok(out)
     }
 
     /// The generalized accelerations `q̈` for input `u` and external force `f_ext` (N, inertial).
     ///
     /// Fails at the singularity `|cos θ| < 1e-9` and on non-finite results.
     pub fn qdd(&self, x: &State, u: &Input, f_ext: &Vector3<f64>) -> Result<Vec6, ModelError> {
-        let t = Trig::new(x[3], x[4], x[5]);
-        if t.c_th.abs() < SINGULAR_COS_THETA {
-            return Err(ModelError::Singularity { theta: x[4] });
-        }
-        let m = self.params.mass;
-        let d = self.thrust_direction(&t);
-        let acc = (d * u[0] + f_ext) / m - Vector3::new(0.0, 0.0, self.params.g);
-        let etad = Vector3::new(x[9], x[10], x[11]);
-        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(&t, &etad) * etad;
-        let etadd = solve_inertia(&self.inertia_eta(&t), &rhs)
-            .ok_or(ModelError::Singularity { theta: x[4] })?;
-        let out = Vec6::new(acc[0], acc[1], acc[2], etadd[0], etadd[1], etadd[2]);
-        if out.iter().all(|v| v.is_finite()) {
-            Ok(out)
-        } else {
-            Err(ModelError::NonFinite {
-                what: "acceleration",
-            })
-        }
+        Ok(self
+            .state_derivative(x, u, f_ext)?
+            .fixed_rows::<6>(6)
+            .into_owned())
     }
 
     /// The state derivative `ẋ = [q̇; q̈]`.
@@ -429,8 +383,37 @@ impl Quadrotor {
         u: &Input,
         f_ext: &Vector3<f64>,
     ) -> Result<State, ModelError> {
-        let qdd = self.qdd(x, u, f_ext)?;
-        Ok(state_from(&qd_of(x), &qdd))
+        let (dx, singular, nonfinite) = self.lanes().derivative(&Trig::of(x), x, u, f_ext);
+        if singular {
+            Err(ModelError::Singularity { theta: x[4] })
+        } else if nonfinite {
+            Err(ModelError::NonFinite {
+                what: "acceleration",
+            })
+        } else {
+            Ok(dx)
+        }
+    }
+
+    /// This model as the generic [`ModelL`] at lane type `f64` (the one implementation of
+    /// its equations).
+    #[inline(always)]
+    pub fn lanes(&self) -> ModelL<f64> {
+        let Params {
+            mass,
+            ixx,
+            iyy,
+            izz,
+            g,
+        } = self.params;
+        ModelL {
+            mass,
+            ixx,
+            iyy,
+            izz,
+            g,
+            thrust_model: self.thrust_model,
+        }
     }
 
     /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0),
@@ -508,30 +491,184 @@ impl Quadrotor {
     }
 }
 
-/// Solves `J a = r` for the structured inertia `J = [[j11, j12, j13], [j12, j22, 0], [j13, 0, j33]]`
-/// by Cramer's rule. `None` when `J` is singular.
-fn solve_inertia(j: &Matrix3<f64>, r: &Vector3<f64>) -> Option<Vector3<f64>> {
-    let (j11, j12, j13, j22, j33) = (j[(0, 0)], j[(0, 1)], j[(0, 2)], j[(1, 1)], j[(2, 2)]);
-    // det = j11 j22 j33 - j12² j33 - j13² j22
-    let det = j11 * j22 * j33 - j12 * j12 * j33 - j13 * j13 * j22;
-    let scale = j11.abs() * j22.abs() * j33.abs();
-    if det.abs() <= 1e-14 * scale || !det.is_finite() {
-        return None;
+/// The model's equations over any lane type ([`Lanes`]): its parameters, one value per lane,
+/// and one thrust model for all lanes. [`Quadrotor`]'s methods are this at `f64`; the batched
+/// engine flies it in SIMD lanes. Failures are reported as masks, not early returns.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelL<T> {
+    /// Mass (kg).
+    pub mass: T,
+    /// Body inertias (kg m²).
+    pub ixx: T,
+    /// `Iyy`.
+    pub iyy: T,
+    /// `Izz`.
+    pub izz: T,
+    /// Gravity (m/s²).
+    pub g: T,
+    /// The thrust model of every lane.
+    pub thrust_model: ThrustModel,
+}
+
+impl<T: Lanes> ModelL<T> {
+    /// The thrust direction (paper or rigid-body, docs/model.md §2.2).
+    #[inline(always)]
+    pub fn thrust_direction(&self, t: &TrigL<T>) -> Vector3<T> {
+        match self.thrust_model {
+            ThrustModel::Paper => Vector3::new(-t.s_th, t.c_th * t.s_ph, t.c_th * t.c_ph),
+            ThrustModel::RigidBody => Vector3::new(
+                t.c_psi * t.s_th * t.c_ph + t.s_psi * t.s_ph,
+                t.s_psi * t.s_th * t.c_ph - t.c_psi * t.s_ph,
+                t.c_th * t.c_ph,
+            ),
+        }
     }
-    // adjugate of the symmetric structured matrix
-    let a11 = j22 * j33;
-    let a12 = -j12 * j33;
-    let a13 = -j13 * j22;
-    let a22 = j11 * j33 - j13 * j13;
-    let a23 = j12 * j13;
-    let a33 = j11 * j22 - j12 * j12;
-    Some(
-        Vector3::new(
+
+    /// `J(η)`'s entries `(j11, j12, j13, j22)` (`j33 = Ixx`, `j23 = 0`).
+    #[inline(always)]
+    fn inertia_entries(&self, t: &TrigL<T>) -> (T, T, T, T) {
+        let (ixx, iyy, izz) = (self.ixx, self.iyy, self.izz);
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let j11 = ixx * sth * sth + iyy * cth * cth * sph * sph + izz * cth * cth * cph * cph;
+        let j12 = (iyy - izz) * cth * sph * cph;
+        let j13 = -ixx * sth;
+        let j22 = iyy * cph * cph + izz * sph * sph;
+        (j11, j12, j13, j22)
+    }
+
+    /// `J(η)`.
+    #[inline(always)]
+    pub fn inertia_eta(&self, t: &TrigL<T>) -> Matrix3<T> {
+        let (j11, j12, j13, j22) = self.inertia_entries(t);
+        let z = T::zero();
+        Matrix3::new(j11, j12, j13, j12, j22, z, j13, z, self.ixx)
+    }
+
+    /// The rotational Coriolis matrix `C(η, η̇)` (docs/model.md §2.3).
+    #[inline(always)]
+    pub fn coriolis_eta(&self, t: &TrigL<T>, etad: &Vector3<T>) -> Matrix3<T> {
+        let (ixx, iyy, izz) = (self.ixx, self.iyy, self.izz);
+        let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
+        let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
+        let h = c::<T>(0.5);
+        let mh = c::<T>(-0.5);
+        let dyz = iyy - izz;
+        let c2ph = cph * cph - sph * sph;
+        let scth = sth * cth;
+        let sph2 = sph * sph;
+        let cph2 = cph * cph;
+        let spcp = sph * cph;
+        let cth2 = cth * cth;
+        let c11 = ixx * thd * scth - iyy * thd * scth * sph2 - izz * thd * scth * cph2
+            + dyz * phd * cth2 * spcp;
+        let c12 = ixx * psd * scth
+            - h * ixx * phd * cth
+            - iyy * psd * scth * sph2
+            - izz * psd * scth * cph2
+            - dyz * thd * sth * spcp
+            + h * dyz * phd * cth * c2ph;
+        let c13 = mh * ixx * thd * cth + dyz * psd * cth2 * spcp + h * dyz * thd * cth * c2ph;
+        let c21 = -ixx * psd * scth
+            + h * ixx * phd * cth
+            + iyy * psd * scth * sph2
+            + izz * psd * scth * cph2
+            + h * dyz * phd * cth * c2ph;
+        let c22 = -dyz * phd * spcp;
+        let c23 = h * ixx * psd * cth - dyz * thd * spcp + h * dyz * psd * cth * c2ph;
+        let c31 = mh * ixx * thd * cth - dyz * psd * cth2 * spcp - h * dyz * thd * cth * c2ph;
+        let c32 = mh * ixx * psd * cth + dyz * thd * spcp - h * dyz * psd * cth * c2ph;
+        Matrix3::new(c11, c12, c13, c21, c22, c23, c31, c32, T::zero())
+    }
+
+    /// `J(η)⁻¹ r` by the adjugate of the structured `J`, with the lanes where it is singular.
+    #[inline(always)]
+    pub fn solve_inertia(&self, t: &TrigL<T>, r: &Vector3<T>) -> (Vector3<T>, Mask<T>) {
+        let (j11, j12, j13, j22) = self.inertia_entries(t);
+        let j33 = self.ixx;
+        let det = j11 * j22 * j33 - j12 * j12 * j33 - j13 * j13 * j22;
+        let scale = j11.simd_abs() * j22.simd_abs() * j33.simd_abs();
+        let bad = det.simd_abs().simd_le(c::<T>(1e-14) * scale) | !finite(det);
+        let a11 = j22 * j33;
+        let a12 = -j12 * j33;
+        let a13 = -j13 * j22;
+        let a22 = j11 * j33 - j13 * j13;
+        let a23 = j12 * j13;
+        let a33 = j11 * j22 - j12 * j12;
+        let v = Vector3::new(
             a11 * r[0] + a12 * r[1] + a13 * r[2],
             a12 * r[0] + a22 * r[1] + a23 * r[2],
             a13 * r[0] + a23 * r[1] + a33 * r[2],
-        ) / det,
-    )
+        ) / det;
+        (v, bad)
+    }
+
+    /// `½ vᵀ M(q) v` for the generalized velocity `v`.
+    #[inline(always)]
+    pub fn kinetic(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> T {
+        let rot = Vector3::new(v[3], v[4], v[5]);
+        c::<T>(0.5)
+            * (self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                + rot.dot(&(self.inertia_eta(t) * rot)))
+    }
+
+    /// `M(q)⁻¹ v` by the block structure (`v[0..3] / m`, `J(η)⁻¹ v[3..6]`), with the lanes
+    /// where `M(q)` is singular (`|cos θ| < 1e-9` or `J(η)` numerically singular).
+    #[inline(always)]
+    pub fn mass_matrix_solve(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> (SVector<T, 6>, Mask<T>) {
+        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let (rot, bad) = self.solve_inertia(t, &Vector3::new(v[3], v[4], v[5]));
+        let m = self.mass;
+        let out = SVector::<T, 6>::new(v[0] / m, v[1] / m, v[2] / m, rot[0], rot[1], rot[2]);
+        (out, sing | bad)
+    }
+
+    /// The total energy `T + m g z`, with `t` the trigonometry of `x`.
+    #[inline(always)]
+    pub fn energy(&self, t: &TrigL<T>, x: &SVector<T, 12>) -> T {
+        self.kinetic(t, &qd(x)) + self.mass * self.g * x[2]
+    }
+
+    /// The state derivative for input `u` and external force `f_ext`, with the lanes where the
+    /// scalar model reports a singularity and those where the result is not finite.
+    #[inline(always)]
+    pub fn derivative(
+        &self,
+        t: &TrigL<T>,
+        x: &SVector<T, 12>,
+        u: &Vector4<T>,
+        f_ext: &Vector3<T>,
+    ) -> (SVector<T, 12>, Mask<T>, Mask<T>) {
+        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let d = self.thrust_direction(t);
+        let acc = (d * u[0] + f_ext) / self.mass - Vector3::new(T::zero(), T::zero(), self.g);
+        let etad = Vector3::new(x[9], x[10], x[11]);
+        let rhs = Vector3::new(u[1], u[2], u[3]) - self.coriolis_eta(t, &etad) * etad;
+        let (etadd, bad) = self.solve_inertia(t, &rhs);
+        let out = SVector::<T, 6>::new(acc[0], acc[1], acc[2], etadd[0], etadd[1], etadd[2]);
+        let nonfinite = !all_finite(&out);
+        let mut dx = SVector::<T, 12>::zeros();
+        for i in 0..6 {
+            dx[i] = x[i + 6];
+            dx[i + 6] = out[i];
+        }
+        (dx, sing | bad, nonfinite)
+    }
+}
+
+#[inline(always)]
+fn c<T: Lanes>(v: f64) -> T {
+    T::splat(v)
+}
+
+#[inline(always)]
+fn qd<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
+    x.fixed_rows::<6>(6).into_owned()
+}
+
+/// One lane of a state in lanes.
+#[inline]
+pub fn lane_state<T: Lanes>(x: &SVector<T, 12>, l: usize) -> State {
+    State::from_fn(|i, _| x[i].extract(l))
 }
 
 #[cfg(test)]
@@ -554,7 +691,8 @@ mod tests {
         let t = Trig::new(0.3, -0.7, 1.1);
         let j = model.inertia_eta(&t);
         let r = Vector3::new(0.3, -1.0, 2.0);
-        let a = solve_inertia(&j, &r).unwrap();
+        let (a, singular) = model.lanes().solve_inertia(&t, &r);
+        assert!(!singular);
         let b = j.lu().solve(&r).unwrap();
         assert!((a - b).norm() < 1e-10 * b.norm());
     }

@@ -363,18 +363,13 @@ pub fn normalize_quaternion(x: &mut PlantState) {
     }
 }
 
-/// Classical RK4, the same stage rule and floating-point expression as `sim::integrate::rk4_step`
-/// (the plant sits below `sim` and cannot import it).
+/// Classical RK4 ([`crate::lanes::rk4`]) with the stage times passed to `f`.
 fn rk4(
     mut f: impl FnMut(f64, &PlantState) -> PlantState,
     t: f64,
     x: &PlantState,
     dt: f64,
 ) -> PlantState {
-    let half = 0.5 * dt;
-    let k1 = f(t, x);
-    let k2 = f(t + half, &(x + k1 * half));
-    let k3 = f(t + half, &(x + k2 * half));
-    let k4 = f(t + dt, &(x + k3 * dt));
-    x + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0)
+    let times = crate::lanes::rk4_times(t, dt);
+    crate::lanes::rk4(x, dt, |i, y| f(times[i], y))
 }

@@ -134,6 +134,32 @@ pub struct Plant<'a> {
 }
 
 impl Plant<'_> {
+    /// One RK4 step from `(t, x)` with the held input `u` ([`integrate::rk4_model`] at `f64`,
+    /// the batched engine's step for one vehicle): the wind and the aerodynamic force at each
+    /// stage time.
+    #[inline]
+    pub fn rk4(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
+        let times = crate::lanes::rk4_times(t, dt);
+        let (next, fail) = integrate::rk4_model(
+            &self.model.lanes(),
+            &crate::model::Trig::of(x),
+            x,
+            u,
+            dt,
+            |i, y| {
+                let v = Vector3::new(y[6], y[7], y[8]);
+                self.aero.force(&self.wind.velocity(times[i]), &v)
+            },
+        );
+        if fail.singular {
+            Err(StepError::Singularity { theta: fail.theta })
+        } else if fail.nonfinite {
+            Err(StepError::Diverged)
+        } else {
+            Ok(next)
+        }
+    }
+
     /// The state derivative with the held input `u` at time `t`.
     pub fn derivative(&self, t: f64, x: &State, u: &Input) -> Result<State, ModelError> {
         let v = Vector3::new(x[6], x[7], x[8]);
@@ -308,10 +334,7 @@ impl Dynamics for Plant<'_> {
 
     #[inline]
     fn step(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
-        rk4_step(|s, y| self.derivative(s, y, u), t, x, dt).map_err(|e| match e {
-            ModelError::Singularity { theta } => StepError::Singularity { theta },
-            _ => StepError::Diverged,
-        })
+        self.rk4(t, x, u, dt)
     }
 
     #[inline]
@@ -771,7 +794,12 @@ pub fn closed_loop_step(
     dt: f64,
 ) -> Result<(State, Input), ModelError> {
     let u = controller.control(x, x_ref)?;
-    let next = rk4_step(|s, y| plant.derivative(s, y, &u), t, x, dt)?;
+    let next = plant.rk4(t, x, &u, dt).map_err(|e| match e {
+        StepError::Singularity { theta } => ModelError::Singularity { theta },
+        StepError::Diverged => ModelError::NonFinite {
+            what: "acceleration",
+        },
+    })?;
     Ok((next, u))
 }
 

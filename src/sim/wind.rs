@@ -586,14 +586,47 @@ impl Aero {
 }
 
 impl AeroForce for Aero {
+    #[inline]
     fn force(&self, v_air: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        self.lanes().force(v_air, v)
+    }
+}
+
+impl Aero {
+    /// This force as the generic [`AeroL`] at `f64` (its one implementation).
+    #[inline]
+    pub fn lanes(&self) -> AeroL<f64> {
         match *self {
-            Aero::None => Vector3::zeros(),
-            Aero::Quadratic { rho, cd_a } => {
+            Aero::None => AeroL::None,
+            Aero::Quadratic { rho, cd_a } => AeroL::Quadratic(0.5 * rho * cd_a),
+            Aero::Linear { coefficient } => AeroL::Linear(coefficient),
+        }
+    }
+}
+
+/// The aerodynamic force over any lane type ([`crate::lanes::Lanes`]), all lanes of one kind:
+/// `F = k |v_w − v| (v_w − v)` with `k = ½ ρ C_d A` per lane, or `F = c (v_w − v)`.
+#[derive(Debug, Clone, Copy)]
+pub enum AeroL<T> {
+    /// None.
+    None,
+    /// Quadratic: the coefficient `½ ρ C_d A` per lane.
+    Quadratic(T),
+    /// Linear: the coefficient per lane.
+    Linear(T),
+}
+
+impl<T: crate::lanes::Lanes> AeroL<T> {
+    /// `F(v_air, v)` ([`crate::sim::wind::Aero`]'s formulas).
+    #[inline(always)]
+    pub fn force(&self, v_air: &Vector3<T>, v: &Vector3<T>) -> Vector3<T> {
+        match *self {
+            AeroL::None => Vector3::zeros(),
+            AeroL::Quadratic(k) => {
                 let rel = v_air - v;
-                rel * (0.5 * rho * cd_a * rel.norm())
+                rel * (k * rel.norm())
             }
-            Aero::Linear { coefficient } => (v_air - v) * coefficient,
+            AeroL::Linear(k) => (v_air - v) * k,
         }
     }
 }

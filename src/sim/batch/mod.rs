@@ -15,19 +15,26 @@
 //! sensors, metrics only (no samples kept). [`key`] says whether a vehicle qualifies and which
 //! vehicles may share a batch; everything else flies in the scalar engine.
 
-pub mod kernel;
-
+use crate::control::lanes::{EnergyL, LinearL};
 use crate::control::{Controller, Law};
+use crate::lanes::{Lanes, Mask, all_finite, bit, pack};
+use crate::model::{ModelL, TrigL, lane_state};
 use crate::model::{Quadrotor, State, ThrustModel};
+use crate::sim::integrate::rk4_model;
 use crate::sim::metrics::Accumulator;
 use crate::sim::reference::Reference;
+use crate::sim::wind::AeroL;
 use crate::sim::wind::{Aero, WindField};
 use crate::sim::{Outcome, SimConfig, Status};
-use kernel::{AeroL, BodyL, EnergyL, Lanes, LinearL, Mask, StateL, TrigL, lane_state, pack};
-use nalgebra::{SMatrix, Vector3, Vector4};
+use nalgebra::{SMatrix, SVector, Vector3, Vector4};
 
-/// The lane type of the batched engine: four `f64` in one AVX2 register.
-pub type Lane4 = simba::simd::WideF64x4;
+/// A state in lanes.
+pub type StateL<T> = SVector<T, 12>;
+
+pub use crate::lanes::Lane4;
+
+/// Which of the air velocities at `t`, `t + dt/2`, `t + dt` each RK4 stage sees.
+const STAGE_WIND: [usize; 4] = [0, 1, 1, 2];
 
 /// The widest lane type the engine accepts.
 pub const MAX_LANES: usize = 8;
@@ -120,14 +127,17 @@ impl<T: Lanes> LawL<T> {
     fn control(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> (Vector4<T>, Mask<T>) {
         match self {
             LawL::Energy(e) => e.control(t, x, xr),
-            LawL::Linear(l) => (l.control(t, x, xr), T::zero().simd_ne(T::zero())),
+            LawL::Linear(l) => (
+                l.control((t.s_psi, t.c_psi), x, xr),
+                T::zero().simd_ne(T::zero()),
+            ),
         }
     }
 
     fn lyapunov(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> Option<T> {
         match self {
             LawL::Energy(e) => Some(e.lyapunov(t, x, xr)),
-            LawL::Linear(l) => l.lyapunov(t, x, xr),
+            LawL::Linear(l) => l.lyapunov((t.s_psi, t.c_psi), x, xr),
         }
     }
 }
@@ -175,7 +185,7 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
 
 /// The models, aerodynamic forces and laws of up to `T::LANES` vehicles, packed in lanes.
 pub struct LanesDesign<T: Lanes> {
-    body: BodyL<T>,
+    body: ModelL<T>,
     aero: AeroL<T>,
     law: LawL<T>,
 }
@@ -213,7 +223,7 @@ impl<T: Lanes> LanesDesign<T> {
         let n = parts.len();
         let lane = |l: usize| l.min(n - 1);
         let params = |l: usize| parts[lane(l)].0.params;
-        let body = BodyL::<T> {
+        let body = ModelL::<T> {
             mass: pack(|l| params(l).mass),
             ixx: pack(|l| params(l).ixx),
             iyy: pack(|l| params(l).iyy),
@@ -279,7 +289,10 @@ impl<T: Lanes> LanesDesign<T> {
     ) -> (StateL<T>, Vector4<T>, Mask<T>) {
         let trig = TrigL::of(x);
         let (u, bad) = self.law.control(&trig, x, x_ref);
-        let (next, fail) = kernel::rk4(&self.body, &self.aero, wind, &trig, x, &u, dt);
+        let (next, fail) = rk4_model(&self.body, &trig, x, &u, dt, |i, y| {
+            self.aero
+                .force(&wind[STAGE_WIND[i]], &Vector3::new(y[6], y[7], y[8]))
+        });
         (next, u, bad | fail.singular | fail.nonfinite)
     }
 }
@@ -375,9 +388,9 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 xr = pack_ref(&runs);
             }
             let (u_new, fail) = law.control(&trig, &x, &xr);
-            let bad = fail | !kernel::all_finite(&u_new);
+            let bad = fail | !all_finite(&u_new);
             for (l, r) in runs.iter_mut().enumerate() {
-                if r.active() && kernel::bit::<T>(bad, l) {
+                if r.active() && bit::<T>(bad, l) {
                     let xl = lane_state(&x, l);
                     if r.last_logged != Some(k) {
                         r.log_scalar(t, &xl);
@@ -430,20 +443,22 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
         };
         let now = Vector3::from_fn(|i, _| pack(|l| w_now[l][i]));
         let winds = [now, wind_at(t + half), wind_at(t + dt)];
-        let (next, fail) = kernel::rk4(&body, &aero, &winds, &trig, &x, &u, dt);
-        let finite = kernel::all_finite(&next);
+        let (next, fail) = rk4_model(&body, &trig, &x, &u, dt, |i, y| {
+            aero.force(&winds[STAGE_WIND[i]], &Vector3::new(y[6], y[7], y[8]))
+        });
+        let finite = all_finite(&next);
         let t_next = (k + 1) as f64 * dt;
         for (l, r) in runs.iter_mut().enumerate() {
             if !r.active() {
                 continue;
             }
             let xl = lane_state(&x, l);
-            let status = if kernel::bit::<T>(fail.singular, l) {
+            let status = if bit::<T>(fail.singular, l) {
                 Some(Status::Singularity {
                     t,
                     theta: fail.theta.extract(l),
                 })
-            } else if kernel::bit::<T>(fail.nonfinite, l) || !kernel::bit::<T>(finite, l) {
+            } else if bit::<T>(fail.nonfinite, l) || !bit::<T>(finite, l) {
                 Some(Status::Diverged { t })
             } else {
                 None
@@ -507,8 +522,8 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
 
 #[cfg(test)]
 mod tests {
-    use super::kernel::{Lanes, POLY_SIN_COS_RANGE};
     use super::*;
+    use crate::lanes::{Lanes, POLY_SIN_COS_RANGE};
     use nalgebra::SimdValue;
 
     /// The lanes' `sin_cos` against `f64::sin_cos` on the angles a flight sees and beyond

@@ -1,0 +1,189 @@
+//! The control laws over any lane type ([`Lanes`]): the energy-based law and the linear
+//! feedbacks written once, flown at `f64` by [`super::EnergyBased`] and
+//! [`super::LinearFeedback`] and in SIMD lanes by the batched engine (`crate::sim::batch`).
+
+use crate::lanes::{Lanes, Mask};
+use crate::model::{ModelL, ThrustModel, TrigL};
+use nalgebra::{SMatrix, SVector, SimdBool, Vector4};
+
+#[inline(always)]
+fn c<T: Lanes>(v: f64) -> T {
+    T::splat(v)
+}
+
+#[inline(always)]
+fn q<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
+    x.fixed_rows::<6>(0).into_owned()
+}
+
+#[inline(always)]
+fn qd<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
+    x.fixed_rows::<6>(6).into_owned()
+}
+
+/// [`super::wrap_angle`] per lane (lanes already in `(−π, π]` pass unchanged; the
+/// rare others go through the scalar function).
+#[inline(always)]
+fn wrap<T: Lanes>(d: T) -> T {
+    use std::f64::consts::PI;
+    let inside = d.simd_gt(c::<T>(-PI)) & d.simd_le(c::<T>(PI));
+    if inside.all() {
+        return d;
+    }
+    let mut out = d;
+    for l in 0..T::LANES {
+        out.replace(l, super::wrap_angle(d.extract(l)));
+    }
+    out
+}
+
+/// The state and reference seen by a law designed at `ψ = 0`, for the `rigid-body` thrust
+/// model (docs/model.md §4.6): positions and velocities of both rotated by `Rz(−ψ)` with `ψ`
+/// the current heading, and yaw measured from it, as flight controllers do. With that thrust
+/// model `Rz(−ψ) R(ψ, θ, φ) e₃ = R(0, θ, φ) e₃`, so the translational dynamics seen in this
+/// frame do not depend on the heading and every law is invariant to the yaw set-point. The
+/// `paper` thrust model is yaw-independent and is never transformed; a zero heading is the
+/// identity and is skipped.
+///
+/// In lanes:
+/// the state and reference in the current heading's frame for the `rigid-body` thrust model
+/// (docs/model.md §4.6), lane by lane; lanes at `ψ = 0` are unchanged. `(s, cs)` are
+/// `(sin ψ, cos ψ)` of `x` (unused with the paper's thrust model).
+#[inline(always)]
+fn heading_frame<T: Lanes>(
+    body: &ModelL<T>,
+    (s, cs): (T, T),
+    x: &SVector<T, 12>,
+    x_ref: &SVector<T, 12>,
+) -> (SVector<T, 12>, SVector<T, 12>) {
+    if body.thrust_model != ThrustModel::RigidBody {
+        return (*x, *x_ref);
+    }
+    let psi = x[3];
+    let at_zero = psi.simd_eq(T::zero());
+    if at_zero.all() {
+        return (*x, *x_ref);
+    }
+    let rot = |v: &SVector<T, 12>| {
+        let mut o = *v;
+        for base in [0usize, 6] {
+            let (a, b) = (v[base], v[base + 1]);
+            o[base] = cs * a + s * b;
+            o[base + 1] = -s * a + cs * b;
+        }
+        o[3] = v[3] - psi;
+        SVector::<T, 12>::from_fn(|i, _| v[i].select(at_zero, o[i]))
+    };
+    (rot(x), rot(x_ref))
+}
+
+/// The trigonometry of the state in the law's frame: the state's own, or with the
+/// `rigid-body` thrust model the heading-frame state's (its yaw is `ψ − ψ = 0` exactly, in the
+/// lanes at `ψ = 0` too).
+#[inline(always)]
+fn frame_trig<T: Lanes>(body: &ModelL<T>, trig: &TrigL<T>) -> TrigL<T> {
+    match body.thrust_model {
+        ThrustModel::Paper => *trig,
+        ThrustModel::RigidBody => trig.level_heading(),
+    }
+}
+
+/// The energy-based law's design, one per lane ([`crate::control::EnergyBased`]).
+#[derive(Debug, Clone)]
+pub struct EnergyL<T: Lanes> {
+    /// The model.
+    pub body: ModelL<T>,
+    /// `P`.
+    pub p: SMatrix<T, 12, 12>,
+    /// `P₂₁`.
+    pub p21: SMatrix<T, 6, 6>,
+    /// `P₂₂`.
+    pub p22: SMatrix<T, 6, 6>,
+    /// `R⁻¹`.
+    pub r_inv: SMatrix<T, 4, 4>,
+    /// `K_E`.
+    pub k_e: T,
+}
+
+impl<T: Lanes> EnergyL<T> {
+    /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)`; `t` is the trigonometry of `x`.
+    #[inline(always)]
+    pub fn energy_error(&self, t: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
+        let e2 = qd(x) - qd(x_ref);
+        let b = &self.body;
+        b.kinetic(t, &e2) + b.mass * b.g * (x[2] - x_ref[2])
+    }
+
+    /// The input, with the lanes where the law fails (singular `M(q)`); `trig` is that of `x`.
+    #[inline(always)]
+    pub fn control(
+        &self,
+        trig: &TrigL<T>,
+        x: &SVector<T, 12>,
+        x_ref: &SVector<T, 12>,
+    ) -> (Vector4<T>, Mask<T>) {
+        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
+        let b = &self.body;
+        let t = frame_trig(b, trig);
+        let mut e1 = q(&x) - q(&x_ref);
+        e1[3] = wrap(e1[3]);
+        let e2 = qd(&x) - qd(&x_ref);
+        let eps = self.energy_error(&t, &x, &x_ref);
+        let (mv, singular) = b.mass_matrix_solve(&t, &(self.p21 * e1 + self.p22 * e2));
+        let w = e2 * (self.k_e * eps) + mv;
+        let d = b.thrust_direction(&t);
+        let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
+        let du = -(self.r_inv * bt_w);
+        let z = T::zero();
+        (Vector4::new(b.mass * b.g, z, z, z) + du, singular)
+    }
+
+    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`.
+    #[inline(always)]
+    pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
+        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
+        let mut e = x - x_ref;
+        e[3] = wrap(e[3]);
+        let t = frame_trig(&self.body, trig);
+        let eps = self.energy_error(&t, &x, &x_ref);
+        let h = c::<T>(0.5);
+        h * self.k_e * eps * eps + h * e.dot(&(self.p * e))
+    }
+}
+
+/// A linear feedback, one per lane ([`crate::control::LinearFeedback`]).
+#[derive(Debug, Clone)]
+pub struct LinearL<T: Lanes> {
+    /// The model.
+    pub body: ModelL<T>,
+    /// `K`.
+    pub k: SMatrix<T, 4, 12>,
+    /// The LQR design's `P` (`None` for pole placement: no Lyapunov function).
+    pub p: Option<SMatrix<T, 12, 12>>,
+}
+
+impl<T: Lanes> LinearL<T> {
+    #[inline(always)]
+    fn error(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> SVector<T, 12> {
+        let (xf, rf) = heading_frame(&self.body, sc, x, x_ref);
+        let mut e = xf - rf;
+        e[3] = wrap(e[3]);
+        e
+    }
+
+    /// `u = [m g, 0, 0, 0] − K x̄`; `sc` is `(sin ψ, cos ψ)` of `x`.
+    #[inline(always)]
+    pub fn control(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Vector4<T> {
+        let b = &self.body;
+        let z = T::zero();
+        Vector4::new(b.mass * b.g, z, z, z) - self.k * self.error(sc, x, x_ref)
+    }
+
+    /// `V = x̄ᵀ P x̄` (LQR); `sc` is `(sin ψ, cos ψ)` of `x`.
+    #[inline(always)]
+    pub fn lyapunov(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Option<T> {
+        let p = self.p.as_ref()?;
+        let e = self.error(sc, x, x_ref);
+        Some(e.dot(&(p * e)))
+    }
+}

@@ -1,0 +1,166 @@
+//! Lane types: `f64` (one vehicle) or `simba`'s `WideF64x4` (four vehicles in one AVX2
+//! register), and the few operations the generic model, laws and integrator need beyond
+//! `SimdRealField`: a lane-wise `sin_cos` (`f64::sin_cos` itself at `f64`, a polynomial in
+//! lanes), finiteness masks, and packing one `f64` per lane.
+//!
+//! The model (`crate::model`), the laws (`crate::control`), the aerodynamic force
+//! (`crate::sim::wind`) and RK4 (`crate::sim::integrate`) are written once over [`Lanes`];
+//! the scalar engine flies them at `f64` and the batched engine (`crate::sim::batch`) in
+//! [`Lane4`].
+
+use nalgebra::{SVector, SimdBool, SimdRealField, SimdValue};
+
+/// Four `f64` lanes (one AVX2 register on x86-64-v3).
+pub type Lane4 = simba::simd::WideF64x4;
+
+/// A lane type: `f64`, or several `f64` lanes evaluated together.
+pub trait Lanes: SimdRealField<Element = f64> + Copy {
+    /// `(sin x, cos x)` lane by lane: `f64::sin_cos` for `f64` (so the kernels reproduce the
+    /// scalar engine bit for bit), [`poly_sin_cos`] for SIMD lanes.
+    fn lane_sin_cos(self) -> (Self, Self);
+}
+
+impl Lanes for f64 {
+    #[inline(always)]
+    fn lane_sin_cos(self) -> (f64, f64) {
+        self.sin_cos()
+    }
+}
+
+impl Lanes for simba::simd::WideF64x4 {
+    #[inline(always)]
+    fn lane_sin_cos(self) -> (Self, Self) {
+        poly_sin_cos(self)
+    }
+}
+
+/// The largest `|x|` for which [`poly_sin_cos`] reduces the argument itself (beyond it, and
+/// for non-finite lanes, a lane goes through `f64::sin_cos`).
+pub const POLY_SIN_COS_RANGE: f64 = 1.0e5;
+
+/// `(sin x, cos x)` per lane: `x = q π/2 + r` with `q = round(2x/π)` and `r` by a three-part
+/// Cody-Waite subtraction with fused multiply-adds (exact to about 2⁻¹⁰⁰ relative for
+/// `|x| ≤ 10⁵`), then the minimax polynomials of Cephes' `sin.c` on `|r| ≤ π/4` (degree 13
+/// for sine, 14 for cosine), swapped and signed by the quadrant. Within 2 ulp of
+/// `f64::sin_cos` (tested). Branch-free except for the rare lane outside
+/// [`POLY_SIN_COS_RANGE`].
+#[inline(always)]
+// The coefficients are written as published (more digits than a double holds; each rounds to
+// the nearest double).
+#[allow(clippy::excessive_precision)]
+pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
+    const PIO2_1: f64 = 1.570_796_326_734_125_6;
+    const PIO2_2: f64 = 6.077_100_506_303_966e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
+    const S: [f64; 6] = [
+        1.589_623_015_765_465_680_60e-10,
+        -2.505_074_776_285_780_728_66e-8,
+        2.755_731_362_138_572_452_13e-6,
+        -1.984_126_982_958_953_859_96e-4,
+        8.333_333_333_322_118_588_78e-3,
+        -1.666_666_666_666_663_072_95e-1,
+    ];
+    const C: [f64; 6] = [
+        -1.135_853_652_138_768_173_00e-11,
+        2.087_570_084_197_473_167_78e-9,
+        -2.755_731_417_929_673_881_12e-7,
+        2.480_158_728_885_170_453_48e-5,
+        -1.388_888_888_887_305_641_16e-3,
+        4.166_666_666_666_659_292_18e-2,
+    ];
+    let k = |v: f64| T::splat(v);
+    let q = (x * k(std::f64::consts::FRAC_2_PI)).simd_round();
+    let r = (-q).simd_mul_add(k(PIO2_1), x);
+    let r = (-q).simd_mul_add(k(PIO2_2), r);
+    let r = (-q).simd_mul_add(k(PIO2_3), r);
+    let z = r * r;
+    let mut ps = k(S[0]);
+    let mut pc = k(C[0]);
+    for i in 1..6 {
+        ps = ps.simd_mul_add(z, k(S[i]));
+        pc = pc.simd_mul_add(z, k(C[i]));
+    }
+    let sin_r = (r * z).simd_mul_add(ps, r);
+    let cos_r = (z * z).simd_mul_add(pc, k(-0.5).simd_mul_add(z, k(1.0)));
+    // The quadrant q mod 4 as 0, 1, 2 or 3.
+    let m = q - k(4.0) * (q * k(0.25)).simd_floor();
+    let odd = (m - k(2.0) * (m * k(0.5)).simd_floor()).simd_eq(k(1.0));
+    let s = cos_r.select(odd, sin_r);
+    let c = sin_r.select(odd, cos_r);
+    let s_neg = m.simd_ge(k(2.0));
+    let c_neg = m.simd_eq(k(1.0)) | m.simd_eq(k(2.0));
+    let mut s = (-s).select(s_neg, s);
+    let mut c = (-c).select(c_neg, c);
+    let inside = x.simd_abs().simd_le(k(POLY_SIN_COS_RANGE));
+    if !inside.all() {
+        for l in 0..T::LANES {
+            if (inside.bitmask() >> l) & 1 == 0 {
+                let (a, b) = x.extract(l).sin_cos();
+                s.replace(l, a);
+                c.replace(l, b);
+            }
+        }
+    }
+    (s, c)
+}
+
+/// The lanes' boolean mask.
+pub type Mask<T> = <T as SimdValue>::SimdBool;
+
+/// The lanes where `v` is finite (`v − v = 0` holds exactly for finite `v` only).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub fn finite<T: Lanes>(v: T) -> Mask<T> {
+    (v - v).simd_eq(T::zero())
+}
+
+/// The lanes where every entry of `v` is finite.
+#[inline(always)]
+pub fn all_finite<T: Lanes, const N: usize>(v: &SVector<T, N>) -> Mask<T> {
+    let mut m = finite(v[0]);
+    for i in 1..N {
+        m = m & finite(v[i]);
+    }
+    m
+}
+
+/// Whether lane `l` of mask `m` is set.
+#[inline(always)]
+pub fn bit<T: Lanes>(m: Mask<T>, l: usize) -> bool {
+    (m.bitmask() >> l) & 1 == 1
+}
+
+/// Builds a lane value from one `f64` per lane (`f(lane)`).
+#[inline]
+pub fn pack<T: Lanes>(f: impl Fn(usize) -> f64) -> T {
+    let mut v = T::splat(f(0));
+    for l in 1..T::LANES {
+        v.replace(l, f(l));
+    }
+    v
+}
+
+/// The times of the four classical RK4 stages from `t` with step `dt`: `t`, `t + dt/2` twice,
+/// `t + dt`.
+#[inline(always)]
+pub fn rk4_times(t: f64, dt: f64) -> [f64; 4] {
+    let half = 0.5 * dt;
+    [t, t + half, t + half, t + dt]
+}
+
+/// One classical RK4 step of `ẋ = f(stage, x)` from `x` with step `dt`, over any lane type:
+/// `f` gets the stage index (0 to 3, at the times [`rk4_times`]) and the stage state. The one
+/// Butcher tableau of the project (the design-model, rigid-body and batched engines).
+#[inline(always)]
+pub fn rk4<T: Lanes, const N: usize>(
+    x: &SVector<T, N>,
+    dt: f64,
+    mut f: impl FnMut(usize, &SVector<T, N>) -> SVector<T, N>,
+) -> SVector<T, N> {
+    let half = T::splat(0.5 * dt);
+    let k1 = f(0, x);
+    let k2 = f(1, &(x + k1 * half));
+    let k3 = f(2, &(x + k2 * half));
+    let k4 = f(3, &(x + k3 * T::splat(dt)));
+    x + (k1 + (k2 + k3) * T::splat(2.0) + k4) * T::splat(dt / 6.0)
+}
