@@ -288,6 +288,8 @@ struct Tracker {
     /// Per band: when the response last entered the band, `None` while outside.
     entered: Vec<Option<f64>>,
     prev: (f64, f64),
+    /// `norm(prev.1)`, kept rather than recomputed (the same division of the same numbers).
+    prev_n: f64,
     ring: Vec<f64>,
     ring_len: usize,
     ring_pos: usize,
@@ -305,6 +307,7 @@ impl Tracker {
             peak: f64::NEG_INFINITY,
             entered: vec![None; bands],
             prev: (0.0, 0.0),
+            prev_n: 0.0,
             ring: vec![0.0; ring.max(1)],
             ring_len: 0,
             ring_pos: 0,
@@ -321,6 +324,7 @@ impl Tracker {
         self.peak = f64::NEG_INFINITY;
         self.entered.iter_mut().for_each(|e| *e = None);
         self.prev = (t, y);
+        self.prev_n = self.norm(y);
         self.ring_len = 0;
         self.ring_pos = 0;
     }
@@ -331,7 +335,7 @@ impl Tracker {
 
     fn add(&mut self, t: f64, y: f64, bands: &[f64]) {
         let yn = self.norm(y);
-        let (tp, ynp) = (self.prev.0, self.norm(self.prev.1));
+        let (tp, ynp) = (self.prev.0, self.prev_n);
         let cross = |level: f64| {
             if yn == ynp {
                 t
@@ -359,9 +363,13 @@ impl Tracker {
         }
         let cap = self.ring.len();
         self.ring[self.ring_pos] = y;
-        self.ring_pos = (self.ring_pos + 1) % cap;
+        self.ring_pos += 1;
+        if self.ring_pos == cap {
+            self.ring_pos = 0;
+        }
         self.ring_len = (self.ring_len + 1).min(cap);
         self.prev = (t, y);
+        self.prev_n = yn;
     }
 
     fn finish(&mut self, coord: usize, until: f64, bands: &[f64]) -> StepResponse {
