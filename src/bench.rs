@@ -128,6 +128,36 @@ pub fn run_steps_lanes<T: crate::lanes::Lanes>(
     Some(x)
 }
 
+/// Closed-loop steps per second (best of 3, metrics only) of the shipped
+/// `scenarios/crazyflie-hover-gust.toml` flight (energy law, rotor-level rigid body with motor
+/// lag, saturation and drag) on its rigid-body plant and, with `plant.kind = "model"`, on the
+/// design model: `(rigid_body, design_model)`.
+pub fn time_plants() -> (f64, f64) {
+    let Ok(rigid) = Scenario::from_toml(include_str!("../scenarios/crazyflie-hover-gust.toml"))
+    else {
+        return (f64::NAN, f64::NAN);
+    };
+    let model = crate::scenario::overrides::Override::new(
+        "plant.kind",
+        toml::Value::String("model".into()),
+    )
+    .ok()
+    .and_then(|o| rigid.with_overrides(&[o]).ok());
+    let Some(model) = model else {
+        return (f64::NAN, f64::NAN);
+    };
+    let rate = |s: &Scenario| {
+        let Some(d) = s.designs().first() else {
+            return f64::NAN;
+        };
+        let t = best_of(3, || {
+            black_box(crate::runner::fly_metrics(s, d).outcome.status);
+        });
+        (s.sim().steps + 1) as f64 / t
+    };
+    (rate(&rigid), rate(&model))
+}
+
 /// Best-of-`reps` wall time of `f` (s).
 pub fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
@@ -181,6 +211,14 @@ pub struct BenchReport {
     /// The same through the lane kernels at lane type `f64` (one vehicle; bit for bit the
     /// scalar engine's numbers).
     pub kernel_f64_steps_per_second: BTreeMap<String, f64>,
+    /// Steps per second of a whole flight on the rotor-level rigid-body plant
+    /// ([`time_plants`]: the shipped Crazyflie gust scenario, metrics only).
+    pub rigid_body_steps_per_second: f64,
+    /// The same flight on the design model.
+    pub design_model_steps_per_second: f64,
+    /// `design_model_steps_per_second / rigid_body_steps_per_second`: the rigid body's cost
+    /// relative to the design model's.
+    pub rigid_body_cost_ratio: f64,
     /// Batched vehicle-steps per second on all cores (energy law).
     pub batched_steps_per_second_all_cores: f64,
     /// `batched_steps_per_second_all_cores / batched_steps_per_second["energy"]`.
@@ -550,7 +588,11 @@ pub fn run() -> BenchReport {
     }
     let batched_all = time_fleet("energy", fleet, 250.0, cores, Engine::Lanes4);
     let batched_speedup = batched_all / batched.get("energy").copied().unwrap_or(f64::NAN);
+    let (rigid_sps, model_sps) = time_plants();
     BenchReport {
+        rigid_body_steps_per_second: rigid_sps,
+        design_model_steps_per_second: model_sps,
+        rigid_body_cost_ratio: model_sps / rigid_sps,
         batched_closed_loop_steps_per_second: lanes_sps,
         kernel_f64_steps_per_second: kernel_sps,
         batched_steps_per_second: batched,
