@@ -112,6 +112,16 @@ fn same_status(a: &Status, b: &Status) -> bool {
     std::mem::discriminant(a) == std::mem::discriminant(b)
 }
 
+/// The largest relative difference of two outcomes' numbers (NaN pairs count as equal).
+fn max_rel(a: &Outcome, b: &Outcome) -> f64 {
+    numbers(a)
+        .iter()
+        .zip(&numbers(b))
+        .filter(|(p, q)| !(p.is_nan() && q.is_nan()))
+        .map(|(p, q)| (p - q).abs() / p.abs().max(q.abs()).max(1e-6))
+        .fold(0.0, f64::max)
+}
+
 fn assert_close(a: &Outcome, b: &Outcome, tol: f64, what: &str) {
     assert!(
         same_status(&a.status, &b.status),
@@ -248,6 +258,7 @@ fn f64_lanes_are_bit_for_bit_on_other_vehicles_too() {
 fn paper_flights_in_lanes_match_the_scalar_engine() {
     // Case 1's set-point steps and case 2's gust with drag.
     let mut flown = 0;
+    let mut worst = 0.0f64;
     for s in [paper(60.0, false), paper(130.0, true)] {
         let labels: Vec<String> = s.designs().iter().map(|d| d.label.clone()).collect();
         for label in &labels {
@@ -264,6 +275,7 @@ fn paper_flights_in_lanes_match_the_scalar_engine() {
         }
     }
     assert_eq!(flown, 4);
+    eprintln!("paper flights in lanes: largest relative difference {worst:e}");
 }
 
 /// A scenario with the given vehicle, gain, wind, drag and initial state.
