@@ -271,6 +271,7 @@ fn paper_flights_in_lanes_match_the_scalar_engine() {
             for g in &got {
                 assert_eq!(g.status, Status::Ok);
                 assert_close(g, &want, 1e-9, label);
+                worst = worst.max(max_rel(g, &want));
             }
         }
     }

@@ -603,3 +603,112 @@ fn claim4_small_gives_a_consistent_heat_map_and_verdict() {
     }
     assert!(r.verdict.contains("claim 4"));
 }
+
+/// A study's rows (flown in SIMD lanes) against the same points flown one by one by
+/// `quadctl run`'s engine: every metric within 1e-9 relative, statuses and end times equal.
+#[test]
+fn sweep_rows_in_lanes_equal_single_runs_of_their_points() {
+    use quadctl::scenario::{Override, Scenario};
+    let d = fresh("lanes");
+    let body = "controllers = [\"energy\", \"lqr\"]\nduration = 20.0\n[[grid]]\nkey = \"wind.peak\"\nvalues = [0.0, 3.0, 6.0]\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [0.8, 1.0, 1.3]\n[[grid]]\nkey = \"wind.onset\"\nvalues = [2.0]\n";
+    let study = Study::load(&study_file(&d, body), Adjust::default()).unwrap();
+    let rows = study.run_in_memory(0..9, Some(2)).unwrap();
+    assert_eq!(rows.len(), 18);
+    let base = Scenario::from_toml(&std::fs::read_to_string(case2()).unwrap()).unwrap();
+    let mut compared = 0;
+    for r in &rows {
+        let num = |i: usize| match r.keys[i] {
+            quadctl::study::KeyValue::Num(v) => v,
+            _ => panic!("numeric key"),
+        };
+        let ovs = [
+            Override::new("wind.peak", toml::Value::Float(num(0))).unwrap(),
+            Override::new("vehicle.mass", toml::Value::Float(num(1))).unwrap(),
+            Override::new("wind.onset", toml::Value::Float(num(2))).unwrap(),
+        ];
+        let s = base
+            .with_overrides(&ovs)
+            .unwrap()
+            .with_duration(20.0)
+            .unwrap();
+        let design = s
+            .designs()
+            .iter()
+            .find(|x| x.label == r.controller)
+            .unwrap();
+        let single = quadctl::runner::fly_metrics(&s, design).outcome;
+        assert_eq!(r.status, quadctl::study::RowStatus::Ok, "{}", r.message);
+        assert!(single.status.is_ok());
+        assert_eq!(r.end_time, Some(single.end_time));
+        let want = quadctl::study::run::metric_values(&single.metrics);
+        assert_eq!(want.len(), r.metrics.len());
+        for (i, (a, b)) in r.metrics.iter().zip(&want).enumerate() {
+            let (a, b) = (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN));
+            if a.is_nan() || b.is_nan() {
+                assert!(a.is_nan() && b.is_nan(), "metric {i}: {a} vs {b}");
+                continue;
+            }
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6),
+                "{} sample {} metric {}: {a:e} vs {b:e}",
+                r.controller,
+                r.sample,
+                quadctl::study::run::METRICS[i]
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 18 * 15, "{compared}");
+}
+
+/// A study over a rigid-body scenario flies the rigid body (rotor metrics, the same numbers as
+/// `quadctl run`), not the design model.
+#[test]
+fn sweep_rows_fly_the_scenarios_plant() {
+    use quadctl::scenario::Scenario;
+    let d = fresh("rigid");
+    let scen = format!(
+        "{}/scenarios/crazyflie-hover-gust.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let body = format!(
+        "scenario = {scen:?}\ncontrollers = [\"energy\"]\nduration = 2.0\n[[grid]]\nkey = \"wind.peak\"\nvalues = [1.0]\n"
+    );
+    let study = Study::load(&study_file(&d, &body), Adjust::default()).unwrap();
+    let rows = study.run_in_memory(0..1, Some(1)).unwrap();
+    assert_eq!(rows.len(), 1);
+    let s = Scenario::from_toml(&std::fs::read_to_string(&scen).unwrap())
+        .unwrap()
+        .with_overrides(&[
+            quadctl::scenario::Override::new("wind.peak", toml::Value::Float(1.0)).unwrap(),
+        ])
+        .unwrap()
+        .with_duration(2.0)
+        .unwrap();
+    assert!(s.rigid_body().is_some());
+    let design = s.designs().iter().find(|x| x.label == "energy").unwrap();
+    let single = quadctl::runner::fly_metrics(&s, design).outcome;
+    assert!(single.rotors.is_some(), "the single run flies the rotors");
+    assert_eq!(
+        rows[0].metrics,
+        quadctl::study::run::metric_values(&single.metrics)
+    );
+    // The design model flies differently (the check above can fail).
+    let model = s
+        .with_overrides(&[quadctl::scenario::Override::new(
+            "plant.kind",
+            toml::Value::String("model".into()),
+        )
+        .unwrap()])
+        .unwrap();
+    let md = model
+        .designs()
+        .iter()
+        .find(|x| x.label == "energy")
+        .unwrap();
+    let other = quadctl::runner::fly_metrics(&model, md).outcome;
+    assert_ne!(
+        rows[0].metrics,
+        quadctl::study::run::metric_values(&other.metrics)
+    );
+}

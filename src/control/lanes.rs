@@ -24,7 +24,7 @@ fn qd<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
 /// [`super::wrap_angle`] per lane (lanes already in `(−π, π]` pass unchanged; the
 /// rare others go through the scalar function).
 #[inline(always)]
-fn wrap<T: Lanes>(d: T) -> T {
+pub fn wrap<T: Lanes>(d: T) -> T {
     use std::f64::consts::PI;
     let inside = d.simd_gt(c::<T>(-PI)) & d.simd_le(c::<T>(PI));
     if inside.all() {

@@ -10,10 +10,12 @@
 //!   each step (zero-order hold);
 //! - with a gust, the peak position error during the gust and before it (from half the onset).
 
-use crate::control::{Weights, wrap_angle};
+use crate::control::Weights;
+use crate::control::lanes::wrap as wrap_lanes;
+use crate::lanes::{Lanes, all_finite, pack};
 use crate::model::{Input, State};
 use crate::sim::Sample;
-use nalgebra::Vector3;
+use nalgebra::{SMatrix, SVector, SimdBool, Vector3, Vector4};
 use serde::Serialize;
 
 /// Per-axis values `[ψ, θ, φ]`.
@@ -407,26 +409,167 @@ impl Tracker {
     }
 }
 
+/// The weights of the cost `J` and the hover input, over any lane type (one value per lane).
+#[derive(Debug, Clone)]
+pub struct WeightsL<T: Lanes> {
+    q: SMatrix<T, 12, 12>,
+    r: SMatrix<T, 4, 4>,
+    /// The diagonals of `Q` and `R` when they are diagonal (the usual case): `Q x̄` is then
+    /// `diag(Q) ∘ x̄`, the same numbers as the full product for a finite `x̄`.
+    q_diag: Option<SVector<T, 12>>,
+    r_diag: Option<Vector4<T>>,
+    hover: Vector4<T>,
+}
+
+impl<T: Lanes> WeightsL<T> {
+    /// The weights of up to `T::LANES` vehicles in lanes (lanes past the end repeat the last).
+    pub fn pack(w: &[&WeightsL<f64>]) -> Option<WeightsL<T>> {
+        let n = w.len();
+        let first = w.first()?;
+        let l = |i: usize| w[i.min(n - 1)];
+        let all_q = first.q_diag.is_some() && w.iter().all(|x| x.q_diag.is_some());
+        let all_r = first.r_diag.is_some() && w.iter().all(|x| x.r_diag.is_some());
+        Some(WeightsL {
+            q: SMatrix::from_fn(|r, c| pack(|i| l(i).q[(r, c)])),
+            r: SMatrix::from_fn(|r, c| pack(|i| l(i).r[(r, c)])),
+            q_diag: all_q
+                .then(|| SVector::from_fn(|r, _| pack(|i| l(i).q_diag.map_or(0.0, |d| d[r])))),
+            r_diag: all_r
+                .then(|| Vector4::from_fn(|r, _| pack(|i| l(i).r_diag.map_or(0.0, |d| d[r])))),
+            hover: Vector4::from_fn(|r, _| pack(|i| l(i).hover[r])),
+        })
+    }
+}
+
+/// The per-step core of the metrics over any lane type: the position error's sum of squares,
+/// maximum and last value, the largest angles and input deviations, the cost `J` (trapezoid
+/// for the state term, held input for the input term), the control effort and the input
+/// deviations' sums of squares. [`Accumulator::step`] is this at `f64` plus the rest; the
+/// batched engine runs it in lanes.
+#[derive(Debug, Clone, Copy)]
+pub struct CoreL<T: Lanes> {
+    sum_sq: T,
+    max_e: T,
+    max_ang: [T; 3],
+    max_du: [T; 4],
+    cost_j: T,
+    effort: [T; 4],
+    started: bool,
+    last_state_term: T,
+    held_input_term: T,
+    held_abs: Vector4<T>,
+    input_sq: Vector4<T>,
+    last_error: T,
+}
+
+impl<T: Lanes> Default for CoreL<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Lanes> CoreL<T> {
+    /// Nothing added yet.
+    pub fn new() -> CoreL<T> {
+        let z = T::zero();
+        CoreL {
+            sum_sq: z,
+            max_e: z,
+            max_ang: [z; 3],
+            max_du: [z; 4],
+            cost_j: z,
+            effort: [z; 4],
+            started: false,
+            last_state_term: z,
+            held_input_term: z,
+            held_abs: Vector4::zeros(),
+            input_sq: Vector4::zeros(),
+            last_error: z,
+        }
+    }
+
+    /// Adds the state `x` with the input `u` applied from now and the reference `x_ref`
+    /// (`dt` the step that ends here); returns the position error and the cost increment.
+    #[inline(always)]
+    pub fn step(
+        &mut self,
+        w: &WeightsL<T>,
+        dt: f64,
+        x: &SVector<T, 12>,
+        u: &Vector4<T>,
+        x_ref: &SVector<T, 12>,
+    ) -> (T, T) {
+        let h = T::splat(0.5);
+        let d = x.fixed_rows::<3>(0) - x_ref.fixed_rows::<3>(0);
+        let e = d.norm();
+        self.sum_sq += e * e;
+        self.max_e = self.max_e.simd_max(e);
+        for i in 0..3 {
+            self.max_ang[i] = self.max_ang[i].simd_max(x[3 + i].simd_abs());
+        }
+        let du = u - w.hover;
+        for i in 0..4 {
+            self.max_du[i] = self.max_du[i].simd_max(du[i].simd_abs());
+        }
+        let mut xb = x - x_ref;
+        xb[3] = wrap_lanes(xb[3]);
+        let qx = match &w.q_diag {
+            Some(d) if all_finite(&xb).all() => xb.component_mul(d),
+            _ => w.q * xb,
+        };
+        let state_term = xb.dot(&qx);
+        let dtl = T::splat(dt);
+        let mut dj = T::zero();
+        if self.started {
+            // The interval that ends here: trapezoid for the state, held input for the input.
+            dj = h * (h * dtl * (self.last_state_term + state_term) + dtl * self.held_input_term);
+            self.cost_j += dj;
+            for i in 0..4 {
+                self.effort[i] += dtl * self.held_abs[i];
+            }
+        }
+        self.started = true;
+        self.last_state_term = state_term;
+        let rdu = match &w.r_diag {
+            Some(d) if all_finite(&du).all() => du.component_mul(d),
+            _ => w.r * du,
+        };
+        self.held_input_term = du.dot(&rdu);
+        self.held_abs = du.map(|v| v.simd_abs());
+        self.input_sq += du.component_mul(&du);
+        self.last_error = e;
+        (e, dj)
+    }
+
+    /// Lane `l`'s core.
+    pub fn lane(&self, l: usize) -> CoreL<f64> {
+        let x = |v: T| v.extract(l);
+        CoreL {
+            sum_sq: x(self.sum_sq),
+            max_e: x(self.max_e),
+            max_ang: self.max_ang.map(x),
+            max_du: self.max_du.map(x),
+            cost_j: x(self.cost_j),
+            effort: self.effort.map(x),
+            started: self.started,
+            last_state_term: x(self.last_state_term),
+            held_input_term: x(self.held_input_term),
+            held_abs: self.held_abs.map(x),
+            input_sq: self.input_sq.map(x),
+            last_error: x(self.last_error),
+        }
+    }
+}
+
 /// Accumulates [`Metrics`] one step at a time.
 #[derive(Debug, Clone)]
 pub struct Accumulator {
-    q: nalgebra::SMatrix<f64, 12, 12>,
-    r: nalgebra::Matrix4<f64>,
-    /// The diagonals of `Q` and `R` when they are diagonal (the usual case): `Q x̄` is then
-    /// `diag(Q) ∘ x̄`, the same numbers as the full product for a finite `x̄`.
-    q_diag: Option<State>,
-    r_diag: Option<Input>,
-    hover: Input,
+    weights: WeightsL<f64>,
+    core: CoreL<f64>,
     gust: Option<GustWindow>,
     m: Metrics,
-    sum_sq: f64,
-    last_state_term: Option<f64>,
-    held_input_term: f64,
     during: Option<f64>,
     before: Option<f64>,
-    last_error: f64,
-    input_sq: Input,
-    held_abs: Input,
     path: Vec<Vector3<f64>>,
     path_sq: f64,
     path_n: u64,
@@ -450,21 +593,18 @@ impl Accumulator {
         let diagonal =
             |m: &[f64], n: usize| (0..n).all(|j| (0..n).all(|i| i == j || m[j * n + i] == 0.0));
         Accumulator {
-            q: w.q,
-            r: w.r,
-            q_diag: diagonal(w.q.as_slice(), 12).then(|| w.q.diagonal()),
-            r_diag: diagonal(w.r.as_slice(), 4).then(|| w.r.diagonal()),
-            hover: *hover,
+            weights: WeightsL {
+                q: w.q,
+                r: w.r,
+                q_diag: diagonal(w.q.as_slice(), 12).then(|| w.q.diagonal()),
+                r_diag: diagonal(w.r.as_slice(), 4).then(|| w.r.diagonal()),
+                hover: *hover,
+            },
+            core: CoreL::new(),
             gust,
             m: Metrics::default(),
-            sum_sq: 0.0,
-            last_state_term: None,
-            held_input_term: 0.0,
             during: None,
             before: None,
-            last_error: 0.0,
-            input_sq: Input::zeros(),
-            held_abs: Input::zeros(),
             path: Vec::new(),
             path_sq: 0.0,
             path_n: 0,
@@ -556,44 +696,35 @@ impl Accumulator {
     /// reference `x_ref` it was computed for; `dt` is the step. Call once per step in order.
     #[inline]
     pub fn step(&mut self, t: f64, dt: f64, x: &State, u: &Input, x_ref: &State) {
-        let m = &mut self.m;
-        let d = x.fixed_rows::<3>(0) - x_ref.fixed_rows::<3>(0);
-        let e = d.norm();
-        self.sum_sq += e * e;
-        m.max_position_error = m.max_position_error.max(e);
-        m.max_abs_angle_rad.psi = m.max_abs_angle_rad.psi.max(x[3].abs());
-        m.max_abs_angle_rad.theta = m.max_abs_angle_rad.theta.max(x[4].abs());
-        m.max_abs_angle_rad.phi = m.max_abs_angle_rad.phi.max(x[5].abs());
-        let du: Input = u - self.hover;
-        m.max_abs_thrust_deviation = m.max_abs_thrust_deviation.max(du[0].abs());
-        m.max_abs_torque.psi = m.max_abs_torque.psi.max(du[1].abs());
-        m.max_abs_torque.theta = m.max_abs_torque.theta.max(du[2].abs());
-        m.max_abs_torque.phi = m.max_abs_torque.phi.max(du[3].abs());
-        let mut xb: State = x - x_ref;
-        xb[3] = wrap_angle(xb[3]);
-        let qx = match &self.q_diag {
-            Some(d) if xb.iter().all(|v| v.is_finite()) => xb.component_mul(d),
-            _ => self.q * xb,
-        };
-        let state_term = xb.dot(&qx);
-        let mut dj = 0.0;
-        if let Some(prev) = self.last_state_term {
-            // The interval that ends here: trapezoid for the state, held input for the input.
-            dj = 0.5 * (0.5 * dt * (prev + state_term) + dt * self.held_input_term);
-            m.cost_j += dj;
-            self.m.control_effort.u += dt * self.held_abs[0];
-            self.m.control_effort.tau_psi += dt * self.held_abs[1];
-            self.m.control_effort.tau_theta += dt * self.held_abs[2];
-            self.m.control_effort.tau_phi += dt * self.held_abs[3];
-        }
-        self.last_state_term = Some(state_term);
-        let rdu = match &self.r_diag {
-            Some(d) if du.iter().all(|v| v.is_finite()) => du.component_mul(d),
-            _ => self.r * du,
-        };
-        self.held_input_term = du.dot(&rdu);
-        self.held_abs = du.abs();
-        self.input_sq += du.component_mul(&du);
+        let (e, dj) = self.core.step(&self.weights, dt, x, u, x_ref);
+        self.rest(t, x, x_ref, e, dj);
+    }
+
+    /// The weights of the cost and the hover input, as the generic [`WeightsL`] at `f64`.
+    pub fn weights(&self) -> &WeightsL<f64> {
+        &self.weights
+    }
+
+    /// The per-step core's state.
+    pub fn core(&self) -> &CoreL<f64> {
+        &self.core
+    }
+
+    /// Replaces the per-step core's state: the batched engine keeps the cores of its lanes in
+    /// SIMD lanes and hands each vehicle its own back when it stops.
+    pub fn set_core(&mut self, core: CoreL<f64>) {
+        self.core = core;
+    }
+
+    /// Whether no step has been added yet.
+    pub fn is_fresh(&self) -> bool {
+        self.m.steps == 0 && !self.core.started && self.lyap_prev.is_none()
+    }
+
+    /// What [`Accumulator::step`] does after its core ([`CoreL::step`], which gave the
+    /// position error `e` and the cost increment `dj` of this step): the gust and time
+    /// windows, the path deviation, the step responses and the step count.
+    pub fn rest(&mut self, t: f64, x: &State, x_ref: &State, e: f64, dj: f64) {
         if let Some((settle, start, end)) = self.gust {
             if t >= start && t <= end {
                 self.during = Some(self.during.map_or(e, |v: f64| v.max(e)));
@@ -648,7 +779,6 @@ impl Accumulator {
         }
         self.last_x_ref = Some(*x_ref);
         self.last_t = t;
-        self.last_error = e;
         self.m.steps += 1;
     }
 
@@ -677,11 +807,31 @@ impl Accumulator {
     /// The metrics so far.
     pub fn finish(&self) -> Metrics {
         let mut m = self.m.clone();
+        let c = &self.core;
+        m.max_position_error = c.max_e;
+        m.max_abs_angle_rad = Axes {
+            psi: c.max_ang[0],
+            theta: c.max_ang[1],
+            phi: c.max_ang[2],
+        };
+        m.max_abs_thrust_deviation = c.max_du[0];
+        m.max_abs_torque = Axes {
+            psi: c.max_du[1],
+            theta: c.max_du[2],
+            phi: c.max_du[3],
+        };
+        m.cost_j = c.cost_j;
+        m.control_effort = Inputs {
+            u: c.effort[0],
+            tau_psi: c.effort[1],
+            tau_theta: c.effort[2],
+            tau_phi: c.effort[3],
+        };
         if m.steps > 0 {
-            m.rms_position_error = (self.sum_sq / m.steps as f64).sqrt();
-            m.final_position_error = self.last_error;
+            m.rms_position_error = (c.sum_sq / m.steps as f64).sqrt();
+            m.final_position_error = c.last_error;
             let n = m.steps as f64;
-            m.rms_input_deviation = Inputs::from(&(self.input_sq / n).map(f64::sqrt));
+            m.rms_input_deviation = Inputs::from(&(c.input_sq / n).map(f64::sqrt));
         }
         if self.path_n > 0 {
             m.rms_path_deviation = (self.path_sq / self.path_n as f64).sqrt();
@@ -765,10 +915,10 @@ mod tests {
         let w = Weights::paper_case2();
         let hover = Input::new(9.81, 0.0, 0.0, 0.0);
         let mut fast = Accumulator::new(&w, &hover, None);
-        assert!(fast.q_diag.is_some() && fast.r_diag.is_some());
+        assert!(fast.weights.q_diag.is_some() && fast.weights.r_diag.is_some());
         let mut full = fast.clone();
-        full.q_diag = None;
-        full.r_diag = None;
+        full.weights.q_diag = None;
+        full.weights.r_diag = None;
         let mut rng = crate::rng::Rng::new(7);
         let x_ref = State::from_fn(|i, _| if i < 3 { 20.0 } else { 0.0 });
         for k in 0..5_000 {
@@ -792,6 +942,6 @@ mod tests {
         w.q[(0, 1)] = 0.5;
         w.q[(1, 0)] = 0.5;
         let acc = Accumulator::new(&w, &Input::zeros(), None);
-        assert!(acc.q_diag.is_none() && acc.r_diag.is_some());
+        assert!(acc.weights.q_diag.is_none() && acc.weights.r_diag.is_some());
     }
 }

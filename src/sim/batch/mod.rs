@@ -3,12 +3,15 @@
 //!
 //! Studies fly thousands of variations of one scenario. This engine flies them four at a time
 //! in `simba`'s `WideF64x4` lanes (structure of arrays: each lane is one vehicle with its own
-//! mass, inertia, gains, wind and initial state), through the generic model, laws and RK4 of
-//! [`kernel`]. Each lane keeps its own status: a lane that diverges, hits the singularity or
-//! whose controller fails stops alone, with the status, end time, final state, logged-row count
-//! and metrics that [`crate::sim::fly_plant`] gives for that vehicle flown alone (equal to
-//! about 1e-12 relative; bit for bit at lane type `f64`). The wind field, the reference and
-//! the metrics accumulator stay scalar, per lane.
+//! mass, inertia, gains, wind and initial state), through the one generic implementation of
+//! the model ([`crate::model::ModelL`]), the laws ([`crate::control::lanes`]), the aerodynamic
+//! force ([`crate::sim::wind::AeroL`]) and RK4 ([`crate::sim::integrate::rk4_model`]) that the
+//! scalar engine flies at `f64`. Each lane keeps its own status: a lane that diverges, hits the
+//! singularity or whose controller fails stops alone, with the status, end time, final state,
+//! logged-row count and metrics that [`crate::sim::fly_plant`] gives for that vehicle flown
+//! alone (to round-off: 1e-9 relative or better on a well-conditioned flight; bit for bit at
+//! lane type `f64`). The wind field, the reference and the metrics accumulator stay scalar,
+//! per lane.
 //!
 //! What it flies: the design-model plant ([`crate::sim::Plant`]) with any wind field and any
 //! [`Aero`] kind, the energy-based law, LQR and pole placement (without feed-forward), without
@@ -21,7 +24,7 @@ use crate::lanes::{Lanes, Mask, all_finite, bit, pack};
 use crate::model::{ModelL, TrigL, lane_state};
 use crate::model::{Quadrotor, State, ThrustModel};
 use crate::sim::integrate::rk4_model;
-use crate::sim::metrics::Accumulator;
+use crate::sim::metrics::{Accumulator, CoreL, WeightsL};
 use crate::sim::reference::Reference;
 use crate::sim::wind::AeroL;
 use crate::sim::wind::{Aero, WindField};
@@ -67,6 +70,9 @@ pub enum Unsupported {
         "the controller is not the energy-based law, LQR or pole placement without feed-forward"
     )]
     Law,
+    /// A vehicle's metrics accumulator has already seen steps (the lanes start from empty).
+    #[error("a vehicle's metrics accumulator is not fresh")]
+    UsedAccumulator,
     /// The vehicles of one batch differ in a shared setting.
     #[error("the vehicles of a batch differ in {0}")]
     Mixed(&'static str),
@@ -171,6 +177,9 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
         }
         if k != k0 {
             return Err(Unsupported::Mixed("the numerics ([simulation])"));
+        }
+        if !v.acc.is_fresh() {
+            return Err(Unsupported::UsedAccumulator);
         }
     }
     let mut out = Vec::with_capacity(vehicles.len());
@@ -319,7 +328,9 @@ impl LaneRun<'_> {
         ok
     }
 
-    fn stop(&mut self, status: Status, t: f64, x: State) {
+    /// Stops the lane, handing its accumulator its own core (`core`, lane `l`'s state now).
+    fn stop<T: Lanes>(&mut self, status: Status, t: f64, x: State, core: &CoreL<T>, l: usize) {
+        self.v.acc.set_core(core.lane(l));
         self.stopped = Some((status, t, x));
     }
 
@@ -361,6 +372,13 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
     let pack_ref =
         |runs: &[LaneRun<'_>]| StateL::<T>::from_fn(|i, _| pack(|l| runs[lane(l)].x_ref[i]));
     let mut xr = pack_ref(&runs);
+    // The metrics' per-step core in lanes (each vehicle's accumulator does the rest, and gets
+    // its core back when it stops or at the end).
+    let weights: Vec<&WeightsL<f64>> = runs.iter().map(|r| r.v.acc.weights()).collect();
+    let Some(weights) = WeightsL::<T>::pack(&weights) else {
+        return Vec::new();
+    };
+    let mut core = CoreL::<T>::new();
     // A reference that never changes is evaluated once (the batched laws regulate to the
     // reference point's state itself: they have no feed-forward).
     let constant_ref = runs.iter().all(|r| r.v.reference.is_constant());
@@ -395,7 +413,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                     if r.last_logged != Some(k) {
                         r.log_scalar(t, &xl);
                     }
-                    r.stop(Status::ControllerFailed { t }, t, xl);
+                    r.stop(Status::ControllerFailed { t }, t, xl, &core, l);
                 }
             }
             u = u_new;
@@ -422,14 +440,15 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                     r.rows += 1;
                     r.last_logged = Some(k);
                 } else {
-                    r.stop(Status::Diverged { t }, t, lane_state(&x, l));
+                    r.stop(Status::Diverged { t }, t, lane_state(&x, l), &core, l);
                 }
             }
         }
         let step_dt = if k == 0 { 0.0 } else { dt };
+        let (e, dj) = core.step(&weights, step_dt, &x, &u, &xr);
         for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
             let xl = lane_state(&x, l);
-            r.v.acc.step(t, step_dt, &xl, &lane_u(&u, l), &r.x_ref);
+            r.v.acc.rest(t, &xl, &r.x_ref, e.extract(l), dj.extract(l));
         }
         if k == cfg.steps {
             break;
@@ -467,18 +486,13 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 if r.last_logged != Some(k) {
                     r.log_scalar(t, &xl);
                 }
-                r.stop(status, t, xl);
+                r.stop(status, t, xl, &core, l);
                 continue;
             }
             let nl = lane_state(&next, l);
             if nl[4].abs() > cfg.singularity_guard {
                 if r.last_logged != Some(k) {
                     r.log_scalar(t, &xl);
-                }
-                if r.log_scalar(t_next, &nl) {
-                    let ul = lane_u(&u, l);
-                    let xr_l = r.x_ref;
-                    r.v.acc.step(t_next, dt, &nl, &ul, &xr_l);
                 }
                 r.stop(
                     Status::Singularity {
@@ -487,14 +501,22 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                     },
                     t_next,
                     nl,
+                    &core,
+                    l,
                 );
+                if r.log_scalar(t_next, &nl) {
+                    let ul = lane_u(&u, l);
+                    let xr_l = r.x_ref;
+                    r.v.acc.step(t_next, dt, &nl, &ul, &xr_l);
+                }
             }
         }
         x = next;
         // A stopped lane flies its initial state again (so it never computes on NaN or
         // subnormal numbers); its results are already fixed.
-        for (l, r) in runs.iter().enumerate() {
-            if !r.active() {
+        // Lanes past the last vehicle copy it, and follow it.
+        for l in 0..T::LANES {
+            if !runs[lane(l)].active() {
                 for i in 0..12 {
                     x[i].replace(l, x0[i].extract(l));
                 }
@@ -504,7 +526,10 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
     let end = cfg.steps as f64 * dt;
     runs.into_iter()
         .enumerate()
-        .map(|(l, r)| {
+        .map(|(l, mut r)| {
+            if r.active() {
+                r.v.acc.set_core(core.lane(l));
+            }
             let (status, end_time, final_state) = r
                 .stopped
                 .unwrap_or_else(|| (Status::Ok, end, lane_state(&x, l)));
