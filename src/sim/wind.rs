@@ -40,7 +40,8 @@ pub enum WindError {
     },
 }
 
-/// Air velocity as a function of time.
+/// Air velocity as a function of time: a pure function (the same `t` gives the same velocity,
+/// whatever was asked before; the engines may reuse a value they already have).
 pub trait WindField: Send + Sync {
     /// Air velocity (m/s, inertial axes) at time `t` (s).
     fn velocity(&self, t: f64) -> Vector3<f64>;

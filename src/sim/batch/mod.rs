@@ -382,6 +382,9 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
     // A reference that never changes is evaluated once (the batched laws regulate to the
     // reference point's state itself: they have no feed-forward).
     let constant_ref = runs.iter().all(|r| r.v.reference.is_constant());
+    // The air velocities at the end of the previous step, at that time: reused when it is the
+    // same number as this step's time (the wind field is a pure function of time).
+    let mut w_end: Option<(f64, [Vector3<f64>; MAX_LANES])> = None;
     for k in 0..=cfg.steps {
         if runs.iter().all(|r| !r.active()) {
             break;
@@ -389,10 +392,16 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
         let t = k as f64 * dt;
         // The air velocity of each lane now (for the first RK4 stage, V's bookkeeping and the
         // log check).
-        let mut w_now = [Vector3::zeros(); MAX_LANES];
-        for (l, w) in w_now.iter_mut().enumerate().take(T::LANES) {
-            *w = runs[lane(l)].v.wind.velocity(t);
-        }
+        let w_now = match w_end {
+            Some((te, w)) if te.to_bits() == t.to_bits() => w,
+            _ => {
+                let mut w = [Vector3::zeros(); MAX_LANES];
+                for (l, v) in w.iter_mut().enumerate().take(T::LANES) {
+                    *v = runs[lane(l)].v.wind.velocity(t);
+                }
+                w
+            }
+        };
         // The sines and cosines of this step's state, for the law, V, the energy and the
         // first RK4 stage.
         let trig = TrigL::of(&x);
@@ -458,10 +467,12 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
             for (l, w) in ws.iter_mut().enumerate().take(T::LANES) {
                 *w = runs[lane(l)].v.wind.velocity(s);
             }
-            Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
+            ws
         };
-        let now = Vector3::from_fn(|i, _| pack(|l| w_now[l][i]));
-        let winds = [now, wind_at(t + half), wind_at(t + dt)];
+        let packed = |ws: &[Vector3<f64>; MAX_LANES]| Vector3::from_fn(|i, _| pack(|l| ws[l][i]));
+        let end = wind_at(t + dt);
+        let winds = [packed(&w_now), packed(&wind_at(t + half)), packed(&end)];
+        w_end = Some((t + dt, end));
         let (next, fail) = rk4_model(&body, &trig, &x, &u, dt, |i, y| {
             aero.force(&winds[STAGE_WIND[i]], &Vector3::new(y[6], y[7], y[8]))
         });
