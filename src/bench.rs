@@ -191,8 +191,12 @@ pub struct BenchReport {
     pub care_us_by_n: BTreeMap<String, f64>,
     /// A whole case-1 run, 25,000 steps, logging to memory (ms).
     pub case1_run_ms: f64,
-    /// The same run plus writing its CSV to a string (ms).
+    /// The same run plus writing its CSV to a string (ms; rows formatted on all cores after
+    /// the flight).
     pub case1_run_with_csv_ms: f64,
+    /// The same run streamed as `quadctl run` writes it: rows formatted on a second thread
+    /// while the flight runs (`output::pipelined_csv`, into memory; ms).
+    pub case1_run_streamed_csv_ms: f64,
     /// The 24-run `K_E` sweep of `reproduce` on one thread (ms).
     pub sweep_ms_1_thread: f64,
     /// The same sweep on all cores (ms).
@@ -589,6 +593,21 @@ pub fn run() -> BenchReport {
     let batched_all = time_fleet("energy", fleet, 250.0, cores, Engine::Lanes4);
     let batched_speedup = batched_all / batched.get("energy").copied().unwrap_or(f64::NAN);
     let (rigid_sps, model_sps) = time_plants();
+    let case1_run_streamed_csv_ms = Scenario::from_toml(crate::reproduce::CASE1_TOML)
+        .ok()
+        .and_then(|s| {
+            let d = s.select(Some("energy")).first().map(|d| (*d).clone())?;
+            let t = best_of(5, || {
+                let r = crate::output::pipelined_csv(
+                    Vec::with_capacity(8 << 20),
+                    crate::runner::csv_columns(&s),
+                    |pipe| crate::runner::fly_into(&s, &d, pipe),
+                );
+                black_box(r.ok());
+            });
+            Some(t * 1e3)
+        })
+        .unwrap_or(f64::NAN);
     BenchReport {
         rigid_body_steps_per_second: rigid_sps,
         design_model_steps_per_second: model_sps,
@@ -611,6 +630,7 @@ pub fn run() -> BenchReport {
         care_us_by_n,
         case1_run_ms,
         case1_run_with_csv_ms,
+        case1_run_streamed_csv_ms,
         cores,
     }
 }

@@ -2,7 +2,7 @@
 
 use crate::control::Design;
 use crate::output::{
-    ControllerSettings, CsvColumns, CsvSink, OutputDir, OutputError, Summary, Timing, VehicleOut,
+    ControllerSettings, CsvColumns, OutputDir, OutputError, Summary, Timing, VehicleOut,
     metrics_json, to_json,
 };
 use crate::plant::from_euler_state;
@@ -230,7 +230,7 @@ fn write_csv<R>(
     dir: &OutputDir,
     rel: &str,
     scenario: &Scenario,
-    fill: impl FnOnce(&mut CsvSink<&mut crate::output::AtomicFile>) -> std::io::Result<R>,
+    fill: impl FnOnce(&mut crate::output::CsvPipe) -> std::io::Result<R>,
 ) -> Result<R, OutputError> {
     let mut file = dir.create(rel)?;
     let path = file.writer().target().display().to_string();
@@ -238,9 +238,9 @@ fn write_csv<R>(
         path: path.clone(),
         reason: e.to_string(),
     };
-    let mut sink = CsvSink::with_columns(file.writer(), csv_columns(scenario)).map_err(ioe)?;
-    let r = fill(&mut sink).map_err(ioe)?;
-    drop(sink);
+    // The rows are formatted and written on a second thread while the flight runs.
+    let r =
+        crate::output::pipelined_csv(file.writer(), csv_columns(scenario), fill).map_err(ioe)?;
     file.commit()?;
     Ok(r)
 }

@@ -250,14 +250,99 @@ pub fn push_row_cached(out: &mut Vec<u8>, s: &Sample, cols: CsvColumns, cache: &
 
 /// The trajectory as CSV text with [`CSV_HEADER`] (for logs held in memory).
 pub fn trajectory_csv(samples: &[Sample]) -> String {
-    let mut out = Vec::with_capacity(samples.len() * 400 + CSV_HEADER.len() + 1);
+    use rayon::prelude::*;
+    // Blocks of rows formatted in parallel, each with its own cache (the cache changes only
+    // the speed, never the bytes), then joined in order.
+    let blocks: Vec<Vec<u8>> = samples
+        .par_chunks(4096)
+        .map(|block| {
+            let mut out = Vec::with_capacity(block.len() * 400);
+            let mut cache = RowCache::default();
+            for s in block {
+                push_row_cached(&mut out, s, CsvColumns::default(), &mut cache);
+            }
+            out
+        })
+        .collect();
+    let mut out = Vec::with_capacity(blocks.iter().map(Vec::len).sum::<usize>() + 512);
     out.extend_from_slice(CSV_HEADER.as_bytes());
     out.push(b'\n');
-    let mut cache = RowCache::default();
-    for s in samples {
-        push_row_cached(&mut out, s, CsvColumns::default(), &mut cache);
+    for b in &blocks {
+        out.extend_from_slice(b);
     }
     String::from_utf8(out).unwrap_or_default()
+}
+
+/// A [`SampleSink`] that hands batches of samples to a [`CsvSink`] on another thread through
+/// a bounded channel (at most `4 × 512` samples in flight), so that the flight and the CSV
+/// formatting run on two cores; see [`pipelined_csv`].
+pub struct CsvPipe {
+    tx: Option<std::sync::mpsc::SyncSender<Vec<Sample>>>,
+    batch: Vec<Sample>,
+}
+
+impl CsvPipe {
+    const BATCH: usize = 512;
+
+    fn send(&mut self) -> std::io::Result<()> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let full = std::mem::replace(&mut self.batch, Vec::with_capacity(Self::BATCH));
+        match &self.tx {
+            Some(tx) => tx.send(full).map_err(|_| {
+                std::io::Error::other("the CSV writer stopped (its error is reported instead)")
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+impl SampleSink for CsvPipe {
+    type Error = std::io::Error;
+
+    fn push(&mut self, s: &Sample) -> Result<(), std::io::Error> {
+        self.batch.push(*s);
+        if self.batch.len() >= Self::BATCH {
+            self.send()?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs `fill` with a [`CsvPipe`] whose rows a second thread writes to `out` in the columns of
+/// `cols` (header first): the same bytes as a [`CsvSink`] on `out`. A write error stops the
+/// pipe and is returned (in preference to the error it causes on the sending side).
+pub fn pipelined_csv<W: Write + Send, R>(
+    out: W,
+    cols: CsvColumns,
+    fill: impl FnOnce(&mut CsvPipe) -> std::io::Result<R>,
+) -> std::io::Result<R> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Sample>>(4);
+    std::thread::scope(|scope| {
+        let writer = scope.spawn(move || -> std::io::Result<()> {
+            let mut sink = CsvSink::with_columns(out, cols)?;
+            for batch in rx {
+                for s in &batch {
+                    sink.push(s)?;
+                }
+            }
+            sink.out.flush()
+        });
+        let mut pipe = CsvPipe {
+            tx: Some(tx),
+            batch: Vec::with_capacity(CsvPipe::BATCH),
+        };
+        let r = fill(&mut pipe).and_then(|r| pipe.send().map(|()| r));
+        pipe.tx = None;
+        let w = writer
+            .join()
+            .unwrap_or_else(|_| Err(std::io::Error::other("the CSV writer panicked")));
+        match (r, w) {
+            (_, Err(e)) => Err(e),
+            (r, Ok(())) => r,
+        }
+    })
 }
 
 /// A [`SampleSink`] that writes CSV rows to a writer as the run produces them, through a

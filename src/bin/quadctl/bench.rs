@@ -29,17 +29,43 @@ pub fn main(a: Args) -> Result<u8, Failure> {
             name, sps, r.ns_per_step[name], r.ns_per_step_no_wind[name]
         ));
     }
+    outln("the same step per vehicle, single thread: lane kernels at f64 / in 4 SIMD lanes:");
+    for (name, sps) in &r.batched_closed_loop_steps_per_second {
+        let one = r
+            .kernel_f64_steps_per_second
+            .get(name)
+            .copied()
+            .unwrap_or(f64::NAN);
+        outln(&format!("  {name:<16} {one:>14.0} {sps:>14.0}"));
+    }
+    outln("whole case-2 flights with metrics, vehicle-steps/s (scalar engine / 4 lanes):");
+    for (name, sps) in &r.batched_steps_per_second {
+        let one = r
+            .scalar_flight_steps_per_second
+            .get(name)
+            .copied()
+            .unwrap_or(f64::NAN);
+        outln(&format!("  {name:<16} {one:>14.0} {sps:>14.0}"));
+    }
+    outln(&format!(
+        "  energy, 4 lanes on {} cores: {:.0} ({:.2}x one core)",
+        r.cores, r.batched_steps_per_second_all_cores, r.batched_speedup
+    ));
+    outln(&format!(
+        "rigid-body plant:                {:.0} steps/s, {:.2}x the design model's cost",
+        r.rigid_body_steps_per_second, r.rigid_body_cost_ratio
+    ));
     outln(&format!(
         "energy-based control evaluation: {:.1} ns",
         r.energy_control_ns
     ));
     outln(&format!(
-        "Riccati solve, 12 states:        {:.1} us",
-        r.care_us
+        "Riccati solve, 12 states:        {:.1} us (reference), {:.1} us (fast solver)",
+        r.care_us, r.care_fast_12x4_us
     ));
     outln(&format!(
-        "case-1 run, 25,000 steps:        {:.2} ms ({:.2} ms with CSV)",
-        r.case1_run_ms, r.case1_run_with_csv_ms
+        "case-1 run, 25,000 steps:        {:.2} ms ({:.2} ms with CSV, {:.2} ms streamed)",
+        r.case1_run_ms, r.case1_run_with_csv_ms, r.case1_run_streamed_csv_ms
     ));
     outln(&format!(
         "K_E sweep, 24 runs:              {:.1} ms on 1 thread, {:.1} ms on {} ({:.2}x)",
