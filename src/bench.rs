@@ -300,18 +300,9 @@ pub fn time_fleet(
                 let v: Vec<_> = jobs
                     .par_chunks(width)
                     .map(|chunk| {
-                        let vs = chunk
+                        let vs: Vec<Vehicle<'_>> = chunk
                             .iter()
-                            .map(|(s, d)| Vehicle {
-                                model: s.model(),
-                                wind: s.wind(),
-                                aero: s.aero(),
-                                controller: d.controller.as_ref(),
-                                reference: s.reference(),
-                                x0: *s.x0(),
-                                cfg: s.sim(),
-                                acc: crate::runner::accumulator(s),
-                            })
+                            .filter_map(|(s, d)| crate::runner::batch_vehicle(s, d))
                             .collect();
                         if width == 4 {
                             batch::fly::<Lane4>(vs).map(|o| o.len())

@@ -103,6 +103,28 @@ pub fn fly_into<S: SampleSink>(
     Ok((outcome, start.elapsed().as_secs_f64()))
 }
 
+/// The flight of `design` in `scenario` as a vehicle of the batched engine
+/// ([`crate::sim::batch`]): `None` for the rigid-body plant or with sensors, which fly in the
+/// scalar engine only. (Whether its law and settings batch is [`crate::sim::batch::key`].)
+pub fn batch_vehicle<'a>(
+    scenario: &'a Scenario,
+    design: &'a Design,
+) -> Option<crate::sim::batch::Vehicle<'a>> {
+    if scenario.rigid_body().is_some() || scenario.sensors().is_some() {
+        return None;
+    }
+    Some(crate::sim::batch::Vehicle {
+        model: scenario.model(),
+        wind: scenario.wind(),
+        aero: scenario.aero(),
+        controller: design.controller.as_ref(),
+        reference: scenario.reference(),
+        x0: *scenario.x0(),
+        cfg: scenario.sim(),
+        acc: accumulator(scenario),
+    })
+}
+
 /// Flies one design, keeping every logged sample in memory.
 pub fn fly(scenario: &Scenario, design: &Design) -> Flight {
     let mut samples = Vec::with_capacity(log_len(scenario.sim()));

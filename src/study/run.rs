@@ -348,19 +348,10 @@ fn batch_vehicle<'a>(
     s: &'a Scenario,
     d: &'a Design,
 ) -> Option<(batch::BatchKey, batch::Vehicle<'a>)> {
-    if ctx.traces.is_some() || s.rigid_body().is_some() || s.sensors().is_some() {
+    if ctx.traces.is_some() {
         return None;
     }
-    let v = batch::Vehicle {
-        model: s.model(),
-        wind: s.wind(),
-        aero: s.aero(),
-        controller: d.controller.as_ref(),
-        reference: s.reference(),
-        x0: *s.x0(),
-        cfg: s.sim(),
-        acc: crate::runner::accumulator(s),
-    };
+    let v = crate::runner::batch_vehicle(s, d)?;
     batch::key(&v).ok().map(|k| (k, v))
 }
 
