@@ -38,11 +38,11 @@ impl Lanes for simba::simd::WideF64x4 {
 /// for non-finite lanes, a lane goes through `f64::sin_cos`).
 pub const POLY_SIN_COS_RANGE: f64 = 1.0e5;
 
-/// `(sin x, cos x)` per lane: `x = q π/2 + r` with `q = round(2x/π)` and `r` by a three-part
-/// Cody-Waite subtraction with fused multiply-adds (exact to about 2⁻¹⁰⁰ relative for
-/// `|x| ≤ 10⁵`), then the minimax polynomials of Cephes' `sin.c` on `|r| ≤ π/4` (degree 13
-/// for sine, 14 for cosine), swapped and signed by the quadrant. Within 2 ulp of
-/// `f64::sin_cos` (tested). Branch-free except for the rare lane outside
+/// `(sin x, cos x)` per lane: `x = q π/2 + r` with `q = ⌊2x/π + ½⌋` and `r` by fdlibm's
+/// three-part Cody-Waite subtraction (exact products for `|x| ≤ 10⁵`), then the minimax
+/// polynomials of Cephes' `sin.c` on `|r| ≤ π/4` (degree 13 for sine, 14 for cosine),
+/// swapped and signed by the quadrant. Within 2 ulp of `f64::sin_cos` (tested); the same
+/// numbers with or without FMA hardware. Branch-free except for the rare lane outside
 /// [`POLY_SIN_COS_RANGE`].
 #[inline(always)]
 // The coefficients are written as published (more digits than a double holds; each rounds to
@@ -69,19 +69,22 @@ pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
         4.166_666_666_666_659_292_18e-2,
     ];
     let k = |v: f64| T::splat(v);
-    let q = (x * k(std::f64::consts::FRAC_2_PI)).simd_round();
-    let r = (-q).simd_mul_add(k(PIO2_1), x);
-    let r = (-q).simd_mul_add(k(PIO2_2), r);
-    let r = (-q).simd_mul_add(k(PIO2_3), r);
+    // Plain multiplies and adds, no fused multiply-add, and `floor`: the same numbers from a
+    // build with or without FMA. `PIO2_1` and `PIO2_2` have 33 significant bits, so `q · PIO2_i`
+    // is exact for `|q| < 2²⁰` and the reduction needs no FMA (fdlibm's design).
+    let q = (x * k(std::f64::consts::FRAC_2_PI) + k(0.5)).simd_floor();
+    let r = x - q * k(PIO2_1);
+    let r = r - q * k(PIO2_2);
+    let r = r - q * k(PIO2_3);
     let z = r * r;
     let mut ps = k(S[0]);
     let mut pc = k(C[0]);
     for i in 1..6 {
-        ps = ps.simd_mul_add(z, k(S[i]));
-        pc = pc.simd_mul_add(z, k(C[i]));
+        ps = ps * z + k(S[i]);
+        pc = pc * z + k(C[i]);
     }
-    let sin_r = (r * z).simd_mul_add(ps, r);
-    let cos_r = (z * z).simd_mul_add(pc, k(-0.5).simd_mul_add(z, k(1.0)));
+    let sin_r = r + (r * z) * ps;
+    let cos_r = (k(1.0) - k(0.5) * z) + (z * z) * pc;
     // The quadrant q mod 4 as 0, 1, 2 or 3.
     let m = q - k(4.0) * (q * k(0.25)).simd_floor();
     let odd = (m - k(2.0) * (m * k(0.5)).simd_floor()).simd_eq(k(1.0));
