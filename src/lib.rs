@@ -34,15 +34,20 @@
 //!
 //! ## Layers
 //!
-//! - [`validate`], [`paper`], [`rng`]: field checks; the paper's printed values; the random
-//!   generator.
+//! - [`validate`], [`paper`], [`rng`], [`lanes`]: field checks; the paper's printed values;
+//!   the random generator; lane types (`f64` or four `f64` in one SIMD register) with the
+//!   `sin_cos` and RK4 written over them.
 //! - [`model`], [`linalg`]: the Euler-Lagrange model; Riccati, Lyapunov, pole placement.
 //! - [`control`]: the controllers behind one [`control::Controller`] trait.
 //! - [`plant`]: the rotor-level rigid body, allocation, motors, sensors.
 //! - [`sim`]: the closed-loop simulator (RK4, zero-order hold), references and trajectories,
-//!   wind, metrics accumulated at every step.
+//!   wind, metrics accumulated at every step, and the batched engine ([`sim::batch`]) that
+//!   flies many vehicles in SIMD lanes.
+//!
+//! The model's equations, the laws, the aerodynamic force, RK4 and the metrics' per-step core
+//! are written once over [`lanes::Lanes`]: the scalar engine is their `f64` instance.
 //! - [`scenario`]: scenario files parsed once into validated values, `--set` overrides.
-//! - [`output`], [`report`], [`runner`], [`reproduce`], [`bench`]: result folders, figures,
+//! - [`output`], [`report`], [`runner`], [`reproduce`], [`bench`](mod@bench): result folders, figures,
 //!   flights, the paper's reproduction, benchmarks.
 //!
 //! ## Examples
