@@ -657,6 +657,68 @@ pub fn to_json<T: Serialize>(v: &T) -> String {
 #[cfg(test)]
 mod tests {
 
+    fn samples(n: usize) -> Vec<Sample> {
+        (0..n)
+            .map(|k| Sample {
+                t: k as f64 * 0.01,
+                x: crate::model::State::from_fn(|i, _| (k * 12 + i) as f64 * 0.001),
+                u: crate::model::Input::new(9.81, 0.0, 0.0, 0.0),
+                x_ref: crate::model::State::zeros(),
+                wind: nalgebra::Vector3::new(0.0, 1.5, 0.0),
+                energy: 1.0 + k as f64,
+                lyapunov: Some(0.5),
+                measured: None,
+                rotors: None,
+            })
+            .collect()
+    }
+
+    /// The pipelined writer gives the bytes of a plain `CsvSink`, and a write error on its
+    /// thread is the error returned (not the sending side's "writer stopped").
+    #[test]
+    fn pipelined_csv_writes_the_same_bytes_and_reports_write_errors() {
+        let rows = samples(3000);
+        let mut plain = CsvSink::new(Vec::new()).unwrap();
+        for s in &rows {
+            plain.push(s).unwrap();
+        }
+        let want = plain.into_inner();
+        let mut got = Vec::new();
+        let n = pipelined_csv(&mut got, CsvColumns::default(), |pipe| {
+            for s in &rows {
+                pipe.push(s)?;
+            }
+            Ok(rows.len())
+        })
+        .unwrap();
+        assert_eq!(n, 3000);
+        assert_eq!(got, want);
+        struct Full(usize);
+        impl std::io::Write for Full {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                if self.0 < b.len() {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::StorageFull,
+                        "disk full",
+                    ));
+                }
+                self.0 -= b.len();
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let err = pipelined_csv(Full(100_000), CsvColumns::default(), |pipe| {
+            for s in &rows {
+                pipe.push(s)?;
+            }
+            Ok(())
+        })
+        .unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::StorageFull, "{err}");
+    }
+
     /// [`push_num`]'s text is Ryu's, byte for byte, on random bit patterns (subnormals, huge
     /// and tiny exponents), decimal-looking values and powers of ten: the CSV text of every
     /// earlier result is unchanged by the switch to Żmij's digits.
