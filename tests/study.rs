@@ -608,9 +608,28 @@ fn claim4_small_gives_a_consistent_heat_map_and_verdict() {
 /// `quadctl run`'s engine: every metric within 1e-9 relative, statuses and end times equal.
 #[test]
 fn sweep_rows_in_lanes_equal_single_runs_of_their_points() {
+    rows_equal_single_runs(false);
+}
+
+/// The same with `design = "nominal"`: the lanes fly the base design's law (its model's mass
+/// and inertia) in each sample's perturbed vehicle.
+#[test]
+fn nominal_sweep_rows_in_lanes_equal_single_runs_of_their_points() {
+    rows_equal_single_runs(true);
+}
+
+fn rows_equal_single_runs(nominal: bool) {
     use quadctl::scenario::{Override, Scenario};
     let d = fresh("lanes");
-    let body = "controllers = [\"energy\", \"lqr\"]\nduration = 20.0\n[[grid]]\nkey = \"wind.peak\"\nvalues = [0.0, 3.0, 6.0]\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [0.8, 1.0, 1.3]\n[[grid]]\nkey = \"wind.onset\"\nvalues = [2.0]\n";
+    let body = format!(
+        "{}controllers = [\"energy\", \"lqr\"]\nduration = 20.0\n[[grid]]\nkey = \"wind.peak\"\nvalues = [0.0, 3.0, 6.0]\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [0.8, 1.0, 1.3]\n[[grid]]\nkey = \"wind.onset\"\nvalues = [2.0]\n",
+        if nominal {
+            "design = \"nominal\"\n"
+        } else {
+            ""
+        }
+    );
+    let body = body.as_str();
     let study = Study::load(&study_file(&d, body), Adjust::default()).unwrap();
     let rows = study.run_in_memory(0..9, Some(2)).unwrap();
     assert_eq!(rows.len(), 18);
@@ -631,11 +650,8 @@ fn sweep_rows_in_lanes_equal_single_runs_of_their_points() {
             .unwrap()
             .with_duration(20.0)
             .unwrap();
-        let design = s
-            .designs()
-            .iter()
-            .find(|x| x.label == r.controller)
-            .unwrap();
+        let designs = if nominal { base.designs() } else { s.designs() };
+        let design = designs.iter().find(|x| x.label == r.controller).unwrap();
         let single = quadctl::runner::fly_metrics(&s, design).outcome;
         assert_eq!(r.status, quadctl::study::RowStatus::Ok, "{}", r.message);
         assert!(single.status.is_ok());

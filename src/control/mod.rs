@@ -252,16 +252,6 @@ impl EnergyBased {
         &self.law
     }
 
-    /// The design model.
-    pub fn model(&self) -> &Quadrotor {
-        &self.model
-    }
-
-    /// `R⁻¹`.
-    pub fn r_inv(&self) -> &Matrix4<f64> {
-        &self.law.r_inv
-    }
-
     /// The largest altitude error below the set-point (m) for which the closed loop's vertical
     /// damping stays positive near level attitude (docs/model.md §4.5):
     /// `k_ż / (K_E m g (R⁻¹)₀₀)`, with `k_ż` the LQR gain on `ż`. Infinite when `K_E = 0`.
@@ -366,16 +356,6 @@ impl LinearFeedback {
     /// The law as the generic [`lanes::LinearL`] at `f64`.
     pub fn lanes(&self) -> &lanes::LinearL<f64> {
         &self.law
-    }
-
-    /// The design model.
-    pub fn model(&self) -> &Quadrotor {
-        &self.model
-    }
-
-    /// The Riccati solution of an LQR design (`None` for pole placement).
-    pub fn riccati(&self) -> Option<&StateMatrix> {
-        self.law.p.as_ref()
     }
 
     /// `(sin ψ, cos ψ)` of `x` where the law needs them (the heading frame of the

@@ -78,18 +78,25 @@ pub enum Unsupported {
     Mixed(&'static str),
 }
 
-/// What vehicles sharing a batch must have in common: the law's form, the thrust model, the
-/// aerodynamic force's kind and the numerics.
+/// What vehicles sharing a batch must have in common: the law's form, the thrust model of the
+/// plant and of the law's design model, the aerodynamic force's kind and the numerics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatchKey {
-    law: LawKind,
-    thrust_model: ThrustModel,
-    aero: u8,
+    parts: PartsKey,
     dt: f64,
     control_every: usize,
     steps: usize,
     log_stride: usize,
     guard: f64,
+}
+
+/// The part of a [`BatchKey`] that [`LanesDesign`] needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PartsKey {
+    law: LawKind,
+    thrust_model: ThrustModel,
+    law_thrust_model: ThrustModel,
+    aero: std::mem::Discriminant<Aero>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,24 +105,47 @@ enum LawKind {
     Linear { lyapunov: bool },
 }
 
-/// The batch key of `v`, or why it must fly in the scalar engine.
-pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
-    let law = match v.controller.law() {
-        Law::Energy(_) => LawKind::Energy,
-        Law::Linear(l) => LawKind::Linear {
-            lyapunov: l.riccati().is_some(),
-        },
+fn parts_key(model: &Quadrotor, aero: &Aero, c: &dyn Controller) -> Result<PartsKey, Unsupported> {
+    let (law, law_thrust_model) = match c.law() {
+        Law::Energy(e) => (LawKind::Energy, e.lanes().body.thrust_model),
+        Law::Linear(l) => (
+            LawKind::Linear {
+                lyapunov: l.lanes().p.is_some(),
+            },
+            l.lanes().body.thrust_model,
+        ),
         Law::Other => return Err(Unsupported::Law),
     };
-    let aero = match v.aero {
-        Aero::None => 0,
-        Aero::Quadratic { .. } => 1,
-        Aero::Linear { .. } => 2,
-    };
-    Ok(BatchKey {
+    Ok(PartsKey {
         law,
-        thrust_model: v.model.thrust_model,
-        aero,
+        thrust_model: model.thrust_model,
+        law_thrust_model,
+        aero: std::mem::discriminant(aero),
+    })
+}
+
+impl PartsKey {
+    /// `Ok` when `other` may share a batch with `self`, else what differs.
+    fn matches(&self, other: &PartsKey) -> Result<(), Unsupported> {
+        if self.law != other.law {
+            return Err(Unsupported::Mixed("the controller"));
+        }
+        if self.thrust_model != other.thrust_model
+            || self.law_thrust_model != other.law_thrust_model
+        {
+            return Err(Unsupported::Mixed("the thrust model"));
+        }
+        if self.aero != other.aero {
+            return Err(Unsupported::Mixed("the aerodynamic force's kind"));
+        }
+        Ok(())
+    }
+}
+
+/// The batch key of `v`, or why it must fly in the scalar engine.
+pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
+    Ok(BatchKey {
+        parts: parts_key(v.model, v.aero, v.controller)?,
         dt: v.cfg.dt,
         control_every: v.cfg.control_every.max(1),
         steps: v.cfg.steps,
@@ -148,6 +178,19 @@ impl<T: Lanes> LawL<T> {
     }
 }
 
+/// Models of up to `T::LANES` vehicles packed in lanes (`m(lane)`; one thrust model, lane 0's).
+fn pack_model<T: Lanes>(m: impl Fn(usize) -> ModelL<f64>) -> ModelL<T> {
+    let ms: [ModelL<f64>; MAX_LANES] = std::array::from_fn(|l| m(l.min(T::LANES - 1)));
+    ModelL {
+        mass: pack(|l| ms[l].mass),
+        ixx: pack(|l| ms[l].ixx),
+        iyy: pack(|l| ms[l].iyy),
+        izz: pack(|l| ms[l].izz),
+        g: pack(|l| ms[l].g),
+        thrust_model: ms[0].thrust_model,
+    }
+}
+
 fn pack_mat<T: Lanes, const R: usize, const C: usize>(
     n: usize,
     m: impl Fn(usize) -> SMatrix<f64, R, C>,
@@ -166,15 +209,7 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
     let k0 = key(first)?;
     for v in &vehicles {
         let k = key(v)?;
-        if k.law != k0.law {
-            return Err(Unsupported::Mixed("the controller"));
-        }
-        if k.thrust_model != k0.thrust_model {
-            return Err(Unsupported::Mixed("the thrust model"));
-        }
-        if k.aero != k0.aero {
-            return Err(Unsupported::Mixed("the aerodynamic force's kind"));
-        }
+        k0.parts.matches(&k.parts)?;
         if k != k0 {
             return Err(Unsupported::Mixed("the numerics ([simulation])"));
         }
@@ -186,7 +221,7 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
     let mut rest = vehicles;
     while !rest.is_empty() {
         let tail = rest.split_off(rest.len().min(T::LANES));
-        out.extend(fly_chunk::<T>(rest));
+        out.extend(fly_chunk::<T>(rest)?);
         rest = tail;
     }
     Ok(out)
@@ -208,82 +243,65 @@ impl<T: Lanes> LanesDesign<T> {
         let Some(first) = parts.first() else {
             return Err(Unsupported::Mixed("nothing: no vehicle"));
         };
-        let kind = |c: &dyn Controller| match c.law() {
-            Law::Energy(_) => Ok(0),
-            Law::Linear(l) => Ok(1 + u8::from(l.riccati().is_some())),
-            Law::Other => Err(Unsupported::Law),
-        };
-        let k0 = kind(first.2)?;
+        let k0 = parts_key(first.0, first.1, first.2)?;
         for (m, a, c) in parts {
-            if kind(*c)? != k0 {
-                return Err(Unsupported::Mixed("the controller"));
-            }
-            if m.thrust_model != first.0.thrust_model {
-                return Err(Unsupported::Mixed("the thrust model"));
-            }
-            if std::mem::discriminant(*a) != std::mem::discriminant(first.1) {
-                return Err(Unsupported::Mixed("the aerodynamic force's kind"));
-            }
+            k0.matches(&parts_key(m, a, *c)?)?;
         }
-        Ok(Self::build(parts))
+        Self::build(parts)
     }
 
-    fn build(parts: &[(&Quadrotor, &Aero, &dyn Controller)]) -> LanesDesign<T> {
+    fn build(
+        parts: &[(&Quadrotor, &Aero, &dyn Controller)],
+    ) -> Result<LanesDesign<T>, Unsupported> {
         let n = parts.len();
         let lane = |l: usize| l.min(n - 1);
-        let params = |l: usize| parts[lane(l)].0.params;
-        let body = ModelL::<T> {
-            mass: pack(|l| params(l).mass),
-            ixx: pack(|l| params(l).ixx),
-            iyy: pack(|l| params(l).iyy),
-            izz: pack(|l| params(l).izz),
-            g: pack(|l| params(l).g),
-            thrust_model: parts[0].0.thrust_model,
-        };
+        // The plant: each vehicle's own model.
+        let body = pack_model(|l| parts[lane(l)].0.lanes());
         let aero = match parts[0].1 {
             Aero::None => AeroL::None,
-            Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match *parts[lane(l)].1 {
-                Aero::Quadratic { rho, cd_a } => 0.5 * rho * cd_a,
+            Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match parts[lane(l)].1.lanes() {
+                AeroL::Quadratic(k) => k,
                 _ => 0.0,
             })),
-            Aero::Linear { .. } => AeroL::Linear(pack(|l| match *parts[lane(l)].1 {
-                Aero::Linear { coefficient } => coefficient,
+            Aero::Linear { .. } => AeroL::Linear(pack(|l| match parts[lane(l)].1.lanes() {
+                AeroL::Linear(k) => k,
                 _ => 0.0,
             })),
         };
+        // The laws: each controller's own design (with its design model, which is not the
+        // plant's when a study flies a nominal design in perturbed vehicles).
         let energy = |l: usize| match parts[lane(l)].2.law() {
-            Law::Energy(e) => Some(e),
+            Law::Energy(e) => Some(e.lanes()),
             _ => None,
         };
         let linear = |l: usize| match parts[lane(l)].2.law() {
-            Law::Linear(f) => Some(f),
+            Law::Linear(f) => Some(f.lanes()),
             _ => None,
         };
-        let law = if energy(0).is_some() {
-            let p = |l: usize| energy(l).map_or_else(SMatrix::zeros, |e| *e.p());
-            LawL::Energy(EnergyL {
-                body,
-                p: pack_mat(n, p),
-                p21: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 0).into_owned()),
-                p22: pack_mat(n, |l| p(l).fixed_view::<6, 6>(6, 6).into_owned()),
-                r_inv: pack_mat(n, |l| energy(l).map_or_else(SMatrix::zeros, |e| *e.r_inv())),
-                k_e: pack(|l| energy(l).map_or(0.0, |e| e.k_e())),
-            })
-        } else {
-            let has_p = linear(0).is_some_and(|f| f.riccati().is_some());
-            LawL::Linear(LinearL {
-                body,
-                k: pack_mat(n, |l| linear(l).map_or_else(SMatrix::zeros, |f| *f.gain())),
-                p: has_p.then(|| {
-                    pack_mat(n, |l| {
-                        linear(l)
-                            .and_then(|f| f.riccati().copied())
-                            .unwrap_or_else(SMatrix::zeros)
-                    })
-                }),
-            })
+        // `parts` share one law kind (checked by `new` and `fly`), so lane 0 names it.
+        let law = match (energy(0), linear(0)) {
+            (Some(e0), _) => {
+                let e = |l: usize| energy(l).unwrap_or(e0);
+                LawL::Energy(EnergyL {
+                    body: pack_model(|l| e(l).body),
+                    p: pack_mat(n, |l| e(l).p),
+                    p21: pack_mat(n, |l| e(l).p21),
+                    p22: pack_mat(n, |l| e(l).p22),
+                    r_inv: pack_mat(n, |l| e(l).r_inv),
+                    k_e: pack(|l| e(l).k_e),
+                })
+            }
+            (None, Some(f0)) => {
+                let f = |l: usize| linear(l).unwrap_or(f0);
+                LawL::Linear(LinearL {
+                    body: pack_model(|l| f(l).body),
+                    k: pack_mat(n, |l| f(l).k),
+                    p: f0.p.map(|p0| pack_mat(n, |l| f(l).p.unwrap_or(p0))),
+                })
+            }
+            (None, None) => return Err(Unsupported::Law),
         };
-        LanesDesign { body, aero, law }
+        Ok(LanesDesign { body, aero, law })
     }
 
     /// One closed-loop step of every lane (the law sampled at `x` against `x_ref`, then one
@@ -339,7 +357,7 @@ impl LaneRun<'_> {
     }
 }
 
-fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
+fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     let n = vehicles.len();
     let cfg = *vehicles[0].cfg;
     let lane = |l: usize| l.min(n - 1);
@@ -357,7 +375,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
         .iter()
         .map(|r| (r.v.model, r.v.aero, r.v.controller))
         .collect();
-    let LanesDesign { body, aero, law } = LanesDesign::<T>::build(&parts);
+    let LanesDesign { body, aero, law } = LanesDesign::<T>::build(&parts)?;
     let dt = cfg.dt;
     let half = 0.5 * dt;
     let every = cfg.control_every.max(1);
@@ -376,7 +394,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
     // its core back when it stops or at the end).
     let weights: Vec<&WeightsL<f64>> = runs.iter().map(|r| r.v.acc.weights()).collect();
     let Some(weights) = WeightsL::<T>::pack(&weights) else {
-        return Vec::new();
+        return Err(Unsupported::Mixed("nothing: no vehicle"));
     };
     let mut core = CoreL::<T>::new();
     // A reference that never changes is evaluated once (the batched laws regulate to the
@@ -535,7 +553,8 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
         }
     }
     let end = cfg.steps as f64 * dt;
-    runs.into_iter()
+    Ok(runs
+        .into_iter()
         .enumerate()
         .map(|(l, mut r)| {
             if r.active() {
@@ -553,7 +572,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Vec<Outcome> {
                 rotors: None,
             }
         })
-        .collect()
+        .collect())
 }
 
 #[cfg(test)]
