@@ -97,7 +97,7 @@ pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
     let inside = x.simd_abs().simd_le(k(POLY_SIN_COS_RANGE));
     if !inside.all() {
         for l in 0..T::LANES {
-            if (inside.bitmask() >> l) & 1 == 0 {
+            if !bit::<T>(inside, l) {
                 let (a, b) = x.extract(l).sin_cos();
                 s.replace(l, a);
                 c.replace(l, b);
@@ -129,8 +129,14 @@ pub fn all_finite<T: Lanes, const N: usize>(v: &SVector<T, N>) -> Mask<T> {
 
 /// Whether lane `l` of mask `m` is set.
 #[inline(always)]
-pub fn bit<T: Lanes>(m: Mask<T>, l: usize) -> bool {
+pub fn bit<T: SimdValue>(m: T::SimdBool, l: usize) -> bool {
     (m.bitmask() >> l) & 1 == 1
+}
+
+/// Lane `l` of a vector in lanes.
+#[inline]
+pub fn lane<T: Lanes, const N: usize>(v: &SVector<T, N>, l: usize) -> SVector<f64, N> {
+    SVector::from_fn(|i, _| v[i].extract(l))
 }
 
 /// Builds a lane value from one `f64` per lane (`f(lane)`).

@@ -3,30 +3,15 @@
 //! [`super::LinearFeedback`] and in SIMD lanes by the batched engine (`crate::sim::batch`).
 
 use crate::lanes::{Lanes, Mask};
-use crate::model::{ModelL, ThrustModel, TrigL};
+use crate::model::{ModelL, ThrustModel, TrigL, q_of, qd_of};
 use nalgebra::{SMatrix, SVector, SimdBool, Vector4};
-
-#[inline(always)]
-fn c<T: Lanes>(v: f64) -> T {
-    T::splat(v)
-}
-
-#[inline(always)]
-fn q<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
-    x.fixed_rows::<6>(0).into_owned()
-}
-
-#[inline(always)]
-fn qd<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
-    x.fixed_rows::<6>(6).into_owned()
-}
 
 /// [`super::wrap_angle`] per lane (lanes already in `(−π, π]` pass unchanged; the
 /// rare others go through the scalar function).
 #[inline(always)]
 pub fn wrap<T: Lanes>(d: T) -> T {
     use std::f64::consts::PI;
-    let inside = d.simd_gt(c::<T>(-PI)) & d.simd_le(c::<T>(PI));
+    let inside = d.simd_gt(T::splat(-PI)) & d.simd_le(T::splat(PI));
     if inside.all() {
         return d;
     }
@@ -35,6 +20,15 @@ pub fn wrap<T: Lanes>(d: T) -> T {
         out.replace(l, super::wrap_angle(d.extract(l)));
     }
     out
+}
+
+/// The state error `x − x_ref` with the yaw error wrapped to `(−π, π]` (the laws' `x̄`, and
+/// the cost's).
+#[inline(always)]
+pub fn state_error<T: Lanes>(x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> SVector<T, 12> {
+    let mut e = x - x_ref;
+    e[3] = wrap(e[3]);
+    e
 }
 
 /// The state and reference seen by a law designed at `ψ = 0`, for the `rigid-body` thrust
@@ -109,9 +103,14 @@ impl<T: Lanes> EnergyL<T> {
     /// The energy error `ε̄ = ½ x̄₂ᵀ M(q) x̄₂ + m g (z − z_ref)`; `t` is the trigonometry of `x`.
     #[inline(always)]
     pub fn energy_error(&self, t: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
-        let e2 = qd(x) - qd(x_ref);
+        self.energy_error_of(t, &(qd_of(x) - qd_of(x_ref)), x[2] - x_ref[2])
+    }
+
+    /// [`EnergyL::energy_error`] from the velocity error `e2` and the altitude error `dz`.
+    #[inline(always)]
+    fn energy_error_of(&self, t: &TrigL<T>, e2: &SVector<T, 6>, dz: T) -> T {
         let b = &self.body;
-        b.kinetic(t, &e2) + b.mass * b.g * (x[2] - x_ref[2])
+        b.kinetic(t, e2) + b.mass * b.g * dz
     }
 
     /// The input, with the lanes where the law fails (singular `M(q)`); `trig` is that of `x`.
@@ -125,28 +124,25 @@ impl<T: Lanes> EnergyL<T> {
         let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
         let b = &self.body;
         let t = frame_trig(b, trig);
-        let mut e1 = q(&x) - q(&x_ref);
-        e1[3] = wrap(e1[3]);
-        let e2 = qd(&x) - qd(&x_ref);
-        let eps = self.energy_error(&t, &x, &x_ref);
+        let e = state_error(&x, &x_ref);
+        let (e1, e2) = (q_of(&e), qd_of(&e));
+        let eps = self.energy_error_of(&t, &e2, e[2]);
         let (mv, singular) = b.mass_matrix_solve(&t, &(self.p21 * e1 + self.p22 * e2));
         let w = e2 * (self.k_e * eps) + mv;
         let d = b.thrust_direction(&t);
         let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
         let du = -(self.r_inv * bt_w);
-        let z = T::zero();
-        (Vector4::new(b.mass * b.g, z, z, z) + du, singular)
+        (b.hover_input() + du, singular)
     }
 
     /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`.
     #[inline(always)]
     pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
         let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
-        let mut e = x - x_ref;
-        e[3] = wrap(e[3]);
+        let e = state_error(&x, &x_ref);
         let t = frame_trig(&self.body, trig);
-        let eps = self.energy_error(&t, &x, &x_ref);
-        let h = c::<T>(0.5);
+        let eps = self.energy_error_of(&t, &qd_of(&e), e[2]);
+        let h = T::splat(0.5);
         h * self.k_e * eps * eps + h * e.dot(&(self.p * e))
     }
 }
@@ -166,17 +162,13 @@ impl<T: Lanes> LinearL<T> {
     #[inline(always)]
     fn error(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> SVector<T, 12> {
         let (xf, rf) = heading_frame(&self.body, sc, x, x_ref);
-        let mut e = xf - rf;
-        e[3] = wrap(e[3]);
-        e
+        state_error(&xf, &rf)
     }
 
     /// `u = [m g, 0, 0, 0] − K x̄`; `sc` is `(sin ψ, cos ψ)` of `x`.
     #[inline(always)]
     pub fn control(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Vector4<T> {
-        let b = &self.body;
-        let z = T::zero();
-        Vector4::new(b.mass * b.g, z, z, z) - self.k * self.error(sc, x, x_ref)
+        self.body.hover_input() - self.k * self.error(sc, x, x_ref)
     }
 
     /// `V = x̄ᵀ P x̄` (LQR); `sc` is `(sin ψ, cos ψ)` of `x`.

@@ -222,12 +222,12 @@ pub struct Quadrotor {
 }
 
 /// The generalized coordinates `q` of a state.
-pub fn q_of(x: &State) -> Vec6 {
+pub fn q_of<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
     x.fixed_rows::<6>(0).into_owned()
 }
 
 /// The generalized velocities `q̇` of a state.
-pub fn qd_of(x: &State) -> Vec6 {
+pub fn qd_of<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
     x.fixed_rows::<6>(6).into_owned()
 }
 
@@ -446,7 +446,7 @@ impl Quadrotor {
 
     /// The hover input `[m g, 0, 0, 0]`.
     pub fn hover_input(&self) -> Input {
-        Input::new(self.params.hover_thrust(), 0.0, 0.0, 0.0)
+        self.lanes().hover_input()
     }
 
     /// Central finite-difference Jacobians `(∂ẋ/∂x, ∂ẋ/∂u)` of the state derivative about any
@@ -550,8 +550,8 @@ impl<T: Lanes> ModelL<T> {
         let (ixx, iyy, izz) = (self.ixx, self.iyy, self.izz);
         let (psd, thd, phd) = (etad[0], etad[1], etad[2]);
         let (sth, cth, sph, cph) = (t.s_th, t.c_th, t.s_ph, t.c_ph);
-        let h = c::<T>(0.5);
-        let mh = c::<T>(-0.5);
+        let h = T::splat(0.5);
+        let mh = T::splat(-0.5);
         let dyz = iyy - izz;
         let c2ph = cph * cph - sph * sph;
         let scth = sth * cth;
@@ -587,7 +587,7 @@ impl<T: Lanes> ModelL<T> {
         let j33 = self.ixx;
         let det = j11 * j22 * j33 - j12 * j12 * j33 - j13 * j13 * j22;
         let scale = j11.simd_abs() * j22.simd_abs() * j33.simd_abs();
-        let bad = det.simd_abs().simd_le(c::<T>(1e-14) * scale) | !finite(det);
+        let bad = det.simd_abs().simd_le(T::splat(1e-14) * scale) | !finite(det);
         let a11 = j22 * j33;
         let a12 = -j12 * j33;
         let a13 = -j13 * j22;
@@ -606,7 +606,7 @@ impl<T: Lanes> ModelL<T> {
     #[inline(always)]
     pub fn kinetic(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> T {
         let rot = Vector3::new(v[3], v[4], v[5]);
-        c::<T>(0.5)
+        T::splat(0.5)
             * (self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
                 + rot.dot(&(self.inertia_eta(t) * rot)))
     }
@@ -615,17 +615,30 @@ impl<T: Lanes> ModelL<T> {
     /// where `M(q)` is singular (`|cos θ| < 1e-9` or `J(η)` numerically singular).
     #[inline(always)]
     pub fn mass_matrix_solve(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> (SVector<T, 6>, Mask<T>) {
-        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let sing = Self::singular(t);
         let (rot, bad) = self.solve_inertia(t, &Vector3::new(v[3], v[4], v[5]));
         let m = self.mass;
         let out = SVector::<T, 6>::new(v[0] / m, v[1] / m, v[2] / m, rot[0], rot[1], rot[2]);
         (out, sing | bad)
     }
 
+    /// The hover input `[m g, 0, 0, 0]`.
+    #[inline(always)]
+    pub fn hover_input(&self) -> Vector4<T> {
+        let z = T::zero();
+        Vector4::new(self.mass * self.g, z, z, z)
+    }
+
+    /// The lanes at the singularity `|cos θ| < 1e-9` ([`SINGULAR_COS_THETA`]).
+    #[inline(always)]
+    fn singular(t: &TrigL<T>) -> Mask<T> {
+        t.c_th.simd_abs().simd_lt(T::splat(SINGULAR_COS_THETA))
+    }
+
     /// The total energy `T + m g z`, with `t` the trigonometry of `x`.
     #[inline(always)]
     pub fn energy(&self, t: &TrigL<T>, x: &SVector<T, 12>) -> T {
-        self.kinetic(t, &qd(x)) + self.mass * self.g * x[2]
+        self.kinetic(t, &qd_of(x)) + self.mass * self.g * x[2]
     }
 
     /// The state derivative for input `u` and external force `f_ext`, with the lanes where the
@@ -638,7 +651,7 @@ impl<T: Lanes> ModelL<T> {
         u: &Vector4<T>,
         f_ext: &Vector3<T>,
     ) -> (SVector<T, 12>, Mask<T>, Mask<T>) {
-        let sing = t.c_th.simd_abs().simd_lt(c::<T>(SINGULAR_COS_THETA));
+        let sing = Self::singular(t);
         let d = self.thrust_direction(t);
         let acc = (d * u[0] + f_ext) / self.mass - Vector3::new(T::zero(), T::zero(), self.g);
         let etad = Vector3::new(x[9], x[10], x[11]);
@@ -653,22 +666,6 @@ impl<T: Lanes> ModelL<T> {
         }
         (dx, sing | bad, nonfinite)
     }
-}
-
-#[inline(always)]
-fn c<T: Lanes>(v: f64) -> T {
-    T::splat(v)
-}
-
-#[inline(always)]
-fn qd<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
-    x.fixed_rows::<6>(6).into_owned()
-}
-
-/// One lane of a state in lanes.
-#[inline]
-pub fn lane_state<T: Lanes>(x: &SVector<T, 12>, l: usize) -> State {
-    State::from_fn(|i, _| x[i].extract(l))
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@
 //! - with a gust, the peak position error during the gust and before it (from half the onset).
 
 use crate::control::Weights;
-use crate::control::lanes::wrap as wrap_lanes;
+use crate::control::lanes::state_error;
 use crate::lanes::{Lanes, all_finite, pack};
 use crate::model::{Input, State};
 use crate::sim::Sample;
@@ -511,8 +511,7 @@ impl<T: Lanes> CoreL<T> {
         for i in 0..4 {
             self.max_du[i] = self.max_du[i].simd_max(du[i].simd_abs());
         }
-        let mut xb = x - x_ref;
-        xb[3] = wrap_lanes(xb[3]);
+        let xb = state_error(x, x_ref);
         let qx = match &w.q_diag {
             Some(d) if all_finite(&xb).all() => xb.component_mul(d),
             _ => w.q * xb,

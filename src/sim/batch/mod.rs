@@ -20,8 +20,8 @@
 
 use crate::control::lanes::{EnergyL, LinearL};
 use crate::control::{Controller, Law};
-use crate::lanes::{Lanes, Mask, all_finite, bit, pack};
-use crate::model::{ModelL, TrigL, lane_state};
+use crate::lanes::{Lanes, Mask, all_finite, bit, lane as lane_of, pack};
+use crate::model::{ModelL, TrigL};
 use crate::model::{Quadrotor, State, ThrustModel};
 use crate::sim::integrate::rk4_model;
 use crate::sim::metrics::{Accumulator, CoreL, WeightsL};
@@ -382,11 +382,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
     let stride = cfg.log_stride.max(1);
     let x0: StateL<T> = StateL::from_fn(|i, _| pack(|l| runs[lane(l)].v.x0[i]));
     let mut x = x0;
-    let mut u: Vector4<T> = {
-        let z = T::zero();
-        Vector4::new(body.mass * body.g, z, z, z)
-    };
-    let lane_u = |u: &Vector4<T>, l: usize| crate::model::Input::from_fn(|i, _| u[i].extract(l));
+    let mut u: Vector4<T> = body.hover_input();
     let pack_ref =
         |runs: &[LaneRun<'_>]| StateL::<T>::from_fn(|i, _| pack(|l| runs[lane(l)].x_ref[i]));
     let mut xr = pack_ref(&runs);
@@ -436,7 +432,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
             let bad = fail | !all_finite(&u_new);
             for (l, r) in runs.iter_mut().enumerate() {
                 if r.active() && bit::<T>(bad, l) {
-                    let xl = lane_state(&x, l);
+                    let xl = lane_of(&x, l);
                     if r.last_logged != Some(k) {
                         r.log_scalar(t, &xl);
                     }
@@ -467,14 +463,14 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                     r.rows += 1;
                     r.last_logged = Some(k);
                 } else {
-                    r.stop(Status::Diverged { t }, t, lane_state(&x, l), &core, l);
+                    r.stop(Status::Diverged { t }, t, lane_of(&x, l), &core, l);
                 }
             }
         }
         let step_dt = if k == 0 { 0.0 } else { dt };
         let (e, dj) = core.step(&weights, step_dt, &x, &u, &xr);
         for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
-            let xl = lane_state(&x, l);
+            let xl = lane_of(&x, l);
             r.v.acc.rest(t, &xl, &r.x_ref, e.extract(l), dj.extract(l));
         }
         if k == cfg.steps {
@@ -500,7 +496,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
             if !r.active() {
                 continue;
             }
-            let xl = lane_state(&x, l);
+            let xl = lane_of(&x, l);
             let status = if bit::<T>(fail.singular, l) {
                 Some(Status::Singularity {
                     t,
@@ -518,7 +514,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                 r.stop(status, t, xl, &core, l);
                 continue;
             }
-            let nl = lane_state(&next, l);
+            let nl = lane_of(&next, l);
             if nl[4].abs() > cfg.singularity_guard {
                 if r.last_logged != Some(k) {
                     r.log_scalar(t, &xl);
@@ -534,7 +530,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                     l,
                 );
                 if r.log_scalar(t_next, &nl) {
-                    let ul = lane_u(&u, l);
+                    let ul = lane_of(&u, l);
                     let xr_l = r.x_ref;
                     r.v.acc.step(t_next, dt, &nl, &ul, &xr_l);
                 }
@@ -562,7 +558,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
             }
             let (status, end_time, final_state) = r
                 .stopped
-                .unwrap_or_else(|| (Status::Ok, end, lane_state(&x, l)));
+                .unwrap_or_else(|| (Status::Ok, end, lane_of(&x, l)));
             Outcome {
                 status,
                 end_time,
