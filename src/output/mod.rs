@@ -158,20 +158,31 @@ pub fn row_values(s: &Sample, cols: CsvColumns, out: &mut Vec<f64>) {
 
 /// The text of each column's last number, so that a value repeated from the row before
 /// (references, wind, constant inputs: half of a typical row) is copied, not formatted again.
-#[derive(Debug, Clone, Default)]
+/// Held inline (no allocation); columns past [`RowCache::COLUMNS`] are always formatted.
+#[derive(Debug, Clone)]
 pub struct RowCache {
-    last: Vec<(u64, u8, [u8; 32])>,
+    last: [(u64, u8, [u8; 32]); RowCache::COLUMNS],
+}
+
+impl Default for RowCache {
+    fn default() -> Self {
+        RowCache {
+            last: [(0, 0, [0; 32]); RowCache::COLUMNS],
+        }
+    }
 }
 
 impl RowCache {
+    /// The columns cached (a CSV has at most 53).
+    pub const COLUMNS: usize = 64;
+
     fn push(&mut self, out: &mut Vec<u8>, col: usize, v: f64) {
-        if col >= self.last.len() {
-            self.last.resize(col + 1, (u64::MAX, 0, [0; 32]));
-        }
-        let (bits, len, text) = &mut self.last[col];
-        // NaN payloads and the sentinel never match a finite value's bits by accident: an
-        // entry is only ever stored for finite values.
-        if *bits == v.to_bits() && *len > 0 {
+        let Some((bits, len, text)) = self.last.get_mut(col) else {
+            push_num(out, v);
+            return;
+        };
+        // An entry is stored for finite values only (`len > 0`), so NaN never matches.
+        if *len > 0 && *bits == v.to_bits() {
             out.extend_from_slice(&text[..usize::from(*len)]);
             return;
         }

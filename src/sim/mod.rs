@@ -146,10 +146,7 @@ impl Plant<'_> {
             x,
             u,
             dt,
-            |i, y| {
-                let v = Vector3::new(y[6], y[7], y[8]);
-                self.aero.force(&self.wind.velocity(times[i]), &v)
-            },
+            |i, y| self.external_force(times[i], y),
         );
         if fail.singular {
             Err(StepError::Singularity { theta: fail.theta })
@@ -162,9 +159,15 @@ impl Plant<'_> {
 
     /// The state derivative with the held input `u` at time `t`.
     pub fn derivative(&self, t: f64, x: &State, u: &Input) -> Result<State, ModelError> {
+        self.model
+            .state_derivative(x, u, &self.external_force(t, x))
+    }
+
+    /// The aerodynamic force at time `t` on the vehicle in state `x` (in the wind then).
+    #[inline]
+    fn external_force(&self, t: f64, x: &State) -> Vector3<f64> {
         let v = Vector3::new(x[6], x[7], x[8]);
-        let f = self.aero.force(&self.wind.velocity(t), &v);
-        self.model.state_derivative(x, u, &f)
+        self.aero.force(&self.wind.velocity(t), &v)
     }
 }
 
