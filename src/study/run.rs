@@ -300,23 +300,33 @@ pub fn run_sample(ctx: &Context<'_>, sample: u64) -> Result<Vec<Row>, StudyError
 /// A sample's scenario and key values, or its rows when it is invalid.
 type Prepared = Result<(Scenario, Vec<KeyValue>), Vec<Row>>;
 
+/// The invalid row of controller `c` (labelled `label`) of `sample`.
+fn invalid_row(
+    ctx: &Context<'_>,
+    sample: u64,
+    (c, label): (usize, &str),
+    keys: &[KeyValue],
+    message: String,
+) -> Row {
+    Row {
+        run: sample * ctx.layout.controllers.len() as u64 + c as u64,
+        sample,
+        controller: label.to_string(),
+        keys: keys.to_vec(),
+        status: RowStatus::Invalid,
+        message,
+        end_time: None,
+        metrics: vec![None; METRIC_COLUMNS],
+    }
+}
+
 fn prepare(ctx: &Context<'_>, sample: u64) -> Prepared {
-    let l = ctx.layout.controllers.len() as u64;
     let invalid = |keys: Vec<KeyValue>, message: String| -> Vec<Row> {
         ctx.layout
             .controllers
             .iter()
             .enumerate()
-            .map(|(c, label)| Row {
-                run: sample * l + c as u64,
-                sample,
-                controller: label.clone(),
-                keys: keys.clone(),
-                status: RowStatus::Invalid,
-                message: message.clone(),
-                end_time: None,
-                metrics: vec![None; METRIC_COLUMNS],
-            })
+            .map(|(c, label)| invalid_row(ctx, sample, (c, label), &keys, message.clone()))
             .collect()
     };
     let (ovs, keys) = match sample_overrides(ctx, sample) {
@@ -405,16 +415,8 @@ pub fn run_samples(ctx: &Context<'_>, samples: &[u64]) -> Vec<Result<Vec<Row>, S
             for (c, label) in ctx.layout.controllers.iter().enumerate() {
                 let run = sample * l as u64 + c as u64;
                 let Some(d) = design_of(ctx, &s, label) else {
-                    rows.push(Row {
-                        run,
-                        sample,
-                        controller: label.clone(),
-                        keys: keys.clone(),
-                        status: RowStatus::Invalid,
-                        message: format!("the sample has no controller labelled {label:?}"),
-                        end_time: None,
-                        metrics: vec![None; METRIC_COLUMNS],
-                    });
+                    let message = format!("the sample has no controller labelled {label:?}");
+                    rows.push(invalid_row(ctx, sample, (c, label), &keys, message));
                     continue;
                 };
                 let outcome = match (done[c].take(), ctx.traces) {
