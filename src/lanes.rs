@@ -117,6 +117,12 @@ pub fn finite<T: Lanes>(v: T) -> Mask<T> {
     (v - v).simd_eq(T::zero())
 }
 
+/// The mask with no lane set.
+#[inline(always)]
+pub fn no_lanes<T: Lanes>() -> Mask<T> {
+    T::zero().simd_ne(T::zero())
+}
+
 /// The lanes where every entry of `v` is finite.
 #[inline(always)]
 pub fn all_finite<T: Lanes, const N: usize>(v: &SVector<T, N>) -> Mask<T> {

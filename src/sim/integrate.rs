@@ -55,7 +55,7 @@ pub fn rk4_model<T: Lanes>(
     dt: f64,
     mut force: impl FnMut(usize, &SVector<T, 12>) -> Vector3<T>,
 ) -> (SVector<T, 12>, StepFail<T>) {
-    let none = T::zero().simd_ne(T::zero());
+    let none = crate::lanes::no_lanes::<T>();
     let mut fail = StepFail {
         singular: none,
         nonfinite: none,

@@ -700,18 +700,13 @@ impl Accumulator {
     }
 
     /// The weights of the cost and the hover input, as the generic [`WeightsL`] at `f64`.
-    pub fn weights(&self) -> &WeightsL<f64> {
+    pub(crate) fn weights(&self) -> &WeightsL<f64> {
         &self.weights
-    }
-
-    /// The per-step core's state.
-    pub fn core(&self) -> &CoreL<f64> {
-        &self.core
     }
 
     /// Replaces the per-step core's state: the batched engine keeps the cores of its lanes in
     /// SIMD lanes and hands each vehicle its own back when it stops.
-    pub fn set_core(&mut self, core: CoreL<f64>) {
+    pub(crate) fn set_core(&mut self, core: CoreL<f64>) {
         self.core = core;
     }
 
@@ -723,7 +718,7 @@ impl Accumulator {
     /// What [`Accumulator::step`] does after its core ([`CoreL::step`], which gave the
     /// position error `e` and the cost increment `dj` of this step): the gust and time
     /// windows, the path deviation, the step responses and the step count.
-    pub fn rest(&mut self, t: f64, x: &State, x_ref: &State, e: f64, dj: f64) {
+    pub(crate) fn rest(&mut self, t: f64, x: &State, x_ref: &State, e: f64, dj: f64) {
         if let Some((settle, start, end)) = self.gust {
             if t >= start && t <= end {
                 self.during = Some(self.during.map_or(e, |v: f64| v.max(e)));

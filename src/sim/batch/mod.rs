@@ -165,7 +165,7 @@ impl<T: Lanes> LawL<T> {
             LawL::Energy(e) => e.control(t, x, xr),
             LawL::Linear(l) => (
                 l.control((t.s_psi, t.c_psi), x, xr),
-                T::zero().simd_ne(T::zero()),
+                crate::lanes::no_lanes::<T>(),
             ),
         }
     }
