@@ -44,6 +44,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         steps: 20_000,
         log_stride: 10,
         singularity_guard: 85f64.to_radians(),
+        envelope: Default::default(),
     };
     for c in &controllers {
         // Metrics are accumulated at every step; the gust window is (settle, start, end).

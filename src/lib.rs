@@ -101,7 +101,8 @@
 //! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
 //! let plant = Plant { model: &model, wind: &Wind::None, aero: &Aero::None };
 //! let cfg = SimConfig { dt: 0.01, control_every: 1, steps: 6000, log_stride: 100,
-//!                       singularity_guard: 85f64.to_radians() };
+//!                       singularity_guard: 85f64.to_radians(),
+//!                       envelope: Default::default() };
 //! let acc = Accumulator::new(&w, &model.hover_input(), None);
 //! let run = simulate(&plant, &lqr, &Reference::hover(1.0, 0.0, 2.0, 0.0), &State::zeros(), &cfg, acc);
 //! assert!(run.outcome.status.is_ok());

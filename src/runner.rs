@@ -192,6 +192,7 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
         status_message: f.outcome.status.describe(),
         end_time: f.outcome.end_time,
         final_state: f.outcome.final_state.iter().copied().collect(),
+        max_tilt_deg: f.outcome.max_tilt.to_degrees(),
         dt: scenario.sim().dt,
         rows: f.outcome.rows,
         metrics,
@@ -200,11 +201,9 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
         warnings,
         saturated_fraction: f.outcome.rotors.map(|r| r.saturated_fraction),
         peak_rotor_speed: f.outcome.rotors.map(|r| r.peak_rotor_speed),
-        thrust_to_weight: scenario.rigid_body().map(|b| {
-            let v = b.vehicle();
-            let r = &v.rotors;
-            4.0 * r.k_thrust * r.rotor_speed_max * r.rotor_speed_max / v.weight()
-        }),
+        thrust_to_weight: scenario
+            .rigid_body()
+            .map(|b| b.vehicle().thrust_to_weight()),
         rotor_energy_j: f.outcome.rotors.map(|r| r.rotor_energy_j),
         timing_file: "timing.json".to_string(),
     }

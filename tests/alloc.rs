@@ -86,6 +86,7 @@ fn the_hot_loop_allocates_nothing() {
         steps: 1000,
         log_stride: 1,
         singularity_guard: 85f64.to_radians(),
+        envelope: Default::default(),
     };
     // All three controllers were built (a failed design would silently shrink the loop).
     let names: Vec<&str> = controllers.iter().map(|(n, _)| *n).collect();
@@ -156,6 +157,7 @@ fn the_batched_loop_allocates_nothing_per_step() {
                 steps,
                 log_stride: 1,
                 singularity_guard: 85f64.to_radians(),
+                envelope: Default::default(),
             };
             let vehicles: Vec<Vehicle<'_>> = models
                 .iter()

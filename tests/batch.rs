@@ -6,7 +6,7 @@ use proptest::prelude::*;
 use quadctl::scenario::Scenario;
 use quadctl::sim::batch::{self, Lane4, Vehicle};
 use quadctl::sim::{Outcome, Plant, Status, simulate};
-use quadctl::study::run::metric_values;
+use quadctl::study::run::outcome_values;
 
 fn scalar(s: &Scenario, label: &str) -> Outcome {
     let d = design(s, label);
@@ -98,7 +98,7 @@ fn numbers(o: &Outcome) -> Vec<f64> {
     let mut v = vec![o.end_time, o.rows as f64];
     v.extend(o.final_state.iter());
     v.extend(
-        metric_values(&o.metrics)
+        outcome_values(o, None)
             .iter()
             .map(|m| m.unwrap_or(f64::NAN)),
     );

@@ -37,6 +37,7 @@ fn cfg(dt: f64, duration: f64) -> SimConfig {
         steps: (duration / dt).round() as usize,
         log_stride: 1,
         singularity_guard: 85f64.to_radians(),
+        envelope: Default::default(),
     }
 }
 

@@ -656,7 +656,7 @@ fn rows_equal_single_runs(nominal: bool) {
         assert_eq!(r.status, quadctl::study::RowStatus::Ok, "{}", r.message);
         assert!(single.status.is_ok());
         assert_eq!(r.end_time, Some(single.end_time));
-        let want = quadctl::study::run::metric_values(&single.metrics);
+        let want = quadctl::study::run::metric_values(&single, &s);
         assert_eq!(want.len(), r.metrics.len());
         for (i, (a, b)) in r.metrics.iter().zip(&want).enumerate() {
             let (a, b) = (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN));
@@ -707,7 +707,7 @@ fn sweep_rows_fly_the_scenarios_plant() {
     assert!(single.rotors.is_some(), "the single run flies the rotors");
     assert_eq!(
         rows[0].metrics,
-        quadctl::study::run::metric_values(&single.metrics)
+        quadctl::study::run::metric_values(&single, &s)
     );
     // The design model flies differently (the check above can fail).
     let model = s
@@ -725,6 +725,6 @@ fn sweep_rows_fly_the_scenarios_plant() {
     let other = quadctl::runner::fly_metrics(&model, md).outcome;
     assert_ne!(
         rows[0].metrics,
-        quadctl::study::run::metric_values(&other.metrics)
+        quadctl::study::run::metric_values(&other, &model)
     );
 }

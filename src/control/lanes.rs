@@ -22,12 +22,14 @@ pub fn wrap<T: Lanes>(d: T) -> T {
     out
 }
 
-/// The state error `x − x_ref` with the yaw error wrapped to `(−π, π]` (the laws' `x̄`, and
-/// the cost's).
+/// The state error `x − x_ref` with the yaw and roll errors wrapped to `(−π, π]` (the laws'
+/// `x̄`, and the cost's): a vehicle that has rolled a full turn is level again. (The pitch of
+/// an Euler state stays within the singularity guard, below 90°.)
 #[inline(always)]
 pub fn state_error<T: Lanes>(x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> SVector<T, 12> {
     let mut e = x - x_ref;
     e[3] = wrap(e[3]);
+    e[5] = wrap(e[5]);
     e
 }
 

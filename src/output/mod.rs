@@ -494,6 +494,8 @@ pub struct Summary {
     pub end_time: f64,
     /// The last state reached (docs/model.md §1 order).
     pub final_state: Vec<f64>,
+    /// The largest tilt of any state flown (deg): the angle between body and world `z`.
+    pub max_tilt_deg: f64,
     /// Integration step (s).
     pub dt: f64,
     /// Number of logged rows.

@@ -67,6 +67,11 @@ impl Vehicle {
         self.mass * self.g
     }
 
+    /// The thrust-to-weight ratio `4 k_T Ω_max² / (m g)`.
+    pub fn thrust_to_weight(&self) -> f64 {
+        4.0 * self.rotors.thrust_max() / self.weight()
+    }
+
     /// Range checks, keys as in the `[vehicle]` table: `mass`, `ixx`, `iyy`, `izz`, `g`,
     /// `k_thrust` positive; `k_torque`, `motor_time_constant`, `rotor_speed_min`, every
     /// `drag_coefficients[i]` and `rotor_drag[i]` non-negative; `rotor_speed_max >

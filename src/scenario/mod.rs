@@ -255,10 +255,14 @@ impl Scenario {
                     .map_err(|e| within(e, "vehicle"))?,
             ),
         };
-        let sim = file
+        let mut sim = file
             .simulation
             .validate()
             .map_err(|e| within(e, "simulation"))?;
+        sim.envelope = file
+            .envelope
+            .validate()
+            .map_err(|e| within(e, "envelope"))?;
         let duration = sim.steps as f64 * sim.dt;
         let x0 = file
             .initial

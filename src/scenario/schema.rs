@@ -6,7 +6,7 @@ use crate::plant::{SensorConfig, VehicleConfig};
 use crate::sim::metrics::MetricsConfig;
 use crate::sim::reference::ReferenceSpec;
 use crate::sim::wind::{Aero, WindConfig};
-use crate::sim::{InitialConfig, PlantConfig, SimulationConfig};
+use crate::sim::{EnvelopeConfig, InitialConfig, PlantConfig, SimulationConfig};
 use serde::{Deserialize, Serialize};
 
 /// The serde image of a scenario file (docs/scenarios.md).
@@ -30,6 +30,9 @@ pub struct ScenarioFile {
     pub sensors: Option<SensorConfig>,
     /// Numerics.
     pub simulation: SimulationConfig,
+    /// The flight envelope: when a flight is lost or crashed (default: tilt 90°).
+    #[serde(default, skip_serializing_if = "EnvelopeConfig::is_default")]
+    pub envelope: EnvelopeConfig,
     /// Initial state.
     #[serde(default)]
     pub initial: InitialConfig,

@@ -4,10 +4,12 @@
 //! accumulated). The controller is sampled at the start of each control period (every
 //! `control_every` steps) with the reference evaluated at that instant, and held (zero-order
 //! hold). Wind and the external force are evaluated at each RK4 stage time and state. The run
-//! stops early with a [`Status`] when the state is not finite, `|θ|` passes the singularity
-//! guard, or the model or controller fails.
+//! stops early with a [`Status`] when the state is not finite, leaves the flight envelope
+//! ([`envelope`]: lost by tilt or distance, crashed), `|θ|` passes the singularity guard (where
+//! Euler angles are needed), or the model or controller fails.
 
 pub mod batch;
+pub mod envelope;
 pub mod integrate;
 pub mod metrics;
 pub mod reference;
@@ -25,6 +27,7 @@ use crate::sim::integrate::rk4_step;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
 use crate::validate::{Invalid, finite3, positive};
+pub use envelope::{Breach, Envelope, EnvelopeConfig, LostReason};
 use metrics::{Accumulator, Metrics};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -33,25 +36,62 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Status {
-    /// The run reached its final time.
+    /// The run reached its final time inside its envelope.
     Ok,
+    /// The vehicle left the flight envelope ([`envelope`]): its tilt or its distance from the
+    /// reference passed the limit.
+    Lost {
+        /// Time of the first state past the limit (s).
+        t: f64,
+        /// Which limit.
+        reason: LostReason,
+        /// The value that tripped it (tilt in rad, distance in m).
+        value: f64,
+    },
+    /// The vehicle went below `ground_z`.
+    Crashed {
+        /// Time of the first state below the ground (s).
+        t: f64,
+        /// Its `z` (m).
+        z: f64,
+    },
     /// The state stopped being finite (the step starting at `t` produced NaN or infinity).
     Diverged {
         /// Time of the last finite state (s).
         t: f64,
     },
-    /// `|θ|` passed the singularity guard.
+    /// `|θ|` passed the singularity guard (flights that need Euler angles only).
     Singularity {
         /// Time of the state past the guard (s).
         t: f64,
         /// Its pitch (rad).
         theta: f64,
     },
-    /// The controller could not be evaluated (for example `M(q)` singular).
-    ControllerFailed {
+    /// The control law (or the allocation of its input) could not be evaluated, for example
+    /// `M(q)` singular, or it returned a non-finite input.
+    LawFailed {
         /// Time of the failed sample (s).
         t: f64,
     },
+}
+
+/// Numbers in messages: four significant digits (`1.14`, `1105`, `2.5e-07`).
+pub fn g4(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let e = v.abs().log10().floor() as i32;
+    if (-4..6).contains(&e) {
+        let decimals = (3 - e).max(0) as usize;
+        let s = format!("{v:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{v:.3e}")
+    }
 }
 
 impl Status {
@@ -60,18 +100,58 @@ impl Status {
         matches!(self, Status::Ok)
     }
 
+    /// The status's name in outputs (`ok`, `lost`, `crashed`, `diverged`, `singularity`,
+    /// `law-failed`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Lost { .. } => "lost",
+            Status::Crashed { .. } => "crashed",
+            Status::Diverged { .. } => "diverged",
+            Status::Singularity { .. } => "singularity",
+            Status::LawFailed { .. } => "law-failed",
+        }
+    }
+
     /// A one-line human description.
     pub fn describe(&self) -> String {
         match self {
             Status::Ok => "ok".to_string(),
+            Status::Lost {
+                t,
+                reason: LostReason::Tilt,
+                value,
+            } => format!(
+                "lost (tilt): the tilt reached {} deg, past envelope.max_tilt_deg, at t = {} s",
+                g4(value.to_degrees()),
+                g4(*t)
+            ),
+            Status::Lost {
+                t,
+                reason: LostReason::Distance,
+                value,
+            } => format!(
+                "lost (distance): {} m from the reference, past envelope.max_position_error, at t = {} s",
+                g4(*value),
+                g4(*t)
+            ),
+            Status::Crashed { t, z } => format!(
+                "crashed: z = {} m, below envelope.ground_z, at t = {} s",
+                g4(*z),
+                g4(*t)
+            ),
             Status::Diverged { t } => {
-                format!("diverged: the state stopped being finite after t = {t} s")
+                format!(
+                    "diverged: the state stopped being finite after t = {} s",
+                    g4(*t)
+                )
             }
             Status::Singularity { t, theta } => format!(
-                "singularity: |theta| = {:.2} deg passed the guard at t = {t} s",
-                theta.abs().to_degrees()
+                "singularity: |theta| = {} deg passed the guard at t = {} s",
+                g4(theta.abs().to_degrees()),
+                g4(*t)
             ),
-            Status::ControllerFailed { t } => format!("controller failed at t = {t} s"),
+            Status::LawFailed { t } => format!("law failed at t = {} s", g4(*t)),
         }
     }
 }
@@ -87,8 +167,10 @@ pub struct SimConfig {
     pub steps: usize,
     /// Log every this many steps (the initial state is always logged; so is the last state).
     pub log_stride: usize,
-    /// Stop when `|θ|` exceeds this (rad).
+    /// Stop when `|θ|` exceeds this (rad; flights that need Euler angles only).
     pub singularity_guard: f64,
+    /// The flight envelope (lost, crashed).
+    pub envelope: Envelope,
 }
 
 /// One logged instant.
@@ -222,6 +304,8 @@ pub struct Outcome {
     pub rows: usize,
     /// Rotor-level metrics (rigid-body plant only).
     pub rotors: Option<RotorMetrics>,
+    /// The largest tilt (angle between body and world `z`) of any state flown (rad).
+    pub max_tilt: f64,
 }
 
 /// The rotor-level quantities of one logged instant (rigid-body plant only).
@@ -288,6 +372,11 @@ pub trait Dynamics {
     -> Result<Self::X, StepError>;
     /// Whether every entry of `x` is finite.
     fn is_finite(x: &Self::X) -> bool;
+    /// Whether this flight needs no Euler angles: neither the plant nor what commands it
+    /// (then the singularity guard does not apply and the flight is open loop).
+    fn euler_free(&self) -> bool {
+        false
+    }
     /// Total mechanical energy (J).
     fn energy(&self, x: &Self::X) -> f64;
     /// Air velocity at `t` (m/s, world).
@@ -471,6 +560,11 @@ impl Dynamics for RigidBodyPlant<'_> {
         x.iter().all(|v| v.is_finite())
     }
 
+    /// A rotor-speed schedule needs no Euler angles (the body has none).
+    fn euler_free(&self) -> bool {
+        self.rotor_schedule.is_some()
+    }
+
     fn energy(&self, x: &PlantState) -> f64 {
         self.body.energy(x)
     }
@@ -510,6 +604,7 @@ pub struct RotorMetrics {
 
 #[derive(Default)]
 struct RotorTally {
+    tilt: envelope::PeakTilt,
     samples: u64,
     saturated: u64,
     peak: f64,
@@ -597,6 +692,9 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
     let dt = cfg.dt;
     let every = cfg.control_every.max(1);
     let stride = cfg.log_stride.max(1);
+    let euler_free = plant.euler_free();
+    let guard = (!euler_free).then_some(cfg.singularity_guard);
+    let envelope = cfg.envelope.for_flight(inputs.is_none() && !euler_free);
     let mut sensors = sensors.cloned();
     let mut x = *x0;
     let mut xe = plant.observe(&x);
@@ -654,6 +752,7 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
             metrics: acc.finish(),
             rows,
             rotors: tally.finish(),
+            max_tilt: tally.tilt.get(),
         })
     };
     for k in 0..=cfg.steps {
@@ -694,7 +793,7 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                             sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
                         )?;
                     }
-                    return done(Status::ControllerFailed { t }, t, xe, &acc, rows, &tally);
+                    return done(Status::LawFailed { t }, t, xe, &acc, rows, &tally);
                 }
             }
             if let Some(v) = controller.lyapunov(&xe, &x_ref)
@@ -712,6 +811,7 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
             last_logged = Some(k);
         }
         acc.step(t, if k == 0 { 0.0 } else { dt }, &xe, &u, &x_ref);
+        tally.tilt.see(&xe);
         if let Some(r) = plant.rotors(&x, &cmd, saturated) {
             tally.any = true;
             tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
@@ -737,8 +837,8 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
         tally.energy += plant.step_rotor_energy(&x, &next, &cmd, dt);
         let t_next = (k + 1) as f64 * dt;
         let next_e = plant.observe(&next);
-        if next_e[4].abs() > cfg.singularity_guard {
-            // The state past the guard is finite: it is the last state, logged and measured.
+        if let Some(status) = limit_status(guard, &envelope, t_next, &next_e, &x_ref) {
+            // The state past the limit is finite: it is the last state, logged and measured.
             if last_logged != Some(k) {
                 log(
                     sink, &mut rows, t, &x, &xe, &u, &x_ref, &cmd, saturated, measured,
@@ -748,23 +848,36 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                 sink, &mut rows, t_next, &next, &next_e, &u, &x_ref, &cmd, saturated, measured,
             )? {
                 acc.step(t_next, dt, &next_e, &u, &x_ref);
+                tally.tilt.see(&next_e);
             }
-            return done(
-                Status::Singularity {
-                    t: t_next,
-                    theta: next_e[4],
-                },
-                t_next,
-                next_e,
-                &acc,
-                rows,
-                &tally,
-            );
+            return done(status, t_next, next_e, &acc, rows, &tally);
         }
         x = next;
         xe = next_e;
     }
     done(Status::Ok, cfg.steps as f64 * dt, xe, &acc, rows, &tally)
+}
+
+/// The status of a new state `x` at `t` past one of the limits: the singularity guard on `|θ|`
+/// (`guard`, where Euler angles are needed), then the envelope against the held reference
+/// `x_ref`. One rule for both engines.
+#[inline]
+pub fn limit_status(
+    guard: Option<f64>,
+    envelope: &Envelope,
+    t: f64,
+    x: &State,
+    x_ref: &State,
+) -> Option<Status> {
+    if let Some(g) = guard
+        && x[4].abs() > g
+    {
+        return Some(Status::Singularity { t, theta: x[4] });
+    }
+    envelope.check(x, x_ref).map(|b| match b {
+        Breach::Crashed(z) => Status::Crashed { t, z },
+        Breach::Lost(reason, value) => Status::Lost { t, reason, value },
+    })
 }
 
 /// [`simulate_into`] with every logged sample kept in memory.
@@ -901,6 +1014,7 @@ impl SimulationConfig {
             steps: steps as usize,
             log_stride: self.log_stride,
             singularity_guard: guard_deg.to_radians(),
+            envelope: Envelope::default(),
         })
     }
 }

@@ -6,15 +6,16 @@ use super::schema::{DesignMode, StudyFile};
 use crate::control::Design;
 use crate::output::table::{Column, ColumnType, Schema, TableWriter, Value};
 use crate::scenario::{Override, OverrideError, Scenario, ScenarioError};
-use crate::sim::metrics::Metrics;
 use crate::sim::{Discard, Outcome, Sample, SampleSink, Status, batch};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// The metric columns of `runs.parquet`, in order: every scalar of `summary.json`'s `metrics`,
 /// nested ones flattened with a dot (units: m, rad, deg, N, N·m; `cost_j` dimensionless as in
-/// the paper; `steps` a count).
-pub const METRICS: [&str; 18] = [
+/// the paper; `steps` a count), then the flight's robustness figures of `summary.json`:
+/// `max_tilt_deg` (deg) and, for the rigid-body plant (absent otherwise),
+/// `saturated_fraction`, `peak_rotor_speed` (rad/s) and `thrust_to_weight`.
+pub const METRICS: [&str; 22] = [
     "rms_position_error",
     "max_position_error",
     "final_position_error",
@@ -33,13 +34,24 @@ pub const METRICS: [&str; 18] = [
     "max_position_deviation_before_gust",
     "max_lyapunov",
     "steps",
+    "max_tilt_deg",
+    "saturated_fraction",
+    "peak_rotor_speed",
+    "thrust_to_weight",
 ];
 
 /// The number of metric columns.
 pub const METRIC_COLUMNS: usize = METRICS.len();
 
-/// The metric values of a run in [`METRICS`] order (all absent for a run with no step).
-pub fn metric_values(m: &Metrics) -> Vec<Option<f64>> {
+/// The metric values of a flight of scenario `s` in [`METRICS`] order (all absent for a
+/// flight with no step).
+pub fn metric_values(o: &Outcome, s: &Scenario) -> Vec<Option<f64>> {
+    outcome_values(o, s.rigid_body().map(|b| b.vehicle().thrust_to_weight()))
+}
+
+/// [`metric_values`] with the vehicle's thrust-to-weight ratio given (rigid-body plant only).
+pub fn outcome_values(o: &Outcome, thrust_to_weight: Option<f64>) -> Vec<Option<f64>> {
+    let m = &o.metrics;
     if m.steps == 0 {
         return vec![None; METRIC_COLUMNS];
     }
@@ -58,44 +70,75 @@ pub fn metric_values(m: &Metrics) -> Vec<Option<f64>> {
     v.push(m.max_position_deviation_before_gust);
     v.push(m.max_lyapunov);
     v.push(Some(m.steps as f64));
+    v.push(Some(o.max_tilt.to_degrees()));
+    v.push(o.rotors.map(|r| r.saturated_fraction));
+    v.push(o.rotors.map(|r| r.peak_rotor_speed));
+    v.push(thrust_to_weight);
     v
 }
 
-/// How a row ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// How a row ended: the flight's [`Status`] by name, or `invalid` for a sample that could not
+/// fly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RowStatus {
-    /// The flight reached its final time.
+    /// The flight reached its final time inside its envelope.
     Ok,
+    /// The vehicle left the envelope (tilt or distance).
+    Lost,
+    /// The vehicle went below the ground.
+    Crashed,
     /// The state stopped being finite.
     Diverged,
     /// The pitch passed the singularity guard.
     Singularity,
-    /// The controller could not be evaluated.
-    ControllerFailed,
+    /// The control law could not be evaluated.
+    #[serde(alias = "controller-failed")]
+    LawFailed,
     /// The sample is not a valid scenario (nothing flew).
     Invalid,
 }
 
 impl RowStatus {
-    /// The `status` column text.
+    /// Every status, in column order of `status_counts`.
+    pub const ALL: [RowStatus; 7] = [
+        RowStatus::Ok,
+        RowStatus::Lost,
+        RowStatus::Crashed,
+        RowStatus::Diverged,
+        RowStatus::Singularity,
+        RowStatus::LawFailed,
+        RowStatus::Invalid,
+    ];
+
+    /// The `status` column text (the flight's [`Status::name`], or `invalid`).
     pub fn name(&self) -> &'static str {
         match self {
             RowStatus::Ok => "ok",
+            RowStatus::Lost => "lost",
+            RowStatus::Crashed => "crashed",
             RowStatus::Diverged => "diverged",
             RowStatus::Singularity => "singularity",
-            RowStatus::ControllerFailed => "controller-failed",
+            RowStatus::LawFailed => "law-failed",
             RowStatus::Invalid => "invalid",
         }
     }
 
-    fn of(s: &Status) -> RowStatus {
+    /// The row status of a flight's status.
+    pub fn of(s: &Status) -> RowStatus {
         match s {
             Status::Ok => RowStatus::Ok,
+            Status::Lost { .. } => RowStatus::Lost,
+            Status::Crashed { .. } => RowStatus::Crashed,
             Status::Diverged { .. } => RowStatus::Diverged,
             Status::Singularity { .. } => RowStatus::Singularity,
-            Status::ControllerFailed { .. } => RowStatus::ControllerFailed,
+            Status::LawFailed { .. } => RowStatus::LawFailed,
         }
+    }
+
+    /// Whether the vehicle flew and failed (not ok, not invalid).
+    pub fn is_failure(&self) -> bool {
+        !matches!(self, RowStatus::Ok | RowStatus::Invalid)
     }
 }
 
@@ -452,7 +495,7 @@ pub fn run_samples(ctx: &Context<'_>, samples: &[u64]) -> Vec<Result<Vec<Row>, S
                         outcome.status.describe()
                     },
                     end_time: Some(outcome.end_time),
-                    metrics: metric_values(&outcome.metrics),
+                    metrics: metric_values(&outcome, &s),
                 });
             }
             Ok(rows)

@@ -6,8 +6,8 @@
 //! mass, inertia, gains, wind and initial state), through the one generic implementation of
 //! the model ([`crate::model::ModelL`]), the laws ([`crate::control::lanes`]), the aerodynamic
 //! force ([`crate::sim::wind::AeroL`]) and RK4 ([`crate::sim::integrate::rk4_model`]) that the
-//! scalar engine flies at `f64`. Each lane keeps its own status: a lane that diverges, hits the
-//! singularity or whose controller fails stops alone, with the status, end time, final state,
+//! scalar engine flies at `f64`. Each lane keeps its own status: a lane that diverges, leaves
+//! the envelope, hits the singularity or whose law fails stops alone, with the status, end time, final state,
 //! logged-row count and metrics that [`crate::sim::fly_plant`] gives for that vehicle flown
 //! alone (to round-off: 1e-9 relative or better on a well-conditioned flight; bit for bit at
 //! lane type `f64`). The wind field, the reference and the metrics accumulator stay scalar,
@@ -28,7 +28,7 @@ use crate::sim::metrics::{Accumulator, CoreL, WeightsL};
 use crate::sim::reference::Reference;
 use crate::sim::wind::AeroL;
 use crate::sim::wind::{Aero, WindField};
-use crate::sim::{Outcome, SimConfig, Status};
+use crate::sim::{Outcome, SimConfig, Status, limit_status};
 use nalgebra::{SMatrix, SVector, Vector3, Vector4};
 
 /// A state in lanes.
@@ -88,6 +88,7 @@ pub struct BatchKey {
     steps: usize,
     log_stride: usize,
     guard: f64,
+    envelope: crate::sim::Envelope,
 }
 
 /// The part of a [`BatchKey`] that [`LanesDesign`] needs.
@@ -151,6 +152,7 @@ pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
         steps: v.cfg.steps,
         log_stride: v.cfg.log_stride.max(1),
         guard: v.cfg.singularity_guard,
+        envelope: v.cfg.envelope,
     })
 }
 
@@ -332,6 +334,8 @@ struct LaneRun<'a> {
     last_logged: Option<usize>,
     /// Set when the lane stopped: its outcome's status, end time and final state.
     stopped: Option<(Status, f64, State)>,
+    /// The largest tilt so far.
+    tilt: crate::sim::envelope::PeakTilt,
 }
 
 impl LaneRun<'_> {
@@ -369,6 +373,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
             rows: 0,
             last_logged: None,
             stopped: None,
+            tilt: Default::default(),
         })
         .collect();
     let parts: Vec<(&Quadrotor, &Aero, &dyn Controller)> = runs
@@ -380,6 +385,9 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
     let half = 0.5 * dt;
     let every = cfg.control_every.max(1);
     let stride = cfg.log_stride.max(1);
+    // The batched laws close the loop on the design model: the guard and the whole envelope.
+    let guard = Some(cfg.singularity_guard);
+    let envelope = cfg.envelope.for_flight(true);
     let x0: StateL<T> = StateL::from_fn(|i, _| pack(|l| runs[lane(l)].v.x0[i]));
     let mut x = x0;
     let mut u: Vector4<T> = body.hover_input();
@@ -436,7 +444,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                     if r.last_logged != Some(k) {
                         r.log_scalar(t, &xl);
                     }
-                    r.stop(Status::ControllerFailed { t }, t, xl, &core, l);
+                    r.stop(Status::LawFailed { t }, t, xl, &core, l);
                 }
             }
             u = u_new;
@@ -472,6 +480,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
         for (l, r) in runs.iter_mut().enumerate().filter(|(_, r)| r.active()) {
             let xl = lane_of(&x, l);
             r.v.acc.rest(t, &xl, &r.x_ref, e.extract(l), dj.extract(l));
+            r.tilt.see(&xl);
         }
         if k == cfg.steps {
             break;
@@ -515,24 +524,16 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                 continue;
             }
             let nl = lane_of(&next, l);
-            if nl[4].abs() > cfg.singularity_guard {
+            if let Some(status) = limit_status(guard, &envelope, t_next, &nl, &r.x_ref) {
                 if r.last_logged != Some(k) {
                     r.log_scalar(t, &xl);
                 }
-                r.stop(
-                    Status::Singularity {
-                        t: t_next,
-                        theta: nl[4],
-                    },
-                    t_next,
-                    nl,
-                    &core,
-                    l,
-                );
+                r.stop(status, t_next, nl, &core, l);
                 if r.log_scalar(t_next, &nl) {
                     let ul = lane_of(&u, l);
                     let xr_l = r.x_ref;
                     r.v.acc.step(t_next, dt, &nl, &ul, &xr_l);
+                    r.tilt.see(&nl);
                 }
             }
         }
@@ -566,6 +567,7 @@ fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsup
                 metrics: r.v.acc.finish(),
                 rows: r.rows,
                 rotors: None,
+                max_tilt: r.tilt.get(),
             }
         })
         .collect())
