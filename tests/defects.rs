@@ -338,7 +338,7 @@ fn a_controller_failing_at_t0_has_null_metrics_and_its_status() {
     let (o, out) = run_text(&dir, &text, &["--controller", "energy"]);
     assert_eq!(o.status.code(), Some(3), "{}", show(&o));
     let s = json(&out.join("energy/summary.json"));
-    assert_eq!(s["status"]["kind"], "controller-failed", "{s}");
+    assert_eq!(s["status"]["kind"], "law-failed", "{s}");
     assert_eq!(s["status"]["t"], 0.0);
     assert!(
         s["metrics"].is_null(),
