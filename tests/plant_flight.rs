@@ -153,7 +153,15 @@ fn rigid_body_with_the_paper_thrust_model_differs() {
     let rigid = set(&model, &["plant.kind=\"rigid-body\""]);
     let a = fly(&model, model.select(Some("lqr"))[0]);
     let b = fly(&rigid, rigid.select(Some("lqr"))[0]);
-    assert!(max_state_gap(&a.samples, &b.samples) > 1e-3);
+    // It differs so much that the rigid body is lost (it used to drift hundreds of metres
+    // and be reported ok).
+    assert!(
+        matches!(b.outcome.status, Status::Lost { .. }),
+        "{:?}",
+        b.outcome.status
+    );
+    let n = b.samples.len().min(a.samples.len());
+    assert!(max_state_gap(&a.samples[..n], &b.samples[..n]) > 1e-3);
 }
 
 #[test]

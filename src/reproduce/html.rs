@@ -44,7 +44,7 @@ fn claim4_table(c: &crate::study::Claim4) -> String {
         }
     }
     let mut h = String::new();
-    h.push_str("<table id=\"claim4-study\"><caption>Claim 4 over gust peak (m/s), direction, K_E and thrust model: energy law's peak position deviation during the gust divided by LQR's (dimensionless; the claim needs at most 0.5; a blank cell is a run that ended early)</caption>\n<tr><th class=\"l\">peak (m/s), direction</th>");
+    h.push_str("<table id=\"claim4-study\"><caption>Claim 4 over gust peak (m/s), direction, K_E and thrust model: energy law's peak position deviation during the gust divided by LQR's (dimensionless; the claim needs at most 0.5; a failed flight loses to one that finishes: a cell where a controller failed names it and its status, and counts as holding only when LQR alone failed)</caption>\n<tr><th class=\"l\">peak (m/s), direction</th>");
     for (tm, ke) in &cols {
         let _ = write!(h, "<th>{} K_E = {}</th>", esc(tm), g(*ke));
     }
@@ -62,14 +62,34 @@ fn claim4_table(c: &crate::study::Claim4) -> String {
             let cell = c.cells.iter().find(|x| {
                 x.peak == *peak && x.direction == *dir && &x.thrust_model == tm && x.k_e == *ke
             });
-            match cell.and_then(|x| x.ratio) {
-                Some(r) if r <= 0.5 => {
-                    let _ = write!(h, "<td class=\"holds\"><strong>{}</strong></td>", g(r));
+            use crate::study::compare::Verdict;
+            let Some(x) = cell else {
+                h.push_str("<td>no run</td>");
+                continue;
+            };
+            let failed = match x.verdict {
+                Verdict::FirstFailed => Some(format!("energy {}", x.energy_status)),
+                Verdict::SecondFailed => Some(format!("LQR {}", x.lqr_status)),
+                Verdict::BothFailed => Some(format!(
+                    "both: energy {}, LQR {}",
+                    x.energy_status, x.lqr_status
+                )),
+                Verdict::NoData => Some("no valid run".to_string()),
+                Verdict::Compared => None,
+            };
+            let class = if x.holds { " class=\"holds\"" } else { "" };
+            match (failed, x.ratio) {
+                (None, Some(r)) if x.holds => {
+                    let _ = write!(h, "<td{class}><strong>{}</strong></td>", g(r));
                 }
-                Some(r) => {
+                (None, Some(r)) => {
                     let _ = write!(h, "<td>{}</td>", g(r));
                 }
-                None => h.push_str("<td></td>"),
+                (None, None) => h.push_str("<td>no ratio</td>"),
+                (Some(f), _) => {
+                    let cls = if x.holds { "holds failed" } else { "failed" };
+                    let _ = write!(h, "<td class=\"{cls}\">{}</td>", esc(&f));
+                }
             }
         }
         h.push_str("</tr>\n");

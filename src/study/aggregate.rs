@@ -6,7 +6,8 @@
 //!   `√(Σ(x − mean)² / (n − 1))` (absent for n < 2);
 //! - quantiles by linear interpolation between order statistics (Hyndman–Fan type 7, the
 //!   default of R, NumPy and DuckDB's `quantile_cont`): `h = (n − 1) p`,
-//!   `Q(p) = x₍⌊h⌋+1₎ + (h − ⌊h⌋)(x₍⌊h⌋+2₎ − x₍⌊h⌋+1₎)`.
+//!   `Q(p) = x₍⌊h⌋+1₎ + (h − ⌊h⌋)(x₍⌊h⌋+2₎ − x₍⌊h⌋+1₎)`;
+//! - `ci95`, the Student-t 95 % interval of the mean (n ≥ 2; [`super::intervals`]).
 
 use serde::Serialize;
 
@@ -21,6 +22,8 @@ pub struct Stats {
     pub mean: Option<f64>,
     /// Sample standard deviation (n − 1).
     pub std: Option<f64>,
+    /// The Student-t 95 % confidence interval of the mean, `[lo, hi]` (n ≥ 2).
+    pub ci95: Option<[f64; 2]>,
     /// Minimum.
     pub min: Option<f64>,
     /// 5 % quantile (type 7).
@@ -62,6 +65,7 @@ impl Stats {
                 missing,
                 mean: None,
                 std: None,
+                ci95: None,
                 min: None,
                 p5: None,
                 p50: None,
@@ -80,6 +84,7 @@ impl Stats {
             missing,
             mean: Some(mean),
             std,
+            ci95: std.and_then(|sd| super::intervals::student95(n as u64, mean, sd)),
             min: Some(sorted[0]),
             p5: Some(quantile_sorted(&sorted, 0.05)),
             p50: Some(quantile_sorted(&sorted, 0.5)),
@@ -101,6 +106,10 @@ mod tests {
         assert!((s.p50.unwrap() - 2.5).abs() < 1e-12);
         assert!((s.p95.unwrap() - 3.85).abs() < 1e-12);
         assert!((s.std.unwrap() - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // mean ± t₀.₉₇₅,₃ s/√n = 2.5 ± 3.182446305 · 1.2909944 / 2.
+        let [lo, hi] = s.ci95.unwrap();
+        assert!((hi - lo - 2.0 * 3.182_446_305 * (5.0f64 / 3.0).sqrt() / 2.0).abs() < 1e-8);
+        assert!(((lo + hi) / 2.0 - 2.5).abs() < 1e-12);
     }
 
     #[test]

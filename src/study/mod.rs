@@ -17,6 +17,8 @@
 //! the same command after an interruption keeps the journaled rows and flies only the rest.
 
 pub mod aggregate;
+pub mod compare;
+pub mod intervals;
 pub mod report;
 pub mod run;
 pub mod sample;
@@ -752,14 +754,38 @@ pub struct ControllerCell {
     pub count: u64,
     /// Rows that ended ok.
     pub ok: u64,
-    /// Rows whose flight ended early (diverged, singularity, controller failed).
+    /// Rows whose flight failed (lost, crashed, diverged, singularity, law failed).
     pub failed: u64,
     /// Rows whose sample was invalid.
     pub invalid: u64,
     /// `failed / (count − invalid)`; absent when every row was invalid.
     pub failure_rate: Option<f64>,
+    /// Rows by status name (every status, zeros included).
+    pub status_counts: BTreeMap<&'static str, u64>,
+    /// The survival rate `ok / (count − invalid)` with its 95 % Wilson interval; absent when
+    /// every row was invalid.
+    pub survival: Option<Survival>,
     /// Per metric, statistics over the ok rows.
     pub metrics: BTreeMap<String, Stats>,
+}
+
+/// A survival rate with its 95 % Wilson interval ([`intervals::wilson95`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Survival {
+    /// `ok / flown`.
+    pub rate: f64,
+    /// `[lo, hi]`.
+    pub ci95: [f64; 2],
+}
+
+impl Survival {
+    /// The survival of `ok` flights out of `flown` (`None` for none flown).
+    pub fn of(ok: u64, flown: u64) -> Option<Survival> {
+        intervals::wilson95(ok, flown).map(|ci95| Survival {
+            rate: ok as f64 / flown as f64,
+            ci95,
+        })
+    }
 }
 
 /// One grid cell's aggregates.
@@ -771,10 +797,14 @@ pub struct Cell {
     pub values: Vec<(String, serde_json::Value)>,
     /// Per controller.
     pub controllers: Vec<ControllerCell>,
-    /// With `compare = [A, B]`: per headline metric, the ratio of the medians A / B (absent
-    /// when either is absent or B's is below [`RATIO_FLOOR`]).
+    /// With `compare = [A, B]`: per headline metric, the ratio of the medians A / B over the
+    /// flights that finished (absent when either is absent or B's is below [`RATIO_FLOOR`]).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub ratio: BTreeMap<String, Option<f64>>,
+    /// With `compare = [A, B]`: how the cell came out, failures counted
+    /// ([`compare::Verdict`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<compare::Verdict>,
 }
 
 /// Streams rows (sorted by run) into per-cell aggregates.
@@ -783,7 +813,7 @@ struct Aggregator<'a> {
     cell: Option<u64>,
     // Per controller: metric columns of the ok rows, counts.
     values: Vec<Vec<Vec<Option<f64>>>>,
-    counts: Vec<[u64; 4]>,
+    counts: Vec<[u64; RowStatus::ALL.len()]>,
     cells: Vec<Cell>,
 }
 
@@ -794,7 +824,7 @@ impl<'a> Aggregator<'a> {
             meta,
             cell: None,
             values: vec![vec![Vec::new(); METRIC_COLUMNS]; l],
-            counts: vec![[0; 4]; l],
+            counts: vec![[0; RowStatus::ALL.len()]; l],
             cells: Vec::new(),
         }
     }
@@ -807,17 +837,11 @@ impl<'a> Aggregator<'a> {
         }
         let l = self.meta.layout.controllers.len() as u64;
         let c = (r.run % l) as usize;
-        let k = &mut self.counts[c];
-        k[0] += 1;
-        match r.status {
-            RowStatus::Ok => {
-                k[1] += 1;
-                for (i, m) in r.metrics.iter().enumerate() {
-                    self.values[c][i].push(*m);
-                }
+        self.counts[c][r.status as usize] += 1;
+        if r.status == RowStatus::Ok {
+            for (i, m) in r.metrics.iter().enumerate() {
+                self.values[c][i].push(*m);
             }
-            RowStatus::Invalid => k[3] += 1,
-            _ => k[2] += 1,
         }
     }
 
@@ -837,13 +861,21 @@ impl<'a> Aggregator<'a> {
             .collect();
         let mut controllers = Vec::new();
         for (c, label) in layout.controllers.iter().enumerate() {
-            let [count, ok, failed, invalid] = self.counts[c];
+            let by = self.counts[c];
+            let count: u64 = by.iter().sum();
+            let ok = by[RowStatus::Ok as usize];
+            let invalid = by[RowStatus::Invalid as usize];
+            let failed = count - ok - invalid;
+            let status_counts = RowStatus::ALL
+                .iter()
+                .map(|s| (s.name(), by[*s as usize]))
+                .collect();
             let mut metrics = BTreeMap::new();
             for (i, name) in METRICS.iter().enumerate() {
                 metrics.insert(name.to_string(), Stats::of(&self.values[c][i]));
                 self.values[c][i].clear();
             }
-            self.counts[c] = [0; 4];
+            self.counts[c] = [0; RowStatus::ALL.len()];
             let denom = count - invalid;
             controllers.push(ControllerCell {
                 controller: label.clone(),
@@ -852,11 +884,18 @@ impl<'a> Aggregator<'a> {
                 failed,
                 invalid,
                 failure_rate: (denom > 0).then(|| failed as f64 / denom as f64),
+                status_counts,
+                survival: Survival::of(ok, denom),
                 metrics,
             });
         }
         let mut ratio = BTreeMap::new();
+        let mut verdict = None;
         if let [a, b] = &self.meta.file.compare[..] {
+            let find = |label: &str| controllers.iter().find(|c| c.controller == label);
+            if let (Some(x), Some(y)) = (find(a), find(b)) {
+                verdict = Some(compare::Verdict::of(x, y));
+            }
             let med = |label: &str, m: &str| {
                 controllers
                     .iter()
@@ -877,6 +916,7 @@ impl<'a> Aggregator<'a> {
             values,
             controllers,
             ratio,
+            verdict,
         });
     }
 
@@ -897,11 +937,19 @@ pub struct Comparison {
     pub metric: String,
     /// The ratio threshold of the claim: A / B at most this.
     pub threshold: f64,
-    /// Cells with a defined ratio.
+    /// Cells where both flew (every verdict but `no-data`): none is dropped.
+    pub cells: u64,
+    /// Cells where both finished every flight and the ratio is defined.
     pub cells_compared: u64,
-    /// Cells where A / B <= threshold.
+    /// Cells where A failed more often than B (A loses them).
+    pub cells_first_failed: u64,
+    /// Cells where B failed more often than A (A wins them).
+    pub cells_second_failed: u64,
+    /// Cells where both failed, equally often.
+    pub cells_both_failed: u64,
+    /// Cells where the claim holds: compared with A / B <= threshold, or second-failed.
     pub cells_holding: u64,
-    /// The smallest ratio and its cell.
+    /// The smallest ratio of a compared cell.
     pub min_ratio: Option<f64>,
     /// The cell of the smallest ratio.
     pub min_ratio_cell: Option<u64>,
@@ -937,20 +985,32 @@ pub fn comparison(file: &StudyFile, cells: &[Cell]) -> Option<Comparison> {
         second: b.clone(),
         metric: metric.to_string(),
         threshold: CLAIM4_THRESHOLD,
+        cells: 0,
         cells_compared: 0,
+        cells_first_failed: 0,
+        cells_second_failed: 0,
+        cells_both_failed: 0,
         cells_holding: 0,
         min_ratio: None,
         min_ratio_cell: None,
         max_ratio: None,
     };
     for c in cells {
-        let Some(r) = c.ratio.get(*metric).copied().flatten() else {
+        let verdict = c.verdict.unwrap_or(compare::Verdict::NoData);
+        let ratio = c.ratio.get(*metric).copied().flatten();
+        match verdict {
+            compare::Verdict::NoData => continue,
+            compare::Verdict::Compared => {}
+            compare::Verdict::FirstFailed => cmp.cells_first_failed += 1,
+            compare::Verdict::SecondFailed => cmp.cells_second_failed += 1,
+            compare::Verdict::BothFailed => cmp.cells_both_failed += 1,
+        }
+        cmp.cells += 1;
+        cmp.cells_holding += u64::from(verdict.holds(ratio, CLAIM4_THRESHOLD));
+        let (compare::Verdict::Compared, Some(r)) = (verdict, ratio) else {
             continue;
         };
         cmp.cells_compared += 1;
-        if r <= CLAIM4_THRESHOLD {
-            cmp.cells_holding += 1;
-        }
         if cmp.min_ratio.is_none_or(|m| r < m) {
             cmp.min_ratio = Some(r);
             cmp.min_ratio_cell = Some(c.cell);
@@ -1184,10 +1244,39 @@ pub struct Claim4Cell {
     pub energy: Option<f64>,
     /// LQR's (m).
     pub lqr: Option<f64>,
-    /// energy / lqr.
+    /// energy / lqr (flights that finished).
     pub ratio: Option<f64>,
-    /// `ratio <= 0.5`.
+    /// How the cell came out, failures counted ([`compare::Verdict`]).
+    pub verdict: compare::Verdict,
+    /// How the energy law's flight ended (`ok`, `lost`, ...).
+    pub energy_status: String,
+    /// How LQR's flight ended.
+    pub lqr_status: String,
+    /// Whether the claim holds in the cell: compared with `ratio <= 0.5`, or LQR failed where
+    /// the energy law finished.
     pub holds: bool,
+}
+
+/// The statuses of a controller's rows in a cell, as text: `ok`, `lost`, or `ok 3, lost 1`
+/// when they differ.
+fn status_text(c: Option<&ControllerCell>) -> String {
+    let Some(c) = c else {
+        return "none".into();
+    };
+    let nonzero: Vec<(&str, u64)> = c
+        .status_counts
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(k, n)| (*k, *n))
+        .collect();
+    match &nonzero[..] {
+        [(k, _)] => k.to_string(),
+        many => many
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
 }
 
 /// The result of [`claim4_small`]: the heat-map data and a verdict.
@@ -1283,6 +1372,8 @@ pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, 
                 .and_then(|s| s.p50)
         };
         let ratio = c.ratio.get(metric).copied().flatten();
+        let verdict = c.verdict.unwrap_or(compare::Verdict::NoData);
+        let by = |label: &str| c.controllers.iter().find(|x| x.controller == label);
         out.push(Claim4Cell {
             peak: num(&g[0].1[idx[0]]),
             direction: dir,
@@ -1291,21 +1382,38 @@ pub fn claim4_small(case2: &Scenario, threads: Option<usize>) -> Result<Claim4, 
             energy: med("energy"),
             lqr: med("lqr"),
             ratio,
-            holds: ratio.is_some_and(|r| r <= CLAIM4_THRESHOLD),
+            verdict,
+            energy_status: status_text(by("energy")),
+            lqr_status: status_text(by("lqr")),
+            holds: verdict.holds(ratio, CLAIM4_THRESHOLD),
         });
     }
     let holding = out.iter().filter(|c| c.holds).count();
-    let min = out.iter().filter_map(|c| c.ratio).reduce(f64::min);
+    let min = out
+        .iter()
+        .filter(|c| c.verdict == compare::Verdict::Compared)
+        .filter_map(|c| c.ratio)
+        .reduce(f64::min);
+    let count = |v: compare::Verdict| out.iter().filter(|c| c.verdict == v).count();
+    let failures = format!(
+        "the energy law alone failed in {}, LQR alone in {}, both in {}",
+        count(compare::Verdict::FirstFailed),
+        count(compare::Verdict::SecondFailed),
+        count(compare::Verdict::BothFailed)
+    );
     let verdict = match (holding, min) {
         (0, Some(m)) => format!(
-            "claim 4 holds in none of the {} cells: the smallest energy/LQR ratio of the maximum position deviation during the gust is {m:.3} (the claim needs <= {CLAIM4_THRESHOLD})",
+            "claim 4 holds in none of the {} cells ({failures}): the smallest energy/LQR ratio of the maximum position deviation during the gust where both finished is {m:.3} (the claim needs <= {CLAIM4_THRESHOLD})",
             out.len()
         ),
         (n, Some(m)) => format!(
-            "claim 4 holds in {n} of {} cells (energy/LQR ratio of the maximum position deviation during the gust <= {CLAIM4_THRESHOLD}); smallest ratio {m:.3}",
+            "claim 4 holds in {n} of {} cells (energy/LQR ratio of the maximum position deviation during the gust <= {CLAIM4_THRESHOLD}, or LQR failed where the energy law finished; {failures}); smallest ratio where both finished {m:.3}",
             out.len()
         ),
-        (_, None) => "no cell had both controllers finish with a gust deviation".to_string(),
+        (n, None) => format!(
+            "no cell had both controllers finish with a gust deviation; the claim holds in {n} of {} cells ({failures})",
+            out.len()
+        ),
     };
     Ok(Claim4 {
         cells_holding: holding,

@@ -100,7 +100,7 @@ pub enum RowStatus {
 }
 
 impl RowStatus {
-    /// Every status, in column order of `status_counts`.
+    /// Every status, in declaration order (`ALL[i] as usize == i`).
     pub const ALL: [RowStatus; 7] = [
         RowStatus::Ok,
         RowStatus::Lost,
