@@ -158,12 +158,15 @@ pub fn student_t_quantile(p: f64, nu: f64) -> f64 {
         }
         let step = f / student_t_pdf(t, nu);
         let next = t - step;
+        if step.abs() <= 1e-15 * t.abs() {
+            return next;
+        }
         t = if next > lo && next < hi {
             next
         } else {
             0.5 * (lo + hi)
         };
-        if step.abs() <= 1e-15 * t.abs() || hi - lo <= 1e-15 * hi {
+        if hi - lo <= 1e-15 * hi {
             break;
         }
     }

@@ -248,22 +248,15 @@ impl Study {
             labels = base.designs().iter().map(|d| d.label.clone()).collect();
         } else {
             for name in &file.controllers {
-                let found: Vec<String> = base
-                    .designs()
-                    .iter()
-                    .filter(|d| d.label == *name || d.config.matches(name))
-                    .map(|d| d.label.clone())
-                    .collect();
-                if found.is_empty() {
+                // By label only: `lqr` does not also fly an entry labelled `lqr-noff`.
+                if !base.designs().iter().any(|d| d.label == *name) {
                     let have: Vec<&str> = base.designs().iter().map(|d| d.label.as_str()).collect();
                     return Err(StudyError::Invalid(format!(
-                        "{label}: `controllers`: the base scenario has no controller {name:?} (it has {have:?})"
+                        "{label}: `controllers`: the base scenario has no controller labelled {name:?} (its labels: {have:?})"
                     )));
                 }
-                for f in found {
-                    if !labels.contains(&f) {
-                        labels.push(f);
-                    }
+                if !labels.contains(name) {
+                    labels.push(name.clone());
                 }
             }
         }

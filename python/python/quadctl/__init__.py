@@ -232,7 +232,7 @@ class Flight:
     Attributes
     ----------
     label : str — the controller's label.
-    status : str — ``"ok"``, ``"diverged"``, ``"singularity"`` or ``"controller-failed"``.
+    status : str — ``"ok"``, ``"lost"``, ``"crashed"``, ``"diverged"``, ``"singularity"`` or ``"law-failed"``.
     status_message : str — a one-line description of how the run ended.
     end_time : float — time of the last valid state (s).
     final_state : ndarray, (12,) — the last state reached.
