@@ -55,12 +55,36 @@ pub struct Claim {
     pub rule: &'static str,
     /// The measurements.
     pub measured: Vec<Measured>,
+    /// The flights of the comparison that failed (`label: status`); a failed flight loses to
+    /// one that finishes, whatever its numbers.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failures: Vec<String>,
     /// The verdict.
     pub verdict: Verdict,
 }
 
+/// The verdict by the numbers, decided instead by failures where a flight failed: the claimed
+/// better controller failing (alone or with the other) makes the claim fail; the other
+/// failing alone makes it hold (a failed flight loses to one that finishes).
+fn with_failures(
+    by_numbers: Verdict,
+    (better, better_status): (&str, &Option<String>),
+    (other, other_status): (&str, &Option<String>),
+) -> (Verdict, Vec<String>) {
+    let failures: Vec<String> = [(better, better_status), (other, other_status)]
+        .iter()
+        .filter_map(|(l, s)| s.as_ref().map(|s| format!("{l}: {s}")))
+        .collect();
+    let verdict = match (better_status, other_status) {
+        (None, None) => by_numbers,
+        (None, Some(_)) => Verdict::Holds,
+        (Some(_), _) => Verdict::DoesNotHold,
+    };
+    (verdict, failures)
+}
+
 /// The numbers the rules need, taken from the runs.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ClaimInputs {
     /// Case 1, energy-based: max |u − m g| (N).
     pub c1_energy_thrust: f64,
@@ -78,6 +102,9 @@ pub struct ClaimInputs {
     pub c1_energy_rms: f64,
     /// Case 1 RMS position error, pole placement (m).
     pub c1_pp_rms: f64,
+    /// How each compared flight ended, when it failed (`None` when ok): case 1 energy, case 1
+    /// pole placement, case 2 energy, case 2 LQR.
+    pub failed: [Option<String>; 4],
     /// Case 2 max position deviation before the gust, energy (m).
     pub c2_energy_before: f64,
     /// Case 2 max position deviation before the gust, LQR (m).
@@ -119,6 +146,17 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
         .iter()
         .filter(|r| **r < 1.0)
         .count();
+    let f1 = with_failures(
+        if n_much == 2 {
+            Verdict::Holds
+        } else if n_smaller >= 1 {
+            Verdict::Partly
+        } else {
+            Verdict::DoesNotHold
+        },
+        ("energy", &c.failed[0]),
+        ("pole placement", &c.failed[1]),
+    );
     out.push(Claim {
         id: 1,
         claim: "Case 1: the energy-based controller's inputs are much smaller than the linear feedback's (Figs. 4 vs 7).",
@@ -131,13 +169,8 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("thrust ratio energy / pole placement", thrust_ratio, ""),
             m("torque ratio energy / pole placement", torque_ratio, ""),
         ],
-        verdict: if n_much == 2 {
-            Verdict::Holds
-        } else if n_smaller >= 1 {
-            Verdict::Partly
-        } else {
-            Verdict::DoesNotHold
-        },
+        failures: f1.1,
+        verdict: f1.0,
     });
 
     // 2. Smaller pitch/roll, yaw at zero; the linear feedback's yaw changes.
@@ -145,6 +178,15 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
     let [tp, pp, yp] = c.c1_pp_angles;
     let parts = [te < tp, pe < pp, ye < YAW_ZERO_DEG, yp >= YAW_ZERO_DEG];
     let n_true = parts.iter().filter(|b| **b).count();
+    let f2 = with_failures(
+        match n_true {
+            4 => Verdict::Holds,
+            0 => Verdict::DoesNotHold,
+            _ => Verdict::Partly,
+        },
+        ("energy", &c.failed[0]),
+        ("pole placement", &c.failed[1]),
+    );
     out.push(Claim {
         id: 2,
         claim: "Case 1: the energy-based controller's pitch and roll are smaller, and its yaw does not change, whereas the linear feedback shows small changes in the yaw angle (Figs. 3 vs 6).",
@@ -157,15 +199,23 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("energy: max |psi|", ye, "deg"),
             m("pole placement: max |psi|", yp, "deg"),
         ],
-        verdict: match n_true {
-            4 => Verdict::Holds,
-            0 => Verdict::DoesNotHold,
-            _ => Verdict::Partly,
-        },
+        failures: f2.1,
+        verdict: f2.0,
     });
 
     // 3. Linear feedback shows position errors.
     let rms_ratio = c.c1_pp_rms / c.c1_energy_rms;
+    let f3 = with_failures(
+        if rms_ratio > 1.0 + MARGIN {
+            Verdict::Holds
+        } else if rms_ratio < 1.0 - MARGIN {
+            Verdict::DoesNotHold
+        } else {
+            Verdict::Partly
+        },
+        ("energy", &c.failed[0]),
+        ("pole placement", &c.failed[1]),
+    );
     out.push(Claim {
         id: 3,
         claim: "Case 1: the linear feedback shows position errors (Fig. 5), i.e. it tracks the square worse than the energy-based controller.",
@@ -175,19 +225,25 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("pole placement: RMS position error", c.c1_pp_rms, "m"),
             m("ratio pole placement / energy", rms_ratio, ""),
         ],
-        verdict: if rms_ratio > 1.0 + MARGIN {
-            Verdict::Holds
-        } else if rms_ratio < 1.0 - MARGIN {
-            Verdict::DoesNotHold
-        } else {
-            Verdict::Partly
-        },
+        failures: f3.1,
+        verdict: f3.0,
     });
 
     // 4. Alike before the gust; energy stays close under it, LQR does not.
     let alike = (c.c2_energy_before - c.c2_lqr_before).abs()
         <= 0.1 + MARGIN * c.c2_lqr_before.max(c.c2_energy_before);
     let gust_ratio = c.c2_energy_during / c.c2_lqr_during;
+    let f4 = with_failures(
+        if alike && gust_ratio <= MUCH_SMALLER {
+            Verdict::Holds
+        } else if (alike && gust_ratio < 1.0 - MARGIN) || gust_ratio <= MUCH_SMALLER {
+            Verdict::Partly
+        } else {
+            Verdict::DoesNotHold
+        },
+        ("energy", &c.failed[2]),
+        ("LQR", &c.failed[3]),
+    );
     out.push(Claim {
         id: 4,
         claim: "Case 2: both controllers behave alike until the gust; under the gust LQR does not stay close to the set-point while the energy-based controller does (Figs. 9-11).",
@@ -199,13 +255,8 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("LQR: max deviation during the gust", c.c2_lqr_during, "m"),
             m("ratio energy / LQR during the gust", gust_ratio, ""),
         ],
-        verdict: if alike && gust_ratio <= MUCH_SMALLER {
-            Verdict::Holds
-        } else if (alike && gust_ratio < 1.0 - MARGIN) || gust_ratio <= MUCH_SMALLER {
-            Verdict::Partly
-        } else {
-            Verdict::DoesNotHold
-        },
+        failures: f4.1,
+        verdict: f4.0,
     });
 
     // 5. Printed P.
@@ -230,6 +281,7 @@ pub fn evaluate(c: &ClaimInputs) -> Vec<Claim> {
             m("all entries agreeing", c.p_entries_agreeing as f64, ""),
             m("all entries compared", c.p_entries_total as f64, ""),
         ],
+        failures: Vec::new(),
         verdict: if c.p_structural_total > 0 && c.p_structural_agreeing == c.p_structural_total {
             Verdict::Holds
         } else if frac >= 0.8 {
@@ -264,7 +316,40 @@ mod tests {
             p_entries_total: 72,
             p_structural_agreeing: 18,
             p_structural_total: 18,
+            failed: Default::default(),
         }
+    }
+
+    #[test]
+    fn a_failed_flight_loses_to_one_that_finishes() {
+        let lost = || Some("lost (tilt)".to_string());
+        // The energy law lost in case 2: claim 4 fails whatever its numbers say.
+        let c = ClaimInputs {
+            failed: [None, None, lost(), None],
+            ..all_hold()
+        };
+        let claims = evaluate(&c);
+        assert_eq!(claims[3].verdict, Verdict::DoesNotHold);
+        assert_eq!(claims[3].failures, vec!["energy: lost (tilt)".to_string()]);
+        assert_eq!(claims[0].verdict, Verdict::Holds);
+        // LQR lost and the energy law finished: claim 4 holds even with bad numbers.
+        let c = ClaimInputs {
+            c2_energy_during: 50.0,
+            failed: [None, None, None, lost()],
+            ..all_hold()
+        };
+        assert_eq!(evaluate(&c)[3].verdict, Verdict::Holds);
+        // Both failed: does not hold, both named.
+        let c = ClaimInputs {
+            failed: [lost(), lost(), None, None],
+            ..all_hold()
+        };
+        let claims = evaluate(&c);
+        for k in 0..3 {
+            assert_eq!(claims[k].verdict, Verdict::DoesNotHold);
+            assert_eq!(claims[k].failures.len(), 2);
+        }
+        assert_eq!(claims[4].verdict, Verdict::Holds);
     }
 
     fn verdicts(c: &ClaimInputs) -> Vec<Verdict> {

@@ -177,12 +177,21 @@ pub fn page(p: &PageInput<'_>) -> String {
             "<tr><td>{}</td><td class=\"l\">{}</td><td class=\"l m\">{}</td><td class=\"l\">{}</td><td class=\"l {class}\"><strong>{}</strong></td></tr>",
             c.id,
             esc(c.claim),
-            measured.join("<br>"),
+            measured
+                .iter()
+                .cloned()
+                .chain(
+                    c.failures
+                        .iter()
+                        .map(|f| format!("<strong>failed</strong>: {}", esc(f)))
+                )
+                .collect::<Vec<_>>()
+                .join("<br>"),
             esc(c.rule),
             c.verdict.text()
         );
     }
-    h.push_str("</table>\n<p>The verdicts are computed from the numbers by the stated rules (<code>claims.json</code> has the same rows).</p>\n");
+    h.push_str("</table>\n<p>The verdicts are computed from the numbers by the stated rules; a flight that fails loses to one that finishes, whatever its numbers (<code>claims.json</code> has the same rows).</p>\n");
     if !p.findings.is_empty() {
         h.push_str("<h2>Findings</h2>\n<ul class=\"findings\" id=\"findings\">\n");
         for f in p.findings {
@@ -340,9 +349,14 @@ pub fn summary_paragraph(claims: &[Claim], cases: &[Case], findings: &[Finding])
                     .to_string()
             })
             .collect();
+        let failed: String = c
+            .failures
+            .iter()
+            .map(|f| format!(" Failed: {f}."))
+            .collect();
         let _ = writeln!(
             s,
-            "- Claim {} ({}): **{}**. {}.",
+            "- Claim {} ({}): **{}**. {}.{failed}",
             c.id,
             c.claim.trim_end_matches('.'),
             c.verdict.text(),

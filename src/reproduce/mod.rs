@@ -471,6 +471,16 @@ fn claim_inputs(cases: &[Case], cmp: &[paper::Comparison]) -> ClaimInputs {
         c1_pp_angles: ang(&p1),
         c1_energy_rms: e1.rms_position_error,
         c1_pp_rms: p1.rms_position_error,
+        failed: [
+            (0, "energy"),
+            (0, "pole-placement"),
+            (1, "energy"),
+            (1, "lqr"),
+        ]
+        .map(|(c, n)| {
+            flight(&cases[c], n)
+                .and_then(|f| (!f.outcome.status.is_ok()).then(|| f.outcome.status.describe()))
+        }),
         c2_energy_before: e2.max_position_deviation_before_gust.unwrap_or(f64::NAN),
         c2_lqr_before: l2.max_position_deviation_before_gust.unwrap_or(f64::NAN),
         c2_energy_during: e2.max_position_deviation_during_gust.unwrap_or(f64::NAN),
