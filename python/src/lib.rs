@@ -15,15 +15,18 @@ use nalgebra::{Complex, DMatrix};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{Complex64, IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use quadctl::control::{ChannelPoles, ControllerKind, design_lqr, hover_pole_placement};
 use quadctl::linalg::place::PlaceError as CorePlaceError;
 use quadctl::linalg::riccati::RiccatiError as CoreRiccatiError;
 use quadctl::scenario::diagnostic::{key_at, line_col, missing_field, render, span_of};
+use quadctl::scenario::host::{self, HostError, HostKind, HostValue};
 use quadctl::scenario::{LoadError, Override, OverrideError, Scenario, ScenarioError as CoreSE};
 use quadctl::sim::Sample;
+use quadctl::sim::SampleSink;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 create_exception!(
     quadctl,
@@ -300,51 +303,68 @@ fn load_error(py: Python<'_>, e: LoadError) -> PyErr {
     }
 }
 
-/// A Python value as a TOML value: bool, int, float, str, lists/tuples (and numpy arrays or
-/// scalars through `tolist()`/`item()`), dicts with str keys.
-fn to_toml_value(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+/// A Python object as a host value of the library's conversion
+/// ([`quadctl::scenario::host`]): bool, int, float, str, lists and tuples, dicts with str keys,
+/// and numpy arrays or scalars through `tolist()`. The library bounds the depth (a list that
+/// contains itself, or one nested 20,000 deep, is refused with a ValueError, not a crash).
+struct PyOwned<'py>(Bound<'py, PyAny>);
+
+fn classify_any<'py>(v: &Bound<'py, PyAny>) -> PyResult<HostKind<PyOwned<'py>>> {
     if v.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(v.extract::<bool>()?));
+        return Ok(HostKind::Bool(v.extract::<bool>()?));
     }
     if v.is_instance_of::<PyInt>() {
-        return v.extract::<i64>().map(toml::Value::Integer).map_err(|_| {
-            PyValueError::new_err(format!("integer {v} does not fit a TOML integer (64 bits)"))
-        });
+        return Ok(HostKind::Int(v.extract::<i64>().map_err(|_| v.to_string())));
     }
     if v.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(v.extract::<f64>()?));
+        return Ok(HostKind::Float(v.extract::<f64>()?));
     }
     if v.is_instance_of::<PyString>() {
-        return Ok(toml::Value::String(v.extract::<String>()?));
+        return Ok(HostKind::Str(v.extract::<String>()?));
     }
     if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
-        let mut out = Vec::new();
-        for item in v.try_iter()? {
-            out.push(to_toml_value(&item?)?);
-        }
-        return Ok(toml::Value::Array(out));
+        let items = v
+            .try_iter()?
+            .map(|i| i.map(PyOwned))
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(HostKind::List(items));
     }
     if let Ok(d) = v.cast::<PyDict>() {
-        let mut t = toml::Table::new();
-        for (k, val) in d.iter() {
-            let key: String = k.extract().map_err(|_| {
-                PyTypeError::new_err(format!("table keys must be str, not {}", k.get_type()))
-            })?;
-            t.insert(key, to_toml_value(&val)?);
-        }
-        return Ok(toml::Value::Table(t));
+        let entries = d
+            .iter()
+            .map(|(k, val)| {
+                let key = k.extract::<String>().map_err(|_| k.get_type().to_string());
+                (key, PyOwned(val))
+            })
+            .collect();
+        return Ok(HostKind::Table(entries));
     }
     // numpy arrays and scalars (np.int64, np.bool_, np.float32): their Python equivalents.
     if v.hasattr("tolist")? {
         let plain = v.call_method0("tolist")?;
         if !plain.is(v) {
-            return to_toml_value(&plain);
+            return classify_any(&plain);
         }
     }
-    Err(PyTypeError::new_err(format!(
-        "cannot convert a {} to a TOML value (use bool, int, float, str, list or dict)",
-        v.get_type()
-    )))
+    Ok(HostKind::Other(v.get_type().to_string()))
+}
+
+impl<'py> HostValue for PyOwned<'py> {
+    type Error = PyErr;
+    fn classify(&self) -> PyResult<HostKind<PyOwned<'py>>> {
+        classify_any(&self.0)
+    }
+}
+
+/// A Python value as a TOML value ([`quadctl::scenario::host::to_toml`]).
+fn to_toml_value(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    host::to_toml(&PyOwned(v.clone())).map_err(|e| match e {
+        HostError::Host(err) => err,
+        HostError::Key { .. } | HostError::Unsupported { .. } => {
+            PyTypeError::new_err(e.to_string())
+        }
+        other => PyValueError::new_err(other.to_string()),
+    })
 }
 
 /// A validated, immutable scenario: the model, simulation settings, reference, wind, weights
@@ -567,34 +587,112 @@ fn restrict(s: &Scenario, controller: Option<&str>) -> Result<Scenario, String> 
         .map_err(|e| e.to_string())
 }
 
-fn fly_all(s: &Scenario) -> Vec<Flown> {
+/// Why a flight kept in memory stopped before its end.
+enum Stop {
+    /// Ctrl-C (the caller raises `KeyboardInterrupt`).
+    Cancelled,
+    /// The log or its table could not be allocated (`MemoryError`), with the bytes asked.
+    Memory(u128),
+}
+
+/// A log in memory that a cancel flag can stop and whose growth is allocated fallibly.
+struct Log<'a> {
+    samples: Vec<Sample>,
+    cancel: &'a AtomicBool,
+}
+
+impl SampleSink for Log<'_> {
+    type Error = Stop;
+    fn push(&mut self, s: &Sample) -> Result<(), Stop> {
+        if self.cancel.load(Ordering::Relaxed) {
+            return Err(Stop::Cancelled);
+        }
+        if self.samples.len() == self.samples.capacity() {
+            let more = self.samples.len().max(1024);
+            self.samples.try_reserve(more).map_err(|_| {
+                Stop::Memory((self.samples.len() + more) as u128 * size_of::<Sample>() as u128)
+            })?;
+        }
+        self.samples.push(*s);
+        Ok(())
+    }
+}
+
+/// [`table`] allocated fallibly.
+fn try_table(samples: &[Sample], cols: quadctl::output::CsvColumns) -> Result<Array2<f64>, Stop> {
+    let n_cols = cols.header().split(',').count();
+    let n = n_cols as u128 * samples.len() as u128;
+    let mut v: Vec<f64> = Vec::new();
+    usize::try_from(n)
+        .ok()
+        .and_then(|n| v.try_reserve_exact(n).ok())
+        .ok_or(Stop::Memory(n * 8))?;
+    drop(v);
+    Ok(table(samples, cols))
+}
+
+fn fly_all(s: &Scenario, cancel: &AtomicBool) -> Vec<Result<Flown, Stop>> {
     use rayon::prelude::*;
+    let cols = quadctl::runner::csv_columns(s);
     s.designs()
         .par_iter()
         .map(|d| {
-            let f = quadctl::runner::fly(s, d);
+            let rows = quadctl::sim::log_len(s.sim());
+            let mut log = Log {
+                samples: Vec::new(),
+                cancel,
+            };
+            log.samples
+                .try_reserve_exact(rows)
+                .map_err(|_| Stop::Memory(rows as u128 * size_of::<Sample>() as u128))?;
+            let (outcome, wall_time_s) = quadctl::runner::fly_into(s, d, &mut log)?;
+            let f = quadctl::runner::Flight {
+                label: d.label.clone(),
+                outcome,
+                samples: log.samples,
+                wall_time_s,
+            };
             let summary = quadctl::runner::summary(s, d, &f);
-            let status = serde_json::to_value(f.outcome.status)
-                .ok()
-                .and_then(|v| v.get("kind").and_then(|k| k.as_str().map(str::to_string)))
-                .unwrap_or_else(|| "unknown".into());
-            Flown {
+            let table = try_table(&f.samples, cols)?;
+            Ok(Flown {
                 label: f.label.clone(),
-                status,
+                status: f.outcome.status.name().to_string(),
                 status_message: f.outcome.status.describe(),
                 end_time: f.outcome.end_time,
                 final_state: f.outcome.final_state.iter().copied().collect(),
                 summary_json: quadctl::output::to_json(&summary),
-                table: table(&f.samples, quadctl::runner::csv_columns(s)),
-                columns: quadctl::runner::csv_columns(s)
-                    .header()
-                    .split(',')
-                    .map(str::to_string)
-                    .collect(),
+                table,
+                columns: cols.header().split(',').map(str::to_string).collect(),
                 wall_time_s: f.wall_time_s,
-            }
+            })
         })
         .collect()
+}
+
+/// Runs `work` on a worker thread while this thread, holding the GIL only between naps, checks
+/// for signals every 20 ms: Ctrl-C sets `cancel` (which the work polls), waits for the worker
+/// and raises `KeyboardInterrupt`.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    cancel: &AtomicBool,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    std::thread::scope(|sc| {
+        let h = sc.spawn(work);
+        loop {
+            if h.is_finished() {
+                return h
+                    .join()
+                    .map_err(|_| PyRuntimeError::new_err("a flight panicked"));
+            }
+            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
+            if let Err(e) = py.check_signals() {
+                cancel.store(true, Ordering::Relaxed);
+                let _ = h.join();
+                return Err(e);
+            }
+        }
+    })
 }
 
 /// Flies the scenario's controllers (only `controller`, a label or kind, when given) with the
@@ -609,11 +707,28 @@ fn fly<'py>(
     controller: Option<&str>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let s = &scenario.get().inner;
-    let flown = py
-        .detach(|| restrict(s, controller).map(|s| fly_all(&s)))
-        .map_err(PyValueError::new_err)?;
+    let cancel = AtomicBool::new(false);
+    let flown = interruptible(py, &cancel, || {
+        restrict(s, controller).map(|s| fly_all(&s, &cancel))
+    })?
+    .map_err(PyValueError::new_err)?;
     let mut out = Vec::with_capacity(flown.len());
     for f in flown {
+        let f = match f {
+            Ok(f) => f,
+            Err(Stop::Cancelled) => {
+                return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+                    "the flight was interrupted",
+                ));
+            }
+            Err(Stop::Memory(bytes)) => {
+                return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
+                    "the flight's log needs {:.3} GB; log fewer rows (simulation.log_stride) or \
+                     shorten the run",
+                    bytes as f64 / 1e9
+                )));
+            }
+        };
         let d = PyDict::new(py);
         d.set_item("label", f.label)?;
         d.set_item("status", f.status)?;
@@ -755,6 +870,9 @@ fn _quadctl(m: &Bound<'_, PyModule>) -> PyResult<()> {
         quadctl::output::CSV_HEADER.split(',').collect::<Vec<_>>(),
     )?;
     m.add("HAS_STUDY", cfg!(feature = "study"))?;
+    // Import NumPy's C API now, so that the first flight's arrays never have to (an import
+    // interrupted by a pending Ctrl-C would otherwise surface as a panic).
+    let _ = numpy::PyArray1::<f64>::zeros(py, [0], false);
     m.add_class::<PyScenario>()?;
     m.add_function(wrap_pyfunction!(care, m)?)?;
     m.add_function(wrap_pyfunction!(place, m)?)?;

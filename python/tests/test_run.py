@@ -198,3 +198,41 @@ def test_lqr_flight_matches_an_independent_numpy_model():
     assert xs.shape == f.state.shape
     assert np.max(f.wind[:, 1]) > 0.5  # the gust has started
     np.testing.assert_allclose(f.state, xs, rtol=0, atol=1e-11)
+
+
+def test_ctrl_c_interrupts_a_long_flight_quickly():
+    # A 2e6-step flight takes seconds; an interrupt 0.3 s in must end it well before.
+    import _thread
+    import time
+
+    s = quadctl.Scenario.load(CASE2).set("simulation.duration", 20000.0).set(
+        "simulation.log_stride", 1000
+    )
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    start = time.monotonic()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        quadctl.run(s, "lqr")
+    assert time.monotonic() - start < 5.0
+    # The next flight runs normally.
+    assert quadctl.run(quadctl.Scenario.load(CASE2).set("simulation.duration", 1.0), "lqr")
+
+
+def test_a_log_too_large_for_memory_raises_memory_error():
+    # Under a 2 GB address-space cap a 5e6-row log cannot be held: MemoryError, and the
+    # interpreter goes on (run in a child so the cap does not touch this process).
+    code = f"""
+import resource, quadctl
+resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
+s = quadctl.Scenario.load({str(CASE2)!r}).set("simulation.duration", 50000.0)
+try:
+    quadctl.run(s, "lqr")
+except MemoryError as e:
+    print("memory error:", e)
+print("alive")
+"""
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "memory error" in p.stdout and "alive" in p.stdout, p.stdout + p.stderr

@@ -83,6 +83,25 @@ def test_bad_python_values_are_type_errors():
         s.set("simulation.seed", 2**70)
 
 
+def test_self_referencing_and_deep_values_raise_instead_of_crashing():
+    s = quadctl.Scenario.load(CASE2)
+    loop = [1.0]
+    loop.append(loop)
+    with pytest.raises(ValueError, match="deeper than"):
+        s.set("wind.direction", loop)
+    d = {}
+    d["a"] = d
+    with pytest.raises(ValueError, match="deeper than"):
+        s.set("metrics", d)
+    deep = 0.0
+    for _ in range(20_000):
+        deep = [deep]
+    with pytest.raises(ValueError, match="deeper than 32"):
+        s.set("wind.direction", deep)
+    # The interpreter is still fine, and a normal value still converts.
+    assert s.set("wind.direction", [0.0, 1.0, 0.0]).duration() == s.duration()
+
+
 def test_invalid_value_in_text_has_place_and_key():
     text = CASE2.read_text().replace("dt = 0.01", "dt = -0.01")
     with pytest.raises(quadctl.ScenarioError) as info:

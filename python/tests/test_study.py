@@ -141,3 +141,12 @@ def test_sweep_and_merge_through_the_engine(tmp_path: Path, monkeypatch):
     assert sorted(set(t["controller"].tolist())) == ["energy", "lqr"]
     with pytest.raises(ValueError):
         quadctl.sweep(tmp_path / "missing.toml", tmp_path / "x")
+
+
+def test_a_fractional_shard_is_refused():
+    from quadctl import _shard_text
+
+    for bad in [(1.5, 2), (1, 2.0), (True, 2), (1, 2, 3), "1.5/2"]:
+        with pytest.raises(ValueError, match="shard"):
+            _shard_text(bad)
+    assert _shard_text((1, 2)) == "1/2"

@@ -41,6 +41,7 @@
 //! ```
 
 pub mod diagnostic;
+pub mod host;
 pub mod load;
 pub mod overrides;
 pub mod schema;

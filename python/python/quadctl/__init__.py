@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import json
+import numbers
 import os
 import re
 import shutil
@@ -422,7 +423,13 @@ def _shard_text(shard: Union[None, str, Tuple[int, int]]) -> Optional[str]:
             i_text, n_text = shard.strip().split("/")
             i, n = int(i_text), int(n_text)
         else:
-            i, n = (int(v) for v in shard)
+            parts = tuple(shard)
+            # Whole numbers only: 1.5 must not become shard 1 (bool is an int too: refuse it).
+            if len(parts) != 2 or not all(
+                isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in parts
+            ):
+                raise TypeError
+            i, n = (int(v) for v in parts)
     except (TypeError, ValueError):
         raise ValueError(f"shard must be 'I/N' or (I, N) with 1 <= I <= N, got {shard!r}") from None
     if not 1 <= i <= n:
