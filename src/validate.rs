@@ -92,6 +92,14 @@ where
     to_array(v)
 }
 
+/// Serde: an optional [`exact`] (for `Option<[f64; N]>` fields with `#[serde(default)]`).
+pub fn exact_opt<'de, D, const N: usize>(d: D) -> Result<Option<[f64; N]>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    exact(d).map(Some)
+}
+
 fn to_array<E: serde::de::Error, const N: usize>(v: Vec<f64>) -> Result<[f64; N], E> {
     let n = v.len();
     v.try_into()

@@ -576,3 +576,74 @@ fn a_killed_run_leaves_no_complete_looking_output() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+const CRAZYFLIE_GUST: &str = include_str!("../scenarios/crazyflie-hover-gust.toml");
+
+#[test]
+fn renamed_saturation_policy_is_refused_at_its_line() {
+    let from = "saturation = \"attitude-first\"";
+    let to = "saturation = \"prioritized\"";
+    expect_bad(
+        "prioritized",
+        CRAZYFLIE_GUST,
+        from,
+        to,
+        "plant.saturation",
+        to,
+    );
+    // The message says what became of it and lists the names.
+    let dir = temp("prioritized-msg");
+    let (o, _) = run_file(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for needle in ["meaning changed", "thrust-first", "attitude-first", "clip"] {
+        assert!(stderr.contains(needle), "{needle:?} missing:\n{stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn too_long_or_too_short_rigid_body_arrays_are_refused() {
+    // Each list must have exactly its length: a fourth noise entry, a sixth bias entry or a
+    // fifth rotor speed is an error at its line, not cut off.
+    for (tag, from, to, key, length) in [
+        (
+            "noise4",
+            "position_noise = [0.002, 0.002, 0.002]",
+            "position_noise = [0.002, 0.002, 0.002, 0.5]",
+            "sensors.position_noise",
+            "exactly 3",
+        ),
+        (
+            "noise2",
+            "position_noise = [0.002, 0.002, 0.002]",
+            "position_noise = [0.002, 0.002]",
+            "sensors.position_noise",
+            "exactly 3",
+        ),
+        (
+            "bias6",
+            "rate_noise = [0.02, 0.02, 0.02]",
+            "rate_noise = [0.02, 0.02, 0.02]\nrate_bias = [0.0, 0.0, 0.0, 1.0, 2.0, 3.0]",
+            "sensors.rate_bias",
+            "exactly 3",
+        ),
+        (
+            "rotors5",
+            "position = [0.0, 0.0, 1.0]",
+            "position = [0.0, 0.0, 1.0]\nrotor_speeds = [1788.0, 1788.0, 1788.0, 1788.0, 9.0]",
+            "initial.rotor_speeds",
+            "exactly 4",
+        ),
+    ] {
+        let needle = to.lines().last().unwrap();
+        expect_bad(tag, CRAZYFLIE_GUST, from, to, key, needle);
+        let dir = temp(&format!("{tag}-msg"));
+        let (o, _) = run_file(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            stderr.contains(length),
+            "{tag}: {length:?} missing:\n{stderr}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

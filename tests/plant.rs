@@ -172,7 +172,7 @@ proptest! {
         // The wrench from the rotors' cross products, not from A.
         let w = rotors.wrench_of_speeds(&speeds);
         prop_assert!((alloc.wrench(&thrusts) - w).amax() < 1e-13 * t_max);
-        for policy in [SaturationPolicy::Clip, SaturationPolicy::Prioritized] {
+        for policy in SaturationPolicy::ALL {
             let a = alloc.allocate_body(&w, policy).unwrap();
             prop_assert!(!a.limited);
             prop_assert!((a.thrusts - thrusts).amax() < 1e-12 * t_max, "{:?}", policy);
@@ -185,12 +185,12 @@ proptest! {
         let eta = Vector3::new(psi, th, ph);
         let tau_eta = body_to_generalized_torque(&eta, &Vector3::new(w[1], w[2], w[3]));
         let u = Input::new(w[0], tau_eta[0], tau_eta[1], tau_eta[2]);
-        let a = alloc.allocate(&u, &eta, SaturationPolicy::Prioritized).unwrap();
+        let a = alloc.allocate(&u, &eta, SaturationPolicy::default()).unwrap();
         prop_assert!(!a.limited);
         prop_assert!((a.thrusts - thrusts).amax() < 1e-9 * t_max / th.cos());
     }
 
-    /// Outside the box, `Clip` clips each unconstrained thrust; `Prioritized` keeps collective,
+    /// Outside the box, `Clip` clips each unconstrained thrust; `ThrustFirst` keeps collective,
     /// then roll/pitch (scaled together, maximal), then yaw (maximal), and stays in the box.
     #[test]
     fn saturation_policies(
@@ -212,7 +212,7 @@ proptest! {
         prop_assert_eq!(c.limited, !inside(&unconstrained));
         prop_assert!((c.achieved - a_mat * clipped).amax() < 1e-12 * t_max);
 
-        let p = alloc.allocate_body(&w, SaturationPolicy::Prioritized).unwrap();
+        let p = alloc.allocate_body(&w, SaturationPolicy::ThrustFirst).unwrap();
         prop_assert!(inside(&p.thrusts));
         prop_assert_eq!(p.limited, !inside(&unconstrained));
         let ach = a_mat * p.thrusts;
@@ -421,7 +421,7 @@ fn open_loop_flip_passes_ninety_degrees() {
         .allocator()
         .allocate_body(
             &Vector4::new(v.weight(), 0.0, tau, 0.0),
-            SaturationPolicy::Prioritized,
+            SaturationPolicy::ThrustFirst,
         )
         .unwrap();
     assert!(!a.limited);
@@ -946,7 +946,7 @@ fn plant_loop_allocates_nothing() {
             .allocate(
                 &u,
                 &Vector3::new(y[3], y[4], y[5]),
-                SaturationPolicy::Prioritized,
+                SaturationPolicy::AttitudeFirst,
             )
             .unwrap();
         x = b.step(t, &x, &a.rotor_speeds, |s| Vector3::new(1.0, s, 0.0), 0.002);
@@ -954,4 +954,298 @@ fn plant_loop_allocates_nothing() {
     }
     assert_eq!(counting::count() - before, 0);
     assert!(sum.is_finite());
+}
+
+/// The X layout's thrusts in closed form, written from the geometry (not from `A⁻¹`): rotor `i`
+/// at `c (sx_i, sy_i)` with spin `dir_i` takes `T_i = u/4 + sy_i τ_x/(4c) − sx_i τ_y/(4c) +
+/// dir_i τ_z/(4κ)` (`κ = k_Q/k_T`). Returned split into the collective share `u/4`, the
+/// roll/pitch part `d` and the yaw part `e`.
+struct XSplit {
+    d: [f64; 4],
+    e: [f64; 4],
+}
+
+const X_SIGNS: [(f64, f64); 4] = [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)];
+const X_DIRS: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
+
+fn x_split(r: &Rotors, w: &Vector4<f64>) -> XSplit {
+    let c = r.positions[0][0];
+    let kappa = r.k_torque / r.k_thrust;
+    XSplit {
+        d: std::array::from_fn(|i| {
+            let (sx, sy) = X_SIGNS[i];
+            sy * w[1] / (4.0 * c) - sx * w[2] / (4.0 * c)
+        }),
+        e: std::array::from_fn(|i| X_DIRS[i] * w[3] / (4.0 * kappa)),
+    }
+}
+
+/// The wrench of thrusts on the X layout, from the geometry.
+fn x_wrench(r: &Rotors, t: &[f64; 4]) -> Vector4<f64> {
+    let c = r.positions[0][0];
+    let kappa = r.k_torque / r.k_thrust;
+    let mut w = Vector4::zeros();
+    for i in 0..4 {
+        let (sx, sy) = X_SIGNS[i];
+        w += Vector4::new(1.0, sy * c, -sx * c, X_DIRS[i] * kappa) * t[i];
+    }
+    w
+}
+
+fn delivered(r: &Rotors, w: Vector4<f64>, policy: SaturationPolicy) -> Vector4<f64> {
+    Allocator::new(r)
+        .unwrap()
+        .allocate_body(&w, policy)
+        .unwrap()
+        .achieved
+}
+
+fn close(got: Vector4<f64>, want: Vector4<f64>, what: &str) {
+    // Torques and forces of the Crazyflie are ~1e-3 and ~0.5: an absolute 1e-12 is rounding.
+    assert!(
+        (got - want).amax() < 1e-12,
+        "{what}: delivered {got:?}, closed form {want:?}"
+    );
+}
+
+/// The worked examples of `docs/model.md` §8.3 on the Crazyflie (`T_min = 0`,
+/// `T_max = k_T 2500² = 0.14375 N`, collective limit 0.575 N), each policy against the closed
+/// form derived by hand for the X layout.
+#[test]
+fn saturation_policies_deliver_the_closed_forms() {
+    use SaturationPolicy::{AttitudeFirst, Clip, ThrustFirst};
+    let r = Preset::Crazyflie.vehicle().rotors;
+    let t_max = r.thrust_max();
+    assert!((t_max - 0.14375).abs() < 1e-15);
+    let c = r.positions[0][0];
+    let kappa = r.k_torque / r.k_thrust;
+
+    // (a) Pure collective over the limit: 0.60 N, every rotor asked 0.15 N. All three give
+    // the collective limit 4 T_max and no torque.
+    let w = Vector4::new(0.60, 0.0, 0.0, 0.0);
+    for p in SaturationPolicy::ALL {
+        close(
+            delivered(&r, w, p),
+            Vector4::new(4.0 * t_max, 0.0, 0.0, 0.0),
+            "(a)",
+        );
+    }
+
+    // (b) 0.60 N plus a roll torque of 1e-3 N m: δ = τ_x/(4c) = 8.22e-3 N up on the left
+    // rotors (1, 4), down on the right (2, 3).
+    let tx = 1e-3;
+    let delta = tx / (4.0 * c);
+    let w = Vector4::new(0.60, tx, 0.0, 0.0);
+    // clip: left at T_max, right at 0.15 − δ (inside the box).
+    let right = 0.15 - delta;
+    assert!(right < t_max);
+    close(
+        delivered(&r, w, Clip),
+        Vector4::new(
+            2.0 * t_max + 2.0 * right,
+            2.0 * c * (t_max - right),
+            0.0,
+            0.0,
+        ),
+        "(b) clip",
+    );
+    // thrust-first: the collective limit leaves no room: no roll at all.
+    close(
+        delivered(&r, w, ThrustFirst),
+        Vector4::new(4.0 * t_max, 0.0, 0.0, 0.0),
+        "(b) thrust-first",
+    );
+    // attitude-first: the whole roll torque, the collective lowered to 4 (T_max − δ).
+    close(
+        delivered(&r, w, AttitudeFirst),
+        Vector4::new(4.0 * (t_max - delta), tx, 0.0, 0.0),
+        "(b) attitude-first",
+    );
+    assert!((4.0 * (t_max - delta) - 0.542_112).abs() < 1e-6);
+
+    // (c) A roll torque no collective can give: 0.3 N with τ_x = 0.01 N m (δ = 0.0822 N, more
+    // than T_max/2).
+    let tx = 0.01;
+    let delta = tx / (4.0 * c);
+    assert!(2.0 * delta > t_max);
+    let w = Vector4::new(0.3, tx, 0.0, 0.0);
+    // attitude-first: the spread 2 s δ fills the box, the collective at its middle, 2 T_max.
+    let s_af = t_max / (2.0 * delta);
+    close(
+        delivered(&r, w, AttitudeFirst),
+        Vector4::new(2.0 * t_max, s_af * tx, 0.0, 0.0),
+        "(c) attitude-first",
+    );
+    // thrust-first: the collective kept at 0.3 N (0.075 N a rotor); roll scaled to the
+    // nearer bound, min(T_max − 0.075, 0.075)/δ.
+    let s_tf = (t_max - 0.075f64).min(0.075) / delta;
+    assert!(s_tf < s_af);
+    close(
+        delivered(&r, w, ThrustFirst),
+        Vector4::new(0.3, s_tf * tx, 0.0, 0.0),
+        "(c) thrust-first",
+    );
+    // clip: left 0.075 + δ > T_max → T_max, right 0.075 − δ < 0 → 0.
+    close(
+        delivered(&r, w, Clip),
+        Vector4::new(2.0 * t_max, 2.0 * c * t_max, 0.0, 0.0),
+        "(c) clip",
+    );
+
+    // (d) Yaw only, at hover: ε = τ_z/(4κ) = 0.1 N on rotors 1, 3 and −0.1 N on 2, 4.
+    let u = Preset::Crazyflie.vehicle().weight();
+    let tz = 0.4 * kappa;
+    let w = Vector4::new(u, 0.0, 0.0, tz);
+    let s_yaw = (t_max - u / 4.0).min(u / 4.0) / 0.1;
+    assert!(s_yaw > 0.0 && s_yaw < 1.0);
+    for p in [AttitudeFirst, ThrustFirst] {
+        close(
+            delivered(&r, w, p),
+            Vector4::new(u, 0.0, 0.0, s_yaw * tz),
+            "(d) yaw",
+        );
+    }
+    close(
+        delivered(&r, w, Clip),
+        Vector4::new(2.0 * t_max, 0.0, 0.0, 2.0 * kappa * t_max),
+        "(d) clip",
+    );
+
+    // (e) Roll near the collective limit plus yaw: attitude-first keeps the roll and lowers
+    // the collective; the left rotors then sit at T_max, so positive yaw (which raises
+    // rotor 1) has no room at all.
+    let tx = 1e-3;
+    let delta = tx / (4.0 * c);
+    let w = Vector4::new(0.56, tx, 0.0, 1e-5);
+    close(
+        delivered(&r, w, AttitudeFirst),
+        Vector4::new(4.0 * (t_max - delta), tx, 0.0, 0.0),
+        "(e) attitude-first",
+    );
+
+    // (f) Inside the box: every policy delivers the request.
+    let w = Vector4::new(0.35, 2e-4, -3e-4, 1e-5);
+    for p in SaturationPolicy::ALL {
+        let a = Allocator::new(&r).unwrap().allocate_body(&w, p).unwrap();
+        assert!(!a.limited, "{p:?}");
+        close(a.achieved, w, "(f)");
+    }
+}
+
+/// The names in scenario files, and the refusal of the former `prioritized`.
+#[test]
+fn saturation_policy_names() {
+    for p in SaturationPolicy::ALL {
+        assert_eq!(p.name().parse::<SaturationPolicy>(), Ok(p));
+    }
+    assert_eq!(SaturationPolicy::default(), SaturationPolicy::AttitudeFirst);
+    let err = "prioritized".parse::<SaturationPolicy>().unwrap_err();
+    for needle in ["meaning changed", "thrust-first", "attitude-first", "clip"] {
+        assert!(err.contains(needle), "{err}");
+    }
+    assert!("bogus".parse::<SaturationPolicy>().is_err());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// Random requests on the three presets' X layouts: every policy stays in the box and
+    /// delivers a feasible request exactly; attitude-first never gives less roll/pitch than
+    /// thrust-first; when some collective makes roll/pitch fit (on the X layout: the spread
+    /// `max d − min d` of the roll/pitch thrusts is at most `T_max − T_min`) they are
+    /// delivered in full, else scaled to fill the box; the collective is the nearest to the
+    /// request that leaves some yaw fraction; yaw is the largest fraction that fits given the
+    /// rest.
+    #[test]
+    fn attitude_first_properties(
+        preset in 0usize..3,
+        u_rel in -0.5f64..2.5,
+        tau in proptest::collection::vec(-1.0f64..1.0, 3),
+        tau_scale in prop_oneof![Just(0.01), Just(0.3), Just(3.0)],
+    ) {
+        let preset = [Preset::Paper, Preset::Crazyflie, Preset::Hummingbird][preset];
+        let r = preset.vehicle().rotors;
+        let alloc = Allocator::new(&r).unwrap();
+        let (t_min, t_max) = (r.thrust_min(), r.thrust_max());
+        let c = r.positions[0][0];
+        let kappa = r.k_torque / r.k_thrust;
+        // Torques scaled to the rotors' authority: c T_max for roll/pitch, κ T_max for yaw.
+        let w = Vector4::new(
+            u_rel * 4.0 * t_max,
+            tau[0] * tau_scale * c * t_max,
+            tau[1] * tau_scale * c * t_max,
+            tau[2] * tau_scale * kappa * t_max,
+        );
+        let tol = 1e-9 * t_max;
+        let split = x_split(&r, &w);
+        let un: [f64; 4] = std::array::from_fn(|i| w[0] / 4.0 + split.d[i] + split.e[i]);
+        let inside = |t: &[f64; 4], slack: f64| t.iter().all(|&x| x >= t_min - slack && x <= t_max + slack);
+        let mut rp = [0.0; 3];
+        for (k, p) in SaturationPolicy::ALL.into_iter().enumerate() {
+            let a = alloc.allocate_body(&w, p).unwrap();
+            prop_assert!(a.thrusts.iter().all(|&t| t >= t_min && t <= t_max), "{p:?}: {:?}", a.thrusts);
+            let t: [f64; 4] = std::array::from_fn(|i| a.thrusts[i]);
+            let got = x_wrench(&r, &t);
+            prop_assert!((got - a.achieved).amax() < tol);
+            if inside(&un, 0.0) {
+                prop_assert!((got - w).amax() < tol, "{p:?}: feasible {w:?} delivered as {got:?}");
+            }
+            // The roll/pitch fraction delivered (direction kept for the priority policies).
+            let big = if w[1].abs() >= w[2].abs() { 1 } else { 2 };
+            rp[k] = if w[big] == 0.0 { 1.0 } else { got[big] / w[big] };
+        }
+        let af = alloc.allocate_body(&w, SaturationPolicy::AttitudeFirst).unwrap();
+        let got = af.achieved;
+        prop_assert!(rp[0] >= rp[1] - 1e-9, "attitude-first {} < thrust-first {}", rp[0], rp[1]);
+        let d_max = split.d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let d_min = split.d.iter().copied().fold(f64::INFINITY, f64::min);
+        let s = if d_max - d_min <= t_max - t_min {
+            1.0
+        } else {
+            (t_max - t_min) / (d_max - d_min)
+        };
+        let abs_tol = 1e-9 * (c + kappa + 1.0) * t_max;
+        prop_assert!((got[1] - s * w[1]).abs() < abs_tol && (got[2] - s * w[2]).abs() < abs_tol,
+            "roll/pitch {:?} vs s = {s} of {:?}", got, w);
+        // The yaw fractions in [0, 1] that fit at collective u (roll/pitch at s): the
+        // intersection of each rotor's interval, by hand.
+        let yaw_interval = |u: f64, slack: f64| {
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            for i in 0..4 {
+                let base = u / 4.0 + s * split.d[i];
+                let (a, b) = (t_min - slack - base, t_max + slack - base);
+                let e = split.e[i];
+                if e > 0.0 {
+                    lo = lo.max(a / e);
+                    hi = hi.min(b / e);
+                } else if e < 0.0 {
+                    lo = lo.max(b / e);
+                    hi = hi.min(a / e);
+                } else if !(a <= 0.0 && 0.0 <= b) {
+                    return None;
+                }
+            }
+            (lo <= hi).then_some((lo, hi))
+        };
+        // The collective: some yaw fraction fits, and none does a little nearer the request.
+        let u_c = got[0];
+        prop_assert!(yaw_interval(u_c, 1e-9 * t_max).is_some(), "collective {u_c} leaves no yaw fraction");
+        let step = 1e-6 * t_max;
+        if (w[0] - u_c).abs() > step {
+            let nearer = u_c + step * (w[0] - u_c).signum();
+            prop_assert!(yaw_interval(nearer, 0.0).is_none(), "collective {u_c} is not the nearest to {}", w[0]);
+        }
+        // Yaw: same sign, fraction in [0, 1], the largest that fits given the rest.
+        let s_yaw = if w[3] == 0.0 { 1.0 } else { (got[3] / w[3]).clamp(0.0, 1.0) };
+        prop_assert!(got[3] * w[3].signum() >= -abs_tol && got[3].abs() <= w[3].abs() + abs_tol,
+            "yaw {} of {}", got[3], w[3]);
+        let e_max = split.e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if s_yaw < 1.0 - 1e-6 && e_max > 0.0 {
+            // A larger fraction that moves some thrust by 1e-9 T_max leaves the box.
+            let more = s_yaw + (1e-9 * t_max / e_max).max(1e-6);
+            let t: [f64; 4] = std::array::from_fn(|i| u_c / 4.0 + s * split.d[i] + more * split.e[i]);
+            prop_assert!(!inside(&t, 0.0), "yaw fraction {s_yaw} is not the largest");
+        }
+        prop_assert_eq!(af.limited, !inside(&un, 1e-12 * t_max));
+    }
 }

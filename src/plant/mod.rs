@@ -7,7 +7,7 @@
 //!   ([`RigidBody`]), and the conversions to and from the controller's Euler state
 //!   ([`to_euler_state`], [`from_euler_state`]).
 //! - [`rotors`]: the rotor set ([`Rotors`]), the allocation matrix and its inverse
-//!   ([`Allocator`]), the two saturation policies ([`SaturationPolicy`]) and the motor lag's
+//!   ([`Allocator`]), the three saturation policies ([`SaturationPolicy`]) and the motor lag's
 //!   closed form ([`motor_step_response`]).
 //! - [`vehicle`]: the vehicle presets ([`Preset`]), the `[vehicle]` table ([`VehicleConfig`])
 //!   and the resolved, validated parameters ([`Vehicle`]).
@@ -28,7 +28,7 @@
 //! // The controller's generalized input [u, τ_ψ, τ_θ, τ_φ] → rotor speed commands.
 //! let u = Input::new(body.vehicle().weight(), 0.0, 0.0, 0.0);
 //! let eta = to_euler_state(&x).fixed_rows::<3>(3).into_owned(); // [ψ, θ, φ]
-//! let a = body.allocator().allocate(&u, &eta, SaturationPolicy::Prioritized).unwrap();
+//! let a = body.allocator().allocate(&u, &eta, SaturationPolicy::AttitudeFirst).unwrap();
 //! assert!(!a.limited);
 //! x = body.step(0.0, &x, &a.rotor_speeds, |_t| Vector3::zeros(), 0.001);
 //! assert!(to_euler_state(&x).amax() < 1e-12); // hover stays put

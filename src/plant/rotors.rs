@@ -116,16 +116,34 @@ impl Rotors {
     }
 }
 
-/// What to do when the thrusts `A⁻¹ [u; τ_B]` leave the box `[T_min, T_max]⁴`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+/// What to do when the thrusts `A⁻¹ [u; τ_B]` leave the box `[T_min, T_max]⁴`
+/// (`docs/model.md` §8.3). In scenario files: `"attitude-first"` (the default),
+/// `"thrust-first"`, `"clip"`. The name `"prioritized"` of earlier versions is refused: it
+/// meant what is now `thrust-first`, and it was the default, which `attitude-first` now is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SaturationPolicy {
-    /// Each rotor's thrust is clipped independently: `T_i ← clamp(T_i, T_min, T_max)`. The
-    /// delivered wrench `A T` then generally differs from the request in every component.
-    Clip,
+    /// Priorities, highest first: roll/pitch torque, collective thrust, yaw torque. With
+    /// `a = A⁻¹ e₁`, `T_rp = A⁻¹ [0, τ_x, τ_y, 0]` and `T_yaw = A⁻¹ [0, 0, 0, τ_z]`, the
+    /// delivered thrusts are `T = u_c a + s_rp T_rp + s_yaw T_yaw` with:
+    ///
+    /// 1. `s_rp` = the largest `s ∈ [0, 1]` for which some collective `u'` puts `u' a + s T_rp`
+    ///    in the box (in closed form: each pair of a lower and an upper bound on `u'` gives one
+    ///    linear bound on `s`);
+    /// 2. `u_c` = the collective nearest to the request `u` among those that put
+    ///    `u_c a + s_rp T_rp` in the box (an interval; a single point when `s_rp < 1`);
+    /// 3. `s_yaw` = the largest `s' ∈ [0, 1]` that puts `T` in the box given `u_c` and `s_rp`.
+    ///
+    /// So a request inside the box is delivered exactly; otherwise the collective is shifted
+    /// (up or down) to make room for roll and pitch, roll and pitch are scaled together (their
+    /// direction kept) only if no collective makes them fit, and yaw is given up first. The
+    /// delivered wrench is `[u_c, s_rp τ_x, s_rp τ_y, s_yaw τ_z]`. This is the order of PX4's
+    /// multicopter mixer without "airmode". If the zero-torque range is empty (only for a
+    /// vehicle that cannot hover) this falls back to [`SaturationPolicy::Clip`].
+    #[default]
+    AttitudeFirst,
     /// Priorities, highest first: collective thrust, roll/pitch torque, yaw torque
-    /// (`docs/model.md` §8.3). With `a = A⁻¹ e₁`, `T_rp = A⁻¹ [0, τ_x, τ_y, 0]` and
-    /// `T_yaw = A⁻¹ [0, 0, 0, τ_z]`, the delivered thrusts are
+    /// (the policy named `prioritized` before). With `a`, `T_rp`, `T_yaw` as above,
     /// `T = u_c a + s_rp T_rp + s_yaw T_yaw` with:
     ///
     /// 1. `u_c = clamp(u, u_lo, u_hi)`, where `[u_lo, u_hi]` is the collective range with zero
@@ -137,12 +155,68 @@ pub enum SaturationPolicy {
     /// So a request inside the box is delivered exactly; otherwise yaw is given up first (down
     /// to zero if need be), then roll/pitch are scaled together (their direction kept), and the
     /// collective is changed only when it alone is out of range. The delivered wrench is
-    /// `[u_c, s_rp τ_x, s_rp τ_y, s_yaw τ_z]`. (The box is widened by [`ROUNDOFF`]` · T_max`
-    /// for these tests and the result clamped to the exact box.) If the zero-torque range is
-    /// empty (only for a vehicle that cannot hover) this falls back to
+    /// `[u_c, s_rp τ_x, s_rp τ_y, s_yaw τ_z]`. At the collective limit this leaves no roll or
+    /// pitch at all. If the zero-torque range is empty this falls back to
     /// [`SaturationPolicy::Clip`].
-    #[default]
-    Prioritized,
+    ThrustFirst,
+    /// Each rotor's thrust is clipped independently: `T_i ← clamp(T_i, T_min, T_max)`. The
+    /// delivered wrench `A T` then generally differs from the request in every component.
+    Clip,
+}
+
+impl SaturationPolicy {
+    /// Every policy, the default first.
+    pub const ALL: [SaturationPolicy; 3] = [
+        SaturationPolicy::AttitudeFirst,
+        SaturationPolicy::ThrustFirst,
+        SaturationPolicy::Clip,
+    ];
+
+    /// The name in scenario files: `attitude-first`, `thrust-first`, `clip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SaturationPolicy::AttitudeFirst => "attitude-first",
+            SaturationPolicy::ThrustFirst => "thrust-first",
+            SaturationPolicy::Clip => "clip",
+        }
+    }
+}
+
+/// The name of the former default policy, refused with a message that names its successor.
+pub const RENAMED_POLICY: &str = "prioritized";
+
+impl std::str::FromStr for SaturationPolicy {
+    type Err = String;
+
+    /// A policy by its name; `prioritized` (renamed, and no longer the default) and unknown
+    /// names are refused with a message listing the names.
+    fn from_str(s: &str) -> Result<SaturationPolicy, String> {
+        if let Some(p) = SaturationPolicy::ALL.into_iter().find(|p| p.name() == s) {
+            return Ok(p);
+        }
+        let names = SaturationPolicy::ALL
+            .map(|p| format!("`{}`", p.name()))
+            .join(", ");
+        if s == RENAMED_POLICY {
+            Err(format!(
+                "saturation policy `prioritized` no longer exists and its meaning changed: the old \
+                 collective-first policy is now `thrust-first`, and the default is now \
+                 `attitude-first` (roll/pitch kept first, the collective shifted to make room); \
+                 expected one of {names}"
+            ))
+        } else {
+            Err(format!(
+                "unknown saturation policy `{s}`, expected one of {names}"
+            ))
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SaturationPolicy {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<SaturationPolicy, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 /// The result of one allocation.
@@ -157,7 +231,7 @@ pub struct Allocation {
     /// Rotor speed commands `Ω_cmd,i = √(T_i / k_T)` (rad/s), within `[Ω_min, Ω_max]`.
     pub rotor_speeds: [f64; 4],
     /// `true` when the request was not met: some unconstrained thrust left the box by more than
-    /// [`ROUNDOFF`]` · T_max` (`Clip`), or a priority stage gave something up (`Prioritized`).
+    /// [`ROUNDOFF`]` · T_max` (`Clip`), or a priority stage gave something up (the others).
     pub limited: bool,
     /// Rotors whose thrust is at `T_min` or `T_max` (within `1e-12 T_max`).
     pub at_limit: [bool; 4],
@@ -216,6 +290,77 @@ fn collective_range(c: &Vector4<f64>, lo: f64, hi: f64) -> (f64, f64) {
         }
     }
     (u_lo, u_hi)
+}
+
+/// The range of `x` for which some `y` satisfies every constraint `α x + β y ≤ γ` of `cons`
+/// (Fourier-Motzkin elimination of `y`: each pair of an upper and a lower bound on `y` gives
+/// one bound on `x`). Conditions that do not involve `x` are assumed to hold (the callers'
+/// problems are feasible by construction); `lo > hi` means no `x` (or rounding at a point).
+fn project(cons: &[(f64, f64, f64)]) -> (f64, f64) {
+    let (mut x_lo, mut x_hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    let mut bound = |a: f64, g: f64| {
+        // a x ≤ g; the callers pass a = 0 for exactly 0 (a = 0 up to rounding is 0 too).
+        if a > 0.0 {
+            x_hi = x_hi.min(g / a);
+        } else if a < 0.0 {
+            x_lo = x_lo.max(g / a);
+        }
+        // a = 0: a condition that does not involve x. The callers' problems are feasible by
+        // construction, so such a condition holds up to rounding and is skipped.
+    };
+    for &(a, b, g) in cons {
+        if b == 0.0 {
+            bound(a, g);
+        }
+    }
+    for &(a_u, b_u, g_u) in cons.iter().filter(|c| c.1 > 0.0) {
+        // y ≤ (g_u − a_u x)/b_u
+        for &(a_l, b_l, g_l) in cons.iter().filter(|c| c.1 < 0.0) {
+            // y ≥ (g_l − a_l x)/b_l (b_l < 0); lower ≤ upper:
+            // (g_l − a_l x)/b_l ≤ (g_u − a_u x)/b_u
+            // ⇔ (a_u/b_u − a_l/b_l) x ≤ g_u/b_u − g_l/b_l
+            let (p, q) = (a_u / b_u, a_l / b_l);
+            // Equal slopes (two rotors the collective moves alike): a condition without x,
+            // however the rounding of A⁻¹ left its last bits.
+            let a = if (p - q).abs() <= 1e-12 * (p.abs() + q.abs()) {
+                0.0
+            } else {
+                p - q
+            };
+            bound(a, g_u / b_u - g_l / b_l);
+        }
+    }
+    (x_lo, x_hi)
+}
+
+/// The constraints `lo ≤ p_i x + q_i y + r_i ≤ hi` (each rotor's thrust, linear in two
+/// unknowns) and `y_lo ≤ y ≤ y_hi`, as `α x + β y ≤ γ` for [`project`].
+fn box_constraints(
+    p: &Vector4<f64>,
+    q: &Vector4<f64>,
+    r: &Vector4<f64>,
+    (lo, hi): (f64, f64),
+    (y_lo, y_hi): (f64, f64),
+) -> [(f64, f64, f64); 10] {
+    let mut c = [(0.0, 0.0, 0.0); 10];
+    for i in 0..4 {
+        c[2 * i] = (p[i], q[i], hi - r[i]);
+        c[2 * i + 1] = (-p[i], -q[i], r[i] - lo);
+    }
+    c[8] = (0.0, 1.0, y_hi);
+    c[9] = (0.0, -1.0, -y_lo);
+    c
+}
+
+/// `v` clamped to `[lo, hi]`; the midpoint when rounding turned a one-point interval inside out.
+fn clamp_or_mid(v: f64, lo: f64, hi: f64) -> f64 {
+    if lo <= hi {
+        v.clamp(lo, hi)
+    } else if lo.is_finite() && hi.is_finite() {
+        0.5 * (lo + hi)
+    } else {
+        v
+    }
 }
 
 /// The allocation of a fixed rotor set: `A`, `A⁻¹`, the thrust box and the zero-torque
@@ -349,8 +494,11 @@ impl Allocator {
             });
         }
         let (thrusts, limited) = match policy {
-            SaturationPolicy::Prioritized if self.u_lo_slack <= self.u_hi_slack => {
-                self.prioritized(w)
+            SaturationPolicy::AttitudeFirst if self.u_lo_slack <= self.u_hi_slack => {
+                self.attitude_first(w)
+            }
+            SaturationPolicy::ThrustFirst if self.u_lo_slack <= self.u_hi_slack => {
+                self.thrust_first(w)
             }
             _ => self.clip(w),
         };
@@ -381,7 +529,31 @@ impl Allocator {
         (t, limited)
     }
 
-    fn prioritized(&self, w: &Wrench) -> (Vector4<f64>, bool) {
+    fn attitude_first(&self, w: &Wrench) -> (Vector4<f64>, bool) {
+        let boxed = (self.t_min - self.slack, self.t_max + self.slack);
+        let direct = self.a_inv * w;
+        if direct.iter().all(|&t| t >= boxed.0 && t <= boxed.1) {
+            return (direct, false);
+        }
+        let a = &self.collective;
+        let d = self.a_inv * Wrench::new(0.0, w[1], w[2], 0.0);
+        let e = self.a_inv * Wrench::new(0.0, 0.0, 0.0, w[3]);
+        let zero = Vector4::zeros();
+        // 1. The largest roll/pitch fraction s ∈ [0, 1] that some collective makes fit (no yaw).
+        let (_, s_hi) = project(&box_constraints(&d, a, &zero, boxed, (-f64::MAX, f64::MAX)));
+        let s_rp = s_hi.clamp(0.0, 1.0);
+        // 2. The collective nearest the request for which some yaw fraction in [0, 1] fits.
+        let (u_lo, u_hi) = project(&box_constraints(a, &e, &(d * s_rp), boxed, (0.0, 1.0)));
+        let u_c = clamp_or_mid(w[0], u_lo, u_hi);
+        // 3. The largest yaw fraction given both.
+        let c = a * u_c;
+        let (y_lo, y_hi) = self.yaw_bounds(&c, &d, &e, s_rp);
+        let s_yaw = clamp_or_mid(y_hi, y_lo, y_hi).clamp(0.0, 1.0);
+        let t = c + d * s_rp + e * s_yaw;
+        (t, true)
+    }
+
+    fn thrust_first(&self, w: &Wrench) -> (Vector4<f64>, bool) {
         let u_c = w[0].clamp(self.u_lo_slack, self.u_hi_slack);
         let c = self.collective * u_c;
         let d = self.a_inv * Wrench::new(0.0, w[1], w[2], 0.0);
@@ -417,6 +589,26 @@ impl Allocator {
         s_rp: f64,
     ) -> Option<(f64, f64)> {
         let (lo, hi) = (self.t_min - self.slack, self.t_max + self.slack);
+        for i in 0..4 {
+            let r = c[i] + s_rp * d[i];
+            if e[i] == 0.0 && !(lo <= r && r <= hi) {
+                return None;
+            }
+        }
+        let (s_lo, s_hi) = self.yaw_bounds(c, d, e, s_rp);
+        (s_lo <= s_hi).then_some((s_lo, s_hi))
+    }
+
+    /// The bounds `[s_lo, s_hi] ⊂ [0, 1]` on the yaw fraction from the rotors with `e_i ≠ 0`
+    /// (inside out, `s_lo > s_hi`, when no fraction fits).
+    fn yaw_bounds(
+        &self,
+        c: &Vector4<f64>,
+        d: &Vector4<f64>,
+        e: &Vector4<f64>,
+        s_rp: f64,
+    ) -> (f64, f64) {
+        let (lo, hi) = (self.t_min - self.slack, self.t_max + self.slack);
         let (mut s_lo, mut s_hi): (f64, f64) = (0.0, 1.0);
         for i in 0..4 {
             let r = c[i] + s_rp * d[i];
@@ -426,11 +618,9 @@ impl Allocator {
             } else if e[i] < 0.0 {
                 s_lo = s_lo.max((hi - r) / e[i]);
                 s_hi = s_hi.min((lo - r) / e[i]);
-            } else if !(lo <= r && r <= hi) {
-                return None;
             }
         }
-        (s_lo <= s_hi).then_some((s_lo, s_hi))
+        (s_lo, s_hi)
     }
 }
 

@@ -26,20 +26,28 @@ pub const SENSOR_STREAM: u64 = 0x5345_4E53_4F52_5300;
 #[serde(default, deny_unknown_fields)]
 pub struct SensorConfig {
     /// White-noise standard deviation of `[x, y, z]` (m, ≥ 0).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub position_noise: [f64; 3],
     /// White-noise standard deviation of `[ẋ, ẏ, ż]` (m/s, ≥ 0).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub velocity_noise: [f64; 3],
     /// White-noise standard deviation of `[ψ, θ, φ]` (rad, ≥ 0).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub attitude_noise: [f64; 3],
     /// White-noise standard deviation of `[ψ̇, θ̇, φ̇]` (rad/s, ≥ 0).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub rate_noise: [f64; 3],
     /// Constant bias of `[x, y, z]` (m).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub position_bias: [f64; 3],
     /// Constant bias of `[ẋ, ẏ, ż]` (m/s).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub velocity_bias: [f64; 3],
     /// Constant bias of `[ψ, θ, φ]` (rad).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub attitude_bias: [f64; 3],
     /// Constant bias of `[ψ̇, θ̇, φ̇]` (rad/s).
+    #[serde(deserialize_with = "crate::validate::exact")]
     pub rate_bias: [f64; 3],
     /// Delay, in whole control periods.
     pub delay_periods: usize,

@@ -934,8 +934,8 @@ impl PlantKind {
 pub struct PlantConfig {
     /// `model` (default) or `rigid-body`.
     pub kind: PlantKind,
-    /// How the rigid body resolves requests its rotors cannot meet: `prioritized` (default)
-    /// or `clip` (`docs/model.md` §8.3; ignored by the model plant).
+    /// How the rigid body resolves requests its rotors cannot meet: `attitude-first`
+    /// (default), `thrust-first` or `clip` (`docs/model.md` §8.3; ignored by the model plant).
     pub saturation: SaturationPolicy,
 }
 
@@ -964,7 +964,11 @@ pub struct InitialConfig {
     pub euler_rates: [f64; 3],
     /// Initial rotor speeds `[Ω₁, Ω₂, Ω₃, Ω₄]` (rad/s) of the rigid-body plant (default: the
     /// hover speeds; ignored by the model plant).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::validate::exact_opt"
+    )]
     pub rotor_speeds: Option<[f64; 4]>,
 }
 
