@@ -13,8 +13,8 @@ use quadctl::plant::rigid_body::normalize_quaternion;
 use quadctl::plant::rotors::generalized_to_body;
 use quadctl::plant::{
     Allocator, Drag, PlantError, PlantState, Preset, RigidBody, Rotors, SaturationPolicy,
-    SensorConfig, Sensors, Vehicle, VehicleConfig, from_euler_state, omega_body, quaternion,
-    rotor_speeds, to_euler_state,
+    SensorConfig, Sensors, Vehicle, VehicleConfig, from_euler_state, motor_step_response,
+    omega_body, quaternion, rotor_speeds, to_euler_state,
 };
 use quadctl::sim::integrate::rk4_step;
 use std::convert::Infallible;
@@ -452,66 +452,93 @@ fn open_loop_flip_passes_ninety_degrees() {
 }
 
 /// The plant's `step` is the simulator's RK4 followed by renormalization, bit for bit.
+/// A step is RK4 on `p, v, q, ω_B` with the rotor speeds of the lag's closed form at the stage
+/// times, then `Ω(t + dt)` in closed form and the quaternion renormalized: checked against the
+/// simulator's `rk4_step` on the plant's own derivative with the rotor entries replaced.
 #[test]
-fn step_is_sim_rk4_then_normalize() {
+fn step_is_rk4_on_the_exact_motor_lag() {
     let mut v = Preset::Hummingbird.vehicle();
     v.drag.frame = Vector3::new(5e-3, 5e-3, 1e-2);
     v.drag.rotor = Vector3::new(1.19e-4, 1.19e-4, 2.32e-4);
+    let tau = v.rotors.motor_time_constant;
     let b = body(v);
     let mut s = State::zeros();
     s[4] = 0.3;
     s[5] = -0.2;
     s[6] = 1.0;
     s[10] = 0.4;
-    let x0 = b.state_at(&s);
-    let cmd = [500.0, 420.0, 480.0, 450.0];
+    let x0 = from_euler_state(&s, &[450.0, 470.0, 430.0, 460.0]);
+    let cmd = [500.0, 420.0, 480.0, 1e9];
+    let clamped = [500.0, 420.0, 480.0, v.rotors.rotor_speed_max];
     let wind = |t: f64| Vector3::new(1.0 + t, -2.0, 0.5 * t);
-    let got = b.step(0.3, &x0, &cmd, wind, 0.01);
+    let (t0, dt) = (0.3, 0.01);
+    let got = b.step(t0, &x0, &cmd, wind, dt);
+    let exact = |t: f64| -> [f64; 4] {
+        std::array::from_fn(|i| motor_step_response(x0[13 + i], clamped[i], tau, t - t0))
+    };
     let mut expect = rk4_step(
-        |t, y| Ok::<_, Infallible>(b.derivative(t, y, &cmd, &wind(t))),
-        0.3,
+        |t, y| {
+            let mut y = *y;
+            y.fixed_rows_mut::<4>(13).copy_from_slice(&exact(t));
+            let mut d = b.derivative(t, &y, &cmd, &wind(t));
+            d.fixed_rows_mut::<4>(13).fill(0.0);
+            Ok::<_, Infallible>(d)
+        },
+        t0,
         &x0,
-        0.01,
+        dt,
     )
     .unwrap();
+    expect
+        .fixed_rows_mut::<4>(13)
+        .copy_from_slice(&exact(t0 + dt));
     normalize_quaternion(&mut expect);
-    assert_eq!(got, expect);
+    assert!((got - expect).amax() < 1e-12, "{got} vs {expect}");
+    for (g, e) in rotor_speeds(&got).iter().zip(exact(t0 + dt)) {
+        assert!((g - e).abs() < 1e-9, "{g} vs {e}");
+    }
 }
 
-/// First-order motors: `Ω(t) = Ω_cmd + (Ω₀ − Ω_cmd) e^{−t/τ_m}`; the forces use the lagging
-/// speeds, not the command. Ideal motors take the command at the hold instant.
+/// First-order motors: `Ω(t) = Ω_cmd + (Ω₀ − Ω_cmd) e^{−t/τ_m}`, integrated exactly; the
+/// forces use the lagging speeds, not the command. Ideal motors take the command at the hold
+/// instant.
 #[test]
 fn motor_lag_follows_first_order_response() {
     let v = Preset::Hummingbird.vehicle();
     let tau = v.rotors.motor_time_constant;
     assert_eq!(tau, 0.005);
     let b = body(v);
-    let mut x = from_euler_state(&State::zeros(), &[400.0; 4]);
+    let x0 = from_euler_state(&State::zeros(), &[400.0; 4]);
     let cmd = [800.0, 700.0, 600.0, 900.0];
-    let d0 = b.derivative(0.0, &x, &cmd, &Vector3::zeros());
+    let d0 = b.derivative(0.0, &x0, &cmd, &Vector3::zeros());
     let expect_az = 4.0 * v.rotors.k_thrust * 400.0 * 400.0 / v.mass - v.g;
     assert!((d0[5] - expect_az).abs() < 1e-12);
-    let dt = tau / 50.0;
-    let mut worst: f64 = 0.0;
-    for k in 0..500 {
-        x = b.step(k as f64 * dt, &x, &cmd, |_| Vector3::zeros(), dt);
-        let t = (k + 1) as f64 * dt;
-        for i in 0..4 {
-            let exact = cmd[i] + (400.0 - cmd[i]) * (-t / tau).exp();
-            worst = worst.max((x[13 + i] - exact).abs());
+    // dt = τ/50, and dt = 1 ms = τ/5, where RK4 on the lag was 4.4e-3 rad/s off RotorPy's
+    // exact solution (the RK4 bound A |z|⁴ e⁻¹/120, z = dt/τ, is 2.5e-7 and 2.5e-3 rad/s for
+    // the 500 rad/s step of rotor 4).
+    for dt in [tau / 50.0, 1e-3] {
+        let mut x = x0;
+        let mut worst: f64 = 0.0;
+        let steps = (10.0 * tau / dt).round() as usize;
+        for k in 0..steps {
+            x = b.step(k as f64 * dt, &x, &cmd, |_| Vector3::zeros(), dt);
+            let t = (k + 1) as f64 * dt;
+            for i in 0..4 {
+                let exact = motor_step_response(400.0, cmd[i], tau, t);
+                worst = worst.max((x[13 + i] - exact).abs());
+            }
         }
+        // After 10 τ the step is done to e^{-10}: the comparison covered the whole transient.
+        assert!((x[16] - 900.0).abs() < 500.0 * 1e-4);
+        assert!(worst < 1e-10, "dt = {dt}: largest error {worst} rad/s");
     }
-    // After 10 τ the step is done to e^{-10}: the comparison covered the whole transient.
-    assert!((x[16] - 900.0).abs() < 500.0 * 1e-4);
-    // RK4 on Ω̇ = −Ω/τ: per step the factor 1 + z + z²/2 + z³/6 + z⁴/24 differs from e^z by
-    // ≈ |z|⁵/120 (z = −dt/τ), so after n steps the error is ≈ A n |z|⁵/120 e^{−n|z|}, largest
-    // at n = 1/|z|: A |z|⁴/120 e⁻¹ for a step of size A (here 500 rad/s on rotor 4).
-    let z: f64 = dt / tau;
-    let bound = 500.0 * z.powi(4) / 120.0 * (-1.0f64).exp();
-    assert!(
-        worst < 1.05 * bound,
-        "largest error {worst} rad/s, RK4 bound {bound}"
-    );
+    // A stiff lag (dt/τ = 1e9) is stable: the speed is the command after one step.
+    let mut stiff = v;
+    stiff.rotors.motor_time_constant = 1e-12;
+    let sb = body(stiff);
+    let x = sb.step(0.0, &x0, &cmd, |_| Vector3::zeros(), 1e-3);
+    assert_eq!(rotor_speeds(&x), cmd);
+    assert!(x.iter().all(|v| v.is_finite()));
 
     let ideal = body(asymmetric_ideal());
     let mut y = from_euler_state(&State::zeros(), &[0.0; 4]);

@@ -226,7 +226,7 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
             // From hover (500 rad/s) toward 600: Ω(t) = 600 − 100 e^{−t/τ}.
             let exact = 600.0 - 100.0 * (-t[i] / tau).exp();
             assert!(
-                (w1[i] - exact).abs() < 1e-6,
+                (w1[i] - exact).abs() < 1e-9,
                 "t = {}: {} vs {exact}",
                 t[i],
                 w1[i]
@@ -239,7 +239,7 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
             let w0 = 600.0 - 100.0 * (-0.5f64 / tau).exp();
             let exact = 1000.0 + (w0 - 1000.0) * (-(t[i] - 0.5) / tau).exp();
             assert!(
-                (w1[i] - exact).abs() < 1e-5,
+                (w1[i] - exact).abs() < 1e-9,
                 "t = {}: {} vs {exact}",
                 t[i],
                 w1[i]
@@ -432,5 +432,57 @@ fn shipped_vehicle_scenarios_fly() {
             let f = fly(&s, d);
             assert_eq!(f.outcome.status, Status::Ok, "{file}/{}", d.label);
         }
+    }
+}
+
+/// `crazyflie-hover-gust` without its sensors (smooth commands), shortened to 8 s (gust from
+/// 5 s), with the motor time constant `tau` (s).
+fn crazyflie_gust_clean(tau: f64) -> Scenario {
+    let mut text = include_str!("../scenarios/crazyflie-hover-gust.toml").to_string();
+    let a = text.find("[sensors]").unwrap();
+    let b = text.find("# Bryson").unwrap();
+    text.replace_range(a..b, "");
+    set(
+        &Scenario::from_toml(&text).unwrap(),
+        &[
+            "simulation.duration=8.0",
+            &format!("vehicle.motor_time_constant={tau:e}"),
+        ],
+    )
+}
+
+#[test]
+fn stiff_motor_lag_flies_like_ideal_motors() {
+    // dt = 1 ms. RK4 on Ω̇ = (Ω_cmd − Ω)/τ is unstable for dt/τ > 2.785: before the exact
+    // lag these flights diverged (rotor speeds of 1e37-1e81 rad/s).
+    let ideal = crazyflie_gust_clean(0.0);
+    for label in ["lqr", "energy"] {
+        let a = fly(&ideal, ideal.select(Some(label))[0]);
+        assert_eq!(a.outcome.status, Status::Ok);
+        let mut gaps = Vec::new();
+        for tau in [1e-12, 1e-9, 1e-6, 1e-4, 3e-4] {
+            let s = crazyflie_gust_clean(tau);
+            let b = fly(&s, s.select(Some(label))[0]);
+            assert_eq!(b.outcome.status, Status::Ok, "{label} tau {tau}");
+            // The peak is the largest speed that acted (every step is logged here).
+            let r = b.outcome.rotors.unwrap();
+            let logged = b
+                .samples
+                .iter()
+                .flat_map(|x| x.rotors.unwrap().speeds)
+                .fold(0.0, f64::max);
+            assert_eq!(r.peak_rotor_speed, logged, "{label} tau {tau}");
+            assert!(r.peak_rotor_speed <= 2500.0);
+            gaps.push(max_state_gap(&a.samples, &b.samples));
+        }
+        eprintln!("{label}: largest state gap to ideal motors for tau = 1e-12 .. 3e-4 s: {gaps:?}");
+        // τ ≪ dt: the lag is over within the first RK4 stage, and the flight is the ideal one
+        // but for the first stage of each step, which sees the speed at the step's start.
+        for g in &gaps[..3] {
+            assert!(*g < 2e-5, "{label}: {gaps:?}");
+            assert_eq!(*g, gaps[0], "{label}: stiff lags all give the same flight");
+        }
+        // A real 0.3 ms lag moves the flight further.
+        assert!(gaps[4] > 1.5 * gaps[0], "{label}: {gaps:?}");
     }
 }

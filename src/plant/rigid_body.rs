@@ -20,10 +20,14 @@
 //! Ω̇_i = (Ω_cmd,i − Ω_i) / τ_m
 //! ```
 //!
-//! `Ω_cmd` is clamped to `[Ω_min, Ω_max]`. With `τ_m = 0` the rotors follow the command
-//! instantaneously: the forces use `Ω_cmd` directly, `Ω̇ = 0`, and [`RigidBody::step`] writes
-//! `Ω = Ω_cmd` into the state at the start of the step (so within a zero-order-hold period the
-//! state's `Ω` is the held command, set at the hold instant, never integrated).
+//! `Ω_cmd` is clamped to `[Ω_min, Ω_max]`. The motor equation is linear under the held
+//! command, so [`RigidBody::step`] integrates it exactly, not by RK4: over a step from `t`,
+//! `Ω(t + s) = Ω_cmd + (Ω(t) − Ω_cmd) e^{−s/τ_m}` ([`motor_step_response`]); the RK4
+//! stages of the rest of the state use these speeds at the stage times, and the step ends with
+//! `Ω(t + dt)` in closed form. With `τ_m = 0` the rotors follow the command instantaneously:
+//! the forces use `Ω_cmd` directly, `Ω̇ = 0`, and [`RigidBody::step`] writes `Ω = Ω_cmd` into
+//! the state at the start of the step (so within a zero-order-hold period the state's `Ω` is
+//! the held command, set at the hold instant, never integrated).
 //!
 //! Aerodynamics (body frame, both zero unless configured): with the air-relative body velocity
 //! `v_b = Rᵀ (v − v_wind)`, frame drag `F = −|v_b| C v_b` (`C = diag(c_x, c_y, c_z)`, N/(m/s)²)
@@ -34,7 +38,7 @@
 //! for `R`; [`RigidBody::step`] renormalizes it after every step.
 
 use super::PlantError;
-use super::rotors::Allocator;
+use super::rotors::{Allocator, motor_step_response};
 use super::vehicle::Vehicle;
 use crate::model::{SINGULAR_COS_THETA, State, Trig, euler_rate_matrix};
 use nalgebra::{Matrix3, Quaternion, SVector, Unit, UnitQuaternion, Vector3};
@@ -260,12 +264,33 @@ impl RigidBody {
         wind: &Vector3<f64>,
         f_ext: &Vector3<f64>,
     ) -> PlantState {
+        let mut dx =
+            self.body_derivative(x, &self.effective_speeds(x, rotor_speed_cmd), wind, f_ext);
+        let tau = self.vehicle.rotors.motor_time_constant;
+        if tau > 0.0 {
+            let cmd = self.clamp_command(rotor_speed_cmd);
+            for i in 0..4 {
+                dx[ROTOR_SPEEDS + i] = (cmd[i] - x[ROTOR_SPEEDS + i]) / tau;
+            }
+        }
+        dx
+    }
+
+    /// The derivative of `p, v, q, ω_B` with the rotors turning at `speeds` (rad/s), whatever
+    /// the state's `Ω`; the rotor entries are zero.
+    fn body_derivative(
+        &self,
+        x: &PlantState,
+        speeds: &[f64; 4],
+        wind: &Vector3<f64>,
+        f_ext: &Vector3<f64>,
+    ) -> PlantState {
         let veh = &self.vehicle;
         let rot = &veh.rotors;
         let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
         let r = Unit::new_normalize(q_raw).to_rotation_matrix().into_inner();
         let w = omega_body(x);
-        let speeds = self.effective_speeds(x, rotor_speed_cmd);
+        let speeds = *speeds;
         let wrench = rot.wrench_of_speeds(&speeds);
         let mut force_b = Vector3::new(0.0, 0.0, wrench[0]);
         let mut torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
@@ -298,14 +323,49 @@ impl RigidBody {
         dx[10] = wdot[0];
         dx[11] = wdot[1];
         dx[12] = wdot[2];
-        let tau = rot.motor_time_constant;
-        if tau > 0.0 {
-            let cmd = self.clamp_command(rotor_speed_cmd);
-            for i in 0..4 {
-                dx[ROTOR_SPEEDS + i] = (cmd[i] - x[ROTOR_SPEEDS + i]) / tau;
-            }
-        }
         dx
+    }
+
+    /// The rotor speeds `s` seconds into a step that starts from the state `x` with the
+    /// command `Ω_cmd` held (rad/s): the clamped command for ideal motors, else the motor lag's
+    /// closed form `Ω_cmd + (Ω(x) − Ω_cmd) e^{−s/τ_m}` ([`motor_step_response`]).
+    pub fn lagged_speeds(&self, x: &PlantState, rotor_speed_cmd: &[f64; 4], s: f64) -> [f64; 4] {
+        let cmd = self.clamp_command(rotor_speed_cmd);
+        let tau = self.vehicle.rotors.motor_time_constant;
+        if tau > 0.0 {
+            std::array::from_fn(|i| motor_step_response(x[ROTOR_SPEEDS + i], cmd[i], tau, s))
+        } else {
+            cmd
+        }
+    }
+
+    /// One step with the air at each stage given by `air(t, x) = (v_wind, f_ext)` (m/s and N,
+    /// world frame): [`RigidBody::hold`]; the rotor speeds in closed form
+    /// ([`RigidBody::lagged_speeds`]) at the RK4 stage times `t, t + dt/2, t + dt`; a classical
+    /// RK4 step of `p, v, q, ω_B` with those speeds (the stage rule of the simulator's
+    /// `rk4_step`); then `Ω(t + dt)` in closed form and the quaternion renormalized.
+    pub fn step_in(
+        &self,
+        t: f64,
+        x: &PlantState,
+        rotor_speed_cmd: &[f64; 4],
+        dt: f64,
+        mut air: impl FnMut(f64, &PlantState) -> (Vector3<f64>, Vector3<f64>),
+    ) -> PlantState {
+        let mut x0 = *x;
+        self.hold(&mut x0, rotor_speed_cmd);
+        let times = crate::lanes::rk4_times(t, dt);
+        let start = self.lagged_speeds(&x0, rotor_speed_cmd, 0.0);
+        let mid = self.lagged_speeds(&x0, rotor_speed_cmd, 0.5 * dt);
+        let end = self.lagged_speeds(&x0, rotor_speed_cmd, dt);
+        let stage = [start, mid, mid, end];
+        let mut next = crate::lanes::rk4(&x0, dt, |i, y| {
+            let (wind, f_ext) = air(times[i], y);
+            self.body_derivative(y, &stage[i], &wind, &f_ext)
+        });
+        next.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&end);
+        normalize_quaternion(&mut next);
+        next
     }
 
     /// Sets the state's rotor speeds to the (clamped) command when the motor is ideal
@@ -318,9 +378,9 @@ impl RigidBody {
         x.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&cmd);
     }
 
-    /// One step: [`RigidBody::hold`], then a classical RK4 step of length `dt` (the same stage
-    /// rule as the simulator's `rk4_step`, wind evaluated at each stage time), then the
-    /// quaternion renormalized (`q ← q/|q|`).
+    /// One step of length `dt` with the wind evaluated at each stage time and no external
+    /// force: [`RigidBody::step_in`] (rotor speeds exact, the rest by RK4, the quaternion
+    /// renormalized).
     pub fn step(
         &self,
         t: f64,
@@ -329,16 +389,9 @@ impl RigidBody {
         mut wind: impl FnMut(f64) -> Vector3<f64>,
         dt: f64,
     ) -> PlantState {
-        let mut x0 = *x;
-        self.hold(&mut x0, rotor_speed_cmd);
-        let mut next = rk4(
-            |s, y| self.derivative(s, y, rotor_speed_cmd, &wind(s)),
-            t,
-            &x0,
-            dt,
-        );
-        normalize_quaternion(&mut next);
-        next
+        self.step_in(t, x, rotor_speed_cmd, dt, |s, _| {
+            (wind(s), Vector3::zeros())
+        })
     }
 
     /// Total mechanical energy `½ m |v|² + ½ ω_Bᵀ I ω_B + m g z` (J).
@@ -361,15 +414,4 @@ pub fn normalize_quaternion(x: &mut PlantState) {
             x[i] /= n;
         }
     }
-}
-
-/// Classical RK4 ([`crate::lanes::rk4`]) with the stage times passed to `f`.
-fn rk4(
-    mut f: impl FnMut(f64, &PlantState) -> PlantState,
-    t: f64,
-    x: &PlantState,
-    dt: f64,
-) -> PlantState {
-    let times = crate::lanes::rk4_times(t, dt);
-    crate::lanes::rk4(x, dt, |i, y| f(times[i], y))
 }

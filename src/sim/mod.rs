@@ -17,11 +17,9 @@ pub mod wind;
 
 use crate::control::Controller;
 use crate::model::{Input, ModelError, Quadrotor, State};
-use crate::plant::rigid_body::normalize_quaternion;
 use crate::plant::{
     PlantState, RigidBody, SaturationPolicy, Sensors, rotor_speeds, to_euler_state, velocity,
 };
-use crate::sim::integrate::rk4_step;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
 use crate::validate::{Invalid, finite3, positive};
@@ -359,7 +357,8 @@ impl Dynamics for Plant<'_> {
 /// (`τ_B = W(η)⁻ᵀ τ_η` at the attitude the controller saw, then [`SaturationPolicy`]), held,
 /// and the 17-entry state is integrated by RK4 with the wind, the body's own drag and the
 /// scenario's world-frame aerodynamic force ([`AeroForce`], on the air velocity relative to the
-/// body's velocity) evaluated at every stage.
+/// body's velocity) evaluated at every stage; the motor lag is integrated in closed form
+/// ([`RigidBody::step_in`]).
 pub struct RigidBodyPlant<'a> {
     /// The body.
     pub body: &'a RigidBody,
@@ -451,20 +450,10 @@ impl Dynamics for RigidBodyPlant<'_> {
         cmd: &[f64; 4],
         dt: f64,
     ) -> Result<PlantState, StepError> {
-        let mut x0 = *x;
-        self.body.hold(&mut x0, cmd);
-        let mut next = rk4_step(
-            |s, y: &PlantState| {
-                let w = self.wind.velocity(s);
-                let f = self.aero.force(&w, &velocity(y));
-                Ok::<_, StepError>(self.body.derivative_with_force(s, y, cmd, &w, &f))
-            },
-            t,
-            &x0,
-            dt,
-        )?;
-        normalize_quaternion(&mut next);
-        Ok(next)
+        Ok(self.body.step_in(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
     }
 
     fn is_finite(x: &PlantState) -> bool {
