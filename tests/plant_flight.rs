@@ -486,3 +486,59 @@ fn stiff_motor_lag_flies_like_ideal_motors() {
         assert!(gaps[4] > 1.5 * gaps[0], "{label}: {gaps:?}");
     }
 }
+
+/// The angle between body z and world z (deg) of a logged rigid-body sample, from its
+/// quaternion: `R e₃ · e₃ = 1 − 2 (q_x² + q_y²)`.
+fn tilt_deg(s: &Sample) -> f64 {
+    let q = s.rotors.unwrap().quaternion;
+    (1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]))
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+#[test]
+fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
+    // Issue 21's acceptance flight: the Crazyflie, LQR, a 1 m climb step from a 0.1 rad roll,
+    // no wind. The LQR asks for more collective than the rotors have (0.575 N) while it
+    // levels the vehicle.
+    let s = Scenario::from_toml(include_str!("../scenarios/crazyflie-climb-tilt.toml")).unwrap();
+    assert_eq!(
+        s.plant().saturation,
+        quadctl::plant::SaturationPolicy::default()
+    );
+    let mut report = Vec::new();
+    for policy in ["attitude-first", "thrust-first", "clip"] {
+        let s = set(&s, &[&format!("plant.saturation=\"{policy}\"")]);
+        let f = fly(&s, &s.designs()[0]);
+        let first = &f.samples[0];
+        assert!((tilt_deg(first) - 0.1f64.to_degrees()).abs() < 1e-9);
+        let peak = f.samples.iter().map(tilt_deg).fold(0.0, f64::max);
+        let last = f.samples.last().unwrap();
+        let error = (last.x.fixed_rows::<3>(0) - nalgebra::Vector3::new(0.0, 0.0, 1.0)).norm();
+        let sat = f.outcome.rotors.unwrap().saturated_fraction;
+        report.push(format!(
+            "{policy}: peak tilt {peak:.2} deg, final position error {error:.3e} m, saturated {sat:.3}"
+        ));
+        match policy {
+            "attitude-first" => {
+                assert_eq!(f.outcome.status, Status::Ok);
+                assert_eq!(f.outcome.end_time, 10.0);
+                assert!(sat > 0.05, "the request does saturate: {sat}");
+                assert!(error < 1e-3, "{report:?}");
+                assert!(peak < 10.0, "{report:?}");
+                assert!(
+                    last.x.fixed_rows::<6>(6).amax() < 1e-3,
+                    "at rest: {}",
+                    last.x
+                );
+            }
+            _ => {
+                // Tumbles: over 90° of tilt and far from the set-point (the lead's envelope
+                // will report this `lost`).
+                assert!(peak > 90.0 && error > 10.0, "{report:?}");
+            }
+        }
+    }
+    eprintln!("{}", report.join("\n"));
+}
