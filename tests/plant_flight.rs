@@ -261,7 +261,10 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
     assert_eq!(sum.kind.name(), "open-loop");
     assert_eq!(sum.plant, "rigid-body");
     assert!((sum.thrust_to_weight.unwrap() - 4.0).abs() < 1e-12);
-    assert!((sum.saturated_fraction.unwrap() - 0.5).abs() < 2e-3);
+    // 1000 steps, a sample at every step; the one at t = 1 s is never held over a step. The
+    // 1200 rad/s row holds from t = 0.5 s: samples 500..999 of 0..999 are limited.
+    assert_eq!(f.outcome.rotors.unwrap().control_samples, 1000);
+    assert_eq!(sum.saturated_fraction.unwrap(), 0.5);
     assert!(f.samples.iter().all(|s| s.lyapunov.is_none()));
 }
 
@@ -286,6 +289,36 @@ fn ideal_hover_rotor_energy_is_the_closed_form() {
     );
     assert_eq!(r.peak_rotor_speed, 500.0);
     assert!(f.outcome.final_state.amax() < 1e-9);
+}
+
+#[test]
+fn a_command_sampled_at_the_final_instant_is_not_counted() {
+    // Ideal motors, 500 rad/s from 0 and 1e4 rad/s (beyond Ω_max = 1000, so clamped and
+    // flagged) from t = 0.999 s = the duration: that command is sampled and logged at the final
+    // instant but never acts, so the peak is 500 and no applied sample was saturated. With a
+    // control period of 3 steps over 999 steps the samples are at k = 0, 3, ..., 999; those
+    // held over a step are k = 0, 3, ..., 996: 333 = ⌈999/3⌉ of them.
+    let text = OPEN_LOOP
+        .replace("motor_time_constant = 0.05", "")
+        .replace("control_period = 0.001", "control_period = 0.003")
+        .replace("duration = 1.0", "duration = 0.999")
+        .replace(
+            "[[0.0, 600.0, 600.0, 600.0, 600.0], [0.5, 1200.0, 1200.0, 1200.0, 1200.0]]",
+            "[[0.0, 500.0, 500.0, 500.0, 500.0], [0.999, 1e4, 1e4, 1e4, 1e4]]",
+        );
+    let s = Scenario::from_toml(&text).unwrap();
+    let f = fly(&s, &s.designs()[0]);
+    assert_eq!(f.outcome.status, Status::Ok);
+    let last = f.samples.last().unwrap();
+    assert_eq!(last.t, 0.999);
+    assert!(
+        last.rotors.unwrap().saturated,
+        "the final sample is logged as taken"
+    );
+    let r = f.outcome.rotors.unwrap();
+    assert_eq!(r.control_samples, 333);
+    assert_eq!(r.saturated_fraction, 0.0);
+    assert_eq!(r.peak_rotor_speed, 500.0);
 }
 
 #[test]

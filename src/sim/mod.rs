@@ -486,11 +486,13 @@ impl Dynamics for RigidBodyPlant<'_> {
 /// The rotor-level metrics of a rigid-body run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct RotorMetrics {
-    /// Control samples taken.
+    /// Control samples held over at least one step (the sample at the final instant is logged
+    /// but never applied, and not counted).
     pub control_samples: u64,
-    /// Fraction of the control samples whose request was limited.
+    /// Fraction of those control samples whose request was limited.
     pub saturated_fraction: f64,
-    /// The largest rotor speed acting at any step (rad/s).
+    /// The largest rotor speed that acted (rad/s): over every step, the speeds at its start and
+    /// end under the command held over it (a command sampled at the final instant never acts).
     pub peak_rotor_speed: f64,
     /// `∫ Σ k_Q Ω_i³ dt` over the run (J): the mechanical power the rotors spend against their
     /// drag torque, by the trapezoid rule on the acting speeds of each step.
@@ -674,8 +676,11 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                     u = h.input;
                     cmd = h.command;
                     saturated = h.saturated;
-                    tally.samples += 1;
-                    tally.saturated += u64::from(saturated);
+                    // The sample at t = duration is logged but never held over a step.
+                    if k < cfg.steps {
+                        tally.samples += 1;
+                        tally.saturated += u64::from(saturated);
+                    }
                 }
                 None => {
                     if last_logged != Some(k) {
@@ -701,10 +706,6 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
             last_logged = Some(k);
         }
         acc.step(t, if k == 0 { 0.0 } else { dt }, &xe, &u, &x_ref);
-        if let Some(r) = plant.rotors(&x, &cmd, saturated) {
-            tally.any = true;
-            tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
-        }
         if k == cfg.steps {
             break;
         }
@@ -724,6 +725,14 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
             }
         };
         tally.energy += plant.step_rotor_energy(&x, &next, &cmd, dt);
+        // The speeds that acted over this step, at both its ends (in between they lie between
+        // the two: the motor lag is monotone under a held command).
+        for y in [&x, &next] {
+            if let Some(r) = plant.rotors(y, &cmd, saturated) {
+                tally.any = true;
+                tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
+            }
+        }
         let t_next = (k + 1) as f64 * dt;
         let next_e = plant.observe(&next);
         if next_e[4].abs() > cfg.singularity_guard {
