@@ -452,15 +452,15 @@ fn open_loop_flip_passes_ninety_degrees() {
 }
 
 /// The plant's `step` is the simulator's RK4 followed by renormalization, bit for bit.
-/// A step is RK4 on `p, v, q, ω_B` with the rotor speeds of the lag's closed form at the stage
-/// times, then `Ω(t + dt)` in closed form and the quaternion renormalized: checked against the
-/// simulator's `rk4_step` on the plant's own derivative with the rotor entries replaced.
+/// With a lag far slower than the step the speeds are constant over it, and a step is the
+/// simulator's `rk4_step` on the plant's derivative (rotor entries held), then `q ← q/|q|`:
+/// the stage rule, with drag, wind and a tilted, rotating body.
 #[test]
-fn step_is_rk4_on_the_exact_motor_lag() {
+fn step_with_a_slow_lag_is_sim_rk4_then_normalize() {
     let mut v = Preset::Hummingbird.vehicle();
     v.drag.frame = Vector3::new(5e-3, 5e-3, 1e-2);
     v.drag.rotor = Vector3::new(1.19e-4, 1.19e-4, 2.32e-4);
-    let tau = v.rotors.motor_time_constant;
+    v.rotors.motor_time_constant = 1e9;
     let b = body(v);
     let mut s = State::zeros();
     s[4] = 0.3;
@@ -469,33 +469,71 @@ fn step_is_rk4_on_the_exact_motor_lag() {
     s[10] = 0.4;
     let x0 = from_euler_state(&s, &[450.0, 470.0, 430.0, 460.0]);
     let cmd = [500.0, 420.0, 480.0, 1e9];
-    let clamped = [500.0, 420.0, 480.0, v.rotors.rotor_speed_max];
     let wind = |t: f64| Vector3::new(1.0 + t, -2.0, 0.5 * t);
-    let (t0, dt) = (0.3, 0.01);
-    let got = b.step(t0, &x0, &cmd, wind, dt);
-    let exact = |t: f64| -> [f64; 4] {
-        std::array::from_fn(|i| motor_step_response(x0[13 + i], clamped[i], tau, t - t0))
-    };
+    let got = b.step(0.3, &x0, &cmd, wind, 0.01);
     let mut expect = rk4_step(
         |t, y| {
-            let mut y = *y;
-            y.fixed_rows_mut::<4>(13).copy_from_slice(&exact(t));
-            let mut d = b.derivative(t, &y, &cmd, &wind(t));
+            let mut d = b.derivative(t, y, &cmd, &wind(t));
             d.fixed_rows_mut::<4>(13).fill(0.0);
             Ok::<_, Infallible>(d)
         },
-        t0,
+        0.3,
         &x0,
-        dt,
+        0.01,
     )
     .unwrap();
-    expect
-        .fixed_rows_mut::<4>(13)
-        .copy_from_slice(&exact(t0 + dt));
     normalize_quaternion(&mut expect);
-    assert!((got - expect).amax() < 1e-12, "{got} vs {expect}");
-    for (g, e) in rotor_speeds(&got).iter().zip(exact(t0 + dt)) {
-        assert!((g - e).abs() < 1e-9, "{g} vs {e}");
+    // The speeds move by (Ω_cmd − Ω₀) dt/τ: 1e-8 rad/s for rotor 4 (toward the clamped
+    // 1500), a relative thrust change of 2e-11.
+    let body_gap = (got.rows(0, 13) - expect.rows(0, 13)).amax();
+    assert!(body_gap < 1e-10, "{body_gap:e}");
+    for i in 0..4 {
+        let exact = motor_step_response(x0[13 + i], cmd[i].min(1500.0), 1e9, 0.01);
+        assert!((got[13 + i] - exact).abs() < 1e-9);
+    }
+}
+
+/// One step from a level hover at rest with rotors 1, 3 and 2, 4 commanded in pairs (no roll or
+/// pitch torque, so the attitude stays level and `ω` stays about z): RK4 weighs the rotor
+/// terms by Simpson's rule, and with the lag's fitted first stage the vertical velocity and the
+/// yaw rate after the step are the exact integrals `v_z = (k_T/m) ∫ Σ Ω² ds − g h` and
+/// `ω_z = (k_Q/I_zz) ∫ Σ dir_i Ω_i² ds`, from `∫ (c + Δ e^{−s/τ})² ds` in closed form, for any
+/// lag from stiff to slow and from rest or from speed.
+#[test]
+fn step_integrates_the_lagged_rotor_forces_exactly() {
+    let h = 1e-3;
+    for tau in [1e-12, 1e-5, 3e-4, 1e-3, 5e-3, 0.072, 10.0] {
+        for (w0, cmd) in [
+            ([0.0; 4], [900.0, 700.0, 900.0, 700.0]),
+            ([600.0; 4], [300.0, 500.0, 300.0, 500.0]),
+        ] {
+            let mut v = Preset::Hummingbird.vehicle();
+            v.rotors.motor_time_constant = tau;
+            let b = body(v);
+            let x0 = from_euler_state(&State::zeros(), &w0);
+            let x = b.step(0.0, &x0, &cmd, |_| Vector3::zeros(), h);
+            let integral = |c: f64, o: f64| {
+                let d = o - c;
+                c * c * h
+                    + 2.0 * c * d * tau * -(-h / tau).exp_m1()
+                    + d * d * tau / 2.0 * -(-2.0 * h / tau).exp_m1()
+            };
+            let sq: Vec<f64> = (0..4).map(|i| integral(cmd[i], w0[i])).collect();
+            let r = &v.rotors;
+            let vz = r.k_thrust / v.mass * sq.iter().sum::<f64>() - v.g * h;
+            let wz = r.k_torque / v.inertia[2] * (sq[0] - sq[1] + sq[2] - sq[3]);
+            assert!(
+                (x[5] - vz).abs() < 1e-12 * (1.0 + vz.abs()),
+                "tau {tau}: v_z {} vs {vz}",
+                x[5]
+            );
+            assert!(
+                (x[12] - wz).abs() < 1e-12 * (1.0 + wz.abs()),
+                "tau {tau}: w_z {} vs {wz}",
+                x[12]
+            );
+            assert!(x[10].abs() < 1e-12 && x[11].abs() < 1e-12);
+        }
     }
 }
 

@@ -509,14 +509,15 @@ fn stiff_motor_lag_flies_like_ideal_motors() {
             gaps.push(max_state_gap(&a.samples, &b.samples));
         }
         eprintln!("{label}: largest state gap to ideal motors for tau = 1e-12 .. 3e-4 s: {gaps:?}");
-        // τ ≪ dt: the lag is over within the first RK4 stage, and the flight is the ideal one
-        // but for the first stage of each step, which sees the speed at the step's start.
-        for g in &gaps[..3] {
-            assert!(*g < 2e-5, "{label}: {gaps:?}");
-            assert_eq!(*g, gaps[0], "{label}: stiff lags all give the same flight");
+        // A lag τ delays the thrust by about τ: the flight departs from the ideal one by
+        // O(τ), with nothing left of the integrator (a first RK4 stage that saw the previous
+        // command would leave O(dt) ≈ 1e-5).
+        assert!(gaps[0] < 1e-12, "{label}: {gaps:?}");
+        for (g, tau) in gaps[1..4].iter().zip([1e-9, 1e-6, 1e-4]) {
+            let slope = g / tau;
+            let first = gaps[1] / 1e-9;
+            assert!((slope / first - 1.0).abs() < 0.01, "{label}: {gaps:?}");
         }
-        // A real 0.3 ms lag moves the flight further.
-        assert!(gaps[4] > 1.5 * gaps[0], "{label}: {gaps:?}");
     }
 }
 
@@ -574,4 +575,35 @@ fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
         }
     }
     eprintln!("{}", report.join("\n"));
+}
+
+#[test]
+fn motor_lag_flights_converge_at_fourth_order() {
+    // The lag integrated exactly and the body by RK4 (its first stage fitted to the lag):
+    // halving dt divides the error by about 16 for lags from below dt to many dt (the errors
+    // against dt/8).
+    for tau in [3e-4, 1e-3, 5e-3, 0.072] {
+        let runs: Vec<Vec<Sample>> = [(1, "0.001"), (2, "0.0005"), (4, "0.00025"), (8, "0.000125")]
+            .iter()
+            .map(|(stride, dt)| {
+                let s = set(
+                    &crazyflie_gust_clean(tau),
+                    &[
+                        &format!("simulation.dt={dt}"),
+                        &format!("simulation.log_stride={stride}"),
+                    ],
+                );
+                fly(&s, s.select(Some("lqr"))[0]).samples
+            })
+            .collect();
+        let e: Vec<f64> = runs[..3]
+            .iter()
+            .map(|r| max_state_gap(r, &runs[3]))
+            .collect();
+        eprintln!("tau {tau}: errors at dt = 1, 0.5, 0.25 ms: {e:?}");
+        // (With τ < dt the asymptotic ratio is reached from dt ≈ τ on; errors below 1e-11
+        // are rounding.)
+        assert!(e[0] / e[1] > 8.0 || e[0] < 1e-11, "tau {tau}: {e:?}");
+        assert!(e[1] / e[2] > 12.0 || e[1] < 1e-11, "tau {tau}: {e:?}");
+    }
 }

@@ -23,8 +23,9 @@
 //! `Ω_cmd` is clamped to `[Ω_min, Ω_max]`. The motor equation is linear under the held
 //! command, so [`RigidBody::step`] integrates it exactly, not by RK4: over a step from `t`,
 //! `Ω(t + s) = Ω_cmd + (Ω(t) − Ω_cmd) e^{−s/τ_m}` ([`motor_step_response`]); the RK4
-//! stages of the rest of the state use these speeds at the stage times, and the step ends with
-//! `Ω(t + dt)` in closed form. With `τ_m = 0` the rotors follow the command instantaneously:
+//! stages of the rest of the state use these speeds at `t + dt/2` and `t + dt`, the first
+//! stage the values that make RK4's quadrature of the rotor terms exact ([`lag_first_stage`]),
+//! and the step ends with `Ω(t + dt)` in closed form. With `τ_m = 0` the rotors follow the command instantaneously:
 //! the forces use `Ω_cmd` directly, `Ω̇ = 0`, and [`RigidBody::step`] writes `Ω = Ω_cmd` into
 //! the state at the start of the step (so within a zero-order-hold period the state's `Ω` is
 //! the held command, set at the hold instant, never integrated).
@@ -264,8 +265,8 @@ impl RigidBody {
         wind: &Vector3<f64>,
         f_ext: &Vector3<f64>,
     ) -> PlantState {
-        let mut dx =
-            self.body_derivative(x, &self.effective_speeds(x, rotor_speed_cmd), wind, f_ext);
+        let speeds = self.effective_speeds(x, rotor_speed_cmd);
+        let mut dx = self.body_derivative(x, &Stage::at(speeds), wind, f_ext);
         let tau = self.vehicle.rotors.motor_time_constant;
         if tau > 0.0 {
             let cmd = self.clamp_command(rotor_speed_cmd);
@@ -276,12 +277,13 @@ impl RigidBody {
         dx
     }
 
-    /// The derivative of `p, v, q, ω_B` with the rotors turning at `speeds` (rad/s), whatever
-    /// the state's `Ω`; the rotor entries are zero.
+    /// The derivative of `p, v, q, ω_B` with the rotor terms of `stage` (thrusts and drag
+    /// torques from its squared speeds, rotor drag from its speeds), whatever the state's `Ω`;
+    /// the rotor entries are zero.
     fn body_derivative(
         &self,
         x: &PlantState,
-        speeds: &[f64; 4],
+        stage: &Stage,
         wind: &Vector3<f64>,
         f_ext: &Vector3<f64>,
     ) -> PlantState {
@@ -290,8 +292,8 @@ impl RigidBody {
         let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
         let r = Unit::new_normalize(q_raw).to_rotation_matrix().into_inner();
         let w = omega_body(x);
-        let speeds = *speeds;
-        let wrench = rot.wrench_of_speeds(&speeds);
+        let speeds = stage.speeds;
+        let wrench = rot.wrench_of_squares(&stage.squares);
         let mut force_b = Vector3::new(0.0, 0.0, wrench[0]);
         let mut torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
         if self.has_drag {
@@ -340,10 +342,12 @@ impl RigidBody {
     }
 
     /// One step with the air at each stage given by `air(t, x) = (v_wind, f_ext)` (m/s and N,
-    /// world frame): [`RigidBody::hold`]; the rotor speeds in closed form
-    /// ([`RigidBody::lagged_speeds`]) at the RK4 stage times `t, t + dt/2, t + dt`; a classical
-    /// RK4 step of `p, v, q, ω_B` with those speeds (the stage rule of the simulator's
-    /// `rk4_step`); then `Ω(t + dt)` in closed form and the quaternion renormalized.
+    /// world frame), `docs/model.md` §8.4: [`RigidBody::hold`]; a classical RK4 step of
+    /// `p, v, q, ω_B` (the stage rule of the simulator's `rk4_step`) whose stages at
+    /// `t + dt/2` and `t + dt` see the rotor speeds of the lag's closed form
+    /// ([`RigidBody::lagged_speeds`]) and whose first stage sees the values that make RK4's
+    /// quadrature of the rotor terms exact over the step ([`lag_first_stage`]); then
+    /// `Ω(t + dt)` in closed form and the quaternion renormalized.
     pub fn step_in(
         &self,
         t: f64,
@@ -355,15 +359,22 @@ impl RigidBody {
         let mut x0 = *x;
         self.hold(&mut x0, rotor_speed_cmd);
         let times = crate::lanes::rk4_times(t, dt);
-        let start = self.lagged_speeds(&x0, rotor_speed_cmd, 0.0);
-        let mid = self.lagged_speeds(&x0, rotor_speed_cmd, 0.5 * dt);
-        let end = self.lagged_speeds(&x0, rotor_speed_cmd, dt);
-        let stage = [start, mid, mid, end];
+        let mid = Stage::at(self.lagged_speeds(&x0, rotor_speed_cmd, 0.5 * dt));
+        let end = Stage::at(self.lagged_speeds(&x0, rotor_speed_cmd, dt));
+        let tau = self.vehicle.rotors.motor_time_constant;
+        let first = if tau > 0.0 {
+            let cmd = self.clamp_command(rotor_speed_cmd);
+            lag_first_stage(&rotor_speeds(&x0), &cmd, tau, dt, &mid, &end)
+        } else {
+            end
+        };
+        let stage = [first, mid, mid, end];
         let mut next = crate::lanes::rk4(&x0, dt, |i, y| {
             let (wind, f_ext) = air(times[i], y);
             self.body_derivative(y, &stage[i], &wind, &f_ext)
         });
-        next.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&end);
+        next.fixed_rows_mut::<4>(ROTOR_SPEEDS)
+            .copy_from_slice(&end.speeds);
         normalize_quaternion(&mut next);
         next
     }
@@ -414,4 +425,61 @@ pub fn normalize_quaternion(x: &mut PlantState) {
             x[i] /= n;
         }
     }
+}
+
+/// The rotor terms one RK4 stage sees: speeds `Ω_i` (for the rotor drag, linear in `Ω`) and
+/// squared speeds `Ω_i²` (for thrusts and drag torques).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stage {
+    /// `Ω_i` (rad/s).
+    pub speeds: [f64; 4],
+    /// `Ω_i²` ((rad/s)²).
+    pub squares: [f64; 4],
+}
+
+impl Stage {
+    /// The terms of rotors turning at `speeds`.
+    pub fn at(speeds: [f64; 4]) -> Stage {
+        Stage {
+            speeds,
+            squares: speeds.map(|w| w * w),
+        }
+    }
+}
+
+/// The first RK4 stage's rotor terms over a step of `h` from the speeds `omega0` with the
+/// (clamped) command `cmd` held and lag `tau > 0`, given the other stages' `mid` (at `h/2`)
+/// and `end` (at `h`): the values `g₁` with `(g₁ + 4 g_mid + g_end)/6 = (1/h) ∫₀ʰ g(Ω(s)) ds`
+/// for `g = Ω` and `g = Ω²`, the exact means of `Ω(s) = c + Δ e^{−s/τ}` (`Δ = Ω₀ − c`):
+///
+/// ```text
+/// mean Ω  = c + Δ m₁,               m₁ = (1 − e^{−h/τ}) τ/h
+/// mean Ω² = c² + 2 c Δ m₁ + Δ² m₂,  m₂ = (1 − e^{−2h/τ}) τ/(2h)
+/// ```
+///
+/// RK4 weighs the rotor terms of a step by Simpson's rule; with these first-stage values that
+/// rule integrates them exactly (for the state frozen over the step). When `τ ≫ h` they differ
+/// from the speeds at the step's start by `O((h/τ)⁴)` (Simpson's error), so the scheme keeps
+/// its fourth order; when `τ ≪ h` they tend to the command, so the flight tends to the ideal
+/// motor's. (The first-stage `Ω²` may be negative, as a quadrature weight can be.)
+pub fn lag_first_stage(
+    omega0: &[f64; 4],
+    cmd: &[f64; 4],
+    tau: f64,
+    h: f64,
+    mid: &Stage,
+    end: &Stage,
+) -> Stage {
+    let r = h / tau;
+    let m1 = -(-r).exp_m1() / r;
+    let m2 = -(-2.0 * r).exp_m1() / (2.0 * r);
+    let mut first = Stage::at(*omega0);
+    for i in 0..4 {
+        let (c, d) = (cmd[i], omega0[i] - cmd[i]);
+        let mean = c + d * m1;
+        let mean_sq = c * c + 2.0 * c * d * m1 + d * d * m2;
+        first.speeds[i] = 6.0 * mean - 4.0 * mid.speeds[i] - end.speeds[i];
+        first.squares[i] = 6.0 * mean_sq - 4.0 * mid.squares[i] - end.squares[i];
+    }
+    first
 }

@@ -103,10 +103,14 @@ impl Rotors {
     /// The body wrench `[Σ T_i; Σ r_i × T_i e₃ + Σ dir_i k_Q Ω_i² e₃]` of rotor speeds `Ω`
     /// (rad/s), computed rotor by rotor from the cross products (not through `A`).
     pub fn wrench_of_speeds(&self, omega: &[f64; 4]) -> Wrench {
+        self.wrench_of_squares(&omega.map(|w| w * w))
+    }
+
+    /// [`Rotors::wrench_of_speeds`] of the squared speeds `Ω_i²` ((rad/s)²).
+    pub fn wrench_of_squares(&self, omega_sq: &[f64; 4]) -> Wrench {
         let mut f = 0.0;
         let mut tau = Vector3::zeros();
-        for ((w, r), dir) in omega.iter().zip(&self.positions).zip(&self.directions) {
-            let w2 = w * w;
+        for ((w2, r), dir) in omega_sq.iter().zip(&self.positions).zip(&self.directions) {
             let thrust = self.k_thrust * w2;
             f += thrust;
             tau += r.cross(&Vector3::new(0.0, 0.0, thrust));
