@@ -153,7 +153,15 @@ fn rigid_body_with_the_paper_thrust_model_differs() {
     let rigid = set(&model, &["plant.kind=\"rigid-body\""]);
     let a = fly(&model, model.select(Some("lqr"))[0]);
     let b = fly(&rigid, rigid.select(Some("lqr"))[0]);
-    assert!(max_state_gap(&a.samples, &b.samples) > 1e-3);
+    // It differs so much that the rigid body is lost (it used to drift hundreds of metres
+    // and be reported ok).
+    assert!(
+        matches!(b.outcome.status, Status::Lost { .. }),
+        "{:?}",
+        b.outcome.status
+    );
+    let n = b.samples.len().min(a.samples.len());
+    assert!(max_state_gap(&a.samples[..n], &b.samples[..n]) > 1e-3);
 }
 
 #[test]
@@ -544,7 +552,12 @@ fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
     let mut report = Vec::new();
     for policy in ["attitude-first", "thrust-first", "clip"] {
         let s = set(&s, &[&format!("plant.saturation=\"{policy}\"")]);
-        let f = fly(&s, &s.designs()[0]);
+        // The envelope's verdict, and the physics with the tilt limit off (flown to the end).
+        let judged = fly(&s, &s.designs()[0]);
+        let free = set(&s, &["envelope.max_tilt_deg=\"off\""]);
+        let f = fly(&free, &free.designs()[0]);
+        assert_eq!(f.outcome.status, Status::Ok, "{policy}");
+        assert_eq!(f.outcome.end_time, 10.0);
         let first = &f.samples[0];
         assert!((tilt_deg(first) - 0.1f64.to_degrees()).abs() < 1e-9);
         let peak = f.samples.iter().map(tilt_deg).fold(0.0, f64::max);
@@ -552,12 +565,12 @@ fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
         let error = (last.x.fixed_rows::<3>(0) - nalgebra::Vector3::new(0.0, 0.0, 1.0)).norm();
         let sat = f.outcome.rotors.unwrap().saturated_fraction;
         report.push(format!(
-            "{policy}: peak tilt {peak:.2} deg, final position error {error:.3e} m, saturated {sat:.3}"
+            "{policy}: {}; without the tilt limit: peak tilt {peak:.2} deg, final position error {error:.3e} m, saturated {sat:.3}",
+            judged.outcome.status.describe()
         ));
         match policy {
             "attitude-first" => {
-                assert_eq!(f.outcome.status, Status::Ok);
-                assert_eq!(f.outcome.end_time, 10.0);
+                assert_eq!(judged.outcome.status, Status::Ok);
                 assert!(sat > 0.05, "the request does saturate: {sat}");
                 assert!(error < 1e-3, "{report:?}");
                 assert!(peak < 10.0, "{report:?}");
@@ -568,9 +581,18 @@ fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
                 );
             }
             _ => {
-                // Tumbles: over 90° of tilt and far from the set-point (the lead's envelope
-                // will report this `lost`).
-                assert!(peak > 90.0 && error > 10.0, "{report:?}");
+                // Tumbles: lost by its tilt, and flown on it turns over and ends far away.
+                assert!(
+                    matches!(
+                        judged.outcome.status,
+                        Status::Lost {
+                            reason: quadctl::sim::LostReason::Tilt,
+                            ..
+                        }
+                    ),
+                    "{report:?}"
+                );
+                assert!(peak > 170.0 && error > 100.0, "{report:?}");
             }
         }
     }
