@@ -234,7 +234,7 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
             // From hover (500 rad/s) toward 600: Ω(t) = 600 − 100 e^{−t/τ}.
             let exact = 600.0 - 100.0 * (-t[i] / tau).exp();
             assert!(
-                (w1[i] - exact).abs() < 1e-6,
+                (w1[i] - exact).abs() < 1e-9,
                 "t = {}: {} vs {exact}",
                 t[i],
                 w1[i]
@@ -247,7 +247,7 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
             let w0 = 600.0 - 100.0 * (-0.5f64 / tau).exp();
             let exact = 1000.0 + (w0 - 1000.0) * (-(t[i] - 0.5) / tau).exp();
             assert!(
-                (w1[i] - exact).abs() < 1e-5,
+                (w1[i] - exact).abs() < 1e-9,
                 "t = {}: {} vs {exact}",
                 t[i],
                 w1[i]
@@ -269,7 +269,10 @@ fn rotor_step_follows_the_motor_lag_and_is_logged() {
     assert_eq!(sum.kind.name(), "open-loop");
     assert_eq!(sum.plant, "rigid-body");
     assert!((sum.thrust_to_weight.unwrap() - 4.0).abs() < 1e-12);
-    assert!((sum.saturated_fraction.unwrap() - 0.5).abs() < 2e-3);
+    // 1000 steps, a sample at every step; the one at t = 1 s is never held over a step. The
+    // 1200 rad/s row holds from t = 0.5 s: samples 500..999 of 0..999 are limited.
+    assert_eq!(f.outcome.rotors.unwrap().control_samples, 1000);
+    assert_eq!(sum.saturated_fraction.unwrap(), 0.5);
     assert!(f.samples.iter().all(|s| s.lyapunov.is_none()));
 }
 
@@ -294,6 +297,36 @@ fn ideal_hover_rotor_energy_is_the_closed_form() {
     );
     assert_eq!(r.peak_rotor_speed, 500.0);
     assert!(f.outcome.final_state.amax() < 1e-9);
+}
+
+#[test]
+fn a_command_sampled_at_the_final_instant_is_not_counted() {
+    // Ideal motors, 500 rad/s from 0 and 1e4 rad/s (beyond Ω_max = 1000, so clamped and
+    // flagged) from t = 0.999 s = the duration: that command is sampled and logged at the final
+    // instant but never acts, so the peak is 500 and no applied sample was saturated. With a
+    // control period of 3 steps over 999 steps the samples are at k = 0, 3, ..., 999; those
+    // held over a step are k = 0, 3, ..., 996: 333 = ⌈999/3⌉ of them.
+    let text = OPEN_LOOP
+        .replace("motor_time_constant = 0.05", "")
+        .replace("control_period = 0.001", "control_period = 0.003")
+        .replace("duration = 1.0", "duration = 0.999")
+        .replace(
+            "[[0.0, 600.0, 600.0, 600.0, 600.0], [0.5, 1200.0, 1200.0, 1200.0, 1200.0]]",
+            "[[0.0, 500.0, 500.0, 500.0, 500.0], [0.999, 1e4, 1e4, 1e4, 1e4]]",
+        );
+    let s = Scenario::from_toml(&text).unwrap();
+    let f = fly(&s, &s.designs()[0]);
+    assert_eq!(f.outcome.status, Status::Ok);
+    let last = f.samples.last().unwrap();
+    assert_eq!(last.t, 0.999);
+    assert!(
+        last.rotors.unwrap().saturated,
+        "the final sample is logged as taken"
+    );
+    let r = f.outcome.rotors.unwrap();
+    assert_eq!(r.control_samples, 333);
+    assert_eq!(r.saturated_fraction, 0.0);
+    assert_eq!(r.peak_rotor_speed, 500.0);
 }
 
 #[test]
@@ -440,5 +473,159 @@ fn shipped_vehicle_scenarios_fly() {
             let f = fly(&s, d);
             assert_eq!(f.outcome.status, Status::Ok, "{file}/{}", d.label);
         }
+    }
+}
+
+/// `crazyflie-hover-gust` without its sensors (smooth commands), shortened to 8 s (gust from
+/// 5 s), with the motor time constant `tau` (s).
+fn crazyflie_gust_clean(tau: f64) -> Scenario {
+    let mut text = include_str!("../scenarios/crazyflie-hover-gust.toml").to_string();
+    let a = text.find("[sensors]").unwrap();
+    let b = text.find("# Bryson").unwrap();
+    text.replace_range(a..b, "");
+    set(
+        &Scenario::from_toml(&text).unwrap(),
+        &[
+            "simulation.duration=8.0",
+            &format!("vehicle.motor_time_constant={tau:e}"),
+        ],
+    )
+}
+
+#[test]
+fn stiff_motor_lag_flies_like_ideal_motors() {
+    // dt = 1 ms. RK4 on Ω̇ = (Ω_cmd − Ω)/τ is unstable for dt/τ > 2.785: before the exact
+    // lag these flights diverged (rotor speeds of 1e37-1e81 rad/s).
+    let ideal = crazyflie_gust_clean(0.0);
+    for label in ["lqr", "energy"] {
+        let a = fly(&ideal, ideal.select(Some(label))[0]);
+        assert_eq!(a.outcome.status, Status::Ok);
+        let mut gaps = Vec::new();
+        for tau in [1e-12, 1e-9, 1e-6, 1e-4, 3e-4] {
+            let s = crazyflie_gust_clean(tau);
+            let b = fly(&s, s.select(Some(label))[0]);
+            assert_eq!(b.outcome.status, Status::Ok, "{label} tau {tau}");
+            // The peak is the largest speed that acted (every step is logged here).
+            let r = b.outcome.rotors.unwrap();
+            let logged = b
+                .samples
+                .iter()
+                .flat_map(|x| x.rotors.unwrap().speeds)
+                .fold(0.0, f64::max);
+            assert_eq!(r.peak_rotor_speed, logged, "{label} tau {tau}");
+            assert!(r.peak_rotor_speed <= 2500.0);
+            gaps.push(max_state_gap(&a.samples, &b.samples));
+        }
+        eprintln!("{label}: largest state gap to ideal motors for tau = 1e-12 .. 3e-4 s: {gaps:?}");
+        // A lag τ delays the thrust by about τ: the flight departs from the ideal one by
+        // O(τ), with nothing left of the integrator (a first RK4 stage that saw the previous
+        // command would leave O(dt) ≈ 1e-5).
+        assert!(gaps[0] < 1e-12, "{label}: {gaps:?}");
+        for (g, tau) in gaps[1..4].iter().zip([1e-9, 1e-6, 1e-4]) {
+            let slope = g / tau;
+            let first = gaps[1] / 1e-9;
+            assert!((slope / first - 1.0).abs() < 0.01, "{label}: {gaps:?}");
+        }
+    }
+}
+
+/// The angle between body z and world z (deg) of a logged rigid-body sample, from its
+/// quaternion: `R e₃ · e₃ = 1 − 2 (q_x² + q_y²)`.
+fn tilt_deg(s: &Sample) -> f64 {
+    let q = s.rotors.unwrap().quaternion;
+    (1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]))
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+#[test]
+fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
+    // Issue 21's acceptance flight: the Crazyflie, LQR, a 1 m climb step from a 0.1 rad roll,
+    // no wind. The LQR asks for more collective than the rotors have (0.575 N) while it
+    // levels the vehicle.
+    let s = Scenario::from_toml(include_str!("../scenarios/crazyflie-climb-tilt.toml")).unwrap();
+    assert_eq!(
+        s.plant().saturation,
+        quadctl::plant::SaturationPolicy::default()
+    );
+    let mut report = Vec::new();
+    for policy in ["attitude-first", "thrust-first", "clip"] {
+        let s = set(&s, &[&format!("plant.saturation=\"{policy}\"")]);
+        // The envelope's verdict, and the physics with the tilt limit off (flown to the end).
+        let judged = fly(&s, &s.designs()[0]);
+        let free = set(&s, &["envelope.max_tilt_deg=\"off\""]);
+        let f = fly(&free, &free.designs()[0]);
+        assert_eq!(f.outcome.status, Status::Ok, "{policy}");
+        assert_eq!(f.outcome.end_time, 10.0);
+        let first = &f.samples[0];
+        assert!((tilt_deg(first) - 0.1f64.to_degrees()).abs() < 1e-9);
+        let peak = f.samples.iter().map(tilt_deg).fold(0.0, f64::max);
+        let last = f.samples.last().unwrap();
+        let error = (last.x.fixed_rows::<3>(0) - nalgebra::Vector3::new(0.0, 0.0, 1.0)).norm();
+        let sat = f.outcome.rotors.unwrap().saturated_fraction;
+        report.push(format!(
+            "{policy}: {}; without the tilt limit: peak tilt {peak:.2} deg, final position error {error:.3e} m, saturated {sat:.3}",
+            judged.outcome.status.describe()
+        ));
+        match policy {
+            "attitude-first" => {
+                assert_eq!(judged.outcome.status, Status::Ok);
+                assert!(sat > 0.05, "the request does saturate: {sat}");
+                assert!(error < 1e-3, "{report:?}");
+                assert!(peak < 10.0, "{report:?}");
+                assert!(
+                    last.x.fixed_rows::<6>(6).amax() < 1e-3,
+                    "at rest: {}",
+                    last.x
+                );
+            }
+            _ => {
+                // Tumbles: lost by its tilt, and flown on it turns over and ends far away.
+                assert!(
+                    matches!(
+                        judged.outcome.status,
+                        Status::Lost {
+                            reason: quadctl::sim::LostReason::Tilt,
+                            ..
+                        }
+                    ),
+                    "{report:?}"
+                );
+                assert!(peak > 170.0 && error > 100.0, "{report:?}");
+            }
+        }
+    }
+    eprintln!("{}", report.join("\n"));
+}
+
+#[test]
+fn motor_lag_flights_converge_at_fourth_order() {
+    // The lag integrated exactly and the body by RK4 (its first stage fitted to the lag):
+    // halving dt divides the error by about 16 for lags from below dt to many dt (the errors
+    // against dt/8).
+    for tau in [3e-4, 1e-3, 5e-3, 0.072] {
+        let runs: Vec<Vec<Sample>> = [(1, "0.001"), (2, "0.0005"), (4, "0.00025"), (8, "0.000125")]
+            .iter()
+            .map(|(stride, dt)| {
+                let s = set(
+                    &crazyflie_gust_clean(tau),
+                    &[
+                        &format!("simulation.dt={dt}"),
+                        &format!("simulation.log_stride={stride}"),
+                    ],
+                );
+                fly(&s, s.select(Some("lqr"))[0]).samples
+            })
+            .collect();
+        let e: Vec<f64> = runs[..3]
+            .iter()
+            .map(|r| max_state_gap(r, &runs[3]))
+            .collect();
+        eprintln!("tau {tau}: errors at dt = 1, 0.5, 0.25 ms: {e:?}");
+        // (With τ < dt the asymptotic ratio is reached from dt ≈ τ on; errors below 1e-11
+        // are rounding.)
+        assert!(e[0] / e[1] > 8.0 || e[0] < 1e-11, "tau {tau}: {e:?}");
+        assert!(e[1] / e[2] > 12.0 || e[1] < 1e-11, "tau {tau}: {e:?}");
     }
 }

@@ -19,11 +19,9 @@ pub mod wind;
 
 use crate::control::Controller;
 use crate::model::{Input, ModelError, Quadrotor, State};
-use crate::plant::rigid_body::normalize_quaternion;
 use crate::plant::{
     PlantState, RigidBody, SaturationPolicy, Sensors, rotor_speeds, to_euler_state, velocity,
 };
-use crate::sim::integrate::rk4_step;
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
 use crate::validate::{Invalid, finite3, positive};
@@ -448,7 +446,8 @@ impl Dynamics for Plant<'_> {
 /// (`τ_B = W(η)⁻ᵀ τ_η` at the attitude the controller saw, then [`SaturationPolicy`]), held,
 /// and the 17-entry state is integrated by RK4 with the wind, the body's own drag and the
 /// scenario's world-frame aerodynamic force ([`AeroForce`], on the air velocity relative to the
-/// body's velocity) evaluated at every stage.
+/// body's velocity) evaluated at every stage; the motor lag is integrated in closed form
+/// ([`RigidBody::step_in`]).
 pub struct RigidBodyPlant<'a> {
     /// The body.
     pub body: &'a RigidBody,
@@ -540,20 +539,10 @@ impl Dynamics for RigidBodyPlant<'_> {
         cmd: &[f64; 4],
         dt: f64,
     ) -> Result<PlantState, StepError> {
-        let mut x0 = *x;
-        self.body.hold(&mut x0, cmd);
-        let mut next = rk4_step(
-            |s, y: &PlantState| {
-                let w = self.wind.velocity(s);
-                let f = self.aero.force(&w, &velocity(y));
-                Ok::<_, StepError>(self.body.derivative_with_force(s, y, cmd, &w, &f))
-            },
-            t,
-            &x0,
-            dt,
-        )?;
-        normalize_quaternion(&mut next);
-        Ok(next)
+        Ok(self.body.step_in(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
     }
 
     fn is_finite(x: &PlantState) -> bool {
@@ -591,11 +580,13 @@ impl Dynamics for RigidBodyPlant<'_> {
 /// The rotor-level metrics of a rigid-body run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct RotorMetrics {
-    /// Control samples taken.
+    /// Control samples held over at least one step (the sample at the final instant is logged
+    /// but never applied, and not counted).
     pub control_samples: u64,
-    /// Fraction of the control samples whose request was limited.
+    /// Fraction of those control samples whose request was limited.
     pub saturated_fraction: f64,
-    /// The largest rotor speed acting at any step (rad/s).
+    /// The largest rotor speed that acted (rad/s): over every step, the speeds at its start and
+    /// end under the command held over it (a command sampled at the final instant never acts).
     pub peak_rotor_speed: f64,
     /// `∫ Σ k_Q Ω_i³ dt` over the run (J): the mechanical power the rotors spend against their
     /// drag torque, by the trapezoid rule on the acting speeds of each step.
@@ -784,8 +775,11 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                     u = h.input;
                     cmd = h.command;
                     saturated = h.saturated;
-                    tally.samples += 1;
-                    tally.saturated += u64::from(saturated);
+                    // The sample at t = duration is logged but never held over a step.
+                    if k < cfg.steps {
+                        tally.samples += 1;
+                        tally.saturated += u64::from(saturated);
+                    }
                 }
                 None => {
                     if last_logged != Some(k) {
@@ -812,10 +806,6 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
         }
         acc.step(t, if k == 0 { 0.0 } else { dt }, &xe, &u, &x_ref);
         tally.tilt.see(&xe);
-        if let Some(r) = plant.rotors(&x, &cmd, saturated) {
-            tally.any = true;
-            tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
-        }
         if k == cfg.steps {
             break;
         }
@@ -835,6 +825,14 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
             }
         };
         tally.energy += plant.step_rotor_energy(&x, &next, &cmd, dt);
+        // The speeds that acted over this step, at both its ends (in between they lie between
+        // the two: the motor lag is monotone under a held command).
+        for y in [&x, &next] {
+            if let Some(r) = plant.rotors(y, &cmd, saturated) {
+                tally.any = true;
+                tally.peak = r.speeds.iter().fold(tally.peak, |m, w| m.max(*w));
+            }
+        }
         let t_next = (k + 1) as f64 * dt;
         let next_e = plant.observe(&next);
         if let Some(status) = limit_status(guard, &envelope, t_next, &next_e, &x_ref) {
@@ -1048,8 +1046,8 @@ impl PlantKind {
 pub struct PlantConfig {
     /// `model` (default) or `rigid-body`.
     pub kind: PlantKind,
-    /// How the rigid body resolves requests its rotors cannot meet: `prioritized` (default)
-    /// or `clip` (`docs/model.md` §8.3; ignored by the model plant).
+    /// How the rigid body resolves requests its rotors cannot meet: `attitude-first`
+    /// (default), `thrust-first` or `clip` (`docs/model.md` §8.3; ignored by the model plant).
     pub saturation: SaturationPolicy,
 }
 
@@ -1078,7 +1076,11 @@ pub struct InitialConfig {
     pub euler_rates: [f64; 3],
     /// Initial rotor speeds `[Ω₁, Ω₂, Ω₃, Ω₄]` (rad/s) of the rigid-body plant (default: the
     /// hover speeds; ignored by the model plant).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::validate::exact_opt"
+    )]
     pub rotor_speeds: Option<[f64; 4]>,
 }
 
