@@ -209,8 +209,15 @@ fn design_and_range_errors_name_their_key() {
 #[test]
 fn encoding_errors_say_where_and_what() {
     let dir = temp("enc");
-    let at = CASE1.find("description").unwrap() + 20;
-    let mut bytes = CASE1.as_bytes().to_vec();
+    // A Latin-1 byte after two-byte characters on the description line: FILE:LINE:COL counts
+    // lines from 1 and the characters (not bytes) before it on its line.
+    let text = CASE1.replacen("description = \"", "description = \"Ångström é ", 1);
+    let line_start = text.find("description").unwrap();
+    let at = line_start + "description = \"Ångström é ".len();
+    let line = text[..at].matches('\n').count() + 1;
+    let column = "description = \"Ångström é ".chars().count() + 1;
+    assert!(line > 1 && column < at - line_start + 1);
+    let mut bytes = text.into_bytes();
     bytes.insert(at, 0xFF);
     let file = dir.join("latin.toml");
     std::fs::write(&file, &bytes).unwrap();
@@ -222,7 +229,14 @@ fn encoding_errors_say_where_and_what() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
-    assert!(stderr(&o).contains(&format!("byte {at}")), "{}", show(&o));
+    let where_ = format!("{}:{line}:{column}: ", file.display());
+    assert!(stderr(&o).contains(&where_), "want {where_}\n{}", show(&o));
+    assert!(stderr(&o).contains("0xFF"), "{}", show(&o));
+    assert!(
+        stderr(&o).contains(&format!("byte offset {at}")),
+        "{}",
+        show(&o)
+    );
     // UTF-16 LE with a byte-order mark.
     let mut utf16 = vec![0xFF, 0xFE];
     for u in CASE1.encode_utf16() {
@@ -239,6 +253,8 @@ fn encoding_errors_say_where_and_what() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(stderr(&o).contains("UTF-16"), "{}", show(&o));
+    let where_ = format!("{}:1:1: ", file.display());
+    assert!(stderr(&o).contains(&where_), "{}", show(&o));
     assert!(!dir.join("o").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

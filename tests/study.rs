@@ -728,3 +728,98 @@ fn sweep_rows_fly_the_scenarios_plant() {
         quadctl::study::run::metric_values(&other.metrics)
     );
 }
+
+/// A trajectory CSV as its header's names and rows of numbers.
+fn read_csv_numbers(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(p).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|f| f.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// `quadctl sweep --traces` writes one trace per run with the trajectory CSV's columns, and
+/// each trace holds every `trace_stride`-th row of a single `quadctl run` of its sample.
+#[test]
+fn traces_have_the_trajectory_columns_and_the_single_run_rows() {
+    let d = fresh("traces");
+    let f = study_file(
+        &d,
+        r#"
+name = "traces"
+controllers = ["energy", "lqr"]
+trace_stride = 7
+
+[set]
+"simulation.duration" = 6.0
+"wind.onset" = 1.0
+"wind.hold_time" = 2.0
+
+[[grid]]
+key = "wind.peak"
+values = [3.0, 6.0]
+"#,
+    );
+    let out = d.join("out");
+    let st = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(["sweep", f.to_str().unwrap(), "--traces", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    // Run 3: sample 1 (wind.peak = 6), controller 1 (lqr).
+    let single = d.join("single");
+    let st = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("run")
+        .arg(case2())
+        .args(["--controller", "lqr"])
+        .args(["--set", "simulation.duration=6.0"])
+        .args(["--set", "wind.onset=1.0"])
+        .args(["--set", "wind.hold_time=2.0"])
+        .args(["--set", "wind.peak=6.0"])
+        .arg("--out")
+        .arg(&single)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let (header, csv_rows) = read_csv_numbers(&single.join("lqr").join("trajectory.csv"));
+    assert_eq!(header.len(), 34);
+    for run in 0..4 {
+        assert!(out.join(format!("traces/run-{run}.parquet")).is_file());
+    }
+    let (cols, rows) = read_parquet(&out.join("traces/run-3.parquet"));
+    let names: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
+    assert_eq!(names, header, "the trace's columns are the CSV's");
+    let want: Vec<&Vec<f64>> = csv_rows.iter().step_by(7).collect();
+    assert_eq!(rows.len(), want.len());
+    assert!(rows.len() > 50);
+    let lyap = header.iter().position(|h| h == "lyapunov").unwrap();
+    for (r, (got, want)) in rows.iter().zip(&want).enumerate() {
+        for (c, (g, w)) in got.iter().zip(want.iter()).enumerate() {
+            match g {
+                Field::Double(g) => assert!(
+                    (g - w).abs() <= 1e-9 * (1.0 + w.abs()),
+                    "row {r} `{}`: {g} vs {w}",
+                    header[c]
+                ),
+                Field::Null => assert!(c == lyap && w.is_nan(), "row {r} `{}` null", header[c]),
+                other => panic!("row {r} `{}`: {other:?}", header[c]),
+            }
+        }
+    }
+}

@@ -293,9 +293,26 @@ fn load_error(py: Python<'_>, e: LoadError) -> PyErr {
     match e {
         LoadError::Scenario { path, text, error } => scenario_error(py, Some(&path), &text, &error),
         LoadError::Io { .. } => PyOSError::new_err(e.to_string()),
-        LoadError::TooLarge { ref path } | LoadError::Encoding { ref path, .. } => {
+        LoadError::TooLarge { ref path } => {
             let msg = e.to_string();
             make_scenario_error(py, Some(path), None, None, None, msg.clone(), msg)
+        }
+        LoadError::Encoding {
+            ref path,
+            line,
+            column,
+            ..
+        } => {
+            let msg = e.to_string();
+            make_scenario_error(
+                py,
+                Some(path),
+                Some(line),
+                Some(column),
+                None,
+                msg.clone(),
+                msg,
+            )
         }
     }
 }

@@ -45,23 +45,18 @@ pub struct Table {
 }
 
 impl Table {
-    /// The columns of [`crate::output::CSV_HEADER`] taken from samples (`lyapunov` is NaN
-    /// where the controller defines none, as in the CSV).
+    /// The columns of [`crate::output::CSV_HEADER`] taken from samples, with the values
+    /// [`crate::output::row_values`] gives the CSV (`lyapunov` is NaN where the controller
+    /// defines none, as in the CSV).
     pub fn from_samples(samples: &[Sample]) -> Table {
-        let names: Vec<String> = crate::output::CSV_HEADER
-            .split(',')
-            .map(str::to_string)
-            .collect();
+        let cols_of = crate::output::CsvColumns::default();
+        let names: Vec<String> = cols_of.header().split(',').map(str::to_string).collect();
         let mut cols = vec![Vec::with_capacity(samples.len()); names.len()];
+        let mut row = Vec::with_capacity(names.len());
         for s in samples {
-            let row = std::iter::once(s.t)
-                .chain(s.x.iter().copied())
-                .chain(s.u.iter().copied())
-                .chain(s.x_ref.iter().take(6).copied())
-                .chain(s.wind.iter().copied())
-                .chain([s.energy, s.lyapunov.unwrap_or(f64::NAN)]);
-            for (c, v) in cols.iter_mut().zip(row) {
-                c.push(v);
+            crate::output::row_values(s, cols_of, &mut row);
+            for (c, v) in cols.iter_mut().zip(&row) {
+                c.push(*v);
             }
         }
         Table { names, cols }
@@ -70,7 +65,10 @@ impl Table {
     /// Parses CSV text: a header of column names, then rows of numbers. Numbers in Rust's
     /// float syntax (`nan`, `inf`, `-inf` included); an empty field and `NaN` read as NaN,
     /// `true`/`false` as 1/0. The columns of [`REQUIRED`] must be present.
+    /// A UTF-8 byte-order mark before the header (as some spreadsheet programs write) is
+    /// skipped.
     pub fn parse_csv(text: &str) -> Result<Table, CsvError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text.lines().enumerate();
         let header = loop {
             match lines.next() {
@@ -240,5 +238,41 @@ mod tests {
         let t =
             Table::parse_csv("t,x,y,z,x_ref,y_ref,z_ref\n0,3,4,0,0,0,0\n1,1,1,1,1,1,1\n").unwrap();
         assert_eq!(t.position_error(), vec![(0.0, 5.0), (1.0, 0.0)]);
+    }
+
+    #[test]
+    fn a_utf8_byte_order_mark_before_the_header_is_skipped() {
+        let plain = "t,x,y,z\n0,1,2,3\n";
+        let with_bom = format!("\u{feff}{plain}");
+        let t = Table::parse_csv(&with_bom).unwrap();
+        assert_eq!(t, Table::parse_csv(plain).unwrap());
+        assert_eq!(t.names()[0], "t");
+        // Only at the start: a mark inside a name is not removed.
+        assert_eq!(
+            Table::parse_csv("x,\u{feff}t,y,z\n0,1,2,3\n"),
+            Err(CsvError::Missing("t"))
+        );
+    }
+
+    #[test]
+    fn from_samples_has_the_csv_columns_and_values() {
+        let mut x_ref = crate::model::State::zeros();
+        x_ref[8] = 2.5;
+        let s = Sample {
+            t: 0.5,
+            x: crate::model::State::zeros(),
+            u: crate::model::Input::zeros(),
+            x_ref,
+            wind: nalgebra::Vector3::zeros(),
+            energy: 0.0,
+            lyapunov: None,
+            measured: None,
+            rotors: None,
+        };
+        let t = Table::from_samples(&[s]);
+        let header = crate::output::CSV_HEADER;
+        assert_eq!(t.names().join(","), header);
+        assert_eq!(t.col("zd_ref"), Some(&[2.5][..]));
+        assert!(t.col("lyapunov").unwrap()[0].is_nan());
     }
 }

@@ -33,10 +33,16 @@ pub enum LoadError {
         path: String,
     },
     /// The file is not UTF-8 text.
-    #[error("scenario file {path} is not UTF-8 text: {reason} at byte {offset}")]
+    #[error(
+        "{path}:{line}:{column}: the scenario file is not UTF-8 text: {reason} (byte offset {offset}; save the file as UTF-8)"
+    )]
     Encoding {
         /// The path.
         path: String,
+        /// 1-based line of the first offending byte.
+        line: usize,
+        /// 1-based column (in characters of the valid text before it on its line).
+        column: usize,
         /// Byte offset of the first offending byte.
         offset: usize,
         /// What was found.
@@ -89,17 +95,29 @@ pub fn read_text(path: &Path) -> Result<String, LoadError> {
     if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
         return Err(LoadError::Encoding {
             path: p,
+            line: 1,
+            column: 1,
             offset: 0,
-            reason: "a UTF-16 byte-order mark (save the file as UTF-8)".into(),
+            reason: "a UTF-16 byte-order mark".into(),
         });
     }
     String::from_utf8(bytes).map_err(|e| {
         let offset = e.utf8_error().valid_up_to();
-        let byte = e.as_bytes().get(offset).copied().unwrap_or(0);
+        let bytes = e.as_bytes();
+        // The text before the first offending byte is valid UTF-8: its line and column.
+        let valid = std::str::from_utf8(&bytes[..offset]).unwrap_or_default();
+        let (line, column) = diagnostic::line_col(valid, offset);
+        let byte = bytes.get(offset).copied().unwrap_or(0);
+        let reason = match e.utf8_error().error_len() {
+            Some(_) => format!("byte 0x{byte:02X} is not valid UTF-8 here"),
+            None => format!("the file ends inside a character (byte 0x{byte:02X})"),
+        };
         LoadError::Encoding {
             path: p,
+            line,
+            column,
             offset,
-            reason: format!("byte 0x{byte:02X} does not start valid UTF-8"),
+            reason,
         }
     })
 }

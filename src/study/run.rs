@@ -435,7 +435,7 @@ pub fn run_samples(ctx: &Context<'_>, samples: &[u64]) -> Vec<Result<Vec<Row>, S
                             Ok(o) => o,
                             Err(never) => match never {},
                         };
-                        write_trace(&path_of(run)?, &sink.kept)?;
+                        write_trace(&path_of(run)?, &sink.kept, crate::runner::csv_columns(&s))?;
                         o
                     }
                 };
@@ -475,35 +475,45 @@ pub fn describe(e: &ScenarioError) -> String {
     }
 }
 
-/// Writes a decimated trace as Parquet with the trajectory CSV's columns.
-fn write_trace(path: &std::path::Path, samples: &[Sample]) -> Result<(), StudyError> {
-    let names: Vec<&str> = crate::output::CSV_HEADER.split(',').collect();
-    let cols = names
+/// Writes a decimated trace as Parquet with the trajectory CSV's columns of the flight's
+/// scenario (`cols`: [`crate::output::CsvColumns::header`] and the values of
+/// [`crate::output::row_values`], the one column list both use); `lyapunov` is null where the
+/// controller defines none (the CSV's `nan`).
+fn write_trace(
+    path: &std::path::Path,
+    samples: &[Sample],
+    cols: crate::output::CsvColumns,
+) -> Result<(), StudyError> {
+    let header = cols.header();
+    let names: Vec<&str> = header.split(',').collect();
+    let lyapunov = names.iter().position(|n| *n == "lyapunov");
+    let columns = names
         .iter()
-        .map(|n| {
-            Column::new(
-                *n,
-                if *n == "lyapunov" {
-                    ColumnType::NullableF64
-                } else {
-                    ColumnType::F64
-                },
-            )
+        .enumerate()
+        .map(|(i, n)| {
+            let ty = if Some(i) == lyapunov {
+                ColumnType::NullableF64
+            } else {
+                ColumnType::F64
+            };
+            Column::new(*n, ty)
         })
         .collect();
     let table = |e: crate::output::table::TableError| StudyError::Table(e.to_string());
-    let schema = Schema::new(cols).map_err(table)?;
+    let schema = Schema::new(columns).map_err(table)?;
     let mut w = TableWriter::create(schema, None, Some(path), 65_536).map_err(table)?;
+    let mut values: Vec<f64> = Vec::with_capacity(names.len());
     let mut row: Vec<Value<'_>> = Vec::with_capacity(names.len());
     for s in samples {
+        crate::output::row_values(s, cols, &mut values);
         row.clear();
-        row.push(Value::F64(s.t));
-        row.extend(s.x.iter().map(|v| Value::F64(*v)));
-        row.extend(s.u.iter().map(|v| Value::F64(*v)));
-        row.extend(s.x_ref.iter().take(6).map(|v| Value::F64(*v)));
-        row.extend(s.wind.iter().map(|v| Value::F64(*v)));
-        row.push(Value::F64(s.energy));
-        row.push(s.lyapunov.into());
+        row.extend(values.iter().enumerate().map(|(i, v)| {
+            if Some(i) == lyapunov {
+                s.lyapunov.into()
+            } else {
+                Value::F64(*v)
+            }
+        }));
         w.push(&row).map_err(table)?;
     }
     w.finish().map_err(table)?;
