@@ -25,7 +25,8 @@ pub struct Flight {
 }
 
 /// The metrics accumulator of a scenario: the paper's metrics, the path deviation, the named
-/// windows (plus `gust` for a gust), the step responses and the `V` increase check.
+/// windows (plus `gust` for a gust), the step responses (set-point references only) and the
+/// `V` increase check.
 pub fn accumulator(scenario: &Scenario) -> Accumulator {
     let cfg = scenario.metrics_config();
     let mut windows = cfg.windows.clone();
@@ -40,18 +41,20 @@ pub fn accumulator(scenario: &Scenario) -> Accumulator {
     }
     let window_steps =
         ((cfg.steady_state_window / scenario.sim().dt).round() as usize).clamp(1, 1_000_000);
-    Accumulator::new(
+    let reference = scenario.reference();
+    let acc = Accumulator::new(
         scenario.weights(),
         &scenario.model().hover_input(),
         scenario.gust_window(),
     )
-    .with_path(
-        scenario
-            .reference()
-            .path(scenario.duration(), cfg.path_points),
-    )
+    .with_path(reference.path(scenario.duration(), cfg.path_points))
     .with_windows(&windows)
-    .with_steps(&cfg.settling_bands, window_steps, cfg.lyapunov_tolerance)
+    .with_lyapunov_tolerance(cfg.lyapunov_tolerance);
+    if reference.has_set_points() {
+        acc.with_steps(&cfg.settling_bands, window_steps)
+    } else {
+        acc
+    }
 }
 
 /// The CSV columns of the scenario's flights: the measured state with `[sensors]`, the rotor

@@ -350,3 +350,67 @@ fn the_energy_term_damping_bound_is_where_the_vertical_damping_changes_sign() {
     );
     assert!(near.damping_warning().is_none());
 }
+
+const MIN_SNAP: &str = include_str!("../scenarios/paper-case1-min-snap.toml");
+
+/// Step responses belong to set-point references: a smooth trajectory (min-snap) has none, a
+/// `hold` away from the start has one per coordinate that differs, and case 1 keeps one per
+/// set-point change of its schedule (an independent list: the paper's corners).
+#[test]
+fn step_responses_only_on_set_point_references() {
+    let snap = with(MIN_SNAP, &[]);
+    let f = flight(&snap, "lqr");
+    assert!(f.outcome.metrics.steps > 20_000);
+    assert!(
+        f.outcome.metrics.step_responses.is_empty(),
+        "{} step responses on a min-snap trajectory",
+        f.outcome.metrics.step_responses.len()
+    );
+    // The summary holds the metrics only: a few kB, not tens of MB.
+    let (json, _) = quadctl::output::metrics_json(&f.outcome.metrics);
+    let bytes = serde_json::to_string(&json).unwrap().len();
+    assert!(bytes < 16_000, "metrics JSON of {bytes} bytes");
+
+    let hold = with(
+        CASE2,
+        &[
+            "reference={kind=\"hold\", position=[1.0, 0.0, 2.0]}",
+            "simulation.duration=20.0",
+            "wind.onset=5.0",
+        ],
+    );
+    let f = flight(&hold, "lqr");
+    let coords: Vec<(&str, f64, f64, f64)> = f
+        .outcome
+        .metrics
+        .step_responses
+        .iter()
+        .map(|r| (r.coordinate, r.time, r.from, r.to))
+        .collect();
+    // From the initial state (the origin) to the held point: x and z move, y and ψ do not.
+    assert_eq!(coords, vec![("x", 0.0, 0.0, 1.0), ("z", 0.0, 0.0, 2.0)]);
+
+    // Case 1: z 0 -> 20 at the start; x 0 -> 30 at 20 s; y 0 -> 30 at 70 s, z 20 -> 40 just
+    // after (the `after` convention); x 30 -> 0 at 110 s, z 40 -> 30 just after; y 30 -> 0 at
+    // 180 s, z 30 -> 0 just after.
+    let case1 = with(CASE1, &[]);
+    let f = flight(&case1, "pole-placement");
+    let got: Vec<(&str, f64, f64, f64)> = f
+        .outcome
+        .metrics
+        .step_responses
+        .iter()
+        .map(|r| (r.coordinate, (r.time * 100.0).round() / 100.0, r.from, r.to))
+        .collect();
+    let want = vec![
+        ("z", 0.0, 0.0, 20.0),
+        ("x", 20.0, 0.0, 30.0),
+        ("y", 70.0, 0.0, 30.0),
+        ("z", 70.01, 20.0, 40.0),
+        ("x", 110.0, 30.0, 0.0),
+        ("z", 110.01, 40.0, 30.0),
+        ("y", 180.0, 30.0, 0.0),
+        ("z", 180.01, 30.0, 0.0),
+    ];
+    assert_eq!(got, want);
+}

@@ -646,18 +646,20 @@ impl Accumulator {
     }
 
     /// Also tracks the step responses of `x, y, z, ψ` with the settling `bands` and a
-    /// steady-state window of `window_steps` integration steps; `lyapunov_tolerance` is the
-    /// relative tolerance of a `V` increase.
-    pub fn with_steps(
-        mut self,
-        bands: &[f64],
-        window_steps: usize,
-        lyapunov_tolerance: f64,
-    ) -> Accumulator {
+    /// steady-state window of `window_steps` integration steps: one response per change of a
+    /// coordinate's set-point (and one from the initial state to a set-point away from it).
+    /// For set-point references only ([`crate::sim::Reference::has_set_points`]): on a smooth
+    /// trajectory every sample would count as a change.
+    pub fn with_steps(mut self, bands: &[f64], window_steps: usize) -> Accumulator {
         self.bands = bands.to_vec();
         self.trackers = (0..4)
             .map(|_| Tracker::new(bands.len(), window_steps))
             .collect();
+        self
+    }
+
+    /// The relative tolerance of a `V` increase (default 1e-9).
+    pub fn with_lyapunov_tolerance(mut self, lyapunov_tolerance: f64) -> Accumulator {
         self.lyap_tol = lyapunov_tolerance;
         self
     }

@@ -117,6 +117,14 @@ impl Reference {
         self.trajectory.is_none() && self.channels.iter().all(|c| c.steps.is_empty())
     }
 
+    /// Whether the reference is made of set-points (step schedules, waypoints held, or a
+    /// `hold`): only such references have step responses (a change of a set-point, or a
+    /// set-point away from the initial state). A smooth trajectory changes at every sample and
+    /// has none.
+    pub fn has_set_points(&self) -> bool {
+        self.trajectory.as_ref().is_none_or(|t| t.is_set_point())
+    }
+
     /// The reference state at time `t`: step schedules (velocities zero), or the trajectory's
     /// position, yaw and their rates (level attitude).
     pub fn state(&self, t: f64) -> State {

@@ -49,6 +49,13 @@ use serde::{Deserialize, Serialize};
 pub trait Trajectory: Send + Sync {
     /// The sample at time `t` (s). Cheapest for non-decreasing `t` across calls.
     fn sample(&self, t: f64) -> RefSample;
+
+    /// Whether the trajectory is a fixed set-point (a `hold`), whose distance from the initial
+    /// state is a step the step-response metrics measure. Smooth trajectories (the default)
+    /// have no set-point changes, so they get no step responses.
+    fn is_set_point(&self) -> bool {
+        false
+    }
 }
 
 /// Hovering at a fixed position and yaw.
@@ -63,6 +70,10 @@ pub struct Hold {
 impl Trajectory for Hold {
     fn sample(&self, _t: f64) -> RefSample {
         RefSample::at_rest(self.position, self.yaw)
+    }
+
+    fn is_set_point(&self) -> bool {
+        true
     }
 }
 
