@@ -414,3 +414,78 @@ fn step_responses_only_on_set_point_references() {
     ];
     assert_eq!(got, want);
 }
+
+const CIRCLE: &str = include_str!("../scenarios/circle-tracking.toml");
+
+/// At every step of a flight along a path that crosses itself (lemniscate) or repeats (2.75
+/// laps of a circle), the path deviation is the distance to the nearest point of the whole
+/// path: its RMS and maximum equal the scan of every segment at every logged step, in the
+/// scalar engine and in the batched one.
+#[test]
+fn path_deviation_is_the_nearest_point_of_the_whole_path() {
+    use quadctl::sim::batch;
+    use quadctl::sim::step_metrics::point_segment_distance;
+    for (name, sets) in [
+        ("lemniscate", vec!["reference.kind=\"lemniscate\""]),
+        ("circle 2.75 laps", vec!["simulation.duration=57.5"]),
+    ] {
+        let s = with(CIRCLE, &sets);
+        let design = s.designs().iter().find(|d| d.label == "lqr").unwrap();
+        let f = runner::fly(&s, design);
+        let m = &f.outcome.metrics;
+        assert_eq!(f.samples.len() as u64, m.steps, "{name}: every step logged");
+        let path = s
+            .reference()
+            .path(s.duration(), s.metrics_config().path_points);
+        let d: Vec<f64> = f
+            .samples
+            .iter()
+            .map(|p| {
+                let q = nalgebra::Vector3::new(p.x[0], p.x[1], p.x[2]);
+                path.windows(2)
+                    .map(|w| point_segment_distance(&q, &w[0], &w[1]))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let rms = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
+        let max = d.iter().copied().fold(0.0, f64::max);
+        assert!(max > 0.01, "{name}: {max}");
+        assert!(
+            (m.rms_path_deviation - rms).abs() <= 1e-9,
+            "{name}: rms {} vs {rms}",
+            m.rms_path_deviation
+        );
+        assert!(
+            (m.max_path_deviation - max).abs() <= 1e-9,
+            "{name}: max {} vs {max}",
+            m.max_path_deviation
+        );
+        // The work per step, replaying the flight as the accumulator queries it.
+        let line = quadctl::sim::step_metrics::Polyline::new(path.clone()).unwrap();
+        let (mut hint, mut segs, mut boxes) = (0usize, 0u64, 0u64);
+        for (p, want) in f.samples.iter().zip(&d) {
+            let q = nalgebra::Vector3::new(p.x[0], p.x[1], p.x[2]);
+            let (got, c) = line.nearest_counted(&q, &mut hint);
+            assert!((got - want).abs() <= 1e-9, "{name} at t = {}", p.t);
+            segs += c.segments;
+            boxes += c.boxes;
+        }
+        let n = f.samples.len() as f64;
+        eprintln!(
+            "{name}: {} segments, per step {:.1} segment tests and {:.1} box tests",
+            path.len() - 1,
+            segs as f64 / n,
+            boxes as f64 / n
+        );
+        assert!(
+            (segs as f64) < 25.0 * n,
+            "{name}: {} segment tests per step",
+            segs as f64 / n
+        );
+        // The batched engine (lane type f64) computes the same path deviation.
+        let v = runner::batch_vehicle(&s, design).expect("a batched flight");
+        let b = batch::fly::<f64>(vec![v]).expect("batchable").remove(0);
+        assert_eq!(b.metrics.rms_path_deviation, m.rms_path_deviation, "{name}");
+        assert_eq!(b.metrics.max_path_deviation, m.max_path_deviation, "{name}");
+    }
+}

@@ -1008,3 +1008,104 @@ fn reference_config_parses_every_kind_and_names_bad_keys() {
         Some("position[1]")
     );
 }
+
+// ------------------------------------------------------------ exact path deviation
+
+/// The distance from `p` to the polyline through `pts` by scanning every segment.
+fn brute_force(pts: &[Vector3<f64>], p: &Vector3<f64>) -> f64 {
+    if pts.len() == 1 {
+        return (p - pts[0]).norm();
+    }
+    pts.windows(2)
+        .map(|w| point_segment_distance(p, &w[0], &w[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// A path that crosses itself (a lemniscate) and one that repeats (2.75 laps of a circle), as
+/// the metric samples them.
+fn self_crossing_paths() -> Vec<(&'static str, Vec<Vector3<f64>>)> {
+    let lem = Lemniscate::new(path(5.0, 5.0, YawMode::Fixed)).unwrap();
+    let circle = Circle::new(path(5.0, 5.0, YawMode::Fixed)).unwrap();
+    // 2.75 laps after the 5 s ramp (which flies half a lap's time at full rate): 57.5 s.
+    let sampled = |t: &dyn Trajectory, duration: f64| {
+        Polyline::from_trajectory(t, 0.0, duration, 513)
+            .unwrap()
+            .points()
+            .to_vec()
+    };
+    vec![
+        ("lemniscate", sampled(&lem, 60.0)),
+        ("circle 2.75 laps", sampled(&circle, 57.5)),
+    ]
+}
+
+/// On random points near and far from a self-crossing or repeating path, the nearest
+/// segment's distance equals the scan of every segment, with any hint and with the hint the
+/// previous query left (a random walk, as a vehicle moves).
+#[test]
+fn path_distance_equals_brute_force_on_crossing_and_repeating_paths() {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    for (name, pts) in self_crossing_paths() {
+        let line = Polyline::new(pts.clone()).unwrap();
+        let segs = pts.len() - 1;
+        let (mut hint, mut worst, mut tests, mut boxes) = (0usize, 0.0f64, 0u64, 0u64);
+        let mut offset = Vector3::zeros();
+        let n = 20_000;
+        for k in 0..n {
+            let far = if k % 10 == 0 { 200.0 } else { 8.0 };
+            let p = Vector3::new(
+                1.5 + rng.uniform(-far, far),
+                -2.0 + rng.uniform(-far, far),
+                2.0 + rng.uniform(-far / 4.0, far / 4.0),
+            );
+            let want = brute_force(&pts, &p);
+            let mut any = (rng.next() * segs as f64) as usize;
+            assert!(
+                (line.nearest(&p, &mut any) - want).abs() <= 1e-9,
+                "{name} {p:?}"
+            );
+            assert!((line.distance(&p) - want).abs() <= 1e-9, "{name} {p:?}");
+            // A vehicle tracking the path: along it in order, off it by up to about 1 m
+            // (a slow random walk), the hint carried over.
+            offset += Vector3::new(
+                rng.uniform(-0.05, 0.05),
+                rng.uniform(-0.05, 0.05),
+                rng.uniform(-0.01, 0.01),
+            );
+            offset = offset.map(|c| c.clamp(-1.0, 1.0));
+            let at = k as f64 * segs as f64 / n as f64;
+            let (i, f) = (at as usize, at.fract());
+            let walk = pts[i] + (pts[i + 1] - pts[i]) * f + offset;
+            let (d, c) = line.nearest_counted(&walk, &mut hint);
+            let want = brute_force(&pts, &walk);
+            worst = worst.max((d - want).abs());
+            tests += c.segments;
+            boxes += c.boxes;
+        }
+        assert!(worst <= 1e-9, "{name}: {worst}");
+        // The search is local: far fewer segment tests than a scan.
+        let per_query = tests as f64 / n as f64;
+        assert!(
+            per_query < 25.0,
+            "{name}: {per_query} segment tests per query"
+        );
+        eprintln!(
+            "{name}: {segs} segments, per tracking query {per_query:.1} segment tests and {:.1} box tests",
+            boxes as f64 / n as f64
+        );
+    }
+    // Degenerate paths: a point, a zero-length segment, a straight line retraced.
+    let v = Vector3::new;
+    let point = Polyline::new(vec![v(1.0, 2.0, 3.0)]).unwrap();
+    assert_eq!(point.distance(&v(1.0, 2.0, 5.0)), 2.0);
+    let retraced = vec![
+        v(0.0, 0.0, 0.0),
+        v(0.0, 0.0, 0.0),
+        v(4.0, 0.0, 0.0),
+        v(0.0, 0.0, 0.0),
+    ];
+    let line = Polyline::new(retraced.clone()).unwrap();
+    for p in [v(2.0, 3.0, 0.0), v(-1.0, 0.0, 0.0), v(9.0, 9.0, 9.0)] {
+        assert_eq!(line.distance(&p), brute_force(&retraced, &p));
+    }
+}

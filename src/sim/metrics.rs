@@ -15,6 +15,7 @@ use crate::control::lanes::state_error;
 use crate::lanes::{Lanes, all_finite, pack};
 use crate::model::{Input, State};
 use crate::sim::Sample;
+use crate::sim::step_metrics::Polyline;
 use nalgebra::{SMatrix, SVector, SimdBool, Vector3, Vector4};
 use serde::Serialize;
 
@@ -61,9 +62,9 @@ pub struct Metrics {
     pub max_lyapunov: Option<f64>,
     /// Integration steps the metrics cover (`K + 1` states).
     pub steps: u64,
-    /// RMS over the control samples of the distance from the reference path (the polyline
-    /// through the set-points, or the trajectory sampled densely), not from the moving
-    /// reference point (m).
+    /// RMS over every integration step of the distance from the reference path (the polyline
+    /// through the set-points, or the trajectory sampled densely): the nearest point of the
+    /// whole path, not the moving reference point (m).
     pub rms_path_deviation: f64,
     /// Maximum distance from the reference path (m).
     pub max_path_deviation: f64,
@@ -569,7 +570,7 @@ pub struct Accumulator {
     m: Metrics,
     during: Option<f64>,
     before: Option<f64>,
-    path: Vec<Vector3<f64>>,
+    path: Option<Polyline>,
     path_sq: f64,
     path_n: u64,
     path_max: f64,
@@ -604,7 +605,7 @@ impl Accumulator {
             m: Metrics::default(),
             during: None,
             before: None,
-            path: Vec::new(),
+            path: None,
             path_sq: 0.0,
             path_n: 0,
             path_max: 0.0,
@@ -622,9 +623,10 @@ impl Accumulator {
         }
     }
 
-    /// Also measures the distance from the reference path through `points`.
+    /// Also measures the distance from the reference path through `points` (none when
+    /// `points` is empty or not finite).
     pub fn with_path(mut self, points: Vec<Vector3<f64>>) -> Accumulator {
-        self.path = points;
+        self.path = Polyline::new(points);
         self
     }
 
@@ -664,35 +666,6 @@ impl Accumulator {
         self
     }
 
-    /// The distance from `p` to the reference path: every 64th step (and the first) over
-    /// every segment, in between over the 17 segments around the last nearest one (the
-    /// vehicle moves little in a step), so long sampled paths cost O(1) per step.
-    fn path_distance(&mut self, p: &Vector3<f64>) -> f64 {
-        use crate::sim::step_metrics::point_segment_distance;
-        let n = self.path.len();
-        if n == 1 {
-            return (p - self.path[0]).norm();
-        }
-        let segs = n - 1;
-        let (lo, hi) = if self.path_n.is_multiple_of(64) || segs <= 17 {
-            (0, segs)
-        } else {
-            (
-                self.path_cursor.saturating_sub(8),
-                (self.path_cursor + 9).min(segs),
-            )
-        };
-        let mut best = f64::INFINITY;
-        for i in lo..hi {
-            let d = point_segment_distance(p, &self.path[i], &self.path[i + 1]);
-            if d < best {
-                best = d;
-                self.path_cursor = i;
-            }
-        }
-        best
-    }
-
     /// Adds the state `x` at step time `t`, with the input `u` applied from `t` and the
     /// reference `x_ref` it was computed for; `dt` is the step. Call once per step in order.
     #[inline]
@@ -728,15 +701,17 @@ impl Accumulator {
                 self.before = Some(self.before.map_or(e, |v: f64| v.max(e)));
             }
         }
-        let path_d = if self.path.is_empty() {
-            None
-        } else {
+        let path_d = if let Some(path) = &self.path {
+            // The nearest point of the whole path (every lap and crossing), the search started
+            // from the last step's nearest segment.
             let p = Vector3::new(x[0], x[1], x[2]);
-            let pd = self.path_distance(&p);
+            let pd = path.nearest(&p, &mut self.path_cursor);
             self.path_sq += pd * pd;
             self.path_n += 1;
             self.path_max = self.path_max.max(pd);
             Some(pd)
+        } else {
+            None
         };
         for w in &mut self.windows {
             if t >= w.cfg.start && t <= w.cfg.end {

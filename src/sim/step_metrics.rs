@@ -265,17 +265,212 @@ pub fn point_segment_distance(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f6
     (p - (a + ab * s)).norm()
 }
 
-/// A polyline through at least one point (a single point is a degenerate path).
+/// A polyline through at least one point (a single point is a degenerate path), with a
+/// bounding-volume hierarchy over its segments for the exact nearest distance
+/// ([`Polyline::distance`], [`Polyline::nearest`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polyline {
     points: Vec<Vector3<f64>>,
+    tree: SegmentTree,
+}
+
+/// The segments a leaf of the [`SegmentTree`] holds at most.
+const LEAF: usize = 4;
+
+/// A node of the [`SegmentTree`]: the bounding box of its segments; a leaf holds the
+/// segments `first .. first + count` of the tree's order, an inner node (`count == 0`) its two
+/// children at `first` and `first + 1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Node {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    first: u32,
+    count: u32,
+}
+
+impl Node {
+    /// The squared distance from `p` to the box (0 inside): a lower bound of the squared
+    /// distance to every segment in it.
+    #[inline]
+    fn dist2(&self, p: &Vector3<f64>) -> f64 {
+        let mut d2 = 0.0;
+        for k in 0..3 {
+            let v = p[k];
+            let d = if v < self.lo[k] {
+                self.lo[k] - v
+            } else if v > self.hi[k] {
+                v - self.hi[k]
+            } else {
+                0.0
+            };
+            d2 += d * d;
+        }
+        d2
+    }
+}
+
+/// A bounding-volume hierarchy over the segments of a polyline, built top-down by splitting
+/// each node's segments at the median of their midpoints along the longest axis of the
+/// midpoints' box (depth at most ⌈log₂ n⌉). A query descends nearer child first and skips every
+/// box farther than the nearest segment found so far, so it finds the nearest segment of the
+/// whole path (the same [`point_segment_distance`] as a scan of every segment) however often
+/// the path crosses or repeats itself.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct SegmentTree {
+    nodes: Vec<Node>,
+    /// Segment indices (segment `i` joins points `i` and `i + 1`) in leaf order.
+    order: Vec<u32>,
+}
+
+/// The work of one nearest-segment query.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SearchCounts {
+    /// Point-segment distances computed.
+    pub segments: u64,
+    /// Bounding boxes whose distance was computed.
+    pub boxes: u64,
+}
+
+impl SegmentTree {
+    fn new(points: &[Vector3<f64>]) -> SegmentTree {
+        let segs = points.len().saturating_sub(1);
+        let mut t = SegmentTree {
+            nodes: Vec::with_capacity(2 * segs.div_ceil(LEAF).max(1)),
+            order: (0..segs as u32).collect(),
+        };
+        if segs > 0 {
+            t.nodes.push(Node {
+                lo: [0.0; 3],
+                hi: [0.0; 3],
+                first: 0,
+                count: 0,
+            });
+            t.build(points, 0, 0, segs);
+        }
+        t
+    }
+
+    /// Fills node `at` with the segments `order[lo..hi]`.
+    fn build(&mut self, points: &[Vector3<f64>], at: usize, lo: usize, hi: usize) {
+        let mut b = Node {
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+            first: lo as u32,
+            count: (hi - lo) as u32,
+        };
+        let (mut clo, mut chi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for &i in &self.order[lo..hi] {
+            let (a, e) = (points[i as usize], points[i as usize + 1]);
+            for k in 0..3 {
+                b.lo[k] = b.lo[k].min(a[k]).min(e[k]);
+                b.hi[k] = b.hi[k].max(a[k]).max(e[k]);
+                let m = 0.5 * (a[k] + e[k]);
+                clo[k] = clo[k].min(m);
+                chi[k] = chi[k].max(m);
+            }
+        }
+        if hi - lo <= LEAF {
+            self.nodes[at] = b;
+            return;
+        }
+        let axis = (0..3)
+            .max_by(|&i, &j| (chi[i] - clo[i]).total_cmp(&(chi[j] - clo[j])))
+            .unwrap_or(0);
+        let mid = lo + (hi - lo) / 2;
+        let key = |i: &u32| {
+            let i = *i as usize;
+            points[i][axis] + points[i + 1][axis]
+        };
+        self.order[lo..hi].select_nth_unstable_by(mid - lo, |a, b| key(a).total_cmp(&key(b)));
+        let left = self.nodes.len();
+        let blank = Node { count: 0, ..b };
+        self.nodes.push(blank);
+        self.nodes.push(blank);
+        b.first = left as u32;
+        b.count = 0;
+        self.nodes[at] = b;
+        self.build(points, left, lo, mid);
+        self.build(points, left + 1, mid, hi);
+    }
+
+    /// The distance from `p` to the nearest segment, starting from segment `hint` (an index
+    /// into the segments; the query's answer, for the next query near `p`). `p` finite.
+    fn nearest(
+        &self,
+        points: &[Vector3<f64>],
+        p: &Vector3<f64>,
+        hint: &mut usize,
+        counts: &mut SearchCounts,
+    ) -> f64 {
+        let seg = |i: usize| point_segment_distance(p, &points[i], &points[i + 1]);
+        let mut h = (*hint).min(self.order.len() - 1);
+        let mut best = seg(h);
+        counts.segments += 1;
+        let mut best2 = best * best;
+        // Depth-first, nearer child first; the tree's depth is at most ⌈log₂ n⌉ + 1, so a
+        // pending sibling per level fits (64 levels hold any path that fits in memory).
+        let mut stack = [(0u32, 0.0f64); 64];
+        let mut top = 0;
+        counts.boxes += 1;
+        let d0 = self.nodes[0].dist2(p);
+        if d0 < best2 {
+            stack[0] = (0, d0);
+            top = 1;
+        }
+        while top > 0 {
+            top -= 1;
+            let (n, d2) = stack[top];
+            if d2 >= best2 {
+                continue;
+            }
+            let node = &self.nodes[n as usize];
+            let first = node.first as usize;
+            if node.count > 0 {
+                for &i in &self.order[first..first + node.count as usize] {
+                    let i = i as usize;
+                    if i == h {
+                        continue;
+                    }
+                    let d = seg(i);
+                    counts.segments += 1;
+                    if d < best {
+                        best = d;
+                        best2 = d * d;
+                        h = i;
+                    }
+                }
+                continue;
+            }
+            let (a, b) = (self.nodes[first].dist2(p), self.nodes[first + 1].dist2(p));
+            counts.boxes += 2;
+            let (near, far) = if a <= b {
+                ((first, a), (first + 1, b))
+            } else {
+                ((first + 1, b), (first, a))
+            };
+            if far.1 < best2 {
+                stack[top] = (far.0 as u32, far.1);
+                top += 1;
+            }
+            if near.1 < best2 {
+                stack[top] = (near.0 as u32, near.1);
+                top += 1;
+            }
+        }
+        *hint = h;
+        best
+    }
 }
 
 impl Polyline {
     /// The polyline through `points`; `None` if empty or not finite.
     pub fn new(points: Vec<Vector3<f64>>) -> Option<Polyline> {
-        (!points.is_empty() && points.iter().all(|p| p.iter().all(|v| v.is_finite())))
-            .then_some(Polyline { points })
+        if points.is_empty() || !points.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        u32::try_from(points.len()).ok()?;
+        let tree = SegmentTree::new(&points);
+        Some(Polyline { points, tree })
     }
 
     /// The path of `traj` sampled at `n >= 2` evenly spaced times over `[t0, t1]`.
@@ -294,15 +489,39 @@ impl Polyline {
         &self.points
     }
 
-    /// The distance from `p` to the polyline (minimum over its segments; O(n)).
+    /// The distance from `p` to the polyline: the minimum over all its segments (found with
+    /// the bounding-volume hierarchy, `O(log n)` for a point near the path).
     pub fn distance(&self, p: &Vector3<f64>) -> f64 {
+        self.nearest(p, &mut 0)
+    }
+
+    /// [`Polyline::distance`], starting the search from segment `hint` and leaving there the
+    /// nearest segment: a point close to the previous query's (a vehicle one step later)
+    /// starts with a tight bound and skips most of the tree. The answer does not depend on the
+    /// hint.
+    pub fn nearest(&self, p: &Vector3<f64>, hint: &mut usize) -> f64 {
+        self.nearest_counted(p, hint).0
+    }
+
+    /// [`Polyline::nearest`] with the work it did (for measurements and tests).
+    pub fn nearest_counted(&self, p: &Vector3<f64>, hint: &mut usize) -> (f64, SearchCounts) {
+        let mut counts = SearchCounts::default();
         if self.points.len() == 1 {
-            return (p - self.points[0]).norm();
+            return ((p - self.points[0]).norm(), counts);
         }
-        self.points
-            .windows(2)
-            .map(|w| point_segment_distance(p, &w[0], &w[1]))
-            .fold(f64::INFINITY, f64::min)
+        if !p.iter().all(|v| v.is_finite()) {
+            // No box bounds a point at infinity or NaN: scan (a NaN point is at no finite
+            // distance, reported as infinite as the scan's minimum gives).
+            counts.segments = (self.points.len() - 1) as u64;
+            let d = self
+                .points
+                .windows(2)
+                .map(|w| point_segment_distance(p, &w[0], &w[1]))
+                .fold(f64::INFINITY, f64::min);
+            return (d, counts);
+        }
+        let d = self.tree.nearest(&self.points, p, hint, &mut counts);
+        (d, counts)
     }
 }
 
