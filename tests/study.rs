@@ -823,3 +823,123 @@ values = [3.0, 6.0]
         }
     }
 }
+
+/// The heat tables of a report: per table, its title and its rows (row label, cell texts).
+type HeatTables = Vec<(String, Vec<(String, Vec<String>)>)>;
+
+fn heat_tables(html: &str) -> HeatTables {
+    let strip = |s: &str| {
+        let mut out = String::new();
+        let mut in_tag = false;
+        for ch in s.chars() {
+            match ch {
+                '<' => in_tag = true,
+                '>' => in_tag = false,
+                c if !in_tag => out.push(c),
+                _ => {}
+            }
+        }
+        out
+    };
+    let mut tables = Vec::new();
+    for part in html.split("<h3>").skip(1) {
+        let Some((title, rest)) = part.split_once("</h3>") else {
+            continue;
+        };
+        let Some(table) = rest
+            .strip_prefix("<table class=\"heat\">")
+            .and_then(|t| t.split_once("</table>"))
+            .map(|t| t.0)
+        else {
+            continue;
+        };
+        let mut rows = Vec::new();
+        for tr in table.split("<tr>").skip(1) {
+            let tr = tr.trim_end_matches("</tr>");
+            let mut cells = tr.split("<th>").skip(1);
+            let Some(first) = cells.next() else { continue };
+            let label = strip(first.split("</th>").next().unwrap_or(""));
+            let mut texts: Vec<String> = tr
+                .split("<td")
+                .skip(1)
+                .map(|td| strip(&format!("<td{td}")))
+                .collect();
+            if texts.is_empty() {
+                // The header row: the column titles.
+                texts = std::iter::once(first)
+                    .chain(cells)
+                    .skip(1)
+                    .map(strip)
+                    .collect();
+                rows.push((format!("header {label}"), texts));
+            } else {
+                rows.push((label, texts));
+            }
+        }
+        tables.push((title.to_string(), rows));
+    }
+    tables
+}
+
+/// A shard whose first cell is in the middle of a heat-map row: every value of its heat maps
+/// sits under the (row, column) labels where the whole study's report has it.
+#[test]
+fn a_shards_heat_map_puts_each_cell_under_its_labels() {
+    let d = fresh("heat");
+    let f = study_file(
+        &d,
+        r#"
+name = "heat"
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+duration = 5.0
+
+[set]
+"wind.onset" = 0.5
+"wind.rise_time" = 1.0
+"wind.hold_time" = 1.0
+"wind.fall_time" = 1.0
+
+[[grid]]
+key = "wind.peak"
+values = [2.0, 5.0]
+
+[[grid]]
+key = "vehicle.mass"
+values = [0.8, 1.0, 1.25]
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    assert_eq!(study.layout.total, 6);
+    let whole = d.join("whole");
+    run_study(&study, &opts(&whole, Shard::ALL, Some(1))).unwrap();
+    let shard = d.join("shard");
+    // Samples 2 and 3 of 6: the last cell of the first row and the first of the second.
+    let r = run_study(&study, &opts(&shard, Shard { index: 2, count: 3 }, Some(1))).unwrap();
+    assert_eq!(r.runs, 4);
+    let read = |p: &Path| std::fs::read_to_string(p.join("report.html")).unwrap();
+    let (all, part) = (heat_tables(&read(&whole)), heat_tables(&read(&shard)));
+    assert_eq!(all.len(), 3, "two controllers and the ratio");
+    assert_eq!(
+        all.iter().map(|t| &t.0).collect::<Vec<_>>(),
+        part.iter().map(|t| &t.0).collect::<Vec<_>>()
+    );
+    for ((title, rows_all), (_, rows_part)) in all.iter().zip(&part) {
+        assert_eq!(rows_all[0], rows_part[0], "{title}: the column titles");
+        let mut shown = 0;
+        for (label, texts) in &rows_part[1..] {
+            let (_, want) = rows_all
+                .iter()
+                .find(|(l, _)| l == label)
+                .unwrap_or_else(|| panic!("{title}: no row {label} in the whole study"));
+            assert_eq!(texts.len(), want.len(), "{title} row {label}");
+            for (col, (got, want)) in texts.iter().zip(want).enumerate() {
+                if got != "–" {
+                    assert_eq!(got, want, "{title} row {label} column {col}");
+                    shown += 1;
+                }
+            }
+        }
+        assert_eq!(shown, 2, "{title}: the shard's two cells");
+    }
+}

@@ -148,14 +148,25 @@ fn heat_table(
         );
     }
     out.push_str("</tr>");
-    let n = last_vals.len().max(1);
-    for chunk in cells.chunks(n) {
-        let label: Vec<String> = chunk[0].values[..g.len() - 1]
+    // A cell's place follows from its index (mixed radix, the last axis fastest): row
+    // `cell / n`, column `cell % n`. A shard's cells need not start or end a row, so each row
+    // holds the cells it has, in their columns, and `–` in the others.
+    let n = last_vals.len().max(1) as u64;
+    for row in cells.chunk_by(|a, b| a.cell / n == b.cell / n) {
+        let label: Vec<String> = row[0].values[..g.len() - 1]
             .iter()
             .map(|(_, v)| value_text(v))
             .collect();
         let _ = write!(out, "<tr><th>{}</th>", esc(&label.join(" · ")));
-        for c in chunk {
+        let mut slots: Vec<Option<&Cell>> = vec![None; n as usize];
+        for c in row {
+            slots[(c.cell % n) as usize] = Some(c);
+        }
+        for slot in slots {
+            let Some(c) = slot else {
+                out.push_str("<td>–</td>");
+                continue;
+            };
             match value(c) {
                 Some(v) if v.is_finite() => {
                     let bold = mark.is_some_and(|m| v <= m);
