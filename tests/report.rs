@@ -466,3 +466,51 @@ fn reproduce_states_findings_with_the_runs_numbers() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `quadctl report` of a trajectory CSV holding ±1e308 (a span beyond `f64::MAX`) draws
+/// every figure, the clipped axes said in the titles, instead of hanging in the tick
+/// computation.
+#[test]
+fn report_of_values_spanning_more_than_f64_max_draws_clipped_axes() {
+    let d = temp("extreme");
+    let st = quadctl()
+        .args([
+            "run",
+            "scenarios/paper-case2-wind-gust.toml",
+            "--controller",
+            "lqr",
+        ])
+        .args(["--set", "simulation.duration=2.0", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let csv = d.join("lqr/trajectory.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for (row, v) in [(5, "1e308"), (6, "-1e308")] {
+        let mut f: Vec<&str> = lines[row].split(',').collect();
+        f[1] = v; // x
+        f[2] = v; // y
+        lines[row] = f.join(",");
+    }
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let st = quadctl().arg("report").arg(&d).output().unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let out = d.join("report");
+    assert!(figures_in(&out).contains(&"position".to_string()));
+    let svg = std::fs::read_to_string(out.join("position.svg")).unwrap();
+    assert!(
+        svg.contains("clipped"),
+        "the position figure says its axes are clipped"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -943,3 +943,30 @@ values = [0.8, 1.0, 1.25]
         assert_eq!(shown, 2, "{title}: the shard's two cells");
     }
 }
+
+/// A grid axis from -1e308 to 1e308 (a span beyond `f64::MAX`): the report's figure against
+/// it is drawn with a clipped axis and the study finishes, instead of hanging in plotting.
+#[test]
+fn a_grid_axis_spanning_more_than_f64_max_is_reported() {
+    let d = fresh("extreme");
+    let f = study_file(
+        &d,
+        r#"
+name = "extreme"
+controllers = ["lqr"]
+duration = 1.0
+
+[[grid]]
+key = "reference.psi.initial"
+values = [-1e308, 0.0, 1e308]
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+    assert!(!out.join("INCOMPLETE").exists());
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<svg"), "a figure against the axis");
+    assert!(html.contains("clipped"), "its axis is said to be clipped");
+    assert!(!html.contains("failed:"));
+}

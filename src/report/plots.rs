@@ -300,6 +300,65 @@ pub fn drawn_points(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     }
 }
 
+/// The widest span an axis is drawn over: plotters' tick computation needs a finite span
+/// (it loops forever on an infinite one, as `[-1e308, 1e308]` gives) with headroom for its
+/// own arithmetic.
+pub const MAX_AXIS_SPAN: f64 = 1e307;
+
+/// An axis range safe to draw ([`guard_axis`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisRange {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end, `lo < hi`, `hi − lo <= MAX_AXIS_SPAN`.
+    pub hi: f64,
+    /// Whether the data's range was wider than [`MAX_AXIS_SPAN`] and the axis was clipped
+    /// (the panel says so in its title).
+    pub clipped: bool,
+}
+
+/// `(lo, hi)` as an axis range safe to draw: finite ends with `lo < hi` and a span of at
+/// most [`MAX_AXIS_SPAN`]. A wider range (its span overflowing, or simply too wide) is clipped
+/// to `MAX_AXIS_SPAN` around its centre, and says so; non-finite or reversed ends are
+/// replaced by finite ones around what is finite.
+pub fn guard_axis(lo: f64, hi: f64) -> AxisRange {
+    let (lo, hi) = (lo.clamp(-f64::MAX, f64::MAX), hi.clamp(-f64::MAX, f64::MAX));
+    let (lo, hi) = match (lo.is_nan(), hi.is_nan()) {
+        (false, false) => (lo.min(hi), lo.max(hi)),
+        (true, false) => (hi, hi),
+        (false, true) => (lo, lo),
+        (true, true) => (-1.0, 1.0),
+    };
+    // The centre and the half-span without overflow.
+    let half = 0.5 * hi - 0.5 * lo;
+    let c = 0.5 * lo + 0.5 * hi;
+    if half > 0.5 * MAX_AXIS_SPAN {
+        return AxisRange {
+            lo: c - 0.5 * MAX_AXIS_SPAN,
+            hi: c + 0.5 * MAX_AXIS_SPAN,
+            clipped: true,
+        };
+    }
+    if hi > lo {
+        return AxisRange {
+            lo,
+            hi,
+            clipped: false,
+        };
+    }
+    // An empty range: widen around the value (shifted inwards at ±f64::MAX).
+    let pad = (0.5 * c.abs().max(1e-3)).min(0.25 * MAX_AXIS_SPAN);
+    let lo = (c - pad).max(-f64::MAX);
+    let hi = (lo + 2.0 * pad).min(f64::MAX);
+    AxisRange {
+        lo: hi - 2.0 * pad,
+        hi,
+        clipped: false,
+    }
+}
+
+/// The range of the finite `values` with 6 % padding (computed without overflow; the caller
+/// guards the result with [`guard_axis`]).
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
@@ -315,7 +374,8 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     } else {
         0.5 * lo.abs().max(1e-3)
     };
-    (lo - pad, hi + pad)
+    let big = |v: f64| v.clamp(-f64::MAX, f64::MAX);
+    (big(lo - pad), big(hi + pad))
 }
 
 /// Widens `(lo, hi)` around its centre to at least the panel's minimum span.
@@ -325,7 +385,7 @@ fn widen(lo: f64, hi: f64, min: Option<MinSpan>) -> (f64, f64) {
     if hi - lo >= need {
         return (lo, hi);
     }
-    let c = 0.5 * (lo + hi);
+    let c = 0.5 * lo + 0.5 * hi;
     (c - 0.5 * need, c + 0.5 * need)
 }
 
@@ -369,9 +429,12 @@ fn draw_panel<DB: DrawingBackend>(
         (x0, x1) = (cx - 0.5 * per * pw, cx + 0.5 * per * pw);
         (y0, y1) = (cy - 0.5 * per * ph, cy + 0.5 * per * ph);
     }
+    let (xr, yr) = (guard_axis(x0, x1), guard_axis(y0, y1));
+    let ((x0, x1), (y0, y1)) = ((xr.lo, xr.hi), (yr.lo, yr.hi));
+    let caption = clipped_caption(&p.title, xr.clipped, yr.clipped);
     let small = h < 300;
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FONT, if small { 20 } else { 24 }))
+        .caption(&caption, (FONT, if small { 20 } else { 24 }))
         .margin(if small { 8 } else { 14 })
         .x_label_area_size(if small { 46 } else { 56 })
         .y_label_area_size(104)
@@ -447,6 +510,17 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A panel's title, with a note for each axis clipped by [`guard_axis`].
+fn clipped_caption(title: &str, x: bool, y: bool) -> String {
+    let axes = match (x, y) {
+        (false, false) => return title.to_string(),
+        (true, false) => "x axis",
+        (false, true) => "y axis",
+        (true, true) => "x and y axes",
+    };
+    format!("{title} ({axes} clipped to a span of {MAX_AXIS_SPAN:e}: values beyond not shown)")
+}
+
 /// The legend corner with the fewest data points near it.
 fn emptiest_corner(p: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
     let corners = [
@@ -483,9 +557,11 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
             .flat_map(|p| p.points.iter().copied())
             .chain(pos.markers.iter().map(|m| m.point))
     };
-    let (x0, x1) = bounds(all().map(|q| q.0));
-    let (y0, y1) = bounds(all().map(|q| q.1));
-    let (z0, z1) = bounds(all().map(|q| q.2));
+    let guarded = |(lo, hi): (f64, f64)| guard_axis(lo, hi);
+    let xr = guarded(bounds(all().map(|q| q.0)));
+    let yr = guarded(bounds(all().map(|q| q.1)));
+    let zr = guarded(bounds(all().map(|q| q.2)));
+    let ((x0, x1), (y0, y1), (z0, z1)) = ((xr.lo, xr.hi), (yr.lo, yr.hi), (zr.lo, zr.hi));
     // plotters' 3D y axis is vertical: map (x, y, z) -> (x, z, y).
     let mut chart = ChartBuilder::on(area)
         .margin(40)
@@ -625,12 +701,19 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
             plotters::style::text_anchor::HPos::Center,
             plotters::style::text_anchor::VPos::Center,
         ));
+    let name = |axis: &str, r: AxisRange| {
+        if r.clipped {
+            format!("{axis} (m, clipped to a span of {MAX_AXIS_SPAN:e})")
+        } else {
+            format!("{axis} (m)")
+        }
+    };
     for (text, at) in [
-        ("x (m)", away(x_edge, 80.0)),
-        ("y (m)", away(y_edge, 80.0)),
-        ("z (m)", (z_top.0, z_top.1 - 28.0)),
+        (name("x", xr), away(x_edge, 80.0)),
+        (name("y", yr), away(y_edge, 80.0)),
+        (name("z", zr), (z_top.0, z_top.1 - 28.0)),
     ] {
-        area.draw_text(text, &style, (at.0 as i32 - base.0, at.1 as i32 - base.1))
+        area.draw_text(&text, &style, (at.0 as i32 - base.0, at.1 as i32 - base.1))
             .map_err(e2s)?;
     }
     Ok(())
@@ -849,5 +932,109 @@ impl<'a> DrawingBackend for RoundJoin<'a> {
         src: &[u8],
     ) -> Result<(), BmErr<'a>> {
         self.0.blit_bitmap(pos, size, src)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn drawable(r: AxisRange) -> bool {
+        r.lo.is_finite() && r.hi.is_finite() && r.lo < r.hi && r.hi - r.lo <= MAX_AXIS_SPAN
+    }
+
+    /// Every range comes out finite, ordered, non-empty and at most `MAX_AXIS_SPAN` wide:
+    /// what plotters' tick computation needs to end.
+    #[test]
+    fn guarded_axes_are_drawable() {
+        let m = f64::MAX;
+        let cases = [
+            (-1e308, 1e308),
+            (-m, m),
+            (f64::NEG_INFINITY, f64::INFINITY),
+            (0.0, m),
+            (m, m),
+            (-m, -m),
+            (f64::NAN, 1.0),
+            (2.0, f64::NAN),
+            (f64::NAN, f64::NAN),
+            (5.0, 5.0),
+            (0.0, 0.0),
+            (3.0, -3.0),
+            (0.0, 2e307),
+            (-1.0, 1.0),
+        ];
+        for (lo, hi) in cases {
+            let r = guard_axis(lo, hi);
+            assert!(drawable(r), "({lo}, {hi}) -> {r:?}");
+        }
+        // Ranges that fit are kept exactly and not marked.
+        assert_eq!(
+            guard_axis(-1.0, 2.5),
+            AxisRange {
+                lo: -1.0,
+                hi: 2.5,
+                clipped: false
+            }
+        );
+        assert!(!guard_axis(-4e306, 4e306).clipped);
+        // Wider ones are clipped around their centre, and marked.
+        let r = guard_axis(-1e308, 1e308);
+        assert!(r.clipped && r.lo == -0.5 * MAX_AXIS_SPAN && r.hi == 0.5 * MAX_AXIS_SPAN);
+        let r = guard_axis(0.0, 1e308);
+        assert!(r.clipped && (0.5 * r.lo + 0.5 * r.hi - 5e307).abs() < 1e292);
+        // The padded bounds of extreme data never overflow to infinity.
+        let (lo, hi) = bounds([-1e308, 1e308, f64::NAN, f64::INFINITY].into_iter());
+        assert!(lo.is_finite() && hi.is_finite());
+        let (lo, hi) = widen(
+            lo,
+            hi,
+            Some(MinSpan {
+                absolute: 1.0,
+                relative: 0.5,
+            }),
+        );
+        assert!(drawable(guard_axis(lo, hi)));
+    }
+
+    /// A figure whose data span more than `f64::MAX` is drawn (with clipped axes, said in
+    /// the title), not left looping in the tick computation.
+    #[test]
+    fn figures_of_extreme_values_render() {
+        let panel = Panel::new(
+            "extreme",
+            "t",
+            "x",
+            vec![Series::line(
+                "x",
+                PALETTE[0],
+                vec![(0.0, -1e308), (1.0, 1e308), (2.0, 0.0)],
+            )],
+        );
+        let fig = Figure {
+            name: "extreme".into(),
+            title: "extreme".into(),
+            content: Content::Panels(vec![panel]),
+        };
+        let svg = render_svg(&fig).unwrap();
+        assert!(
+            svg.contains("clipped"),
+            "the title says the axis is clipped"
+        );
+        let pos = Figure {
+            name: "pos".into(),
+            title: "pos".into(),
+            content: Content::Position(Position {
+                paths: vec![Path3 {
+                    label: "p".into(),
+                    color: PALETTE[0],
+                    dashed: false,
+                    points: vec![(0.0, 0.0, -1e308), (1.0, 1e308, 1e308)],
+                }],
+                markers: Vec::new(),
+                side: Vec::new(),
+            }),
+        };
+        assert!(render_svg(&pos).is_ok());
     }
 }
