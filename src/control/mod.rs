@@ -170,7 +170,8 @@ pub fn wrap_angle(d: f64) -> f64 {
 /// ```
 ///
 /// The yaw error is wrapped to `(−π, π]`; with the `rigid-body` thrust model the law works in
-/// the reference heading's frame (docs/model.md §4.6).
+/// the frame of the current heading: the yaw of the state it is given (the measured one with
+/// `[sensors]`), not the reference's (docs/model.md §4.6).
 #[derive(Debug, Clone)]
 pub struct EnergyBased {
     model: Quadrotor,
@@ -302,8 +303,9 @@ impl Controller for EnergyBased {
 }
 
 /// A linear state feedback `u = [m g, 0, 0, 0] − K x̄` (LQR or pole placement), with the yaw
-/// error wrapped to `(−π, π]` and, for the `rigid-body` thrust model, in the reference
-/// heading's frame (docs/model.md §4.6).
+/// error wrapped to `(−π, π]` and, for the `rigid-body` thrust model, in the frame of the
+/// current heading (the yaw of the state it is given, not the reference's; docs/model.md
+/// §4.6). LQR's Lyapunov value is `x̄ᵀ P x̄`, without the ½ of the energy law's `V`.
 #[derive(Debug, Clone)]
 pub struct LinearFeedback {
     kind: ControllerKind,
