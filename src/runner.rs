@@ -210,6 +210,24 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
     }
 }
 
+/// The files of one flight, in its folder `LABEL/`: the trajectory, the summary, the timing.
+pub const FLIGHT_FILES: [&str; 3] = ["trajectory.csv", "summary.json", "timing.json"];
+
+/// The scenario as flown, beside the flights' folders.
+pub const SCENARIO_FILE: &str = "scenario.toml";
+
+/// Every file `quadctl run` writes for `designs` (checked before anything is written): the
+/// scenario and [`FLIGHT_FILES`] under each label.
+pub fn run_files(designs: &[Design]) -> Vec<String> {
+    std::iter::once(SCENARIO_FILE.to_string())
+        .chain(
+            designs
+                .iter()
+                .flat_map(|d| FLIGHT_FILES.map(|f| format!("{}/{f}", d.label))),
+        )
+        .collect()
+}
+
 /// Writes `LABEL/summary.json` and `LABEL/timing.json` of a flight.
 pub fn write_summary(
     dir: &OutputDir,
@@ -220,7 +238,7 @@ pub fn write_summary(
 ) -> Result<(), OutputError> {
     let label = format!("{base}{}", f.label);
     dir.write(
-        &format!("{label}/summary.json"),
+        &format!("{label}/{}", FLIGHT_FILES[1]),
         to_json(&summary(scenario, design, f)).as_bytes(),
     )?;
     let steps = (f.outcome.end_time / scenario.sim().dt).round() as usize;
@@ -233,7 +251,10 @@ pub fn write_summary(
             0.0
         },
     };
-    dir.write(&format!("{label}/timing.json"), to_json(&timing).as_bytes())
+    dir.write(
+        &format!("{label}/{}", FLIGHT_FILES[2]),
+        to_json(&timing).as_bytes(),
+    )
 }
 
 /// Writes a flight held in memory: `LABEL/trajectory.csv`, `summary.json`, `timing.json`.
@@ -282,7 +303,7 @@ pub fn write_flight_in(
     };
     write_csv(
         dir,
-        &format!("{base}{}/trajectory.csv", f.label),
+        &format!("{base}{}/{}", f.label, FLIGHT_FILES[0]),
         scenario,
         |sink| f.samples.iter().try_for_each(|s| sink.push(s)),
     )?;
@@ -298,7 +319,7 @@ pub fn fly_to_dir(
 ) -> Result<Flight, OutputError> {
     let (outcome, wall_time_s) = write_csv(
         dir,
-        &format!("{}/trajectory.csv", design.label),
+        &format!("{}/{}", design.label, FLIGHT_FILES[0]),
         scenario,
         |sink| fly_into(scenario, design, sink),
     )?;

@@ -69,6 +69,7 @@ fn opts(out: &Path, shard: Shard, threads: Option<usize>) -> RunOptions {
         threads,
         traces: false,
         progress: false,
+        force: false,
     }
 }
 

@@ -718,6 +718,7 @@ fn sweep(
             threads,
             traces: false,
             progress: false,
+            force: false,
         };
         Ok(run_study(&st, &opts)?.line())
     })

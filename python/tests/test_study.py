@@ -57,6 +57,18 @@ def test_read_study_errors(tmp_path: Path):
     assert list(t) == ["a", "b"] and len(t["a"]) == 0
 
 
+def test_read_study_refuses_an_incomplete_folder_unless_allowed(tmp_path: Path):
+    write_runs(tmp_path)
+    (tmp_path / "INCOMPLETE").write_text("interrupted\n")
+    with pytest.raises(quadctl.IncompleteStudyError, match="INCOMPLETE"):
+        quadctl.read_study(tmp_path)
+    with pytest.raises(ValueError, match="interrupted"):
+        quadctl.read_study(tmp_path, as_pandas=True)
+    with pytest.warns(RuntimeWarning, match="INCOMPLETE"):
+        t = quadctl.read_study(tmp_path, allow_incomplete=True)
+    assert t["run"].tolist() == [0, 1, 2]
+
+
 @pytest.mark.parametrize("shard", ["0/3", "4/3", "a/b", "1-3", (0, 2), (3, 2), "1/0", 5])
 def test_sweep_rejects_bad_shards(tmp_path: Path, shard):
     with pytest.raises(ValueError, match="shard"):

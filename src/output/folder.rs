@@ -1,14 +1,19 @@
 //! The output-folder protocol, used by every command and by library callers.
 //!
-//! - An output folder written by quadctl holds a marker, `.quadctl-output`, listing the files
-//!   quadctl wrote there. Only those are ever replaced or removed; a re-run replaces them file by
-//!   file and removes the ones it did not write again.
+//! - An output folder written by quadctl holds a marker, `.quadctl-output`, naming the command
+//!   that wrote it ([`Writer`]) and listing the files quadctl wrote there. Only those are ever
+//!   replaced or removed; a re-run replaces them file by file and removes the ones it did not
+//!   write again.
+//! - A folder written by another command (a run's folder given to `quadctl sweep`) is refused,
+//!   naming what it holds, unless `force` says to replace that result.
 //! - A non-empty folder without the marker is refused unless `force` is given; even then no
 //!   file quadctl did not write is overwritten (the write is refused, naming the file).
 //! - While a folder is written it holds `INCOMPLETE`, removed when every file is in place; an
 //!   interrupted run leaves it, so the folder says it is not a whole result.
 //! - The folder is locked (`flock` on `.quadctl-lock`, which holds the writer's PID) for the
-//!   whole write: a second writer is refused with the holder's PID.
+//!   whole write: a second writer is refused with the holder's PID. The lock file is removed
+//!   when the writer is done (complete, failed or refused), so two identical runs leave
+//!   identical folders.
 //! - Every file is written under a temporary name (`.NAME.tmp-PID`) and renamed when complete;
 //!   temporaries left by killed runs are removed when the lock is next taken.
 //! - No write follows a symbolic link: a linked subfolder or file inside the folder is refused.
@@ -27,6 +32,102 @@ pub const INCOMPLETE: &str = "INCOMPLETE";
 /// The lock file.
 pub const LOCK: &str = ".quadctl-lock";
 
+/// The command that writes an output folder, recorded in its marker: a folder written by one
+/// command is not written by another unless `force` says to replace it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Writer {
+    /// `quadctl run` (and library callers flying scenarios into a folder).
+    Run,
+    /// `quadctl sweep` (a study, or one shard of it).
+    Sweep,
+    /// `quadctl merge` (a study joined from its shards).
+    Merge,
+    /// `quadctl report`.
+    Report,
+    /// `quadctl reproduce`.
+    Reproduce,
+}
+
+impl Writer {
+    const ALL: [Writer; 5] = [
+        Writer::Run,
+        Writer::Sweep,
+        Writer::Merge,
+        Writer::Report,
+        Writer::Reproduce,
+    ];
+
+    /// The command's name (`run`, `sweep`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Writer::Run => "run",
+            Writer::Sweep => "sweep",
+            Writer::Merge => "merge",
+            Writer::Report => "report",
+            Writer::Reproduce => "reproduce",
+        }
+    }
+
+    /// What a folder written by the command holds.
+    pub fn holds(self) -> &'static str {
+        match self {
+            Writer::Run => "the flights of a scenario",
+            Writer::Sweep => "a study (its journal and tables)",
+            Writer::Merge => "a study merged from its shards",
+            Writer::Report => "a report on run folders",
+            Writer::Reproduce => "the paper's reproduction",
+        }
+    }
+
+    /// Files earlier versions wrote without listing them in the marker.
+    fn unlisted_by_earlier_versions(self) -> &'static [&'static str] {
+        match self {
+            Writer::Sweep => &[".runs.journal", "runs.csv", "runs.parquet"],
+            Writer::Merge => &["runs.csv", "runs.parquet"],
+            _ => &[],
+        }
+    }
+
+    fn from_name(name: &str) -> Option<Writer> {
+        Writer::ALL.into_iter().find(|w| w.name() == name)
+    }
+
+    /// The writer of a folder whose marker (from an earlier version) does not name it, from the
+    /// files it lists and the files present.
+    fn infer(root: &Path, files: &BTreeSet<String>) -> Option<Writer> {
+        let has = |f: &str| files.contains(f);
+        if has("study.json") {
+            Some(if root.join(".runs.journal").exists() {
+                Writer::Sweep
+            } else {
+                Writer::Merge
+            })
+        } else if has("claims.json") || has("metrics.json") {
+            Some(Writer::Reproduce)
+        } else if has("scenario.toml") {
+            Some(Writer::Run)
+        } else if has("report.html") {
+            Some(Writer::Report)
+        } else {
+            None
+        }
+    }
+}
+
+/// A marker line matching files by a pattern with one `*` standing for one or more digits
+/// (`traces/run-*.parquet`): a family of files too numerous to list one by one.
+fn pattern_matches(pattern: &str, rel: &str) -> bool {
+    let Some((pre, post)) = pattern.split_once('*') else {
+        return false;
+    };
+    rel.len() > pre.len() + post.len()
+        && rel.starts_with(pre)
+        && rel.ends_with(post)
+        && rel[pre.len()..rel.len() - post.len()]
+            .bytes()
+            .all(|b| b.is_ascii_digit())
+}
+
 /// Why an output folder or file could not be used or written.
 #[derive(Debug, Error)]
 pub enum OutputError {
@@ -43,6 +144,32 @@ pub enum OutputError {
     NotEmpty {
         /// The path.
         path: String,
+    },
+    /// The folder holds the result of another command, and no `force`.
+    #[error(
+        "output folder {path} holds {holds}, written by `quadctl {by}` ({files}); `quadctl {this}` does not write into another command's folder: choose another folder, or pass --force to replace that result"
+    )]
+    OtherCommand {
+        /// The path.
+        path: String,
+        /// What the folder holds.
+        holds: &'static str,
+        /// The command that wrote it.
+        by: &'static str,
+        /// The command refused.
+        this: &'static str,
+        /// Some of the files it holds.
+        files: String,
+    },
+    /// The output folder is one of the command's inputs.
+    #[error(
+        "output folder {path} is also an input of `quadctl {this}`: writing it would replace what is being read; choose another --out folder"
+    )]
+    IsInput {
+        /// The path.
+        path: String,
+        /// The command.
+        this: &'static str,
     },
     /// Another process holds the folder's lock.
     #[error(
@@ -128,6 +255,27 @@ fn is_temporary(name: &str) -> bool {
         && name
             .rsplit_once(".tmp-")
             .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Reads at most `max` bytes of `path` as UTF-8 text: a larger file (or a device such as
+/// `/dev/zero`) is an error of kind `FileTooLarge` after reading `max + 1` bytes, never an
+/// unbounded allocation.
+pub fn read_capped(path: &Path, max: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let f = File::open(path)?;
+    let meta = f.metadata()?;
+    if meta.is_dir() {
+        return Err(std::io::Error::other("is a folder, not a file"));
+    }
+    let mut bytes = Vec::with_capacity(meta.len().min(max) as usize);
+    f.take(max + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::FileTooLarge,
+            format!("larger than {} bytes, the most read from it", max),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
 }
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
@@ -257,7 +405,8 @@ pub fn check_space(path: &Path, bytes: u64) -> Result<(), OutputError> {
 /// An output folder being written (see the module documentation).
 pub struct OutputDir {
     root: PathBuf,
-    _lock: File,
+    writer: Writer,
+    lock: Option<File>,
     previous: BTreeSet<String>,
     written: Mutex<BTreeSet<String>>,
 }
@@ -266,36 +415,110 @@ impl std::fmt::Debug for OutputDir {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("OutputDir")
             .field("root", &self.root)
+            .field("writer", &self.writer)
             .finish_non_exhaustive()
     }
 }
 
-fn read_marker(path: &Path) -> BTreeSet<String> {
-    std::fs::read_to_string(path)
-        .map(|t| {
-            t.lines()
-                .skip(1)
-                .map(str::trim)
-                .filter(|l| !l.is_empty())
-                .map(str::to_string)
-                .collect()
-        })
-        .unwrap_or_default()
+/// A marker as read: the command named on its first line (markers of earlier versions name
+/// none) and the files listed below it.
+fn read_marker(path: &Path) -> (Option<Writer>, BTreeSet<String>) {
+    // A marker lists file names: a megabyte is far more than any folder needs.
+    let Ok(text) = read_capped(path, 16 << 20) else {
+        return (None, BTreeSet::new());
+    };
+    let mut lines = text.lines();
+    let writer = lines.next().and_then(|first| {
+        let rest = &first[first.find("(`quadctl ")? + "(`quadctl ".len()..];
+        Writer::from_name(&rest[..rest.find('`')?])
+    });
+    let files = lines
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .map(str::to_string)
+        .collect();
+    (writer, files)
+}
+
+/// Up to three of `files` and how many more, for messages.
+fn some_files(files: &BTreeSet<String>) -> String {
+    let shown: Vec<&str> = files
+        .iter()
+        .filter(|f| *f != INCOMPLETE)
+        .take(3)
+        .map(String::as_str)
+        .collect();
+    let more = files
+        .len()
+        .saturating_sub(shown.len() + usize::from(files.contains(INCOMPLETE)));
+    if more > 0 {
+        format!("{} and {more} more", shown.join(", "))
+    } else {
+        shown.join(", ")
+    }
+}
+
+/// Takes the lock of `lock_path`: creates the file, `flock`s it and checks that the file locked
+/// is still the one at the path (a writer finishing removes it: a lock taken on the removed file
+/// would lock nothing).
+fn take_lock(root: &Path, lock_path: &Path) -> Result<File, OutputError> {
+    use std::os::unix::fs::MetadataExt;
+    for _ in 0..100 {
+        if lock_path.is_symlink() {
+            return Err(OutputError::Symlink {
+                path: lock_path.display().to_string(),
+            });
+        }
+        let lock = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(lock_path)
+            .map_err(|e| io(lock_path, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let pid = std::fs::read_to_string(lock_path)
+                    .map(|s| s.trim().to_string())
+                    .unwrap_or_default();
+                return Err(OutputError::Locked {
+                    path: root.display().to_string(),
+                    pid: if pid.is_empty() {
+                        "unknown".into()
+                    } else {
+                        pid
+                    },
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(lock_path, e)),
+        }
+        let held = lock.metadata().map_err(|e| io(lock_path, e))?;
+        match std::fs::symlink_metadata(lock_path) {
+            Ok(now) if now.dev() == held.dev() && now.ino() == held.ino() => return Ok(lock),
+            // Removed (or replaced) by the writer that held it before: try again.
+            _ => continue,
+        }
+    }
+    Err(io(lock_path, "the lock file keeps changing under us"))
 }
 
 impl OutputDir {
-    /// Opens `root` for writing: creates it, takes its lock, checks it may be written, removes
-    /// stale temporaries, and marks it `INCOMPLETE`.
-    pub fn open(root: &Path, force: bool) -> Result<OutputDir, OutputError> {
-        OutputDir::open_planned(root, force, &[])
-    }
-
-    /// As [`OutputDir::open`], and checks before writing anything (even `INCOMPLETE`) that
-    /// every file of `planned` (relative names) may be written: none is a file quadctl did not
-    /// write, and no symbolic link is on the way. A refusal (exit code 2) then leaves the
-    /// folder as it was — an earlier complete result stays complete.
-    pub fn open_planned(
+    /// Opens `root` for `writer` to write: creates it, takes its lock, checks it may be
+    /// written, removes stale temporaries, and marks it `INCOMPLETE`.
+    ///
+    /// Checked before writing anything (even `INCOMPLETE`), each refusal leaving the folder as
+    /// it was (an earlier complete result stays complete; exit code 2):
+    /// - a non-empty folder without the marker needs `force`;
+    /// - a folder written by another command needs `force` (which replaces that result: the
+    ///   files its marker lists and this command does not write again are removed by
+    ///   [`OutputDir::finish`]);
+    /// - every file of `planned` (relative names; a name with one `*` is a pattern, see
+    ///   [`OutputDir::claim_pattern`]) may be written: none is a file quadctl did not write,
+    ///   and no symbolic link is on the way.
+    pub fn open(
         root: &Path,
+        writer: Writer,
         force: bool,
         planned: &[String],
     ) -> Result<OutputDir, OutputError> {
@@ -320,50 +543,49 @@ impl OutputDir {
             }
         }
         let lock_path = root.join(LOCK);
-        if lock_path.is_symlink() {
-            return Err(OutputError::Symlink {
-                path: lock_path.display().to_string(),
-            });
-        }
-        let mut lock = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&lock_path)
-            .map_err(|e| io(&lock_path, e))?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                let pid = std::fs::read_to_string(&lock_path)
-                    .map(|s| s.trim().to_string())
-                    .unwrap_or_default();
-                return Err(OutputError::Locked {
-                    path: p,
-                    pid: if pid.is_empty() {
-                        "unknown".into()
-                    } else {
-                        pid
-                    },
-                });
-            }
-            Err(std::fs::TryLockError::Error(e)) => return Err(io(&lock_path, e)),
-        }
-        lock.set_len(0).map_err(|e| io(&lock_path, e))?;
-        writeln!(lock, "{}", std::process::id()).map_err(|e| io(&lock_path, e))?;
-        let previous = if ours {
-            read_marker(&marker)
-        } else {
-            BTreeSet::new()
-        };
-        let dir = OutputDir {
+        let mut lock = take_lock(root, &lock_path)?;
+        // From here on the lock file is ours: dropping `dir` (on any error) removes it.
+        let mut dir = OutputDir {
             root: root.to_path_buf(),
-            _lock: lock,
-            previous,
+            writer,
+            lock: None,
+            previous: BTreeSet::new(),
             written: Mutex::new(BTreeSet::new()),
         };
+        lock.set_len(0).map_err(|e| io(&lock_path, e))?;
+        writeln!(lock, "{}", std::process::id()).map_err(|e| io(&lock_path, e))?;
+        dir.lock = Some(lock);
+        if ours {
+            let (by, files) = read_marker(&marker);
+            let legacy = by.is_none();
+            let by = by.or_else(|| Writer::infer(root, &files));
+            let mut files = files;
+            if legacy && let Some(w) = by {
+                // Earlier versions wrote these without listing them.
+                for f in w.unlisted_by_earlier_versions() {
+                    if root.join(f).is_file() {
+                        files.insert(f.to_string());
+                    }
+                }
+            }
+            if let Some(by) = by
+                && by != writer
+                && !force
+            {
+                return Err(OutputError::OtherCommand {
+                    path: p,
+                    holds: by.holds(),
+                    by: by.name(),
+                    this: writer.name(),
+                    files: some_files(&files),
+                });
+            }
+            dir.previous = files;
+        }
         for rel in std::iter::once(INCOMPLETE).chain(planned.iter().map(String::as_str)) {
-            dir.check_writable(rel)?;
+            if !rel.contains('*') {
+                dir.check_writable(rel)?;
+            }
         }
         dir.remove_stale_temporaries(root)?;
         dir.write(INCOMPLETE, "quadctl is writing this folder (or was interrupted while writing it): its contents are not a complete result.\n".as_bytes())?;
@@ -374,6 +596,11 @@ impl OutputDir {
     /// The folder.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// The command writing it.
+    pub fn writer(&self) -> Writer {
+        self.writer
     }
 
     fn remove_stale_temporaries(&self, dir: &Path) -> Result<(), OutputError> {
@@ -392,7 +619,8 @@ impl OutputDir {
     }
 
     /// Resolves a relative file name inside the folder, creating its subfolders; refuses names
-    /// that leave the folder and symbolic links on the way.
+    /// that leave the folder and symbolic links on the way. Nothing is claimed: write through
+    /// [`OutputDir::write`], [`OutputDir::create`] or [`OutputDir::claim_path`].
     pub fn resolve(&self, rel: &str) -> Result<PathBuf, OutputError> {
         let rel_path = Path::new(rel);
         if rel.is_empty()
@@ -427,9 +655,15 @@ impl OutputDir {
         Ok(cur)
     }
 
-    /// Checks that `rel` may be written and lists it in the marker *before* anything is
-    /// written under its name, so the files of a run killed part-way are known as quadctl's
-    /// to the next run (which replaces them) rather than taken for the user's.
+    /// Whether an earlier run listed `rel`, by name or by pattern.
+    fn listed_before(&self, rel: &str) -> bool {
+        self.previous.contains(rel)
+            || self
+                .previous
+                .iter()
+                .any(|p| p.contains('*') && pattern_matches(p, rel))
+    }
+
     /// Whether `rel` could be written, without creating or writing anything.
     fn check_writable(&self, rel: &str) -> Result<(), OutputError> {
         let rel_path = Path::new(rel);
@@ -455,7 +689,7 @@ impl OutputDir {
                         path: cur.display().to_string(),
                     });
                 }
-                Ok(_) if i + 1 == comps.len() && !self.previous.contains(rel) => {
+                Ok(_) if i + 1 == comps.len() && !self.listed_before(rel) => {
                     return Err(OutputError::Foreign {
                         path: cur.display().to_string(),
                     });
@@ -467,19 +701,25 @@ impl OutputDir {
         Ok(())
     }
 
+    /// Checks that `rel` may be written and lists it in the marker *before* anything is
+    /// written under its name, so the files of a run killed part-way are known as quadctl's
+    /// to the next run (which replaces them) rather than taken for the user's.
     fn claim(&self, rel: &str) -> Result<PathBuf, OutputError> {
         let path = self.resolve(rel)?;
         let mut written = self
             .written
             .lock()
             .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
-        let known = self.previous.contains(rel) || written.contains(rel);
+        let known = written.contains(rel) || self.listed_before(rel);
         if path.exists() && !known {
             return Err(OutputError::Foreign {
                 path: path.display().to_string(),
             });
         }
-        if !known {
+        let by_pattern = written
+            .iter()
+            .any(|p| p.contains('*') && pattern_matches(p, rel));
+        if !written.contains(rel) && !by_pattern {
             written.insert(rel.to_string());
             // Written under the lock: parallel writers never race on the marker's temporary.
             self.write_marker_of(&written)?;
@@ -487,8 +727,38 @@ impl OutputDir {
         Ok(path)
     }
 
+    /// Claims `rel` (checked and listed in the marker, as by [`OutputDir::write`]) for a file
+    /// written in place rather than through this folder: the study journal (appended to and
+    /// resumed) and the tables (whose writer takes a path). Returns its path.
+    pub fn claim_path(&self, rel: &str) -> Result<PathBuf, OutputError> {
+        self.claim(rel)
+    }
+
+    /// Lists a family of files by a pattern with one `*` standing for one or more digits
+    /// (`traces/run-*.parquet`, one file per run: too many to list one by one). A file the
+    /// pattern matches is then written with [`OutputDir::claim_path`] or [`OutputDir::write`]
+    /// without a marker update of its own; one an earlier run's pattern matched is replaced, one
+    /// that was there otherwise is refused as the user's.
+    pub fn claim_pattern(&self, pattern: &str) -> Result<(), OutputError> {
+        if pattern.matches('*').count() != 1 {
+            return Err(OutputError::Escapes {
+                name: pattern.into(),
+            });
+        }
+        let mut written = self
+            .written
+            .lock()
+            .map_err(|_| io(&self.root, "output bookkeeping poisoned by a panic"))?;
+        if written.insert(pattern.to_string()) {
+            self.write_marker_of(&written)?;
+        }
+        Ok(())
+    }
+
     fn record(&self, rel: &str) {
-        if let Ok(mut w) = self.written.lock() {
+        if let Ok(mut w) = self.written.lock()
+            && !w.iter().any(|p| p.contains('*') && pattern_matches(p, rel))
+        {
             w.insert(rel.to_string());
         }
     }
@@ -523,8 +793,9 @@ impl OutputDir {
         let mut all: BTreeSet<String> = self.previous.clone();
         all.extend(written.iter().cloned());
         let mut text = format!(
-            "written by quadctl {}; the files it wrote here (it replaces or removes only these):\n",
-            env!("CARGO_PKG_VERSION")
+            "written by quadctl {} (`quadctl {}`); the files it wrote here (it replaces or removes only these):\n",
+            env!("CARGO_PKG_VERSION"),
+            self.writer.name()
         );
         for f in &all {
             text.push_str(f);
@@ -533,38 +804,88 @@ impl OutputDir {
         write_atomic(&self.root.join(MARKER), text.as_bytes())
     }
 
+    /// Removes a file quadctl wrote, and the subfolder it leaves empty (also one a killed run
+    /// created before the file was complete).
+    fn remove_ours(&self, p: &Path) -> Result<(), OutputError> {
+        if p.is_file() {
+            std::fs::remove_file(p).map_err(|e| io(p, e))?;
+        }
+        if let Some(parent) = p.parent()
+            && parent != self.root
+        {
+            let _ = std::fs::remove_dir(parent);
+        }
+        Ok(())
+    }
+
     /// Completes the folder: removes the files an earlier run wrote that this one did not,
-    /// records what is there, and removes `INCOMPLETE`.
-    pub fn finish(self) -> Result<(), OutputError> {
+    /// records what is there, and removes `INCOMPLETE` (and the lock file, when dropped).
+    pub fn finish(mut self) -> Result<(), OutputError> {
         let written = self.written.lock().map(|w| w.clone()).unwrap_or_default();
         for old in self.previous.difference(&written) {
             if old == INCOMPLETE {
                 continue;
             }
+            if let Some((dir, _)) = old.split_once('*') {
+                // A pattern no longer written: every file it matches goes.
+                let (folder, _) = dir.rsplit_once('/').unwrap_or(("", dir));
+                let Ok(base) = (if folder.is_empty() {
+                    Ok(self.root.clone())
+                } else {
+                    self.resolve(&format!("{folder}/x"))
+                        .map(|p| p.parent().map(Path::to_path_buf).unwrap_or_default())
+                }) else {
+                    continue;
+                };
+                if let Ok(entries) = std::fs::read_dir(&base) {
+                    for e in entries.filter_map(Result::ok) {
+                        let name = e.file_name().to_string_lossy().into_owned();
+                        let rel = if folder.is_empty() {
+                            name
+                        } else {
+                            format!("{folder}/{name}")
+                        };
+                        if pattern_matches(old, &rel)
+                            && !written.contains(&rel)
+                            && e.file_type().is_ok_and(|t| t.is_file())
+                        {
+                            self.remove_ours(&e.path())?;
+                        }
+                    }
+                }
+                if base != self.root {
+                    let _ = std::fs::remove_dir(&base);
+                }
+                continue;
+            }
+            if written
+                .iter()
+                .any(|p| p.contains('*') && pattern_matches(p, old))
+            {
+                continue;
+            }
             if let Ok(p) = self.resolve(old) {
-                if p.is_file() {
-                    std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
-                }
-                // Remove the subfolder it leaves empty (also one a killed run created before
-                // the file was complete).
-                if let Some(parent) = p.parent()
-                    && parent != self.root
-                {
-                    let _ = std::fs::remove_dir(parent);
-                }
+                self.remove_ours(&p)?;
             }
         }
         let mut kept = written;
         kept.remove(INCOMPLETE);
-        let dir = OutputDir {
-            root: self.root.clone(),
-            _lock: self._lock,
-            previous: BTreeSet::new(),
-            written: Mutex::new(kept),
-        };
-        dir.write_marker()?;
-        let inc = dir.root.join(INCOMPLETE);
+        self.previous = BTreeSet::new();
+        self.written = Mutex::new(kept);
+        self.write_marker()?;
+        let inc = self.root.join(INCOMPLETE);
         std::fs::remove_file(&inc).map_err(|e| io(&inc, e))
+    }
+}
+
+impl Drop for OutputDir {
+    /// Removes the lock file while still holding its lock (a writer that opened it meanwhile
+    /// sees it gone and takes a new one: [`take_lock`]).
+    fn drop(&mut self) {
+        if let Some(lock) = self.lock.take() {
+            let _ = std::fs::remove_file(self.root.join(LOCK));
+            drop(lock);
+        }
     }
 }
 

@@ -29,10 +29,31 @@ pub enum CsvError {
         /// The field.
         text: String,
     },
+    /// A line is longer than [`MAX_LINE_BYTES`] (not a trajectory: a device or a binary file).
+    #[error(
+        "line {line} is longer than {} bytes: not a trajectory CSV",
+        MAX_LINE_BYTES
+    )]
+    LongLine {
+        /// 1-based line number.
+        line: usize,
+    },
+    /// The text is not UTF-8.
+    #[error("line {line} is not UTF-8 text")]
+    Encoding {
+        /// 1-based line number.
+        line: usize,
+    },
+    /// Reading failed.
+    #[error("{0}")]
+    Io(String),
     /// A column every figure needs is missing.
     #[error("no column `{0}` (the header must hold the columns of docs/outputs.md)")]
     Missing(&'static str),
 }
+
+/// The longest line of a trajectory CSV read (bytes): a row of 59 columns is about 1.5 kB.
+pub const MAX_LINE_BYTES: u64 = 1 << 20;
 
 /// Columns every trajectory must have to be drawn.
 pub const REQUIRED: [&str; 4] = ["t", "x", "y", "z"];
@@ -71,17 +92,56 @@ impl Table {
     /// float syntax (`nan`, `inf`, `-inf` included); an empty field and `NaN` read as NaN,
     /// `true`/`false` as 1/0. The columns of [`REQUIRED`] must be present.
     pub fn parse_csv(text: &str) -> Result<Table, CsvError> {
-        let mut lines = text.lines().enumerate();
+        Table::from_reader(text.as_bytes())
+    }
+
+    /// [`Table::parse_csv`] reading line by line (the text is never held whole: memory is the
+    /// columns, 8 bytes a value); a line longer than [`MAX_LINE_BYTES`] is refused. A UTF-8
+    /// byte-order mark before the header is skipped.
+    pub fn from_reader(mut r: impl std::io::BufRead) -> Result<Table, CsvError> {
+        use std::io::{BufRead, Read};
+        let mut buf = Vec::new();
+        let mut n = 0usize;
+        let mut next_line = |buf: &mut Vec<u8>| -> Result<Option<usize>, CsvError> {
+            buf.clear();
+            n += 1;
+            let got = (&mut r)
+                .take(MAX_LINE_BYTES + 1)
+                .read_until(b'\n', buf)
+                .map_err(|e| CsvError::Io(e.to_string()))?;
+            if got == 0 {
+                return Ok(None);
+            }
+            if buf.len() as u64 > MAX_LINE_BYTES {
+                return Err(CsvError::LongLine { line: n });
+            }
+            if buf.last() == Some(&b'\n') {
+                buf.pop();
+                if buf.last() == Some(&b'\r') {
+                    buf.pop();
+                }
+            }
+            Ok(Some(n))
+        };
         let header = loop {
-            match lines.next() {
-                Some((_, l)) if l.trim().is_empty() => continue,
-                Some((_, l)) => break l,
+            match next_line(&mut buf)? {
+                Some(i) => {
+                    let l =
+                        std::str::from_utf8(&buf).map_err(|_| CsvError::Encoding { line: i })?;
+                    let l = l.strip_prefix('\u{feff}').unwrap_or(l);
+                    if l.trim().is_empty() {
+                        continue;
+                    }
+                    break l.to_string();
+                }
                 None => return Err(CsvError::Empty),
             }
         };
         let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
-        for (i, line) in lines {
+        while let Some(i) = next_line(&mut buf)? {
+            let i = i - 1;
+            let line = std::str::from_utf8(&buf).map_err(|_| CsvError::Encoding { line: i + 1 })?;
             if line.trim().is_empty() {
                 continue;
             }
@@ -100,6 +160,9 @@ impl Table {
                     text: f.to_string(),
                 })?);
             }
+        }
+        for c in &mut cols {
+            c.shrink_to_fit();
         }
         let t = Table { names, cols };
         for r in REQUIRED {
@@ -233,6 +296,17 @@ mod tests {
             Err(CsvError::Missing("y"))
         );
         assert_eq!(Table::parse_csv(""), Err(CsvError::Empty));
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped_and_long_lines_refused() {
+        let t = Table::parse_csv("\u{feff}t,x,y,z\r\n0,1,2,3\r\n").unwrap();
+        assert_eq!(t.col("z"), Some(&[3.0][..]));
+        let zeros = std::io::Read::take(std::io::repeat(0), 3 * MAX_LINE_BYTES);
+        assert_eq!(
+            Table::from_reader(std::io::BufReader::new(zeros)),
+            Err(CsvError::LongLine { line: 1 })
+        );
     }
 
     #[test]

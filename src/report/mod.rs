@@ -39,6 +39,11 @@ pub enum ReportError {
         "{0}: no run found (expected <label>/trajectory.csv beside scenario.toml, as written by `quadctl run`)"
     )]
     NoRuns(PathBuf),
+    /// A folder holds `INCOMPLETE`: its run was interrupted or is still being written.
+    #[error(
+        "{0}: holds INCOMPLETE, so its run was interrupted (or is still being written) and is not a whole result; run it again to completion before drawing it"
+    )]
+    Incomplete(PathBuf),
     /// No folder was given.
     #[error("no folder given")]
     NoFolders,
@@ -58,6 +63,7 @@ impl ReportError {
             ReportError::Read { .. }
             | ReportError::Csv { .. }
             | ReportError::NoRuns(_)
+            | ReportError::Incomplete(_)
             | ReportError::NoFolders => true,
             ReportError::Write(w) => w.is_bad_input(),
             ReportError::Plot(_) => false,
@@ -91,11 +97,52 @@ pub struct Folder {
     pub notes: Vec<String>,
 }
 
-fn read(path: &Path) -> Result<String, ReportError> {
-    std::fs::read_to_string(path).map_err(|source| ReportError::Read {
+/// The largest `scenario.toml` or `summary.json` read (bytes): both are a few kilobytes.
+pub const MAX_SMALL_FILE_BYTES: u64 = 16 << 20;
+
+/// The largest `trajectory.csv` read (bytes): about 12 million rows of the 34 standard
+/// columns; its columns take about half its size in memory.
+pub const MAX_TRAJECTORY_BYTES: u64 = 4 << 30;
+
+fn read(path: &Path, max: u64) -> Result<String, ReportError> {
+    crate::output::folder::read_capped(path, max).map_err(|source| ReportError::Read {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// Reads a trajectory CSV of at most [`MAX_TRAJECTORY_BYTES`], line by line.
+fn read_table(csv: &Path) -> Result<Table, ReportError> {
+    use std::io::Read;
+    let read_err = |source| ReportError::Read {
+        path: csv.to_path_buf(),
+        source,
+    };
+    let f = std::fs::File::open(csv).map_err(read_err)?;
+    if f.metadata().is_ok_and(|m| m.len() > MAX_TRAJECTORY_BYTES) {
+        return Err(read_err(std::io::Error::new(
+            std::io::ErrorKind::FileTooLarge,
+            format!(
+                "larger than {} GiB, the most `quadctl report` reads",
+                MAX_TRAJECTORY_BYTES >> 30
+            ),
+        )));
+    }
+    let mut capped = std::io::BufReader::with_capacity(1 << 16, f.take(MAX_TRAJECTORY_BYTES + 1));
+    let table = Table::from_reader(&mut capped).map_err(|error| ReportError::Csv {
+        path: csv.to_path_buf(),
+        error,
+    })?;
+    if capped.into_inner().limit() == 0 {
+        return Err(read_err(std::io::Error::new(
+            std::io::ErrorKind::FileTooLarge,
+            format!(
+                "larger than {} GiB, the most `quadctl report` reads",
+                MAX_TRAJECTORY_BYTES >> 30
+            ),
+        )));
+    }
+    Ok(table)
 }
 
 /// `m g` and the controller order from a scenario text: through the scenario loader, else
@@ -146,7 +193,17 @@ fn scenario_facts(
 /// Reads a folder written by `quadctl run`: `scenario.toml` and every `<label>/trajectory.csv`
 /// (with its `summary.json`).
 pub fn load_folder(path: &Path) -> Result<Folder, ReportError> {
-    let scenario_text = read(&path.join("scenario.toml")).ok();
+    if path.join(crate::output::folder::INCOMPLETE).exists() {
+        return Err(ReportError::Incomplete(path.to_path_buf()));
+    }
+    let scenario_path = path.join(crate::runner::SCENARIO_FILE);
+    let scenario_text = match read(&scenario_path, MAX_SMALL_FILE_BYTES) {
+        Ok(t) => Some(t),
+        Err(ReportError::Read { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            None
+        }
+        Err(e) => return Err(e),
+    };
     let mut notes = Vec::new();
     let (hover, order, name, description) = match &scenario_text {
         Some(t) => {
@@ -165,7 +222,7 @@ pub fn load_folder(path: &Path) -> Result<Folder, ReportError> {
     })?;
     let mut dirs: Vec<String> = entries
         .filter_map(Result::ok)
-        .filter(|e| e.path().join("trajectory.csv").is_file())
+        .filter(|e| e.path().join(crate::runner::FLIGHT_FILES[0]).is_file())
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
         .collect();
     dirs.sort_by_key(|d| {
@@ -180,14 +237,19 @@ pub fn load_folder(path: &Path) -> Result<Folder, ReportError> {
     let runs = dirs
         .par_iter()
         .map(|d| {
-            let csv = path.join(d).join("trajectory.csv");
-            let table = Table::parse_csv(&read(&csv)?).map_err(|error| ReportError::Csv {
-                path: csv.clone(),
-                error,
-            })?;
-            let summary = std::fs::read_to_string(path.join(d).join("summary.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok());
+            let [csv_name, summary_name, _] = crate::runner::FLIGHT_FILES;
+            let csv = path.join(d).join(csv_name);
+            let table = read_table(&csv)?;
+            let summary_path = path.join(d).join(summary_name);
+            let summary = match read(&summary_path, MAX_SMALL_FILE_BYTES) {
+                Ok(t) => serde_json::from_str(&t).ok(),
+                Err(ReportError::Read { source, .. })
+                    if source.kind() == std::io::ErrorKind::NotFound =>
+                {
+                    None
+                }
+                Err(e) => return Err(e),
+            };
             Ok(LoadedRun {
                 run: Run {
                     label: d.clone(),
@@ -299,7 +361,19 @@ pub fn report(opts: &Options) -> Result<Outcome, ReportError> {
     if opts.dirs.is_empty() {
         return Err(ReportError::NoFolders);
     }
-    let folders = opts
+    // The output folder must not be one of the folders read: writing it would remove the runs
+    // being drawn.
+    if let Ok(out) = std::fs::canonicalize(&opts.out) {
+        for d in &opts.dirs {
+            if std::fs::canonicalize(d).is_ok_and(|d| d == out) {
+                return Err(ReportError::Write(OutputError::IsInput {
+                    path: opts.out.display().to_string(),
+                    this: crate::output::folder::Writer::Report.name(),
+                }));
+            }
+        }
+    }
+    let mut folders = opts
         .dirs
         .iter()
         .map(|d| load_folder(d))
@@ -307,14 +381,19 @@ pub fn report(opts: &Options) -> Result<Outcome, ReportError> {
     // Labels: the controller's, prefixed with the folder's name when several folders are given.
     let several = folders.len() > 1;
     let mut runs: Vec<Run> = Vec::new();
-    for (k, f) in folders.iter().enumerate() {
+    for (k, f) in folders.iter_mut().enumerate() {
         let stem = f
             .path
             .file_name()
             .and_then(|n| n.to_str())
             .map_or_else(|| format!("folder {}", k + 1), str::to_string);
-        for r in &f.runs {
-            let mut run = r.run.clone();
+        for r in &mut f.runs {
+            // The columns move (a trajectory is held once); the folder keeps the rest.
+            let mut run = Run {
+                label: r.run.label.clone(),
+                table: std::mem::take(&mut r.run.table),
+                hover_thrust: r.run.hover_thrust,
+            };
             if several {
                 run.label = format!("{stem}/{}", run.label);
             }
@@ -324,9 +403,19 @@ pub fn report(opts: &Options) -> Result<Outcome, ReportError> {
             runs.push(run);
         }
     }
-    let dir = OutputDir::open(&opts.out, opts.force)?;
     let refs: Vec<&Run> = runs.iter().collect();
     let figs = report_figures(&refs);
+    let planned: Vec<String> = figs
+        .iter()
+        .flat_map(|(f, _)| [format!("{}.png", f.name), format!("{}.svg", f.name)])
+        .chain(std::iter::once("report.html".to_string()))
+        .collect();
+    let dir = OutputDir::open(
+        &opts.out,
+        crate::output::folder::Writer::Report,
+        opts.force,
+        &planned,
+    )?;
     let rendered: Vec<plots::Rendered> = figs
         .par_iter()
         .map(|(f, _)| plots::render(f))

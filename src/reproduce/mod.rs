@@ -176,7 +176,12 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         )));
     }
     let start = Instant::now();
-    let dir = OutputDir::open(&opts.out, opts.force)?;
+    let dir = OutputDir::open(
+        &opts.out,
+        crate::output::folder::Writer::Reproduce,
+        opts.force,
+        &[],
+    )?;
     let s1 = load(
         "paper-case1-inspection",
         CASE1_TOML,

@@ -28,6 +28,7 @@ pub use schema::{DesignMode, Dist, GridAxis, RandomAxis, StudyFile};
 
 use crate::output::OutputDir;
 use crate::output::OutputError;
+use crate::output::folder::Writer;
 use crate::output::table::{ColumnType, TableWriter};
 use crate::scenario::{Override, Scenario, ScenarioError, diagnostic, fnv1a_hex};
 use aggregate::Stats;
@@ -44,6 +45,25 @@ use thiserror::Error;
 
 /// The journal's file name inside the output folder.
 pub const JOURNAL: &str = ".runs.journal";
+
+/// Every file of a study folder but the traces, in the order they are written: the journal
+/// (`quadctl sweep` only), the tables, `study.json`, `report.html`. The one list the output
+/// protocol checks before anything is written and the writers name their files from.
+pub const STUDY_FILES: [&str; 5] = [
+    JOURNAL,
+    "runs.csv",
+    "runs.parquet",
+    "study.json",
+    "report.html",
+];
+
+/// The files `quadctl merge` writes: [`STUDY_FILES`] without the journal.
+pub fn merged_files() -> &'static [&'static str] {
+    &STUDY_FILES[1..]
+}
+
+/// The traces of `--traces`, one per run (a pattern of the output protocol).
+pub const TRACES: &str = "traces/run-*.parquet";
 
 /// Rows per Parquet row group of `runs.parquet` (fixed, so outputs do not depend on shards).
 const ROW_GROUP: usize = 65_536;
@@ -100,6 +120,26 @@ pub enum StudyError {
         /// The OS reason.
         reason: String,
     },
+    /// The study is larger than a documented limit (`docs/studies.md`).
+    #[error("{study}: {error}")]
+    TooLarge {
+        /// The study file (or shard folder).
+        study: String,
+        /// What is too large.
+        error: sample::SizeError,
+    },
+    /// A journal line is damaged.
+    #[error(
+        "{path}: line {line} is not a complete journal row (the journal is damaged); run the sweep of {folder} again to fly the rows from that line on"
+    )]
+    DamagedJournal {
+        /// The journal.
+        path: String,
+        /// Its folder.
+        folder: String,
+        /// 1-based line number.
+        line: u64,
+    },
     /// Rows are missing from the journal(s) when building the outputs.
     #[error("{missing} of {expected} rows are missing from the journal")]
     Incomplete {
@@ -117,6 +157,8 @@ impl StudyError {
             StudyError::Invalid(_)
             | StudyError::UnknownKey { .. }
             | StudyError::ForeignJournal { .. }
+            | StudyError::TooLarge { .. }
+            | StudyError::DamagedJournal { .. }
             | StudyError::Merge(_) => true,
             StudyError::Output(e) => e.is_bad_input(),
             _ => false,
@@ -276,7 +318,10 @@ impl Study {
         }
         let base_doc = toml::Value::try_from(base.file())
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
-        let layout = Layout::of(&file);
+        let layout = Layout::of(&file).map_err(|error| StudyError::TooLarge {
+            study: label.to_string(),
+            error,
+        })?;
         if layout.total == 0 {
             return Err(StudyError::Invalid(format!(
                 "{label}: the study has no samples"
@@ -415,6 +460,8 @@ pub struct RunOptions {
     pub traces: bool,
     /// Show a progress bar on stderr (drawn only when stderr is a terminal).
     pub progress: bool,
+    /// Replace the result of another command (a run, a report) in `out`.
+    pub force: bool,
 }
 
 /// What a run did.
@@ -477,9 +524,26 @@ struct Meta {
     base_scenario_hash: String,
 }
 
+/// Whether the journal at `path` holds a whole first line (its header): a journal cut short
+/// before that (zero bytes, part of the header) holds no row. A first line that does not parse
+/// is left to [`read_header`] to refuse.
+fn journal_has_header(path: &Path) -> Result<bool, StudyError> {
+    let Ok(f) = std::fs::File::open(path) else {
+        return Ok(false);
+    };
+    let mut head = Vec::new();
+    std::io::BufReader::new(f.take(HEADER_CAP))
+        .read_until(b'\n', &mut head)
+        .map_err(|e| io_err(path, e))?;
+    Ok(head.ends_with(b"\n") || head.len() as u64 >= HEADER_CAP)
+}
+
+/// The longest journal header read (bytes): the study file as JSON, far below this.
+const HEADER_CAP: u64 = 2 * crate::scenario::load::MAX_SCENARIO_BYTES;
+
 fn read_header(path: &Path) -> Result<(JournalHeader, u64), StudyError> {
     let f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
-    let mut r = std::io::BufReader::new(f);
+    let mut r = std::io::BufReader::new(f.take(HEADER_CAP));
     let mut line = String::new();
     let n = r.read_line(&mut line).map_err(|e| io_err(path, e))?;
     let h: JournalHeader =
@@ -499,28 +563,47 @@ struct Entry {
     len: u32,
 }
 
+/// The longest journal row read (bytes): a row is a few kilobytes.
+const ROW_CAP: u64 = 1 << 20;
+
 /// Indexes the complete row lines of a journal; returns the entries and the end of the last
-/// complete line.
-fn index_journal(path: &Path, file: usize, out: &mut Vec<Entry>) -> Result<u64, StudyError> {
+/// complete line. Not `strict` (resuming), it stops at the first line that is not a complete
+/// row (cut short by an interruption: the caller drops it and what follows); `strict` (the
+/// journal of a finished shard), such a line is an error naming the journal and the line.
+fn index_journal(
+    path: &Path,
+    file: usize,
+    out: &mut Vec<Entry>,
+    strict: bool,
+) -> Result<u64, StudyError> {
     let f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
     let mut r = std::io::BufReader::with_capacity(1 << 16, f);
-    let mut line = String::new();
-    let mut offset = r.read_line(&mut line).map_err(|e| io_err(path, e))? as u64;
+    let mut line = Vec::new();
+    let mut offset = (&mut r)
+        .take(HEADER_CAP)
+        .read_until(b'\n', &mut line)
+        .map_err(|e| io_err(path, e))? as u64;
     let mut good_end = offset;
+    let mut number = 1u64;
     loop {
         line.clear();
-        let n = r.read_line(&mut line).map_err(|e| io_err(path, e))?;
+        number += 1;
+        let n = (&mut r)
+            .take(ROW_CAP)
+            .read_until(b'\n', &mut line)
+            .map_err(|e| io_err(path, e))?;
         if n == 0 {
             break;
         }
-        let complete = line.ends_with('\n');
+        let text = std::str::from_utf8(&line).ok();
+        let complete = line.ends_with(b"\n");
         // `{"r":RUN,...`: the run index is the first field.
-        let run = line
-            .strip_prefix("{\"r\":")
+        let run = text
+            .and_then(|t| t.strip_prefix("{\"r\":"))
             .and_then(|rest| rest.split(',').next())
             .and_then(|d| d.parse::<u64>().ok());
-        match run {
-            Some(run) if complete && Row::from_journal(line.trim_end()).is_some() => {
+        match (run, text) {
+            (Some(run), Some(t)) if complete && Row::from_journal(t.trim_end()).is_some() => {
                 out.push(Entry {
                     run,
                     file,
@@ -528,6 +611,15 @@ fn index_journal(path: &Path, file: usize, out: &mut Vec<Entry>) -> Result<u64, 
                     len: n as u32,
                 });
                 good_end = offset + n as u64;
+            }
+            _ if strict => {
+                return Err(StudyError::DamagedJournal {
+                    path: path.display().to_string(),
+                    folder: path
+                        .parent()
+                        .map_or_else(|| ".".into(), |p| p.display().to_string()),
+                    line: number,
+                });
             }
             _ => break,
         }
@@ -539,10 +631,21 @@ fn index_journal(path: &Path, file: usize, out: &mut Vec<Entry>) -> Result<u64, 
 /// Runs (or resumes) a study into `opts.out`.
 pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyError> {
     let start = Instant::now();
-    let dir = OutputDir::open(&opts.out, false)?;
-    let jpath = dir.resolve(JOURNAL)?;
+    let total = study.layout.total;
+    if opts.shard.count > total {
+        return Err(StudyError::Invalid(format!(
+            "{}: --shard {}/{}: the study has {total} samples, so at most {total} shards (one sample each)",
+            study.label, opts.shard.index, opts.shard.count
+        )));
+    }
+    let planned: Vec<String> = STUDY_FILES.iter().map(|f| f.to_string()).collect();
+    let dir = OutputDir::open(&opts.out, Writer::Sweep, opts.force, &planned)?;
+    let jpath = dir.claim_path(JOURNAL)?;
+    if opts.traces {
+        dir.claim_pattern(TRACES)?;
+    }
     let l = study.layout.controllers.len() as u64;
-    let range = opts.shard.range(study.layout.total);
+    let range = opts.shard.range(total);
     let header = JournalHeader {
         quadctl_study_journal: 1,
         study_hash: study.hash.clone(),
@@ -552,7 +655,9 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
     };
     let mut done = vec![0u32; (range.end - range.start) as usize];
     let mut resumed = 0u64;
-    if jpath.is_file() {
+    // A journal cut short before its header line was complete (a kill while creating it, a
+    // full disk) holds no row: it is started again.
+    if journal_has_header(&jpath)? {
         let (h, _) = read_header(&jpath)?;
         if h.study_hash != study.hash || h.shard != header.shard {
             return Err(StudyError::ForeignJournal {
@@ -569,7 +674,7 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
             });
         }
         let mut entries = Vec::new();
-        let end = index_journal(&jpath, 0, &mut entries)?;
+        let end = index_journal(&jpath, 0, &mut entries, false)?;
         // Drop a line cut short by an interruption.
         let f = std::fs::OpenOptions::new()
             .write(true)
@@ -611,7 +716,7 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
     let traces_dir = opts.traces.then_some(&dir);
     let path_of = |run: u64| -> Result<PathBuf, StudyError> {
         let d = traces_dir.ok_or_else(|| StudyError::Table("no trace folder".into()))?;
-        Ok(d.resolve(&format!("traces/run-{run}.parquet"))?)
+        Ok(d.claim_path(&TRACES.replace('*', &run.to_string()))?)
     };
     let ctx = study.context(if opts.traces { Some(&path_of) } else { None });
     let bar = opts.progress.then(|| {
@@ -994,7 +1099,7 @@ fn build_outputs(
     let l = meta.layout.controllers.len() as u64;
     let mut entries = Vec::new();
     for (i, j) in journals.iter().enumerate() {
-        index_journal(j, i, &mut entries)?;
+        index_journal(j, i, &mut entries, true)?;
     }
     entries.sort_by_key(|e| e.run);
     entries.dedup_by_key(|e| e.run);
@@ -1009,10 +1114,11 @@ fn build_outputs(
     }
     let schema = run::schema(&meta.layout)?;
     let table = |e: crate::output::table::TableError| StudyError::Table(e.to_string());
+    let [_, csv_name, parquet_name, json_name, html_name] = STUDY_FILES;
     let mut w = TableWriter::create(
         schema,
-        Some(&dir.resolve("runs.csv")?),
-        Some(&dir.resolve("runs.parquet")?),
+        Some(&dir.claim_path(csv_name)?),
+        Some(&dir.claim_path(parquet_name)?),
         ROW_GROUP,
     )
     .map_err(table)?;
@@ -1070,9 +1176,15 @@ fn build_outputs(
         cells: &cells,
         comparison: comparison.clone(),
     };
-    let mut json = serde_json::to_string_pretty(&doc).unwrap_or_default();
-    json.push('\n');
-    dir.write("study.json", json.as_bytes())?;
+    // Streamed to the file (never held whole: ~6 KB per cell and controller).
+    let mut file = dir.create(json_name)?;
+    let json_err = |e: &dyn std::fmt::Display| StudyError::Io {
+        path: dir.root().join(json_name).display().to_string(),
+        reason: e.to_string(),
+    };
+    serde_json::to_writer_pretty(file.writer(), &doc).map_err(|e| json_err(&e))?;
+    file.writer().write_all(b"\n").map_err(|e| json_err(&e))?;
+    file.commit()?;
     let html = report::html(
         &meta.file,
         &meta.layout,
@@ -1080,7 +1192,7 @@ fn build_outputs(
         comparison.as_ref(),
         &points,
     );
-    dir.write("report.html", html.as_bytes())?;
+    dir.write(html_name, html.as_bytes())?;
     Ok(BuildStats {
         rows: expected,
         failed,
@@ -1092,8 +1204,24 @@ fn build_outputs(
 /// `out`: the same `runs.parquet`, `runs.csv`, `study.json` and `report.html` as the unsharded
 /// run. Every shard `1..=N` must be given exactly once, all of the same study.
 pub fn merge(parts: &[PathBuf], out: &Path) -> Result<u64, StudyError> {
+    merge_with(parts, out, false)
+}
+
+/// [`merge`], with `force` to replace the result of another command in `out`. Always refused:
+/// an `out` that is one of the shards, or holds the journal of another study.
+pub fn merge_with(parts: &[PathBuf], out: &Path, force: bool) -> Result<u64, StudyError> {
     if parts.is_empty() {
         return Err(StudyError::Merge("no shard folders given".into()));
+    }
+    if let Ok(o) = std::fs::canonicalize(out) {
+        for p in parts {
+            if std::fs::canonicalize(p).is_ok_and(|p| p == o) {
+                return Err(StudyError::Output(OutputError::IsInput {
+                    path: out.display().to_string(),
+                    this: Writer::Merge.name(),
+                }));
+            }
+        }
     }
     let mut headers = Vec::new();
     let mut journals = Vec::new();
@@ -1117,6 +1245,26 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<u64, StudyError> {
     }
     let first = &headers[0];
     let n = first.shard[1];
+    // Every shard exactly once: fewer folders than shards is refused before anything is sized
+    // by the shard count a header claims.
+    if (parts.len() as u64) < n {
+        let mut given: Vec<u64> = headers
+            .iter()
+            .filter(|h| h.shard[1] == n)
+            .map(|h| h.shard[0])
+            .collect();
+        given.sort_unstable();
+        given.dedup();
+        let missing = (1u64..)
+            .zip(&given)
+            .find(|(i, g)| i != *g)
+            .map_or(given.len() as u64 + 1, |(i, _)| i);
+        return Err(StudyError::Merge(format!(
+            "shard {missing}/{n} is missing ({} folder{} given for {n} shards)",
+            parts.len(),
+            if parts.len() == 1 { "" } else { "s" }
+        )));
+    }
     let mut seen = vec![false; n as usize];
     for (h, p) in headers.iter().zip(parts) {
         if h.study_hash != first.study_hash {
@@ -1135,7 +1283,7 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<u64, StudyError> {
                 h.shard[1]
             )));
         }
-        let i = (h.shard[0] - 1) as usize;
+        let i = h.shard[0].wrapping_sub(1) as usize;
         if seen.get(i).copied().unwrap_or(true) {
             return Err(StudyError::Merge(format!(
                 "shard {}/{n} given twice",
@@ -1147,13 +1295,36 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<u64, StudyError> {
     if let Some(i) = seen.iter().position(|s| !s) {
         return Err(StudyError::Merge(format!("shard {}/{n} is missing", i + 1)));
     }
+    let layout = Layout::of(&first.study).map_err(|error| StudyError::TooLarge {
+        study: parts[0].join(JOURNAL).display().to_string(),
+        error,
+    })?;
     let meta = Meta {
-        layout: Layout::of(&first.study),
+        layout,
         file: first.study.clone(),
         study_hash: first.study_hash.clone(),
         base_scenario_hash: first.base_scenario_hash.clone(),
     };
-    let dir = OutputDir::open(out, false)?;
+    // A journal in `out` is the work of a sweep: another study's is never replaced.
+    let oj = out.join(JOURNAL);
+    if oj.is_file() {
+        let other = read_header(&oj).map(|(h, _)| h.study_hash);
+        if other.as_ref().ok() != Some(&meta.study_hash) {
+            return Err(StudyError::ForeignJournal {
+                path: oj.display().to_string(),
+                reason: format!(
+                    "it holds {}, the shards are study {}",
+                    match &other {
+                        Ok(h) => format!("study {h}"),
+                        Err(_) => "a journal that does not parse".into(),
+                    },
+                    meta.study_hash
+                ),
+            });
+        }
+    }
+    let planned: Vec<String> = merged_files().iter().map(|f| f.to_string()).collect();
+    let dir = OutputDir::open(out, Writer::Merge, force, &planned)?;
     let stats = build_outputs(&dir, &meta, &journals, 0..meta.layout.total)?;
     dir.finish()?;
     Ok(stats.rows)

@@ -82,17 +82,112 @@ fn numeric(v: &toml::Value) -> bool {
     matches!(v, toml::Value::Integer(_) | toml::Value::Float(_))
 }
 
+/// The most samples a study flies (`cells × samples × replicates`, or `limit` when smaller),
+/// over all its shards.
+pub const MAX_SAMPLES: u64 = 100_000_000;
+
+/// The most runs (rows) a study has: samples flown × controllers. The journal index of a
+/// build holds 24 bytes a run (2.4 GB at this limit).
+pub const MAX_RUNS: u64 = 100_000_000;
+
+/// The most cell aggregates (grid cells holding flown samples × controllers) a study has:
+/// each is about 6 KB of `study.json` and is held until it is written (0.6 GB at this limit).
+pub const MAX_AGGREGATES: u64 = 100_000;
+
+/// A study larger than a documented limit, counted in exact arithmetic (never wrapped).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the study has {count} {what}; at most {limit} (docs/studies.md, \"Limits\"){hint}")]
+pub struct SizeError {
+    /// What is counted.
+    pub what: &'static str,
+    /// The exact count.
+    pub count: u128,
+    /// The limit.
+    pub limit: u128,
+    /// How the count is formed and what to change.
+    pub hint: String,
+}
+
 impl Layout {
-    /// The layout of `file`, whose `controllers` are resolved labels.
-    pub fn of(file: &StudyFile) -> Layout {
+    /// The layout of `file`, whose `controllers` are resolved labels. Its size is checked in
+    /// exact arithmetic against [`MAX_SAMPLES`], [`MAX_RUNS`] and [`MAX_AGGREGATES`] (and the
+    /// full grid's sample count must fit in 64 bits, even with `limit`) before any grid value
+    /// is formed.
+    pub fn of(file: &StudyFile) -> Result<Layout, SizeError> {
+        let lens: Vec<u128> = file.grid.iter().map(|g| g.len() as u128).collect();
+        let too_large = |what, count: u128, limit: u128, hint: String| SizeError {
+            what,
+            count,
+            limit,
+            hint,
+        };
+        let formed = format!(
+            " ({} grid cells × samples {} × replicates {})",
+            if lens.is_empty() {
+                "1".to_string()
+            } else {
+                lens.iter()
+                    .map(u128::to_string)
+                    .collect::<Vec<_>>()
+                    .join(" × ")
+            },
+            file.samples,
+            file.replicates
+        );
+        let mut all: u128 = 1;
+        for f in lens
+            .iter()
+            .copied()
+            .chain([u128::from(file.samples), u128::from(file.replicates)])
+        {
+            // Saturates only far above every limit (2^128 > 10^38).
+            all = all.saturating_mul(f);
+        }
+        if all > u128::from(u64::MAX) {
+            return Err(too_large(
+                "samples",
+                all,
+                u128::from(u64::MAX),
+                formed.clone(),
+            ));
+        }
+        let flown = file.limit.map_or(all, |l| u128::from(l).min(all));
+        if flown > u128::from(MAX_SAMPLES) {
+            return Err(too_large(
+                "samples to fly",
+                flown,
+                u128::from(MAX_SAMPLES),
+                format!("{formed}; `limit` (or --limit) flies only the first N"),
+            ));
+        }
+        let l = file.controllers.len().max(1) as u128;
+        if flown * l > u128::from(MAX_RUNS) {
+            return Err(too_large(
+                "runs",
+                flown * l,
+                u128::from(MAX_RUNS),
+                format!(" ({flown} samples × {l} controllers)"),
+            ));
+        }
+        let per_cell = u128::from(file.samples) * u128::from(file.replicates);
+        let cells_flown = flown.div_ceil(per_cell.max(1));
+        if cells_flown * l > u128::from(MAX_AGGREGATES) {
+            return Err(too_large(
+                "cell aggregates in study.json",
+                cells_flown * l,
+                u128::from(MAX_AGGREGATES),
+                format!(" ({cells_flown} grid cells flown × {l} controllers)"),
+            ));
+        }
         let grid: Vec<(String, Vec<toml::Value>)> = file
             .grid
             .iter()
             .map(|g| (g.key.clone(), g.resolved()))
             .collect();
-        let cells = grid.iter().map(|(_, v)| v.len() as u64).product::<u64>();
-        let all = cells * file.samples * file.replicates;
-        let total = file.limit.map_or(all, |l| l.min(all));
+        let cells = lens.iter().fold(1u128, |a, n| a.saturating_mul(*n));
+        let cells = u64::try_from(cells)
+            .map_err(|_| too_large("grid cells", cells, u128::from(u64::MAX), formed.clone()))?;
+        let total = flown as u64;
         let mut keys = Vec::new();
         for (k, v) in &grid {
             let t = if v.iter().all(numeric) {
@@ -112,7 +207,7 @@ impl Layout {
         if let Some(k) = &file.seed_key {
             keys.push((k.clone(), ColumnType::F64));
         }
-        Layout {
+        Ok(Layout {
             grid,
             cells,
             samples: file.samples,
@@ -120,7 +215,7 @@ impl Layout {
             total,
             controllers: file.controllers.clone(),
             keys,
-        }
+        })
     }
 
     /// Samples per grid cell.

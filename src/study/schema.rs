@@ -360,6 +360,22 @@ impl StudyFile {
 }
 
 impl GridAxis {
+    /// The number of values (without forming them).
+    pub fn len(&self) -> usize {
+        if let Some(v) = &self.values {
+            return v.len();
+        }
+        match (self.linspace, self.logspace) {
+            (Some([_, _, n]), _) | (_, Some([_, _, n])) => n as usize,
+            _ => 0,
+        }
+    }
+
+    /// Whether the axis has no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// The axis values, in order.
     pub fn resolved(&self) -> Vec<toml::Value> {
         if let Some(v) = &self.values {

@@ -49,6 +49,7 @@ __all__ = [
     "Flight",
     "Gains",
     "HAS_STUDY",
+    "IncompleteStudyError",
     "PlaceError",
     "RiccatiError",
     "Scenario",
@@ -522,8 +523,14 @@ def _column(values: List[str]) -> np.ndarray:
     return np.array(values, dtype=str)
 
 
+class IncompleteStudyError(ValueError):
+    """The study folder holds ``INCOMPLETE``: its sweep was interrupted or is still running."""
+
+
 def read_study(
-    directory: Union[str, "os.PathLike[str]"], as_pandas: bool = False
+    directory: Union[str, "os.PathLike[str]"],
+    as_pandas: bool = False,
+    allow_incomplete: bool = False,
 ) -> Union[Dict[str, np.ndarray], Any]:
     """Reads a study's table of runs.
 
@@ -532,8 +539,22 @@ def read_study(
     ``as_pandas=True``: a ``pandas.DataFrame``, from ``runs.parquet`` when pyarrow is installed,
     else from ``runs.csv``. Raises ``FileNotFoundError`` when the folder holds neither file and
     ``ValueError`` for a malformed CSV.
+
+    A folder holding ``INCOMPLETE`` (a sweep interrupted or still running: its tables, if any,
+    are an earlier or partial result) raises ``IncompleteStudyError`` (a ``ValueError``);
+    with ``allow_incomplete=True`` it is read with a ``RuntimeWarning`` saying so.
     """
     d = Path(directory)
+    if (d / "INCOMPLETE").exists():
+        msg = (
+            f"{d} holds INCOMPLETE: its sweep was interrupted or is still running, so its "
+            "tables are not the whole study; run the same sweep command again to finish it"
+        )
+        if not allow_incomplete:
+            raise IncompleteStudyError(msg)
+        import warnings
+
+        warnings.warn(msg + " (read anyway: allow_incomplete=True)", RuntimeWarning, stacklevel=2)
     csv_path, parquet_path = d / "runs.csv", d / "runs.parquet"
     if as_pandas:
         import pandas as pd

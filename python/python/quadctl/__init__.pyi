@@ -172,7 +172,9 @@ def sweep(
 def merge(dirs: Sequence[_PathLike], out: _PathLike) -> Path:
     """Merges shard folders into ``out``."""
 
+class IncompleteStudyError(ValueError): ...
+
 def read_study(
-    directory: _PathLike, as_pandas: bool = False
+    directory: _PathLike, as_pandas: bool = False, allow_incomplete: bool = False
 ) -> Union[Dict[str, npt.NDArray[Any]], Any]:
     """A study's runs table: a dict of numpy arrays, or a pandas.DataFrame."""

@@ -69,6 +69,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Under a file-size limit (`ulimit -f`, as batch schedulers set) a write past it would
+    // kill the process (SIGXFSZ) with its temporary left behind; ignored, the write fails with
+    // EFBIG and is reported like a full disk (exit 1, INCOMPLETE kept, the temporary removed).
+    // SAFETY: setting a signal's disposition to SIG_IGN before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Gains(a) => gains::main(a),

@@ -12,10 +12,16 @@ pub struct Args {
     /// The merged study's folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Replace the result of another command (a run, a report, the unsharded sweep) in the
+    /// output folder; a folder holding another study's journal, or one of the shards, is
+    /// always refused.
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn main(a: Args) -> Result<u8, Failure> {
-    let rows = quadctl::study::merge(&a.parts, &a.out).map_err(crate::sweep::failure)?;
+    let rows =
+        quadctl::study::merge_with(&a.parts, &a.out, a.force).map_err(crate::sweep::failure)?;
     errln(&format!(
         "merge: {rows} runs from {} shards -> {}",
         a.parts.len(),

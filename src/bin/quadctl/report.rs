@@ -12,8 +12,9 @@ pub struct Args {
     /// Output folder (default: DIR/report for the first DIR).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Write into a non-empty folder that does not hold a quadctl result (files quadctl did
-    /// not write are never overwritten).
+    /// Write into a non-empty folder that does not hold a quadctl result, or replace the result
+    /// of another command in it (files quadctl did not write are never overwritten; an output
+    /// folder that is one of the DIRs is always refused).
     #[arg(long)]
     force: bool,
 }

@@ -4,7 +4,7 @@ use crate::common::{Failure, bad_input, errln, load_scenario, outln, output_fail
 use clap::ValueEnum;
 use quadctl::control::ControllerKind;
 use quadctl::output::OutputDir;
-use quadctl::output::folder::{check_space, unique_folder};
+use quadctl::output::folder::{Writer, check_space, unique_folder};
 use quadctl::runner;
 use std::path::{Path, PathBuf};
 
@@ -26,8 +26,9 @@ pub struct Args {
     /// Output folder (default: a new folder results/<name>-<UTC time>).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Write into a non-empty folder that holds no earlier quadctl result (files quadctl did
-    /// not write are never overwritten).
+    /// Write into a non-empty folder that holds no earlier quadctl result, or replace the
+    /// result of another command (a study, a report) in it (files quadctl did not write are
+    /// never overwritten).
     #[arg(long)]
     force: bool,
 }
@@ -72,13 +73,9 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     check_space(&dir_path, need).map_err(output_failure)?;
     // Every file this run writes, checked before anything is written (exit 2 leaves the
     // folder as it was).
-    let planned: Vec<String> = std::iter::once("scenario.toml".to_string())
-        .chain(designs.iter().flat_map(|d| {
-            ["trajectory.csv", "summary.json", "timing.json"].map(|f| format!("{}/{f}", d.label))
-        }))
-        .collect();
-    let dir = OutputDir::open_planned(&dir_path, a.force, &planned).map_err(output_failure)?;
-    dir.write("scenario.toml", s.to_toml().as_bytes())
+    let planned = runner::run_files(&designs);
+    let dir = OutputDir::open(&dir_path, Writer::Run, a.force, &planned).map_err(output_failure)?;
+    dir.write(runner::SCENARIO_FILE, s.to_toml().as_bytes())
         .map_err(output_failure)?;
     let flights = {
         use rayon::prelude::*;

@@ -32,6 +32,10 @@ pub struct Args {
     /// Shorten every flight to D seconds (the study's `duration`).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// Replace the result of another command (a run's flights, a report) in the output folder
+    /// (files quadctl did not write are never overwritten).
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn failure(e: StudyError) -> Failure {
@@ -75,6 +79,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         threads: a.threads,
         traces: a.traces,
         progress: true,
+        force: a.force,
     };
     let summary = run_study(&study, &opts).map_err(failure)?;
     errln(&format!("{} -> {}", summary.line(), out.display()));
