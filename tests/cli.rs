@@ -576,3 +576,43 @@ fn a_killed_run_leaves_no_complete_looking_output() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Under a file-size limit (`ulimit -f`, as batch schedulers set) a run reports the write
+/// error (exit 1, the file named) instead of dying by SIGXFSZ (exit 153): INCOMPLETE stays,
+/// no temporary is left, nothing appears under a final name cut short.
+#[test]
+fn a_file_size_limit_is_a_write_error_not_a_signal() {
+    let dir = temp("fsize");
+    let file = dir.join("s.toml");
+    std::fs::write(&file, CASE2.replace("duration = 250.0", "duration = 60.0")).unwrap();
+    let out = dir.join("out");
+    // 64 KiB (bash counts `ulimit -f` in 1024-byte blocks): a 60 s trajectory is far larger.
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg("ulimit -f 64 && exec \"$0\" run \"$1\" --out \"$2\"")
+        .arg(env!("CARGO_BIN_EXE_quadctl"))
+        .arg(&file)
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "status {:?}: {err}", o.status);
+    assert!(err.contains("trajectory.csv"), "{err}");
+    assert!(out.join("INCOMPLETE").exists());
+    let mut stack = vec![out.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(!name.contains(".tmp-"), "temporary left: {:?}", e.path());
+            assert_ne!(
+                name, "trajectory.csv",
+                "a cut-short CSV under its final name"
+            );
+            if e.file_type().unwrap().is_dir() {
+                stack.push(e.path());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

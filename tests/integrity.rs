@@ -969,3 +969,268 @@ fn a_range_error_at_a_far_column_renders() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("reference.waypoints"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// ------------------------------------------- folders reused by another command, read as input
+
+/// A study file of two short case-2 flights (energy and LQR, one grid value each).
+fn tiny_study(dir: &Path) -> PathBuf {
+    let scen = write_scenario(dir, "case2.toml", &case2("2.0"));
+    let f = dir.join("tiny.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "scenario = {:?}\n[[grid]]\nkey = \"wind.peak\"\nvalues = [1.0, 2.0]\n",
+            scen.display().to_string()
+        ),
+    )
+    .unwrap();
+    f
+}
+
+fn sweep(study: &Path, out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .arg("sweep")
+        .arg(study)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn marker_lines(out: &Path) -> Vec<String> {
+    std::fs::read_to_string(out.join(".quadctl-output"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+/// Every file below `dir` with its bytes (timing.json, whose wall time varies, left out).
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<_> = files_below(dir)
+        .into_iter()
+        .filter(|p| !p.ends_with("timing.json"))
+        .map(|p| {
+            let b = std::fs::read(dir.join(&p)).unwrap();
+            (p, b)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_folder_written_by_another_command_is_refused_unless_forced_and_then_replaced_whole() {
+    let d = temp("reuse");
+    let scen = write_scenario(&d, "s.toml", &case1_short("2.0"));
+    let study = tiny_study(&d);
+    let out = d.join("out");
+    let o = run_out(&scen, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let run_files = snapshot(&out);
+    // A sweep into the run's folder: refused, naming what it holds and who wrote it.
+    let o = sweep(&study, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("`quadctl run`") && err.contains("scenario.toml") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(snapshot(&out), run_files, "a refused sweep changed the run");
+    // Forced, the study replaces the run whole, its journal and tables listed in the marker.
+    let o = sweep(&study, &out, &["--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(!out.join("scenario.toml").exists() && !out.join("energy").exists());
+    let listed = marker_lines(&out);
+    for f in [
+        ".runs.journal",
+        "runs.csv",
+        "runs.parquet",
+        "study.json",
+        "report.html",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+        assert!(listed.iter().any(|l| l == f), "{f} not in {listed:?}");
+    }
+    // The reverse: a run into the study's folder is refused, then with --force removes every
+    // file of the study (journal and tables included).
+    let study_files = snapshot(&out);
+    let o = run_out(&scen, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("`quadctl sweep`"),
+        "{}",
+        show(&o)
+    );
+    assert_eq!(snapshot(&out), study_files);
+    let o = run_out(&scen, &out, &["--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let mut left: Vec<String> = files_below(&out)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        [
+            ".quadctl-output",
+            "energy/summary.json",
+            "energy/timing.json",
+            "energy/trajectory.csv",
+            "pole-placement/summary.json",
+            "pole-placement/timing.json",
+            "pole-placement/trajectory.csv",
+            "scenario.toml"
+        ],
+        "the study's files must all be gone"
+    );
+}
+
+#[test]
+fn report_never_writes_into_a_folder_it_reads() {
+    let d = temp("report-self");
+    let scen = write_scenario(&d, "s.toml", &case1_short("2.0"));
+    let out = d.join("run");
+    let o = run_out(&scen, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let before = snapshot(&out);
+    for extra in [&[][..], &["--force"][..]] {
+        let o = bin()
+            .arg("report")
+            .arg(&out)
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("also an input"),
+            "{}",
+            show(&o)
+        );
+        assert_eq!(snapshot(&out), before, "report {extra:?} changed its input");
+    }
+    // The same folder spelled another way (a trailing `/.`) is the same folder.
+    let o = bin()
+        .arg("report")
+        .arg(&out)
+        .arg("--out")
+        .arg(out.join("."))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert_eq!(snapshot(&out), before);
+}
+
+#[test]
+fn a_users_own_runs_csv_is_never_replaced_by_a_sweep() {
+    let d = temp("user-runs");
+    let study = tiny_study(&d);
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("runs.csv"), "my,own\n1,2\n").unwrap();
+    let o = sweep(&study, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let o = sweep(&study, &out, &["--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("runs.csv") && err.contains("did not write"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("runs.csv")).unwrap(),
+        "my,own\n1,2\n"
+    );
+    assert!(!out.join(".runs.journal").exists() && !out.join("INCOMPLETE").exists());
+}
+
+#[test]
+fn no_lock_file_is_left_and_identical_runs_leave_identical_folders() {
+    let d = temp("lockfile");
+    let scen = write_scenario(&d, "s.toml", &case1_short("1.0"));
+    let (a, b) = (d.join("a"), d.join("b"));
+    for out in [&a, &b] {
+        let o = run_out(&scen, out, &[]);
+        assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+        assert!(!out.join(".quadctl-lock").exists(), "lock left in {out:?}");
+    }
+    assert_eq!(snapshot(&a), snapshot(&b));
+    // A refused run (a file in the way) leaves no lock either.
+    std::fs::remove_file(a.join("scenario.toml")).unwrap();
+    std::fs::write(a.join("scenario.toml"), "mine").unwrap();
+    let marker = std::fs::read_to_string(a.join(".quadctl-output")).unwrap();
+    std::fs::write(
+        a.join(".quadctl-output"),
+        marker.replace("scenario.toml\n", ""),
+    )
+    .unwrap();
+    let o = run_out(&scen, &a, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(
+        !a.join(".quadctl-lock").exists(),
+        "a refused run left its lock"
+    );
+    // A sweep and a refused sweep neither.
+    let study = tiny_study(&d);
+    let o = sweep(&study, &d.join("s"), &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(!d.join("s").join(".quadctl-lock").exists());
+}
+
+#[test]
+fn report_refuses_an_interrupted_run() {
+    let d = temp("report-incomplete");
+    let scen = write_scenario(&d, "s.toml", &case1_short("2.0"));
+    let out = d.join("run");
+    let o = run_out(&scen, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    std::fs::write(out.join("INCOMPLETE"), "interrupted\n").unwrap();
+    let o = bin()
+        .arg("report")
+        .arg(&out)
+        .arg("--out")
+        .arg(d.join("rep"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("INCOMPLETE"),
+        "{}",
+        show(&o)
+    );
+    assert!(!d.join("rep").join("report.html").exists());
+}
+
+#[test]
+fn report_reads_are_capped() {
+    let d = temp("report-caps");
+    let scen = write_scenario(&d, "s.toml", &case1_short("1.0"));
+    for (file, what) in [
+        ("scenario.toml", "scenario"),
+        ("energy/summary.json", "summary"),
+        ("energy/trajectory.csv", "trajectory"),
+    ] {
+        let out = d.join(format!("run-{what}"));
+        let o = run_out(&scen, &out, &[]);
+        assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+        std::fs::remove_file(out.join(file)).unwrap();
+        std::os::unix::fs::symlink("/dev/zero", out.join(file)).unwrap();
+        let child = bin()
+            .arg("report")
+            .arg(&out)
+            .arg("--out")
+            .arg(d.join(format!("rep-{what}")))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let o = wait_bounded(child, Duration::from_secs(60), what);
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", show(&o));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(file.rsplit('/').next().unwrap()), "{err}");
+    }
+}

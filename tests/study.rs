@@ -729,3 +729,209 @@ fn sweep_rows_fly_the_scenarios_plant() {
         quadctl::study::run::metric_values(&other.metrics)
     );
 }
+
+// ------------------------------------------------------------- sizes, journals, merge refusals
+
+fn sweep_cli(f: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(f)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// Studies too large to fly (or to count in 64 bits) are refused before anything is allocated
+/// or written, naming the exact count and the limit.
+#[test]
+fn oversized_studies_are_refused_with_the_count_and_the_limit() {
+    let d = fresh("sizes");
+    let axis = |k: &str, n: u64| format!("[[grid]]\nkey = \"{k}\"\nlinspace = [0.0, 1.0, {n}]\n");
+    let random = "[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 2.0\n";
+    let twenty: String = (0..20)
+        .map(|i| axis(&format!("controllers[0].q[{i}]"), 10))
+        .collect();
+    let cases: Vec<(String, Vec<&str>, String)> = vec![
+        // 10^20 grid cells: more than 64 bits.
+        (twenty, vec![], "100000000000000000000 samples".into()),
+        // 3 × (2^64 + 2)/3 = 2^64 + 2: wrapped to 2 before.
+        (
+            "replicates = 6148914691236517206\nseed_key = \"simulation.seed\"\n[[grid]]\nkey = \"wind.peak\"\nvalues = [1.0, 2.0, 3.0]\n".to_string(),
+            vec![],
+            "18446744073709551618 samples".into(),
+        ),
+        // Two 10^6-value axes: 10^12 samples.
+        (
+            axis("wind.peak", 1_000_000) + &axis("wind.onset", 1_000_000),
+            vec![],
+            "1000000000000 samples to fly".into(),
+        ),
+        (
+            "replicates = 1000000000000\nseed_key = \"simulation.seed\"\n".to_string(),
+            vec![],
+            "1000000000000 samples to fly".into(),
+        ),
+        (
+            format!("samples = 1000000000000\n{random}"),
+            vec![],
+            "1000000000000 samples to fly".into(),
+        ),
+        (
+            random.to_string(),
+            vec!["--samples", "1000000000000"],
+            "1000000000000 samples to fly".into(),
+        ),
+        // 10^6 cells flown by two controllers: 2·10^6 aggregates in study.json.
+        (
+            axis("wind.peak", 1_000_000),
+            vec![],
+            "2000000 cell aggregates".into(),
+        ),
+    ];
+    for (i, (body, extra, needle)) in cases.iter().enumerate() {
+        let f = study_file(&d, &format!("controllers = [\"energy\", \"lqr\"]\n{body}"));
+        let out = d.join(format!("out{i}"));
+        let start = std::time::Instant::now();
+        let o = sweep_cli(&f, &out, extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
+        assert!(err.contains(needle.as_str()), "case {i}: {err}");
+        assert!(err.contains("at most"), "case {i}: {err}");
+        assert!(!out.exists(), "case {i}: the refused study wrote {out:?}");
+        // Refused before anything is formed (a hang guard, not a speed test).
+        assert!(start.elapsed().as_secs() < 60, "case {i}");
+    }
+    // With `limit`, a large grid flies its first samples only.
+    let f = study_file(
+        &d,
+        &format!(
+            "controllers = [\"lqr\"]\nduration = 1.0\nlimit = 2\n{}",
+            axis("wind.peak", 1_000_000) + &axis("wind.onset", 1_000)
+        ),
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    assert_eq!((study.layout.cells, study.layout.total), (1_000_000_000, 2));
+}
+
+#[test]
+fn merge_refuses_its_own_shards_another_studys_journal_and_a_claimed_shard_count() {
+    let d = fresh("merge-refusals");
+    let f = study_file(&d, SMALL);
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let parts: Vec<PathBuf> = (1..=2).map(|i| d.join(format!("s{i}"))).collect();
+    for (i, p) in parts.iter().enumerate() {
+        run_study(
+            &study,
+            &opts(
+                p,
+                Shard {
+                    index: i as u64 + 1,
+                    count: 2,
+                },
+                Some(1),
+            ),
+        )
+        .unwrap();
+    }
+    let snapshot = |p: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = std::fs::read_dir(p)
+            .unwrap()
+            .map(|e| e.unwrap())
+            .filter(|e| e.file_type().unwrap().is_file())
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    // Into one of its shards: refused, even with force; the shard is untouched.
+    let before = snapshot(&parts[0]);
+    for force in [false, true] {
+        let e = quadctl::study::merge_with(&parts, &parts[0], force).unwrap_err();
+        assert!(
+            e.is_bad_input() && e.to_string().contains("also an input"),
+            "{e}"
+        );
+    }
+    assert_eq!(snapshot(&parts[0]), before);
+    // Into a folder holding another study's journal: refused, even with force.
+    let other = Study::load(
+        &f,
+        Adjust {
+            limit: Some(1),
+            ..Adjust::default()
+        },
+    )
+    .unwrap();
+    let o = d.join("other");
+    run_study(&other, &opts(&o, Shard::ALL, Some(1))).unwrap();
+    let before = snapshot(&o);
+    for force in [false, true] {
+        let e = quadctl::study::merge_with(&parts, &o, force).unwrap_err();
+        assert!(matches!(e, StudyError::ForeignJournal { .. }), "{e}");
+    }
+    assert_eq!(snapshot(&o), before);
+    // A shard claiming 10^12 shards: refused at once (it allocated 1 TB before).
+    let j = parts[0].join(".runs.journal");
+    let text = std::fs::read_to_string(&j).unwrap();
+    std::fs::write(
+        &j,
+        text.replacen("\"shard\":[1,2]", "\"shard\":[1,1000000000000]", 1),
+    )
+    .unwrap();
+    let e = merge(&parts[..1], &d.join("m")).unwrap_err();
+    assert!(e.is_bad_input() && e.to_string().contains("missing"), "{e}");
+    std::fs::write(&j, &text).unwrap();
+    // A damaged line in a shard's journal: the shard folder and the line are named.
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[2] = "{\"r\":1,\"damaged";
+    std::fs::write(&j, lines.join("\n") + "\n").unwrap();
+    let e = merge(&parts, &d.join("m")).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains(&parts[0].display().to_string()) && msg.contains("line 3"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn an_interrupted_folder_with_an_empty_journal_resumes() {
+    let d = fresh("empty-journal");
+    let f = study_file(&d, SMALL);
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let whole = d.join("whole");
+    run_study(&study, &opts(&whole, Shard::ALL, Some(1))).unwrap();
+    let want = std::fs::read(whole.join("runs.csv")).unwrap();
+    let header = std::fs::read_to_string(whole.join(".runs.journal"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    for (tag, journal) in [
+        ("zero", String::new()),
+        ("half-header", header[..header.len() / 2].to_string()),
+        ("header-only", format!("{header}\n")),
+    ] {
+        let out = d.join(tag);
+        // An interrupted folder: the marker (listing INCOMPLETE), INCOMPLETE and the journal as
+        // a kill left them.
+        run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+        let marker = out.join(".quadctl-output");
+        let listed = std::fs::read_to_string(&marker).unwrap();
+        std::fs::write(&marker, format!("{listed}INCOMPLETE\n")).unwrap();
+        std::fs::write(out.join("INCOMPLETE"), "interrupted\n").unwrap();
+        std::fs::write(out.join(".runs.journal"), &journal).unwrap();
+        let s = run_study(&study, &opts(&out, Shard::ALL, Some(1)))
+            .unwrap_or_else(|e| panic!("{tag}: {e}"));
+        assert_eq!((s.runs_resumed, s.runs_executed), (0, s.runs), "{tag}");
+        assert_eq!(std::fs::read(out.join("runs.csv")).unwrap(), want, "{tag}");
+        assert!(!out.join("INCOMPLETE").exists(), "{tag}");
+    }
+}

@@ -440,14 +440,15 @@ fn read_marker(path: &Path) -> (Option<Writer>, BTreeSet<String>) {
     (writer, files)
 }
 
-/// Up to three of `files` and how many more, for messages.
+/// Up to three of `files` (top-level ones first) and how many more, for messages.
 fn some_files(files: &BTreeSet<String>) -> String {
-    let shown: Vec<&str> = files
+    let mut sorted: Vec<&str> = files
         .iter()
         .filter(|f| *f != INCOMPLETE)
-        .take(3)
         .map(String::as_str)
         .collect();
+    sorted.sort_by_key(|f| (f.matches('/').count(), *f));
+    let shown: Vec<&str> = sorted.into_iter().take(3).collect();
     let more = files
         .len()
         .saturating_sub(shown.len() + usize::from(files.contains(INCOMPLETE)));

@@ -222,7 +222,10 @@ pub fn load_folder(path: &Path) -> Result<Folder, ReportError> {
     })?;
     let mut dirs: Vec<String> = entries
         .filter_map(Result::ok)
-        .filter(|e| e.path().join(crate::runner::FLIGHT_FILES[0]).is_file())
+        // Any entry under that name (a link to a device included) is a run to read, or refuse.
+        .filter(|e| {
+            std::fs::symlink_metadata(e.path().join(crate::runner::FLIGHT_FILES[0])).is_ok()
+        })
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
         .collect();
     dirs.sort_by_key(|d| {
