@@ -616,3 +616,82 @@ fn a_file_size_limit_is_a_write_error_not_a_signal() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An error in the second `[[controllers]]` entry is reported there (it was reported at the
+/// first entry as `controllers[0]`), as a file error and through --set.
+#[test]
+fn an_error_in_a_later_controller_entry_names_that_entry() {
+    let lqr = "[[controllers]]\nkind = \"lqr\"\n";
+    assert!(CASE2.contains(lqr));
+    expect_bad(
+        "second-entry",
+        CASE2,
+        lqr,
+        "[[controllers]]\nkind = \"lqr\"\nk_e = 7.5\n",
+        "controllers[1].k_e",
+        "k_e = 7.5",
+    );
+    let dir = temp("second-entry-set");
+    let (o, out) = run_file(&dir, CASE2, &["--set", "controllers[1].k_e=2.0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--set controllers[1].k_e=2.0") && err.contains("k_e"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+/// A rigid-body check failed by an override of another key (the mass against the rotors'
+/// thrust) names the override, not a place in the file.
+#[test]
+fn a_rigid_body_error_caused_by_a_set_names_the_set() {
+    let text = include_str!("../scenarios/crazyflie-hover-gust.toml");
+    let dir = temp("rb-set");
+    for set in [
+        "vehicle.mass=100.0",
+        "vehicle.rotor_directions=[1.0, 1.0, 1.0, 1.0]",
+    ] {
+        let (o, out) = run_file(
+            &dir,
+            text,
+            &["--set", "simulation.duration=1.0", "--set", set],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(&format!("--set {set}")), "{set}: {err}");
+        assert!(
+            !err.contains("scenario.toml:"),
+            "{set}: placed in the file: {err}"
+        );
+        assert!(!out.exists());
+    }
+}
+
+/// A --set value with a newline that TOML reads as more keys is refused (the first line was
+/// applied and the rest dropped); a value that spans lines (an array) still works.
+#[test]
+fn a_set_value_holding_more_keys_is_refused() {
+    let dir = temp("set-newline");
+    let short = CASE2.replace("duration = 250.0", "duration = 1.0");
+    let (o, out) = run_file(&dir, &short, &["--set", "wind.peak=3\nwind.onset=0.9"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("wind.onset") && err.contains("its own --set"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let (o, out) = run_file(&dir, &short, &["--set", "wind.direction=[0.0,\n1.0, 0.0]"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(out.join("scenario.toml"))
+            .unwrap()
+            .contains("direction = [0.0, 1.0, 0.0]")
+    );
+}

@@ -935,3 +935,56 @@ fn an_interrupted_folder_with_an_empty_journal_resumes() {
         assert!(!out.join("INCOMPLETE").exists(), "{tag}");
     }
 }
+
+/// `relative = true` scales the value the scenario flies when it comes from a preset (it was
+/// refused as a key that "does not exist"); a grid key the entry it names does not have
+/// (`k_e` on an LQR entry) fails the study at load with exit 2 (it flew as `invalid` rows).
+#[test]
+fn relative_axes_scale_preset_values_and_keys_an_entry_lacks_are_refused() {
+    let d = fresh("relative-preset");
+    let scen = d.join("preset.toml");
+    let text = std::fs::read_to_string(case2()).unwrap();
+    assert!(text.contains("[vehicle]\nmass = 1.0\n"));
+    std::fs::write(
+        &scen,
+        text.replacen(
+            "[vehicle]\nmass = 1.0\n",
+            "[vehicle]\npreset = \"crazyflie\"\n",
+            1,
+        ),
+    )
+    .unwrap();
+    let f = study_file(
+        &d,
+        &format!(
+            "scenario = {:?}\ncontrollers = [\"lqr\"]\nduration = 1.0\nsamples = 4\n[[random]]\nkey = \"vehicle.mass\"\ndist = \"uniform\"\nlow = -0.1\nhigh = 0.1\nrelative = true\n",
+            scen.display().to_string()
+        ),
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap_or_else(|e| panic!("{e}"));
+    let base = quadctl::scenario::Scenario::load(&scen, &[])
+        .unwrap()
+        .vehicle()
+        .mass;
+    assert_eq!(base, 0.03);
+    let rows = study.run_in_memory(0..4, Some(1)).unwrap();
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        let quadctl::study::KeyValue::Num(m) = r.keys[0] else {
+            panic!("{:?}", r.keys)
+        };
+        assert!((0.9 * base..1.1 * base).contains(&m), "{m}");
+        assert_eq!(r.status, quadctl::study::RowStatus::Ok, "{}", r.message);
+    }
+    // k_e on the LQR entry (controllers[1] of case 2).
+    let f = study_file(
+        &d,
+        "duration = 1.0\n[[grid]]\nkey = \"controllers[1].k_e\"\nvalues = [1.0, 2.0]\n",
+    );
+    let out = d.join("ke");
+    let o = sweep_cli(&f, &out, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("controllers[1].k_e"), "{err}");
+    assert!(!out.exists());
+}

@@ -121,6 +121,47 @@ fn parse_error(e: toml::de::Error) -> ScenarioError {
     }
 }
 
+/// A parser error in the scenario `text`, at its place. Entries of `[[controllers]]` are read
+/// through their `kind` tag, which loses the place: the parser points at the first entry
+/// whichever entry failed. The failing entry is then found by reading each alone.
+fn file_parse_error(text: &str, e: toml::de::Error) -> ScenarioError {
+    use serde::Deserialize;
+    let base = parse_error(e);
+    let ScenarioError::Parse { span: Some(s), .. } = &base else {
+        return base;
+    };
+    let in_controllers = diagnostic::key_at(text, s)
+        .is_some_and(|k| k == "controllers" || k.starts_with("controllers["));
+    if !in_controllers {
+        return base;
+    }
+    let Ok(doc) = toml::from_str::<toml::Table>(text) else {
+        return base;
+    };
+    let Some(toml::Value::Array(entries)) = doc.get("controllers") else {
+        return base;
+    };
+    for (j, entry) in entries.iter().enumerate() {
+        if let Err(err) = crate::control::ControllerConfig::deserialize(entry.clone()) {
+            let message = err.message().trim().to_string();
+            // An unknown field is pointed at itself.
+            let field = message
+                .strip_prefix("unknown field `")
+                .and_then(|m| m.split('`').next())
+                .filter(|f| entry.get(*f).is_some());
+            let key = match field {
+                Some(f) => format!("controllers[{j}].{f}"),
+                None => format!("controllers[{j}]"),
+            };
+            return ScenarioError::Parse {
+                message,
+                span: diagnostic::span_of(text, &key),
+            };
+        }
+    }
+    base
+}
+
 /// The override responsible for an error at `key`: one whose path is the key, lies inside it
 /// or contains it.
 fn culprit<'a>(overrides: &'a [Override], key: &str) -> Option<&'a Override> {
@@ -134,8 +175,19 @@ fn culprit<'a>(overrides: &'a [Override], key: &str) -> Option<&'a Override> {
 /// Parses and validates `text` with `overrides` applied. Errors not caused by an override
 /// point into `text`; those caused by one name it.
 pub fn from_text(text: &str, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+    from_text_blaming(text, overrides, true)
+}
+
+/// [`from_text`]; with `search`, an error whose key no override names (a rigid-body check on
+/// `vehicle.rotor_speed_max` failed by `--set vehicle.mass=100`) is blamed on the first
+/// override after which the scenario no longer loads, when the file alone loads.
+fn from_text_blaming(
+    text: &str,
+    overrides: &[Override],
+    search: bool,
+) -> Result<Scenario, ScenarioError> {
     if overrides.is_empty() {
-        let file: ScenarioFile = toml::from_str(text).map_err(parse_error)?;
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| file_parse_error(text, e))?;
         return Scenario::validate(file, text);
     }
     let mut doc: toml::Table = toml::from_str(text).map_err(parse_error)?;
@@ -145,7 +197,16 @@ pub fn from_text(text: &str, overrides: &[Override]) -> Result<Scenario, Scenari
         span: None,
     })?;
     let blame = |error: ScenarioError, key: Option<String>| -> ScenarioError {
-        match key.as_deref().and_then(|k| culprit(overrides, k)) {
+        let by_key = key.as_deref().and_then(|k| culprit(overrides, k));
+        let found = by_key.or_else(|| {
+            if !search || from_text_blaming(text, &[], false).is_err() {
+                return None;
+            }
+            (1..=overrides.len())
+                .find(|&k| from_text_blaming(text, &overrides[..k], false).is_err())
+                .map(|k| &overrides[k - 1])
+        });
+        match found {
             Some(o) => ScenarioError::InOverride {
                 set: o.text.clone(),
                 error: Box::new(match error {
@@ -169,9 +230,15 @@ pub fn from_text(text: &str, overrides: &[Override]) -> Result<Scenario, Scenari
     let file: ScenarioFile = match toml::from_str(&resolved) {
         Ok(f) => f,
         Err(e) => {
-            let key = e.span().and_then(|s| diagnostic::key_at(&resolved, &s));
-            let key = key.or_else(|| diagnostic::missing_field(e.message()));
-            return Err(blame(parse_error(e), key));
+            let missing = diagnostic::missing_field(e.message());
+            let e = file_parse_error(&resolved, e);
+            let key = match &e {
+                ScenarioError::Parse { span, .. } => {
+                    span.as_ref().and_then(|s| diagnostic::key_at(&resolved, s))
+                }
+                _ => None,
+            };
+            return Err(blame(e, key.or(missing)));
         }
     };
     Scenario::validate(file, &resolved).map_err(|e| {

@@ -58,6 +58,16 @@ pub enum OverrideError {
         /// The parser's reason.
         reason: String,
     },
+    /// The value is followed by more keys (a newline in the argument).
+    #[error(
+        "--set {text:?}: the value is followed by a line setting `{extra}`: one --set takes one KEY=VALUE; give each override its own --set"
+    )]
+    Several {
+        /// The argument.
+        text: String,
+        /// The first key that follows.
+        extra: String,
+    },
     /// The path does not fit the document (an index past the end, a key inside a number).
     #[error("--set {text}: {reason}")]
     Path {
@@ -170,12 +180,18 @@ impl FromStr for Override {
             key: k.into(),
             reason,
         })?;
-        let value = parse_value(v).map_err(|reason| OverrideError::Value {
+        let (value, extra) = parse_one(v).map_err(|reason| OverrideError::Value {
             text: text.into(),
             key: k.into(),
             value: v.into(),
             reason,
         })?;
+        if let Some(extra) = extra {
+            return Err(OverrideError::Several {
+                text: text.into(),
+                extra,
+            });
+        }
         Ok(Override {
             key,
             value,
@@ -201,11 +217,38 @@ impl Override {
     }
 }
 
-/// Parses a TOML value on its own (`9`, `"a"`, `[1, 2]`, `{ a = 1 }`).
+/// Parses a TOML value on its own (`9`, `"a"`, `[1, 2]`, `{ a = 1 }`; an array or string
+/// may span lines). Text after the value that TOML would read as more keys (`3` then a line
+/// `wind.onset=0.9`) is refused, never dropped.
 pub fn parse_value(v: &str) -> Result<Value, String> {
+    match parse_one(v)? {
+        (value, None) => Ok(value),
+        (_, Some(extra)) => Err(format!(
+            "it holds more than one value (a line setting `{extra}` follows): give each override its own --set"
+        )),
+    }
+}
+
+/// The value, and the first key of what follows it when TOML reads more keys after it.
+fn parse_one(v: &str) -> Result<(Value, Option<String>), String> {
     let doc = format!("v = {v}");
     let mut t: Table = toml::from_str(&doc).map_err(|e| e.message().trim().to_string())?;
-    t.remove("v").ok_or_else(|| "no value".to_string())
+    let value = t.remove("v").ok_or_else(|| "no value".to_string())?;
+    // The first key that follows, as a dotted path (`wind.onset`, not `wind`).
+    let extra = t.iter().next().map(|(k, mut v)| {
+        let mut path = k.clone();
+        while let Some((k, inner)) = v
+            .as_table()
+            .filter(|t| t.len() == 1)
+            .and_then(|t| t.iter().next())
+        {
+            path.push('.');
+            path.push_str(k);
+            v = inner;
+        }
+        path
+    });
+    Ok((value, extra))
 }
 
 /// Applies one override to a document. On error the document is unchanged.

@@ -213,9 +213,14 @@ impl std::fmt::Debug for Study {
     }
 }
 
+/// The reason when applying one override to a scenario that loads fails because its key does
+/// not exist there (an unknown field, as for `controllers[1].k_e` on an LQR entry).
 fn is_unknown_key(e: &ScenarioError) -> Option<String> {
     match e {
         ScenarioError::Override(o) => Some(o.to_string()),
+        ScenarioError::Parse { message, .. } if message.contains("unknown field") => {
+            Some(message.clone())
+        }
         ScenarioError::InOverride { error, .. } => match error.as_ref() {
             ScenarioError::Parse { message, .. } if message.contains("unknown field") => {
                 Some(message.clone())
@@ -224,6 +229,46 @@ fn is_unknown_key(e: &ScenarioError) -> Option<String> {
             _ => None,
         },
         _ => None,
+    }
+}
+
+/// Fills the `[vehicle]` table of a scenario document with the resolved values of the keys it
+/// leaves to its preset or to a default, so that a relative axis scales the value the
+/// scenario flies (`vehicle.mass` of `preset = "crazyflie"`).
+fn resolve_vehicle(doc: &mut toml::Value, v: &crate::plant::Vehicle) {
+    let Some(root) = doc.as_table_mut() else {
+        return;
+    };
+    let table = root
+        .entry("vehicle")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(t) = table.as_table_mut() else {
+        return;
+    };
+    let f = toml::Value::Float;
+    let arr = |x: &[f64]| toml::Value::Array(x.iter().map(|v| f(*v)).collect());
+    let r = &v.rotors;
+    let resolved = [
+        ("mass", f(v.mass)),
+        ("ixx", f(v.inertia[0])),
+        ("iyy", f(v.inertia[1])),
+        ("izz", f(v.inertia[2])),
+        ("g", f(v.g)),
+        (
+            "rotor_positions",
+            toml::Value::Array(r.positions.iter().map(|p| arr(p.as_slice())).collect()),
+        ),
+        ("rotor_directions", arr(&r.directions)),
+        ("k_thrust", f(r.k_thrust)),
+        ("k_torque", f(r.k_torque)),
+        ("motor_time_constant", f(r.motor_time_constant)),
+        ("rotor_speed_min", f(r.rotor_speed_min)),
+        ("rotor_speed_max", f(r.rotor_speed_max)),
+        ("drag_coefficients", arr(v.drag.frame.as_slice())),
+        ("rotor_drag", arr(v.drag.rotor.as_slice())),
+    ];
+    for (k, val) in resolved {
+        t.entry(k).or_insert(val);
     }
 }
 
@@ -316,8 +361,9 @@ impl Study {
                 )));
             }
         }
-        let base_doc = toml::Value::try_from(base.file())
+        let mut base_doc = toml::Value::try_from(base.file())
             .map_err(|e| StudyError::Invalid(format!("{label}: {e}")))?;
+        resolve_vehicle(&mut base_doc, base.vehicle());
         let layout = Layout::of(&file).map_err(|error| StudyError::TooLarge {
             study: label.to_string(),
             error,
