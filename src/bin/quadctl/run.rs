@@ -73,7 +73,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     check_space(&dir_path, need).map_err(output_failure)?;
     // Every file this run writes, checked before anything is written (exit 2 leaves the
     // folder as it was).
-    let planned = runner::run_files(&designs);
+    let planned = runner::run_files(designs);
     let dir = OutputDir::open(&dir_path, Writer::Run, a.force, &planned).map_err(output_failure)?;
     dir.write(runner::SCENARIO_FILE, s.to_toml().as_bytes())
         .map_err(output_failure)?;
