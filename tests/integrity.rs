@@ -1234,3 +1234,44 @@ fn report_reads_are_capped() {
         assert!(err.contains(file.rsplit('/').next().unwrap()), "{err}");
     }
 }
+
+/// Traces are in the protocol as one pattern: listed, replaced on a re-run, removed when a
+/// later result does not write them; a user's file that the pattern matches is never replaced.
+#[test]
+fn study_traces_are_listed_as_a_pattern_and_removed_with_the_study() {
+    let d = temp("traces");
+    let study = tiny_study(&d);
+    let out = d.join("out");
+    let o = sweep(&study, &out, &["--traces"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(
+        marker_lines(&out)
+            .iter()
+            .any(|l| l == "traces/run-*.parquet")
+    );
+    assert!(out.join("traces/run-0.parquet").is_file());
+    // Re-run (a finished study): the same traces stay.
+    let o = sweep(&study, &out, &["--traces"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(out.join("traces/run-3.parquet").is_file());
+    // A run forced into the folder removes the study with its traces.
+    let scen = write_scenario(&d, "s.toml", &case1_short("1.0"));
+    let o = run_out(&scen, &out, &["--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(!out.join("traces").exists(), "{:?}", files_below(&out));
+    // A user's file under a trace's name is not replaced.
+    let mine = d.join("mine");
+    std::fs::create_dir_all(mine.join("traces")).unwrap();
+    std::fs::write(mine.join("traces/run-0.parquet"), "mine").unwrap();
+    let o = sweep(&study, &mine, &["--traces", "--force"]);
+    assert_ne!(o.status.code(), Some(0), "{}", show(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("run-0.parquet"),
+        "{}",
+        show(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(mine.join("traces/run-0.parquet")).unwrap(),
+        "mine"
+    );
+}

@@ -996,4 +996,50 @@ mod tests {
         assert!(!is_temporary("trajectory.csv"));
         assert!(!is_temporary(".x.tmp-"));
     }
+
+    #[test]
+    fn patterns_match_digits_only() {
+        let p = "traces/run-*.parquet";
+        assert!(pattern_matches(p, "traces/run-0.parquet"));
+        assert!(pattern_matches(p, "traces/run-123456.parquet"));
+        assert!(!pattern_matches(p, "traces/run-.parquet"));
+        assert!(!pattern_matches(p, "traces/run-1a.parquet"));
+        assert!(!pattern_matches(p, "traces/run-1/x.parquet"));
+        assert!(!pattern_matches(p, "traces/mine.parquet"));
+        assert!(!pattern_matches("runs.csv", "runs.csv"));
+    }
+
+    #[test]
+    fn a_marker_names_its_writer_and_old_markers_are_recognised_by_their_files() {
+        let d = std::env::temp_dir().join(format!("quadctl-marker-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let dir = OutputDir::open(&d, Writer::Sweep, false, &[]).unwrap();
+        dir.write("study.json", b"{}").unwrap();
+        dir.finish().unwrap();
+        let (w, files) = read_marker(&d.join(MARKER));
+        assert_eq!(w, Some(Writer::Sweep));
+        assert!(files.contains("study.json") && !files.contains(INCOMPLETE));
+        assert!(!d.join(LOCK).exists());
+        let e = OutputDir::open(&d, Writer::Run, false, &[]).unwrap_err();
+        assert!(
+            matches!(e, OutputError::OtherCommand { by: "sweep", .. }),
+            "{e}"
+        );
+        // A marker of an earlier version (no command): a study, from its files.
+        std::fs::write(
+            d.join(MARKER),
+            "written by quadctl 0.1.0; the files\nstudy.json\n",
+        )
+        .unwrap();
+        std::fs::write(d.join(".runs.journal"), "{}\n").unwrap();
+        let e = OutputDir::open(&d, Writer::Report, false, &[]).unwrap_err();
+        assert!(
+            matches!(e, OutputError::OtherCommand { by: "sweep", .. }),
+            "{e}"
+        );
+        // …whose journal, unlisted then, is taken as quadctl's.
+        let dir = OutputDir::open(&d, Writer::Sweep, false, &[".runs.journal".into()]).unwrap();
+        drop(dir);
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

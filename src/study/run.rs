@@ -504,6 +504,7 @@ fn write_trace(path: &std::path::Path, samples: &[Sample]) -> Result<(), StudyEr
         row.extend(s.wind.iter().map(|v| Value::F64(*v)));
         row.push(Value::F64(s.energy));
         row.push(s.lyapunov.into());
+        row.extend(s.x_ref.iter().skip(6).map(|v| Value::F64(*v)));
         w.push(&row).map_err(table)?;
     }
     w.finish().map_err(table)?;
