@@ -235,6 +235,7 @@ fn origin_label(origin: Option<&str>) -> &str {
 fn override_key(e: &OverrideError) -> Option<String> {
     match e {
         OverrideError::Form { .. } => None,
+        OverrideError::Several { text, .. } => text.split_once('=').map(|(k, _)| k.trim().into()),
         OverrideError::Key { key, .. } | OverrideError::Value { key, .. } => Some(key.clone()),
         OverrideError::Path { text, .. } => text.split_once('=').map(|(k, _)| k.trim().into()),
     }
@@ -850,6 +851,7 @@ fn sweep(
             threads,
             traces: false,
             progress: false,
+            force: false,
         };
         Ok(run_study(&st, &opts)?.line())
     })

@@ -345,9 +345,9 @@ mod tests {
             ..all_hold()
         };
         let claims = evaluate(&c);
-        for k in 0..3 {
-            assert_eq!(claims[k].verdict, Verdict::DoesNotHold);
-            assert_eq!(claims[k].failures.len(), 2);
+        for c in &claims[..3] {
+            assert_eq!(c.verdict, Verdict::DoesNotHold);
+            assert_eq!(c.failures.len(), 2);
         }
         assert_eq!(claims[4].verdict, Verdict::Holds);
     }
