@@ -1230,3 +1230,103 @@ fn relative_axes_scale_preset_values_and_keys_an_entry_lacks_are_refused() {
     assert!(err.contains("controllers[1].k_e"), "{err}");
     assert!(!out.exists());
 }
+
+/// Failures count: in a study where the 15 m/s gust loses some flights, every cell keeps its
+/// verdict, computed here again from the rows (survival of each controller; a failed flight
+/// loses to one that finishes), `status_counts` add up, the survival interval is Wilson's,
+/// `comparison` counts every cell, and the report's ratio map names each failed controller.
+#[test]
+fn failed_flights_count_in_every_comparison() {
+    let d = fresh("failures");
+    let f = study_file(
+        &d,
+        r#"
+name = "failures"
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+seed = 3
+duration = 170.0
+
+[[grid]]
+key = "wind.peak"
+values = [4.5, 15.0]
+
+[[grid]]
+key = "controllers[0].k_e"
+values = [0.0, 3.0, 30.0]
+
+[[grid]]
+key = "wind.direction"
+values = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let rows = study.run_in_memory(0..study.layout.total, None).unwrap();
+    let cells = quadctl::study::aggregate_rows(&study, &rows);
+    use quadctl::study::compare::Verdict;
+    let mut decided_by_failures = 0;
+    for c in &cells {
+        let ok = |label: &str| {
+            rows.iter()
+                .filter(|r| study.layout.cell_of(r.sample) == c.cell && r.controller == label)
+                .map(|r| r.status == quadctl::study::RowStatus::Ok)
+                .collect::<Vec<bool>>()
+        };
+        let (a, b) = (ok("energy"), ok("lqr"));
+        let (sa, sb) = (
+            a.iter().filter(|x| **x).count() as f64 / a.len() as f64,
+            b.iter().filter(|x| **x).count() as f64 / b.len() as f64,
+        );
+        let want = if sa == 1.0 && sb == 1.0 {
+            Verdict::Compared
+        } else if sa > sb {
+            Verdict::SecondFailed
+        } else if sa < sb {
+            Verdict::FirstFailed
+        } else {
+            Verdict::BothFailed
+        };
+        assert_eq!(c.verdict, Some(want), "cell {}", c.cell);
+        decided_by_failures += usize::from(want != Verdict::Compared);
+        for x in &c.controllers {
+            assert_eq!(x.status_counts.values().sum::<u64>(), x.count);
+            assert_eq!(x.status_counts["ok"], x.ok);
+            let s = x.survival.unwrap();
+            assert_eq!(s.rate, x.ok as f64 / x.count as f64);
+            assert!(s.ci95[0] <= s.rate && s.rate <= s.ci95[1]);
+        }
+    }
+    assert!(
+        decided_by_failures > 0,
+        "the 15 m/s gust loses some flights"
+    );
+    let cmp = quadctl::study::comparison(&study.file, &cells).unwrap();
+    assert_eq!(cmp.cells, cells.len() as u64);
+    assert_eq!(
+        cmp.cells_compared
+            + cmp.cells_first_failed
+            + cmp.cells_second_failed
+            + cmp.cells_both_failed,
+        cells
+            .iter()
+            .filter(
+                |c| c.verdict == Some(Verdict::Compared) && c.ratio.values().any(Option::is_some)
+            )
+            .count() as u64
+            + cmp.cells_first_failed
+            + cmp.cells_second_failed
+            + cmp.cells_both_failed
+    );
+    // The report marks every failed cell of the ratio map with who failed.
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let marked = html.matches("energy failed:").count()
+        + html.matches("lqr failed:").count()
+        + html.matches("both failed:").count();
+    assert_eq!(marked, decided_by_failures, "{html}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(json["comparison"]["cells"], cells.len() as u64);
+    assert!(json["cells"][0]["controllers"][0]["survival"]["ci95"].is_array());
+}

@@ -9,7 +9,7 @@ table{border-collapse:collapse;margin:0.4em 0 1.2em 0;font-size:0.92em}th,td{bor
 caption{caption-side:top;text-align:left;font-weight:bold;padding:0.3em 0}\
 th{background:#f2f2f2}td.l,th.l{text-align:left}.holds{background:#d9f2d9}.partly{background:#fff2cc}.does-not-hold{background:#f8d7d7}\
 figure{margin:2em 0}figure svg{max-width:100%;height:auto;border:1px solid #ddd}figcaption{font-size:0.95em;color:#444}td.m{min-width:17em}\
-.bad{background:#f8d7d7}code{background:#f4f4f4;padding:0 3px}.findings li{margin:0.4em 0}";
+.bad{background:#f8d7d7}.failed{color:#a00000;font-weight:bold}code{background:#f4f4f4;padding:0 3px}.findings li{margin:0.4em 0}";
 
 /// Escapes text for HTML.
 pub fn esc(s: &str) -> String {

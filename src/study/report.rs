@@ -117,6 +117,39 @@ fn colour(v: f64, lo: f64, hi: f64) -> String {
     format!("#{r:02x}{g:02x}{b:02x}")
 }
 
+/// The failures of a controller in a cell, as text (`lost 2, singularity 1`), or `None`.
+fn failures(c: &Cell, label: &str) -> Option<String> {
+    let x = c.controllers.iter().find(|x| x.controller == label)?;
+    let parts: Vec<String> = x
+        .status_counts
+        .iter()
+        .filter(|(k, n)| **n > 0 && **k != "ok" && **k != "invalid")
+        .map(|(k, n)| {
+            if x.count == 1 {
+                k.to_string()
+            } else {
+                format!("{k} {n}")
+            }
+        })
+        .collect();
+    (!parts.is_empty()).then(|| parts.join(", "))
+}
+
+/// What a ratio cell shows when failures decided it (docs/studies.md, "Failures count").
+fn verdict_note(c: &Cell, a: &str, b: &str) -> Option<String> {
+    use super::compare::Verdict;
+    let f = |l: &str| failures(c, l).unwrap_or_default();
+    match c.verdict? {
+        Verdict::Compared => None,
+        Verdict::FirstFailed => Some(format!("{a} failed: {}", f(a))),
+        Verdict::SecondFailed => Some(format!("{b} failed: {}", f(b))),
+        Verdict::BothFailed => Some(format!("both failed: {a} {}; {b} {}", f(a), f(b))),
+        Verdict::NoData => Some("no valid run".into()),
+    }
+}
+
+/// A heat map; `note` marks a cell whose failures matter (shown with the value, or instead
+/// of it), so a failed cell is never a blank.
 fn heat_table(
     out: &mut String,
     title: &str,
@@ -124,6 +157,7 @@ fn heat_table(
     cells: &[Cell],
     value: &dyn Fn(&Cell) -> Option<f64>,
     mark: Option<f64>,
+    note: &dyn Fn(&Cell) -> Option<String>,
 ) {
     let g = &layout.grid;
     let Some((last_key, last_vals)) = g.last() else {
@@ -167,17 +201,22 @@ fn heat_table(
                 out.push_str("<td>–</td>");
                 continue;
             };
-            match value(c) {
-                Some(v) if v.is_finite() => {
-                    let bold = mark.is_some_and(|m| v <= m);
+            let note = note(c).map(|n| format!("<br><span class=\"failed\">{}</span>", esc(&n)));
+            match (value(c), note) {
+                (Some(v), note) if v.is_finite() => {
+                    let bold = mark.is_some_and(|m| v <= m) && note.is_none();
                     let _ = write!(
                         out,
-                        "<td style=\"background:{}\">{}{}{}</td>",
+                        "<td style=\"background:{}\">{}{}{}{}</td>",
                         colour(v, lo, hi),
                         if bold { "<b>" } else { "" },
                         fmt(Some(v)),
-                        if bold { "</b>" } else { "" }
+                        if bold { "</b>" } else { "" },
+                        note.unwrap_or_default()
                     );
+                }
+                (_, Some(note)) => {
+                    let _ = write!(out, "<td class=\"failed\">–{note}</td>");
                 }
                 _ => out.push_str("<td>–</td>"),
             }
@@ -305,7 +344,7 @@ pub fn html(
     let mut out = format!(
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{0}</title><style>\
          body{{font-family:sans-serif;max-width:1250px;margin:auto}} table.heat td,table.heat th{{padding:3px 6px;border:1px solid #ccc;font-size:12px}}\
-         table.heat{{border-collapse:collapse;margin-bottom:1em}}</style></head><body><h1>Study {0}</h1>",
+         table.heat{{border-collapse:collapse;margin-bottom:1em}} .failed{{color:#a00000;font-weight:bold}}</style></head><body><h1>Study {0}</h1>",
         esc(name)
     );
     let total: u64 = cells
@@ -334,20 +373,31 @@ pub fn html(
         invalid
     );
     if let Some(c) = cmp {
+        let failed = format!(
+            "of the {} cells, {} compared (both finished every flight), {} where {} failed more often (it loses them), {} where {} did, {} where both failed",
+            c.cells,
+            c.cells_compared,
+            c.cells_first_failed,
+            esc(&c.first),
+            c.cells_second_failed,
+            esc(&c.second),
+            c.cells_both_failed
+        );
         let verdict = if c.cells_holding > 0 {
             format!(
-                "holds in {} of {} cells (ratio ≤ {}); smallest ratio {} (cell {}), largest {}",
+                "holds in {} of {} cells (ratio ≤ {}, or {} alone failed); {failed}; smallest ratio where both finished {} (cell {}), largest {}",
                 c.cells_holding,
-                c.cells_compared,
+                c.cells,
                 c.threshold,
+                esc(&c.second),
                 fmt(c.min_ratio),
                 c.min_ratio_cell.map_or("–".into(), |x| x.to_string()),
                 fmt(c.max_ratio)
             )
         } else {
             format!(
-                "was not found in any of the {} cells: the smallest ratio is {}, the largest {} (the claim needs ≤ {})",
-                c.cells_compared,
+                "holds in none of the {} cells; {failed}; where both finished the smallest ratio is {}, the largest {} (the claim needs ≤ {})",
+                c.cells,
                 fmt(c.min_ratio),
                 fmt(c.max_ratio),
                 CLAIM4_THRESHOLD
@@ -496,6 +546,7 @@ pub fn html(
                         cells,
                         &|c| median(c, label, m),
                         None,
+                        &|c| failures(c, label),
                     );
                 }
                 if let [a, b] = &file.compare[..] {
@@ -506,6 +557,7 @@ pub fn html(
                         cells,
                         &|c| c.ratio.get(m).copied().flatten(),
                         Some(CLAIM4_THRESHOLD),
+                        &|c| verdict_note(c, a, b),
                     );
                 }
             }
