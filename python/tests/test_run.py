@@ -201,11 +201,12 @@ def test_lqr_flight_matches_an_independent_numpy_model():
 
 
 def test_ctrl_c_interrupts_a_long_flight_quickly():
-    # A 2e6-step flight takes seconds; an interrupt 0.3 s in must end it well before.
+    # A 2e7-step flight takes several seconds; an interrupt 0.3 s in must end it well before
+    # (without the check the interrupt surfaced only when the flight ended).
     import _thread
     import time
 
-    s = quadctl.Scenario.load(CASE2).set("simulation.duration", 20000.0).set(
+    s = quadctl.Scenario.load(CASE2).set("simulation.duration", 200000.0).set(
         "simulation.log_stride", 1000
     )
     timer = threading.Timer(0.3, _thread.interrupt_main)
@@ -213,7 +214,7 @@ def test_ctrl_c_interrupts_a_long_flight_quickly():
     timer.start()
     with pytest.raises(KeyboardInterrupt):
         quadctl.run(s, "lqr")
-    assert time.monotonic() - start < 5.0
+    assert time.monotonic() - start < 2.0
     # The next flight runs normally.
     assert quadctl.run(quadctl.Scenario.load(CASE2).set("simulation.duration", 1.0), "lqr")
 

@@ -99,7 +99,7 @@ def test_self_referencing_and_deep_values_raise_instead_of_crashing():
     with pytest.raises(ValueError, match="deeper than 32"):
         s.set("wind.direction", deep)
     # The interpreter is still fine, and a normal value still converts.
-    assert s.set("wind.direction", [0.0, 1.0, 0.0]).duration() == s.duration()
+    assert s.set("wind.direction", [0.0, 1.0, 0.0]).duration == s.duration
 
 
 def test_invalid_value_in_text_has_place_and_key():
@@ -177,7 +177,8 @@ def test_unreadable_files_are_os_errors(tmp_path: Path):
     with pytest.raises(quadctl.ScenarioError) as info:
         quadctl.Scenario.load(latin)
     assert info.value.file == str(latin) and "UTF-8" in str(info.value)
-    assert info.value.line is None and info.value.key is None
+    # The first byte that is not UTF-8 is placed: line 1, column 12 (after `name = "caf`).
+    assert (info.value.line, info.value.column) == (1, 12) and info.value.key is None
 
 
 def test_scenario_is_immutable():
