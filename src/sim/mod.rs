@@ -73,15 +73,19 @@ pub enum Status {
     },
 }
 
-/// Numbers in messages: four significant digits (`1.14`, `1105`, `2.5e-07`).
+/// Numbers in messages, `%.4g`-style: four significant digits, plain for
+/// `1e-3 ≤ |v| < 1e5` and scientific otherwise (`1.14`, `1105`, `2.500e-7`).
 pub fn g4(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !v.is_finite() {
         return format!("{v}");
     }
-    let e = v.abs().log10().floor() as i32;
-    if (-4..6).contains(&e) {
-        let decimals = (3 - e).max(0) as usize;
-        let s = format!("{v:.decimals$}");
+    let a = v.abs();
+    if (1e-3..1e5).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
         if s.contains('.') {
             s.trim_end_matches('0').trim_end_matches('.').to_string()
         } else {

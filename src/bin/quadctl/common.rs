@@ -77,24 +77,6 @@ pub fn load_scenario(path: &Path, sets: &[Override]) -> Result<Scenario, Failure
     Scenario::load(path, sets).map_err(|e: LoadError| bad_input(e.render()))
 }
 
-/// `%.4g`-style: four significant digits, plain or scientific as fits.
-pub fn sig4(v: f64) -> String {
-    if v == 0.0 {
-        return "0".into();
-    }
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-        let s = format!("{v:.digits$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        format!("{v:.3e}")
-    }
-}
+/// `%.4g`-style: four significant digits, plain or scientific as fits (the library's one
+/// formatter of numbers in messages).
+pub use quadctl::sim::g4 as sig4;
