@@ -1330,3 +1330,34 @@ values = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
     assert_eq!(json["comparison"]["cells"], cells.len() as u64);
     assert!(json["cells"][0]["controllers"][0]["survival"]["ci95"].is_array());
 }
+
+/// `controllers` names labels: `["energy", "lqr"]` on a scenario that also has `energy-flat`
+/// and `lqr-flat` entries of those kinds flies only the two named (it used to fly all four),
+/// and a kind that is no label is refused naming the labels.
+#[test]
+fn study_controllers_are_selected_by_label_only() {
+    let d = fresh("labels");
+    let scenario = format!(
+        "{}/scenarios/circle-tracking.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let f = study_file(
+        &d,
+        &format!(
+            "scenario = {scenario:?}\nname = \"labels\"\ncontrollers = [\"energy\", \"lqr\"]\nduration = 1.0\n"
+        ),
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    assert_eq!(study.layout.controllers, ["energy", "lqr"]);
+    let f = study_file(
+        &d,
+        &format!(
+            "scenario = {scenario:?}\nname = \"labels\"\ncontrollers = [\"pole-placement\"]\nduration = 1.0\n"
+        ),
+    );
+    let e = Study::load(&f, Adjust::default()).unwrap_err().to_string();
+    assert!(
+        e.contains("no controller labelled") && e.contains("lqr-flat"),
+        "{e}"
+    );
+}
