@@ -105,6 +105,103 @@ fn unknown_key() {
     );
 }
 
+/// An unknown key gets the nearest valid name, and is reported at its own line and column
+/// (not at the header of its table, nor at its value), in a file and in `--set`.
+#[test]
+fn unknown_key_names_the_nearest_valid_key_at_the_key() {
+    // (from, to, key reported, the suggestion, the line the key is on)
+    for (tag, from, to, key, hint, needle) in [
+        // `[wind]` is read through its `kind` tag: the parser points at the header.
+        (
+            "peak",
+            "peak = 4.5",
+            "peek = 4.5",
+            "`wind.peek`",
+            "peak",
+            "peek = 4.5",
+        ),
+        // A controller entry: the parser points at the first entry, the value.
+        (
+            "k_e",
+            "k_e = 3.0",
+            "k_ee = 3.0",
+            "`controllers[0].k_ee`",
+            "k_e",
+            "k_ee = 3.0",
+        ),
+        (
+            "dt",
+            "dt = 0.01",
+            "dtt = 0.01",
+            "`simulation.dtt`",
+            "dt",
+            "dtt = 0.01",
+        ),
+        ("table", "[wind]", "[wnd]", "`wnd`", "wind", "[wnd]"),
+        (
+            "variant",
+            "kind = \"gust\"",
+            "kind = \"gusst\"",
+            "`wind.kind`",
+            "gust",
+            "\"gusst\"",
+        ),
+    ] {
+        let text = CASE2.replacen(from, to, 1);
+        assert_ne!(text, CASE2, "{tag}");
+        let dir = temp(&format!("dym-{tag}"));
+        let (o, out) = run_file(&dir, &text, &[]);
+        // The renderer wraps long headlines: joined back.
+        let err = String::from_utf8_lossy(&o.stderr).replace("\n  │ ", " ");
+        assert_eq!(o.status.code(), Some(2), "{tag}: {err}");
+        assert!(!out.exists(), "{tag}");
+        let at = text.find(needle).unwrap();
+        let line = text[..at].matches('\n').count() + 1;
+        let col = at - text[..at].rfind('\n').map_or(0, |i| i + 1) + 1;
+        // The bracket of a header is not the key.
+        let col = col + usize::from(needle.starts_with('['));
+        let head = err.lines().next().unwrap_or_default();
+        assert!(
+            head.contains(&format!("scenario.toml:{line}:{col}: {key}:")),
+            "{tag}: not at {line}:{col} naming {key}:\n{err}"
+        );
+        assert!(
+            err.contains(&format!("did you mean `{hint}`?")),
+            "{tag}: no suggestion `{hint}`:\n{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    // In `--set`: the same suggestion, after the override; none for a name like no key.
+    let dir = temp("dym-set");
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, CASE2).unwrap();
+    for (set, hint) in [
+        ("wind.peek=9", Some("peak")),
+        ("controllers[0].K_E=9", Some("k_e")),
+        ("wnd.peak=9", Some("wind")),
+        ("wind.zzz=9", None),
+    ] {
+        let out = dir.join("out");
+        let o = bin()
+            .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.starts_with(&format!("error: --set {set}: ")), "{err}");
+        match hint {
+            Some(h) => assert!(
+                err.contains(&format!("did you mean `{h}`?")),
+                "{set}: {err}"
+            ),
+            None => assert!(!err.contains("did you mean"), "{set}: {err}"),
+        }
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn wrong_type() {
     expect_bad(

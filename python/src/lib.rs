@@ -21,7 +21,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use quadctl::control::{ChannelPoles, ControllerKind, design_lqr, hover_pole_placement};
 use quadctl::linalg::place::PlaceError as CorePlaceError;
 use quadctl::linalg::riccati::RiccatiError as CoreRiccatiError;
-use quadctl::scenario::diagnostic::{key_at, line_col, missing_field, render, span_of};
+use quadctl::scenario::diagnostic::{line_col, locate, render, span_of};
 use quadctl::scenario::host::{self, HostError, HostKind, HostValue};
 use quadctl::scenario::{LoadError, Override, OverrideError, Scenario, ScenarioError as CoreSE};
 use quadctl::sim::Sample;
@@ -246,13 +246,7 @@ fn override_key(e: &OverrideError) -> Option<String> {
 fn scenario_error(py: Python<'_>, origin: Option<&str>, text: &str, e: &CoreSE) -> PyErr {
     let rendered = render(origin_label(origin), text, e);
     let (span, key) = match e {
-        CoreSE::Parse { message, span } => {
-            let key = span
-                .as_ref()
-                .and_then(|s| key_at(text, s))
-                .or_else(|| missing_field(message));
-            (span.clone(), key)
-        }
+        CoreSE::Parse { message, span } => locate(text, message, span.as_ref()),
         CoreSE::Invalid { key, .. } => (span_of(text, key), Some(key.clone())),
         CoreSE::Override(o) => (None, override_key(o)),
         CoreSE::InOverride { set, .. } => (

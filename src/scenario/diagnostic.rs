@@ -52,23 +52,42 @@ fn parse_path(path: &str) -> Vec<Seg> {
 /// The byte span of the value at a dotted key path (`controllers[1].k_e`), or of the deepest
 /// part of the path that exists (for a missing key, the table that lacks it).
 pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
-    let doc = DeTable::parse(text).ok()?;
+    walk(text, path).0
+}
+
+/// The byte span of the key itself at a dotted key path (`k_e` of `controllers[1].k_e`), when
+/// the whole path exists and ends in a key; an unknown key is reported there rather than at
+/// its value or its table.
+pub fn key_span_of(text: &str, path: &str) -> Option<Range<usize>> {
+    walk(text, path).1
+}
+
+/// [`span_of`] and [`key_span_of`] in one pass.
+fn walk(text: &str, path: &str) -> (Option<Range<usize>>, Option<Range<usize>>) {
+    let Ok(doc) = DeTable::parse(text) else {
+        return (None, None);
+    };
     let mut best: Option<Range<usize>> = None;
+    let mut last_key: Option<Range<usize>> = None;
     let mut table: Option<&DeTable<'_>> = Some(doc.get_ref());
     let mut array: Option<&toml::de::DeArray<'_>> = None;
     for seg in parse_path(path) {
+        last_key = None;
         let value = match (&seg, table, array) {
             (Seg::Key(k), Some(t), _) => t
                 .iter()
                 .find(|(key, _)| key.get_ref().as_ref() == k.as_str())
                 .map(|(key, v)| {
                     best = Some(key.span());
+                    last_key = Some(key.span());
                     v
                 }),
             (Seg::Index(i), _, Some(a)) => a.get(*i),
             _ => None,
         };
-        let Some(v) = value else { break };
+        let Some(v) = value else {
+            return (best, None);
+        };
         best = Some(v.span());
         table = None;
         array = None;
@@ -78,7 +97,85 @@ pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
             _ => {}
         }
     }
-    best
+    (best, last_key)
+}
+
+/// The name a serde "unknown field `x`, expected ..." or "unknown variant `x`, expected ..."
+/// message is about, whether it is a field, and the valid names it lists.
+fn unknown_name(message: &str) -> Option<(&str, bool, Vec<&str>)> {
+    let (rest, field) = if let Some(r) = message.split_once("unknown field `") {
+        (r.1, true)
+    } else {
+        (message.split_once("unknown variant `")?.1, false)
+    };
+    let (name, rest) = rest.split_once('`')?;
+    let expected = rest.split_once("expected")?.1;
+    // The valid names are the backquoted words after "expected".
+    let names = expected.split('`').skip(1).step_by(2).collect();
+    Some((name, field, names))
+}
+
+/// The closest of `candidates` to `word` when it is close enough to be a likely slip of the
+/// keyboard (Jaro-Winkler similarity of at least 0.8, case ignored); `None` for a word like
+/// none of them.
+pub fn nearest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let w = word.to_lowercase();
+    candidates
+        .into_iter()
+        .filter(|c| *c != word)
+        .map(|c| (strsim::jaro_winkler(&w, &c.to_lowercase()), c))
+        .filter(|(s, _)| *s >= 0.8)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, c)| c)
+}
+
+/// A parser message with "; did you mean `peak`?" appended when it is about an unknown field
+/// or variant close to one of the valid names it lists; the message unchanged otherwise.
+pub fn teach(message: &str) -> String {
+    match unknown_name(message).and_then(|(name, _, names)| nearest(name, names)) {
+        Some(best) if !message.contains("did you mean") => {
+            format!("{message}; did you mean `{best}`?")
+        }
+        _ => message.to_string(),
+    }
+}
+
+/// Where a parser error with `message` and `span` is in `text`, and the dotted key it is about:
+/// a missing key is named in full at the table that lacks it; an unknown key is pointed at
+/// itself, not at its table or its value.
+pub fn locate(
+    text: &str,
+    message: &str,
+    span: Option<&Range<usize>>,
+) -> (Option<Range<usize>>, Option<String>) {
+    let key = span.and_then(|s| key_at(text, s));
+    let key = match (&key, missing_field(message)) {
+        // A missing key is reported where it should be, named in full.
+        (None, Some(field)) => Some(field),
+        _ => key,
+    };
+    let unknown = unknown_name(message)
+        .filter(|(_, field, _)| *field)
+        .map(|(f, _, _)| f.to_string());
+    // A message that names its key inside a table the parser points at as a whole.
+    let named = message
+        .strip_prefix('`')
+        .and_then(|m| m.split_once("`: "))
+        .map(|(f, _)| f.to_string())
+        .or(unknown.clone());
+    let ends_with = |k: &str, f: &str| k == f || k.ends_with(&format!(".{f}"));
+    let (span, key) = match (key, named) {
+        (Some(table), Some(field)) if !ends_with(&table, &field) => {
+            let k = format!("{table}.{field}");
+            (span_of(text, &k).or(span.cloned()), Some(k))
+        }
+        (key, _) => (span.cloned(), key),
+    };
+    match (&key, unknown) {
+        // An unknown key: at the key itself.
+        (Some(k), Some(_)) => (key_span_of(text, k).or(span), key),
+        _ => (span, key),
+    }
 }
 
 /// The dotted key path of the innermost value whose span contains `span` (for parser errors
@@ -171,24 +268,7 @@ fn excerpt(text: &str, span: &Range<usize>) -> (String, Range<usize>) {
 pub fn render(path: &str, text: &str, err: &ScenarioError) -> String {
     let (span, key, message, help) = match err {
         ScenarioError::Parse { message, span } => {
-            let key = span.as_ref().and_then(|s| key_at(text, s));
-            let key = match (&key, missing_field(message)) {
-                // A missing key is reported where it should be, named in full.
-                (None, Some(field)) => Some(field),
-                _ => key,
-            };
-            // A message that names its key inside a table the parser points at as a whole.
-            let named = message
-                .strip_prefix('`')
-                .and_then(|m| m.split_once("`: "))
-                .map(|(f, _)| f.to_string());
-            let (span, key) = match (key, named) {
-                (Some(table), Some(field)) if !table.ends_with(&field) => {
-                    let k = format!("{table}.{field}");
-                    (span_of(text, &k).or(span.clone()), Some(k))
-                }
-                (key, _) => (span.clone(), key),
-            };
+            let (span, key) = locate(text, message, span.as_ref());
             (span, key, message.trim().to_string(), None)
         }
         ScenarioError::Invalid {

@@ -133,10 +133,7 @@ pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario, LoadError> 
 }
 
 fn parse_error(e: toml::de::Error) -> ScenarioError {
-    ScenarioError::Parse {
-        message: e.message().trim().to_string(),
-        span: e.span(),
-    }
+    ScenarioError::from_toml(&e)
 }
 
 /// A parser error in the scenario `text`, at its place. Entries of `[[controllers]]` are read
@@ -161,7 +158,7 @@ fn file_parse_error(text: &str, e: toml::de::Error) -> ScenarioError {
     };
     for (j, entry) in entries.iter().enumerate() {
         if let Err(err) = crate::control::ControllerConfig::deserialize(entry.clone()) {
-            let message = err.message().trim().to_string();
+            let message = diagnostic::teach(err.message().trim());
             // An unknown field is pointed at itself.
             let field = message
                 .strip_prefix("unknown field `")
@@ -173,7 +170,8 @@ fn file_parse_error(text: &str, e: toml::de::Error) -> ScenarioError {
             };
             return ScenarioError::Parse {
                 message,
-                span: diagnostic::span_of(text, &key),
+                span: diagnostic::key_span_of(text, &key)
+                    .or_else(|| diagnostic::span_of(text, &key)),
             };
         }
     }

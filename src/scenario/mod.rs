@@ -97,6 +97,15 @@ pub enum ScenarioError {
 }
 
 impl ScenarioError {
+    /// A parser error: its message (with the nearest valid name for an unknown key or variant,
+    /// "did you mean `peak`?") and its place.
+    pub fn from_toml(e: &toml::de::Error) -> ScenarioError {
+        ScenarioError::Parse {
+            message: diagnostic::teach(e.message().trim()),
+            span: e.span(),
+        }
+    }
+
     /// The key path the error is about, where known.
     pub fn key(&self) -> Option<&str> {
         match self {

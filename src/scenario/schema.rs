@@ -61,10 +61,8 @@ fn is_default_metrics(m: &MetricsConfig) -> bool {
 impl ScenarioFile {
     /// Parses TOML text (syntax, unknown keys, types, missing keys; no validation).
     pub fn parse(text: &str) -> Result<ScenarioFile, crate::scenario::ScenarioError> {
-        toml::from_str(text).map_err(|e: toml::de::Error| crate::scenario::ScenarioError::Parse {
-            message: e.message().trim().to_string(),
-            span: e.span(),
-        })
+        toml::from_str(text)
+            .map_err(|e: toml::de::Error| crate::scenario::ScenarioError::from_toml(&e))
     }
 
     /// The file as TOML text.

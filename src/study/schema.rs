@@ -169,10 +169,7 @@ fn need(key: &str, v: Option<f64>, dist: &str) -> Result<f64, ScenarioError> {
 impl StudyFile {
     /// Parses study text (syntax, unknown keys, types).
     pub fn parse(text: &str) -> Result<StudyFile, ScenarioError> {
-        toml::from_str(text).map_err(|e: toml::de::Error| ScenarioError::Parse {
-            message: e.message().trim().to_string(),
-            span: e.span(),
-        })
+        toml::from_str(text).map_err(|e: toml::de::Error| ScenarioError::from_toml(&e))
     }
 
     /// Checks the values (key paths as `grid[1].linspace`).
