@@ -202,6 +202,46 @@ fn unknown_key_names_the_nearest_valid_key_at_the_key() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Numbers a message computes are printed with at most 4 significant digits (`%.4g`), never as
+/// the shortest round-trip form of a binary float (`1.4999999999999998`, `0.5750000000000001`).
+#[test]
+fn computed_numbers_in_messages_have_four_significant_digits() {
+    let dir = temp("g4");
+    let cf = include_str!("../scenarios/crazyflie-hover-gust.toml");
+    // (scenario, --set, what the message must say)
+    for (tag, text, set, says) in [
+        // 0.015 / 0.01 = 1.4999999999999998 in binary.
+        (
+            "period",
+            CASE2,
+            "simulation.control_period=0.015",
+            "found 1.5 times dt",
+        ),
+        // The Crazyflie's largest zero-torque thrust, 4 k Ω_max², is 0.5750000000000001 N.
+        ("hover", cf, "vehicle.mass=100", "thrust of 0.575 N"),
+    ] {
+        let file = dir.join(format!("{tag}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(format!("{tag}-out"));
+        let o = bin()
+            .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).replace(file.to_str().unwrap(), "FILE");
+        assert_eq!(o.status.code(), Some(2), "{tag}: {err}");
+        assert!(err.contains(says), "{tag}: does not say {says:?}:\n{err}");
+        // No run of more than 4 significant digits anywhere in the message.
+        let longest = err
+            .split(|c: char| !c.is_ascii_digit() && c != '.')
+            .map(|t| t.replace('.', "").trim_start_matches('0').len())
+            .max()
+            .unwrap_or(0);
+        assert!(longest <= 4, "{tag}: a number of {longest} digits:\n{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn wrong_type() {
     expect_bad(

@@ -90,14 +90,21 @@ pub enum FlatError {
     #[error("the reference sample is not finite")]
     NonFinite,
     /// `‖p̈ + g e₃‖` is (near) zero: free fall, the attitude is undefined.
-    #[error("the required thrust {thrust} N is zero (free fall): the attitude is undefined")]
+    #[error(
+        "the required thrust {} N is zero (free fall): the attitude is undefined",
+        crate::sim::g4(*.thrust)
+    )]
     ZeroThrust {
         /// `‖F‖` (N).
         thrust: f64,
     },
     /// The required attitude is at the singularity `|θ| = π/2` (or, for the rigid-body model,
     /// `|φ| = π/2`).
-    #[error("the required attitude theta = {theta} rad, phi = {phi} rad is singular")]
+    #[error(
+        "the required attitude theta = {} rad, phi = {} rad is singular",
+        crate::sim::g4(*.theta),
+        crate::sim::g4(*.phi)
+    )]
     Singularity {
         /// The pitch found (rad).
         theta: f64,

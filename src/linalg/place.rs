@@ -16,7 +16,12 @@ pub enum PlaceError {
         found: usize,
     },
     /// A complex pole without its conjugate.
-    #[error("complex pole {re} {im:+}i has no conjugate in the list")]
+    #[error(
+        "complex pole {} {}{}i has no conjugate in the list",
+        crate::sim::g4(*.re),
+        if *.im < 0.0 { "-" } else { "+" },
+        crate::sim::g4(.im.abs())
+    )]
     MissingConjugate {
         /// Real part.
         re: f64,
@@ -461,6 +466,19 @@ pub fn pair_conjugates(poles: &[Complex<f64>]) -> Vec<Complex<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn messages_print_poles_with_four_significant_digits() {
+        // 0.1 + 0.2 = 0.30000000000000004 and -0.7 - 0.1 = -0.7999999999999999 in binary.
+        let e = PlaceError::MissingConjugate {
+            re: 0.1 + 0.2,
+            im: -0.7 - 0.1,
+        };
+        assert_eq!(
+            e.to_string(),
+            "complex pole 0.3 -0.8i has no conjugate in the list"
+        );
+    }
 
     #[test]
     fn nan_fails_the_controllability_check() {

@@ -57,7 +57,8 @@ pub enum ModelError {
     },
     /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
     #[error(
-        "pitch theta = {theta} rad is at the singularity |theta| = pi/2, where J(eta) is singular"
+        "pitch theta = {} rad is at the singularity |theta| = pi/2, where J(eta) is singular",
+        crate::sim::g4(*.theta)
     )]
     Singularity {
         /// The pitch angle found (rad).

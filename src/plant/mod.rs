@@ -60,7 +60,9 @@ pub enum PlantError {
     /// The allocation matrix `A` is (numerically) singular: after scaling each row to unit
     /// largest entry, its smallest singular value is below `1e-9` times its largest.
     #[error(
-        "the rotor allocation matrix is singular: row-scaled singular values {sigma_min:e} (smallest) and {sigma_max:e} (largest), ratio below 1e-9; check rotor_positions, rotor_directions and k_torque"
+        "the rotor allocation matrix is singular: row-scaled singular values {} (smallest) and {} (largest), ratio below 1e-9; check rotor_positions, rotor_directions and k_torque",
+        crate::sim::g4(*.sigma_min),
+        crate::sim::g4(*.sigma_max)
     )]
     SingularAllocation {
         /// Smallest singular value of the row-scaled `A`.
@@ -71,7 +73,10 @@ pub enum PlantError {
     /// The weight `m g` is outside the range of collective thrust the rotors can produce with
     /// zero body torque (for a symmetric layout `[Σ k Ω_min², Σ k Ω_max²]`).
     #[error(
-        "the vehicle cannot hover: weight m g = {weight} N, but with zero torque the rotors give a collective thrust in [{min_thrust}, {max_thrust}] N"
+        "the vehicle cannot hover: weight m g = {} N, but with zero torque the rotors give a collective thrust in [{}, {}] N",
+        crate::sim::g4(*.weight),
+        crate::sim::g4(*.min_thrust),
+        crate::sim::g4(*.max_thrust)
     )]
     CannotHover {
         /// `m g` (N).
@@ -83,7 +88,8 @@ pub enum PlantError {
     },
     /// `|cos θ| < 1e-9`: `W(η)` is singular and generalized torques have no body-torque image.
     #[error(
-        "pitch theta = {theta} rad is at the singularity |theta| = pi/2, where W(eta) is singular"
+        "pitch theta = {} rad is at the singularity |theta| = pi/2, where W(eta) is singular",
+        crate::sim::g4(*.theta)
     )]
     Singularity {
         /// The pitch found (rad).

@@ -305,7 +305,9 @@ impl VehicleConfig {
             }) => Err(Invalid::new(
                 "rotor_positions",
                 format!(
-                    "a layout whose row-scaled allocation matrix has singular values {sigma_min:e} .. {sigma_max:e}"
+                    "a layout whose row-scaled allocation matrix has singular values {} .. {}",
+                    crate::sim::g4(sigma_min),
+                    crate::sim::g4(sigma_max)
                 ),
                 "an invertible allocation matrix (check rotor_positions, rotor_directions, k_torque)",
             )),
@@ -317,18 +319,27 @@ impl VehicleConfig {
                 let (key, found) = if weight >= max_thrust {
                     (
                         "rotor_speed_max",
-                        format!("a largest zero-torque collective thrust of {max_thrust} N"),
+                        format!(
+                            "a largest zero-torque collective thrust of {} N",
+                            crate::sim::g4(max_thrust)
+                        ),
                     )
                 } else {
                     (
                         "rotor_speed_min",
-                        format!("a smallest zero-torque collective thrust of {min_thrust} N"),
+                        format!(
+                            "a smallest zero-torque collective thrust of {} N",
+                            crate::sim::g4(min_thrust)
+                        ),
                     )
                 };
                 Err(Invalid::new(
                     key,
                     found,
-                    format!("a thrust range that strictly contains the weight m g = {weight} N"),
+                    format!(
+                        "a thrust range that strictly contains the weight m g = {} N",
+                        crate::sim::g4(weight)
+                    ),
                 ))
             }
             Err(e) => Err(Invalid::new("", e.to_string(), "a valid vehicle")),

@@ -972,8 +972,9 @@ impl SimulationConfig {
                 "control_period",
                 period,
                 format!(
-                    "a whole multiple of dt = {dt} s (found {} times dt)",
-                    period / dt
+                    "a whole multiple of dt = {} s (found {} times dt)",
+                    g4(dt),
+                    g4(period / dt)
                 ),
             )
         })?;
@@ -990,8 +991,9 @@ impl SimulationConfig {
                 "duration",
                 duration,
                 format!(
-                    "a whole multiple of dt = {dt} s (found {} times dt)",
-                    duration / dt
+                    "a whole multiple of dt = {} s (found {} times dt)",
+                    g4(dt),
+                    g4(duration / dt)
                 ),
             )
         })?;

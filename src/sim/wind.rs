@@ -363,7 +363,11 @@ impl FirstOrder {
             return Err(WindError::Discretization {
                 axis: 0,
                 ratio: r,
-                reason: format!("process noise gain {b} for σ = {sigma}"),
+                reason: format!(
+                    "process noise gain {} for σ = {}",
+                    crate::sim::g4(b),
+                    crate::sim::g4(sigma)
+                ),
             });
         }
         Ok(FirstOrder { sigma, a, b })
