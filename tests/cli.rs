@@ -242,6 +242,65 @@ fn computed_numbers_in_messages_have_four_significant_digits() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The README's override example does what the README says: a damping warning first, the
+/// energy-based entry past the singularity guard after the gust, LQR flying, exit code 3.
+#[test]
+fn readme_override_example_shows_what_the_readme_says() {
+    let readme = include_str!("../README.md");
+    let cmd = "quadctl run scenarios/paper-case2-wind-gust.toml --set 'controllers[0].k_e=30' --set wind.peak=9 --out D";
+    assert!(readme.contains(cmd), "the README's example changed");
+    for claim in [
+        "beyond the 19.12 m",
+        "`singularity: |theta| = 1105 deg passed the guard at t = 160.8 s`",
+        "exit code is 3",
+    ] {
+        assert!(
+            readme.contains(claim),
+            "the README no longer says {claim:?}"
+        );
+    }
+    let dir = temp("readme-set");
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, CASE2).unwrap();
+    let out = dir.join("D");
+    let o = bin()
+        .args(["run", file.to_str().unwrap()])
+        .args([
+            "--set",
+            "controllers[0].k_e=30",
+            "--set",
+            "wind.peak=9",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (so, se) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert_eq!(o.status.code(), Some(3), "{so}{se}");
+    assert!(
+        se.starts_with("warning: ") && se.contains("beyond the 19.12 m"),
+        "{se}"
+    );
+    let energy = so
+        .lines()
+        .find(|l| l.starts_with("energy "))
+        .unwrap_or_default();
+    assert!(
+        energy.ends_with("singularity: |theta| = 1105 deg passed the guard at t = 160.8 s"),
+        "{so}"
+    );
+    let lqr = so
+        .lines()
+        .find(|l| l.starts_with("lqr "))
+        .unwrap_or_default();
+    assert!(lqr.ends_with("  ok"), "{so}");
+    assert!(out.join("energy/summary.json").exists() && out.join("lqr/summary.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn wrong_type() {
     expect_bad(
