@@ -318,6 +318,64 @@ fn durations_not_a_multiple_of_dt_are_refused() {
     );
 }
 
+/// docs/scenarios.md describes Dryden `mean` as the 3-vector the parser requires: the vector
+/// flies as the steady wind (with zero sigma the wind is exactly the mean), a scalar is refused
+/// naming the key.
+#[test]
+fn dryden_mean_is_a_vector_as_the_docs_say() {
+    let docs = include_str!("../docs/scenarios.md");
+    let row = docs
+        .lines()
+        .find(|l| l.starts_with("| `\"dryden\"`"))
+        .expect("the Dryden row of docs/scenarios.md");
+    assert!(row.contains("`mean` (m/s `[x, y, z]`"), "{row}");
+    let dryden = |mean: &str| {
+        edit(
+            &case2("2.0"),
+            GUST,
+            &format!(
+                "[wind]\nkind = \"dryden\"\nmean = {mean}\nsigma = [0.0, 0.0, 0.0]\nlength_scale = [200.0, 200.0, 50.0]\nairspeed = 10.0\n"
+            ),
+        )
+    };
+    let dir = temp("dryden-mean");
+    let (o, out) = run_text(&dir, &dryden("[2.0, -1.0, 0.5]"), &["--controller", "lqr"]);
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let (h, rows) = csv(&out.join("lqr/trajectory.csv"));
+    for (c, m) in [("wind_x", 2.0), ("wind_y", -1.0), ("wind_z", 0.5)] {
+        let i = col(&h, c);
+        assert!(rows.iter().all(|r| r[i] == m), "{c} is not the mean {m}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    expect_refused("dryden-mean-scalar", &dryden("2.0"), &["wind.mean"]);
+}
+
+/// Docs and figures say what they mean: no placeholder sentence in docs/model.md, and the
+/// Lyapunov function (cost units, not an energy) is never labelled in joules.
+#[test]
+fn no_placeholder_in_the_model_docs_and_no_joules_for_v() {
+    let model = include_str!("../docs/model.md");
+    for placeholder in ["will describe", "TODO", "TBD"] {
+        assert!(
+            !model.contains(placeholder),
+            "docs/model.md: {placeholder:?}"
+        );
+    }
+    for (file, text) in [
+        (
+            "src/reproduce/mod.rs",
+            include_str!("../src/reproduce/mod.rs"),
+        ),
+        (
+            "src/report/figures.rs",
+            include_str!("../src/report/figures.rs"),
+        ),
+        ("src/report/mod.rs", include_str!("../src/report/mod.rs")),
+    ] {
+        assert!(!text.contains("V (J)"), "{file} labels V in joules");
+    }
+}
+
 #[test]
 fn dryden_sampled_far_slower_than_its_time_scale_flies_with_finite_wind() {
     let dir = temp("dryden-slow");

@@ -327,7 +327,7 @@ pub fn report_figures(runs: &[&Run]) -> Vec<(plots::Figure, String)> {
     if let Some(f) = figures::lyapunov("lyapunov", "Lyapunov function", runs) {
         out.push((
             f,
-            "The controller's Lyapunov function V (J) where it defines one (the energy-based law, eq. (10)); runs without one are left out.".into(),
+            "The controller's Lyapunov function V (in the units of the cost J, not an energy) where it defines one (the energy-based law, eq. (10)); runs without one are left out.".into(),
         ));
     }
     if let Some(f) = figures::rotors("rotors", "Rotor speeds and saturation", runs) {

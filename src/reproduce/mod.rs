@@ -540,7 +540,7 @@ fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
         Panel::new(
             "Lyapunov function",
             "time (s)",
-            "V (J)",
+            "V (cost units)",
             vec![series("V", 1, v)],
         ),
     ]
