@@ -172,10 +172,10 @@ pub fn summary(scenario: &Scenario, design: &Design, f: &Flight) -> Summary {
     let (metrics, undefined_metrics) = metrics_json(&f.outcome.metrics);
     let bound = design.controller.damping_bound();
     let k_e_effective = design.controller.energy_gain();
-    let warnings = match bound {
-        Some(_) => scenario.damping_warning().into_iter().collect(),
-        None => Vec::new(),
-    };
+    let mut warnings: Vec<String> = scenario.thrust_model_warning().into_iter().collect();
+    if bound.is_some() {
+        warnings.extend(scenario.damping_warning());
+    }
     Summary {
         scenario: scenario.name().to_string(),
         scenario_hash: scenario.hash().to_string(),

@@ -301,6 +301,53 @@ fn readme_override_example_shows_what_the_readme_says() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The rigid-body plant flown with the paper's thrust model is warned about, on stderr and in
+/// every summary's `warnings`; with the rigid-body thrust model it is not.
+#[test]
+fn rigid_body_plant_with_the_paper_thrust_model_is_warned_about() {
+    let dir = temp("paper-thrust");
+    let file = dir.join("scenario.toml");
+    std::fs::write(
+        &file,
+        include_str!("../scenarios/crazyflie-hover-gust.toml"),
+    )
+    .unwrap();
+    for (tag, model, warned) in [
+        ("paper", "\"paper\"", true),
+        ("rb", "\"rigid-body\"", false),
+    ] {
+        let out = dir.join(tag);
+        let o = bin()
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--set",
+                "simulation.duration=0.5",
+            ])
+            .args(["--set", &format!("vehicle.thrust_model={model}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{tag}: {err}");
+        let says =
+            "the rigid-body plant flies controllers designed with vehicle.thrust_model = \"paper\"";
+        assert_eq!(err.contains(says), warned, "{tag}: {err}");
+        for label in ["energy", "lqr"] {
+            let summary: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(out.join(label).join("summary.json")).unwrap(),
+            )
+            .unwrap();
+            let listed = summary["warnings"].as_array().is_some_and(|w| {
+                w.iter()
+                    .any(|w| w.as_str().is_some_and(|w| w.contains(says)))
+            });
+            assert_eq!(listed, warned, "{tag}/{label}: {summary}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn wrong_type() {
     expect_bad(

@@ -599,6 +599,17 @@ impl Scenario {
         self.largest_climb
     }
 
+    /// A warning when the rigid-body plant flies controllers designed with the paper's thrust
+    /// model, whose thrust direction has the opposite sign of a physical vehicle's x–θ and y–φ
+    /// couplings (docs/scenarios.md): such a law does not fly a physical vehicle.
+    pub fn thrust_model_warning(&self) -> Option<String> {
+        (self.plant().kind == PlantKind::RigidBody
+            && self.model().thrust_model == crate::model::ThrustModel::Paper)
+            .then(|| {
+                "the rigid-body plant flies controllers designed with vehicle.thrust_model = \"paper\", whose thrust direction has the opposite sign of a physical vehicle's x-theta and y-phi couplings (docs/scenarios.md): the position loops push the wrong way and cannot fly it; set vehicle.thrust_model = \"rigid-body\"".to_string()
+            })
+    }
+
     /// A warning when the reference climbs further than an energy-based entry keeps its
     /// vertical damping positive.
     pub fn damping_warning(&self) -> Option<String> {

@@ -58,7 +58,11 @@ pub fn main(a: Args) -> Result<u8, Failure> {
             .with_controllers(|c| c.matches(name))
             .map_err(|e| bad_input(format!("{path}: {e}")))?;
     }
-    if let Some(w) = s.damping_warning() {
+    for w in s
+        .thrust_model_warning()
+        .into_iter()
+        .chain(s.damping_warning())
+    {
         errln(&format!("warning: {path}: {w}"));
     }
     let designs = s.designs();
