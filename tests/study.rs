@@ -69,6 +69,7 @@ fn opts(out: &Path, shard: Shard, threads: Option<usize>) -> RunOptions {
         threads,
         traces: false,
         progress: false,
+        progress_every_s: quadctl::study::progress::PROGRESS_EVERY_S,
         force: false,
     }
 }
@@ -488,6 +489,114 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
         .unwrap();
     let err3 = String::from_utf8_lossy(&third.stderr);
     assert!(err3.contains("(0 executed, 400 resumed)"), "{err3}");
+}
+
+/// Without a terminal, progress is a plain line at most every `--progress-every` seconds.
+#[test]
+fn progress_without_a_terminal_is_a_line_at_most_every_interval() {
+    let d = fresh("progress");
+    let f = study_file(
+        &d,
+        "controllers = [\"energy\", \"lqr\"]\nduration = 50.0\nsamples = 60\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
+    );
+    let every = 0.1;
+    let o = sweep_cli(
+        &f,
+        &d.join("out"),
+        &["--threads", "1", "--progress-every", "0.1"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    // `sweep: K/120 runs (P %), R runs/s, E s elapsed, about L left`
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("/120 runs (")).collect();
+    assert!(!lines.is_empty(), "no progress line:\n{err}");
+    let elapsed: Vec<f64> = lines
+        .iter()
+        .map(|l| {
+            let e = l.split(", ").find(|p| p.ends_with(" elapsed")).unwrap();
+            let (v, unit) = e.trim_end_matches(" elapsed").split_once(' ').unwrap();
+            v.parse::<f64>().unwrap() * if unit == "min" { 60.0 } else { 1.0 }
+        })
+        .collect();
+    assert!(elapsed[0] >= every * 0.999, "{err}");
+    for w in elapsed.windows(2) {
+        // Printed to 4 significant digits: a rounding slack.
+        assert!(
+            w[1] - w[0] >= every * 0.98,
+            "lines closer than {every} s:\n{err}"
+        );
+    }
+    // A small study prints no estimate.
+    assert!(!err.contains("runs to fly"), "{err}");
+    assert!(err.contains("sweep: 120 runs (120 executed"), "{err}");
+    let bad = sweep_cli(&f, &d.join("bad"), &["--progress-every", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+/// A study of more than 10^4 runs prints its run count and an estimated time before flying;
+/// Ctrl-C (SIGINT) says the study is resumable, with the same command, and exits 130.
+#[cfg(unix)]
+#[test]
+fn a_large_study_estimates_its_time_and_ctrl_c_says_how_to_resume() {
+    use std::io::Read;
+    let d = fresh("estimate");
+    let f = study_file(
+        &d,
+        "controllers = [\"energy\", \"lqr\"]\nduration = 1.0\nsamples = 6000\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
+    );
+    let out = d.join("out dir");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .arg("sweep")
+        .arg(&f)
+        .args(["--threads", "1", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = child.stderr.take().unwrap();
+    // Read until the estimate is printed, then interrupt.
+    let mut err = String::new();
+    let mut buf = [0u8; 4096];
+    while !err.contains("for the rest on 1 thread") {
+        let n = stderr.read(&mut buf).unwrap();
+        assert!(n > 0, "the sweep ended before its estimate:\n{err}");
+        err.push_str(&String::from_utf8_lossy(&buf[..n]));
+    }
+    // SAFETY: signalling the child we started.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    stderr.read_to_string(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    let first = err.lines().next().unwrap_or_default();
+    assert!(
+        first.starts_with("sweep: 12000 runs to fly (6000 samples x 2 controllers)"),
+        "{err}"
+    );
+    let estimate = err.lines().nth(1).unwrap_or_default();
+    assert!(
+        estimate.starts_with("sweep: the first 4 samples took ") && estimate.contains(": about "),
+        "{err}"
+    );
+    assert!(err.contains("is resumable"), "{err}");
+    // The same command, the folder with a space quoted for the shell.
+    let command = format!(
+        "  quadctl sweep {} --threads 1 --out '{}'",
+        f.display(),
+        out.display()
+    );
+    assert!(
+        err.lines().any(|l| l == command),
+        "{command:?} not in:\n{err}"
+    );
+    assert!(out.join("INCOMPLETE").exists());
+    assert!(
+        std::fs::read_to_string(out.join(".runs.journal"))
+            .unwrap()
+            .lines()
+            .count()
+            > 1,
+        "the pilot's rows are journaled"
+    );
 }
 
 #[test]

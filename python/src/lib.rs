@@ -845,6 +845,7 @@ fn sweep(
             threads,
             traces: false,
             progress: false,
+            progress_every_s: quadctl::study::progress::PROGRESS_EVERY_S,
             force: false,
         };
         Ok(run_study(&st, &opts)?.line())

@@ -19,6 +19,7 @@
 pub mod aggregate;
 pub mod compare;
 pub mod intervals;
+pub mod progress;
 pub mod report;
 pub mod run;
 pub mod sample;
@@ -499,8 +500,12 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Write decimated traces.
     pub traces: bool,
-    /// Show a progress bar on stderr (drawn only when stderr is a terminal).
+    /// Report progress on stderr: before a study of more than [`progress::LARGE_STUDY_RUNS`]
+    /// runs its run count and an estimated time; then a bar on a terminal, else a plain line
+    /// at most every `progress_every_s` seconds.
     pub progress: bool,
+    /// Seconds between plain progress lines ([`progress::PROGRESS_EVERY_S`] by default).
+    pub progress_every_s: f64,
     /// Replace the result of another command (a run, a report) in `out`.
     pub force: bool,
 }
@@ -760,18 +765,10 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
         Ok(d.claim_path(&TRACES.replace('*', &run.to_string()))?)
     };
     let ctx = study.context(if opts.traces { Some(&path_of) } else { None });
-    let bar = opts.progress.then(|| {
-        let b = indicatif::ProgressBar::with_draw_target(
-            Some(pending.len() as u64 * l),
-            indicatif::ProgressDrawTarget::stderr(),
-        );
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs, {per_sec}, ETA {eta}",
-        ) {
-            b.set_style(style);
-        }
-        b
-    });
+    let runs_pending = pending.len() as u64 * l;
+    let mut progress = opts
+        .progress
+        .then(|| progress::Progress::new(runs_pending, opts.progress_every_s));
     let mut journal = std::io::BufWriter::new(
         std::fs::OpenOptions::new()
             .append(true)
@@ -781,7 +778,7 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
     let mut executed = 0u64;
     let mut last_sync = Instant::now();
     let mut unsynced = 0usize;
-    execute(&ctx, &pending, opts.threads, bar.as_ref(), |rows| {
+    let mut on_rows = |rows: Vec<Row>| -> Result<(), StudyError> {
         for r in &rows {
             let mut line = r.to_journal();
             line.push('\n');
@@ -804,15 +801,53 @@ pub fn run_study(study: &Study, opts: &RunOptions) -> Result<RunSummary, StudyEr
             last_sync = Instant::now();
         }
         Ok(())
-    })?;
+    };
+    // A large study says how many runs it flies and, from its first lane batch timed alone,
+    // about how long that takes. The rest flies in the same batches of four as without it.
+    let mut rest: &[u64] = &pending;
+    if opts.progress && runs_pending > progress::LARGE_STUDY_RUNS {
+        let threads = opts.threads.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+        });
+        eprintln!(
+            "sweep: {runs_pending} runs to fly ({} samples x {l} controllers{}); timing the first samples for an estimate",
+            pending.len(),
+            if resumed > 0 {
+                format!(", {resumed} more already in the journal")
+            } else {
+                String::new()
+            }
+        );
+        let (pilot, after) = pending.split_at(pending.len().min(4));
+        let t0 = Instant::now();
+        for r in run::run_samples(&ctx, pilot) {
+            let rows = r?;
+            let n = rows.len() as u64;
+            on_rows(rows)?;
+            if let Some(p) = progress.as_mut() {
+                p.inc(n);
+            }
+        }
+        let pilot_s = t0.elapsed().as_secs_f64();
+        let estimate = pilot_s * after.len().div_ceil(4) as f64 / threads as f64;
+        eprintln!(
+            "sweep: the first {} samples took {} on one thread: about {} for the rest on {threads} thread{}",
+            pilot.len(),
+            progress::duration_text(pilot_s),
+            progress::duration_text(estimate),
+            if threads == 1 { "" } else { "s" }
+        );
+        rest = after;
+    }
+    execute(&ctx, rest, opts.threads, progress.as_mut(), &mut on_rows)?;
     journal.flush().map_err(|e| io_err(&jpath, e))?;
     journal
         .get_ref()
         .sync_data()
         .map_err(|e| io_err(&jpath, e))?;
     drop(journal);
-    if let Some(b) = &bar {
-        b.finish_and_clear();
+    if let Some(p) = &progress {
+        p.finish();
     }
     let t_write = Instant::now();
     let stats = build_outputs(&dir, &study.meta(), &[jpath], range)?;
@@ -834,7 +869,7 @@ fn execute(
     ctx: &Context<'_>,
     pending: &[u64],
     threads: Option<usize>,
-    bar: Option<&indicatif::ProgressBar>,
+    mut progress: Option<&mut progress::Progress>,
     mut on_rows: impl FnMut(Vec<Row>) -> Result<(), StudyError>,
 ) -> Result<(), StudyError> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -870,8 +905,8 @@ fn execute(
             if let Err(e) = r.and_then(&mut on_rows) {
                 stop.store(true, Ordering::Relaxed);
                 first_err = Some(e);
-            } else if let Some(b) = bar {
-                b.inc(n);
+            } else if let Some(p) = progress.as_deref_mut() {
+                p.inc(n);
             }
         }
         let _ = worker.join();

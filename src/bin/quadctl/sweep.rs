@@ -1,8 +1,10 @@
 //! `quadctl sweep`.
 
 use crate::common::{Failure, bad_input, errln, other};
+use quadctl::study::progress::PROGRESS_EVERY_S;
 use quadctl::study::{Adjust, RunOptions, Shard, Study, StudyError, run_study};
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,6 +38,49 @@ pub struct Args {
     /// (files quadctl did not write are never overwritten).
     #[arg(long)]
     force: bool,
+    /// Without a terminal (a log file, a cluster job), print a progress line at most every S
+    /// seconds.
+    #[arg(long, value_name = "S", default_value_t = PROGRESS_EVERY_S)]
+    progress_every: f64,
+}
+
+/// What Ctrl-C (SIGINT) or SIGTERM prints before the sweep exits: it is written from the
+/// signal handler, so it is composed before the study starts.
+static INTERRUPTED: OnceLock<Vec<u8>> = OnceLock::new();
+
+extern "C" fn on_interrupt(sig: libc::c_int) {
+    if let Some(m) = INTERRUPTED.get() {
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; the message is initialized
+        // before the handler is installed and never changed.
+        unsafe {
+            libc::write(2, m.as_ptr().cast(), m.len());
+        }
+    }
+    // SAFETY: as above.
+    unsafe { libc::_exit(128 + sig) }
+}
+
+/// `arg` as the shell reads it: quoted when it holds anything but plain characters.
+fn shell_word(arg: &str) -> String {
+    let plain = !arg.is_empty()
+        && arg
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c));
+    if plain {
+        arg.to_string()
+    } else {
+        format!("'{}'", arg.replace('\'', "'\\''"))
+    }
+}
+
+/// The message an interrupted sweep prints: the study is resumable, with the same command.
+fn interrupted_message(out: &std::path::Path) -> String {
+    let args: Vec<String> = std::env::args().skip(1).map(|a| shell_word(&a)).collect();
+    format!(
+        "\ninterrupted: the study in {} is resumable: the runs flown so far are kept in its journal; run the same command to fly only the rest:\n  quadctl {}\n",
+        out.display(),
+        args.join(" ")
+    )
 }
 
 pub fn failure(e: StudyError) -> Failure {
@@ -53,6 +98,12 @@ pub fn main(a: Args) -> Result<u8, Failure> {
             .map_err(|e| bad_input(format!("--shard {e}")))?,
         None => Shard::ALL,
     };
+    if !(a.progress_every.is_finite() && a.progress_every > 0.0) {
+        return Err(bad_input(format!(
+            "--progress-every {}: give a positive number of seconds",
+            a.progress_every
+        )));
+    }
     if a.threads == Some(0) {
         return Err(bad_input("--threads 0: give at least 1"));
     }
@@ -79,8 +130,20 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         threads: a.threads,
         traces: a.traces,
         progress: true,
+        progress_every_s: a.progress_every,
         force: a.force,
     };
+    if INTERRUPTED
+        .set(interrupted_message(&out).into_bytes())
+        .is_ok()
+    {
+        let handler = on_interrupt as extern "C" fn(libc::c_int);
+        // SAFETY: the handler only calls async-signal-safe functions (see `on_interrupt`).
+        unsafe {
+            libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+            libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
+        }
+    }
     let summary = run_study(&study, &opts).map_err(failure)?;
     errln(&format!("{} -> {}", summary.line(), out.display()));
     Ok(0)
