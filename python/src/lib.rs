@@ -287,6 +287,23 @@ fn make_scenario_error(
     err
 }
 
+/// An OS error as Python raises one: `OSError(errno, strerror, filename)`, which Python turns
+/// into the matching subclass (`FileNotFoundError` for ENOENT) with `e.filename` the path.
+fn os_error(e: &std::io::Error, path: &str) -> PyErr {
+    match e.raw_os_error() {
+        Some(code) => {
+            let text = e.to_string();
+            // "No such file or directory (os error 2)": the strerror part.
+            let strerror = text
+                .strip_suffix(&format!(" (os error {code})"))
+                .unwrap_or(&text)
+                .to_string();
+            PyOSError::new_err((code, strerror, path.to_string()))
+        }
+        None => PyOSError::new_err(format!("{path}: {e}")),
+    }
+}
+
 fn load_error(py: Python<'_>, e: LoadError) -> PyErr {
     match e {
         LoadError::Scenario { path, text, error } => scenario_error(py, Some(&path), &text, &error),
@@ -397,8 +414,9 @@ impl PyScenario {
     /// cannot be read and `ScenarioError` when it is not a valid scenario.
     #[staticmethod]
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyScenario> {
-        // A missing or unreadable file: the OS error as the matching Python OSError subclass.
-        std::fs::metadata(&path)?;
+        // A missing or unreadable file: the OS error as the matching Python OSError subclass,
+        // with the path as its `filename`.
+        std::fs::metadata(&path).map_err(|e| os_error(&e, &path.display().to_string()))?;
         let s = py
             .detach(|| Scenario::load(&path, &[]))
             .map_err(|e| load_error(py, e))?;

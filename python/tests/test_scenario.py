@@ -168,8 +168,11 @@ def test_invalid_override_names_the_key():
 
 
 def test_unreadable_files_are_os_errors(tmp_path: Path):
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError) as missing:
         quadctl.Scenario.load(tmp_path / "missing.toml")
+    # The path is the error's `filename` and is in its message.
+    assert missing.value.filename == str(tmp_path / "missing.toml")
+    assert str(tmp_path / "missing.toml") in str(missing.value)
     with pytest.raises(OSError, match="folder"):
         quadctl.Scenario.load(tmp_path)
     latin = tmp_path / "latin1.toml"
