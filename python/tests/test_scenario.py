@@ -139,6 +139,14 @@ def test_syntax_error_and_unknown_key():
         quadctl.Scenario.from_toml(text)
     assert info.value.line == line_col_of(text, "mas = 2.0")[0]
     assert "mas" in str(info.value)
+    # An unknown key in `[wind]` (read through its `kind` tag) is placed at the key itself and
+    # gets the nearest valid one.
+    text = CASE2.read_text().replace("peak = 4.5", "peek = 4.5")
+    with pytest.raises(quadctl.ScenarioError) as info:
+        quadctl.Scenario.from_toml(text)
+    assert info.value.key == "wind.peek"
+    assert (info.value.line, info.value.column) == line_col_of(text, "peek = 4.5")
+    assert "did you mean `peak`?" in str(info.value)
     with pytest.raises(quadctl.ScenarioError) as info:
         quadctl.Scenario.from_toml("name = 'x'\n")
     assert info.value.key is not None and "missing" in info.value.reason
