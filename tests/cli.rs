@@ -105,6 +105,249 @@ fn unknown_key() {
     );
 }
 
+/// An unknown key gets the nearest valid name, and is reported at its own line and column
+/// (not at the header of its table, nor at its value), in a file and in `--set`.
+#[test]
+fn unknown_key_names_the_nearest_valid_key_at_the_key() {
+    // (from, to, key reported, the suggestion, the line the key is on)
+    for (tag, from, to, key, hint, needle) in [
+        // `[wind]` is read through its `kind` tag: the parser points at the header.
+        (
+            "peak",
+            "peak = 4.5",
+            "peek = 4.5",
+            "`wind.peek`",
+            "peak",
+            "peek = 4.5",
+        ),
+        // A controller entry: the parser points at the first entry, the value.
+        (
+            "k_e",
+            "k_e = 3.0",
+            "k_ee = 3.0",
+            "`controllers[0].k_ee`",
+            "k_e",
+            "k_ee = 3.0",
+        ),
+        (
+            "dt",
+            "dt = 0.01",
+            "dtt = 0.01",
+            "`simulation.dtt`",
+            "dt",
+            "dtt = 0.01",
+        ),
+        ("table", "[wind]", "[wnd]", "`wnd`", "wind", "[wnd]"),
+        (
+            "variant",
+            "kind = \"gust\"",
+            "kind = \"gusst\"",
+            "`wind.kind`",
+            "gust",
+            "\"gusst\"",
+        ),
+    ] {
+        let text = CASE2.replacen(from, to, 1);
+        assert_ne!(text, CASE2, "{tag}");
+        let dir = temp(&format!("dym-{tag}"));
+        let (o, out) = run_file(&dir, &text, &[]);
+        // The renderer wraps long headlines: joined back.
+        let err = String::from_utf8_lossy(&o.stderr).replace("\n  │ ", " ");
+        assert_eq!(o.status.code(), Some(2), "{tag}: {err}");
+        assert!(!out.exists(), "{tag}");
+        let at = text.find(needle).unwrap();
+        let line = text[..at].matches('\n').count() + 1;
+        let col = at - text[..at].rfind('\n').map_or(0, |i| i + 1) + 1;
+        // The bracket of a header is not the key.
+        let col = col + usize::from(needle.starts_with('['));
+        let head = err.lines().next().unwrap_or_default();
+        assert!(
+            head.contains(&format!("scenario.toml:{line}:{col}: {key}:")),
+            "{tag}: not at {line}:{col} naming {key}:\n{err}"
+        );
+        assert!(
+            err.contains(&format!("did you mean `{hint}`?")),
+            "{tag}: no suggestion `{hint}`:\n{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    // In `--set`: the same suggestion, after the override; none for a name like no key.
+    let dir = temp("dym-set");
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, CASE2).unwrap();
+    for (set, hint) in [
+        ("wind.peek=9", Some("peak")),
+        ("controllers[0].K_E=9", Some("k_e")),
+        ("wnd.peak=9", Some("wind")),
+        ("wind.zzz=9", None),
+    ] {
+        let out = dir.join("out");
+        let o = bin()
+            .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.starts_with(&format!("error: --set {set}: ")), "{err}");
+        match hint {
+            Some(h) => assert!(
+                err.contains(&format!("did you mean `{h}`?")),
+                "{set}: {err}"
+            ),
+            None => assert!(!err.contains("did you mean"), "{set}: {err}"),
+        }
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Numbers a message computes are printed with at most 4 significant digits (`%.4g`), never as
+/// the shortest round-trip form of a binary float (`1.4999999999999998`, `0.5750000000000001`).
+#[test]
+fn computed_numbers_in_messages_have_four_significant_digits() {
+    let dir = temp("g4");
+    let cf = include_str!("../scenarios/crazyflie-hover-gust.toml");
+    // (scenario, --set, what the message must say)
+    for (tag, text, set, says) in [
+        // 0.015 / 0.01 = 1.4999999999999998 in binary.
+        (
+            "period",
+            CASE2,
+            "simulation.control_period=0.015",
+            "found 1.5 times dt",
+        ),
+        // The Crazyflie's largest zero-torque thrust, 4 k Ω_max², is 0.5750000000000001 N.
+        ("hover", cf, "vehicle.mass=100", "thrust of 0.575 N"),
+    ] {
+        let file = dir.join(format!("{tag}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(format!("{tag}-out"));
+        let o = bin()
+            .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).replace(file.to_str().unwrap(), "FILE");
+        assert_eq!(o.status.code(), Some(2), "{tag}: {err}");
+        assert!(err.contains(says), "{tag}: does not say {says:?}:\n{err}");
+        // No run of more than 4 significant digits anywhere in the message.
+        let longest = err
+            .split(|c: char| !c.is_ascii_digit() && c != '.')
+            .map(|t| t.replace('.', "").trim_start_matches('0').len())
+            .max()
+            .unwrap_or(0);
+        assert!(longest <= 4, "{tag}: a number of {longest} digits:\n{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The README's override example does what the README says: a damping warning first, the
+/// energy-based entry past the singularity guard after the gust, LQR flying, exit code 3.
+#[test]
+fn readme_override_example_shows_what_the_readme_says() {
+    let readme = include_str!("../README.md");
+    let cmd = "quadctl run scenarios/paper-case2-wind-gust.toml --set 'controllers[0].k_e=30' --set wind.peak=9 --out D";
+    assert!(readme.contains(cmd), "the README's example changed");
+    for claim in [
+        "beyond the 19.12 m",
+        "`singularity: |theta| = 1105 deg passed the guard at t = 160.8 s`",
+        "exit code is 3",
+    ] {
+        assert!(
+            readme.contains(claim),
+            "the README no longer says {claim:?}"
+        );
+    }
+    let dir = temp("readme-set");
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, CASE2).unwrap();
+    let out = dir.join("D");
+    let o = bin()
+        .args(["run", file.to_str().unwrap()])
+        .args([
+            "--set",
+            "controllers[0].k_e=30",
+            "--set",
+            "wind.peak=9",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (so, se) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert_eq!(o.status.code(), Some(3), "{so}{se}");
+    assert!(
+        se.starts_with("warning: ") && se.contains("beyond the 19.12 m"),
+        "{se}"
+    );
+    let energy = so
+        .lines()
+        .find(|l| l.starts_with("energy "))
+        .unwrap_or_default();
+    assert!(
+        energy.ends_with("singularity: |theta| = 1105 deg passed the guard at t = 160.8 s"),
+        "{so}"
+    );
+    let lqr = so
+        .lines()
+        .find(|l| l.starts_with("lqr "))
+        .unwrap_or_default();
+    assert!(lqr.ends_with("  ok"), "{so}");
+    assert!(out.join("energy/summary.json").exists() && out.join("lqr/summary.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The rigid-body plant flown with the paper's thrust model is warned about, on stderr and in
+/// every summary's `warnings`; with the rigid-body thrust model it is not.
+#[test]
+fn rigid_body_plant_with_the_paper_thrust_model_is_warned_about() {
+    let dir = temp("paper-thrust");
+    let file = dir.join("scenario.toml");
+    std::fs::write(
+        &file,
+        include_str!("../scenarios/crazyflie-hover-gust.toml"),
+    )
+    .unwrap();
+    for (tag, model, warned) in [
+        ("paper", "\"paper\"", true),
+        ("rb", "\"rigid-body\"", false),
+    ] {
+        let out = dir.join(tag);
+        let o = bin()
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--set",
+                "simulation.duration=0.5",
+            ])
+            .args(["--set", &format!("vehicle.thrust_model={model}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{tag}: {err}");
+        let says =
+            "the rigid-body plant flies controllers designed with vehicle.thrust_model = \"paper\"";
+        assert_eq!(err.contains(says), warned, "{tag}: {err}");
+        for label in ["energy", "lqr"] {
+            let summary: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(out.join(label).join("summary.json")).unwrap(),
+            )
+            .unwrap();
+            let listed = summary["warnings"].as_array().is_some_and(|w| {
+                w.iter()
+                    .any(|w| w.as_str().is_some_and(|w| w.contains(says)))
+            });
+            assert_eq!(listed, warned, "{tag}/{label}: {summary}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn wrong_type() {
     expect_bad(

@@ -21,7 +21,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use quadctl::control::{ChannelPoles, ControllerKind, design_lqr, hover_pole_placement};
 use quadctl::linalg::place::PlaceError as CorePlaceError;
 use quadctl::linalg::riccati::RiccatiError as CoreRiccatiError;
-use quadctl::scenario::diagnostic::{key_at, line_col, missing_field, render, span_of};
+use quadctl::scenario::diagnostic::{line_col, locate, render, span_of};
 use quadctl::scenario::host::{self, HostError, HostKind, HostValue};
 use quadctl::scenario::{LoadError, Override, OverrideError, Scenario, ScenarioError as CoreSE};
 use quadctl::sim::Sample;
@@ -246,13 +246,7 @@ fn override_key(e: &OverrideError) -> Option<String> {
 fn scenario_error(py: Python<'_>, origin: Option<&str>, text: &str, e: &CoreSE) -> PyErr {
     let rendered = render(origin_label(origin), text, e);
     let (span, key) = match e {
-        CoreSE::Parse { message, span } => {
-            let key = span
-                .as_ref()
-                .and_then(|s| key_at(text, s))
-                .or_else(|| missing_field(message));
-            (span.clone(), key)
-        }
+        CoreSE::Parse { message, span } => locate(text, message, span.as_ref()),
         CoreSE::Invalid { key, .. } => (span_of(text, key), Some(key.clone())),
         CoreSE::Override(o) => (None, override_key(o)),
         CoreSE::InOverride { set, .. } => (
@@ -291,6 +285,23 @@ fn make_scenario_error(
     let _ = v.setattr("message", message);
     let _ = v.setattr("reason", reason);
     err
+}
+
+/// An OS error as Python raises one: `OSError(errno, strerror, filename)`, which Python turns
+/// into the matching subclass (`FileNotFoundError` for ENOENT) with `e.filename` the path.
+fn os_error(e: &std::io::Error, path: &str) -> PyErr {
+    match e.raw_os_error() {
+        Some(code) => {
+            let text = e.to_string();
+            // "No such file or directory (os error 2)": the strerror part.
+            let strerror = text
+                .strip_suffix(&format!(" (os error {code})"))
+                .unwrap_or(&text)
+                .to_string();
+            PyOSError::new_err((code, strerror, path.to_string()))
+        }
+        None => PyOSError::new_err(format!("{path}: {e}")),
+    }
 }
 
 fn load_error(py: Python<'_>, e: LoadError) -> PyErr {
@@ -403,8 +414,9 @@ impl PyScenario {
     /// cannot be read and `ScenarioError` when it is not a valid scenario.
     #[staticmethod]
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyScenario> {
-        // A missing or unreadable file: the OS error as the matching Python OSError subclass.
-        std::fs::metadata(&path)?;
+        // A missing or unreadable file: the OS error as the matching Python OSError subclass,
+        // with the path as its `filename`.
+        std::fs::metadata(&path).map_err(|e| os_error(&e, &path.display().to_string()))?;
         let s = py
             .detach(|| Scenario::load(&path, &[]))
             .map_err(|e| load_error(py, e))?;
@@ -851,6 +863,7 @@ fn sweep(
             threads,
             traces: false,
             progress: false,
+            progress_every_s: quadctl::study::progress::PROGRESS_EVERY_S,
             force: false,
         };
         Ok(run_study(&st, &opts)?.line())

@@ -97,6 +97,15 @@ pub enum ScenarioError {
 }
 
 impl ScenarioError {
+    /// A parser error: its message (with the nearest valid name for an unknown key or variant,
+    /// "did you mean `peak`?") and its place.
+    pub fn from_toml(e: &toml::de::Error) -> ScenarioError {
+        ScenarioError::Parse {
+            message: diagnostic::teach(e.message().trim()),
+            span: e.span(),
+        }
+    }
+
     /// The key path the error is about, where known.
     pub fn key(&self) -> Option<&str> {
         match self {
@@ -590,14 +599,26 @@ impl Scenario {
         self.largest_climb
     }
 
+    /// A warning when the rigid-body plant flies controllers designed with the paper's thrust
+    /// model, whose thrust direction has the opposite sign of a physical vehicle's x–θ and y–φ
+    /// couplings (docs/scenarios.md): such a law does not fly a physical vehicle.
+    pub fn thrust_model_warning(&self) -> Option<String> {
+        (self.plant().kind == PlantKind::RigidBody
+            && self.model().thrust_model == crate::model::ThrustModel::Paper)
+            .then(|| {
+                "the rigid-body plant flies controllers designed with vehicle.thrust_model = \"paper\", whose thrust direction has the opposite sign of a physical vehicle's x-theta and y-phi couplings (docs/scenarios.md): the position loops push the wrong way and cannot fly it; set vehicle.thrust_model = \"rigid-body\"".to_string()
+            })
+    }
+
     /// A warning when the reference climbs further than an energy-based entry keeps its
     /// vertical damping positive.
     pub fn damping_warning(&self) -> Option<String> {
         let bound = self.damping_bound?;
         (self.largest_climb > bound).then(|| {
             format!(
-                "the altitude set-point climbs {:.3} m in one step, beyond the {:.3} m up to which the energy-based law keeps its vertical damping positive (docs/model.md §4.5): expect it to lose damping or diverge while far below the set-point; lower k_e or use k_e_mode = \"normalized\"",
-                self.largest_climb, bound
+                "the altitude set-point climbs {} m in one step, beyond the {} m up to which the energy-based law keeps its vertical damping positive (docs/model.md §4.5): expect it to lose damping or diverge while far below the set-point; lower k_e or use k_e_mode = \"normalized\"",
+                crate::sim::g4(self.largest_climb),
+                crate::sim::g4(bound)
             )
         })
     }

@@ -976,8 +976,9 @@ impl SimulationConfig {
                 "control_period",
                 period,
                 format!(
-                    "a whole multiple of dt = {dt} s (found {} times dt)",
-                    period / dt
+                    "a whole multiple of dt = {} s (found {} times dt)",
+                    g4(dt),
+                    g4(period / dt)
                 ),
             )
         })?;
@@ -994,8 +995,9 @@ impl SimulationConfig {
                 "duration",
                 duration,
                 format!(
-                    "a whole multiple of dt = {dt} s (found {} times dt)",
-                    duration / dt
+                    "a whole multiple of dt = {} s (found {} times dt)",
+                    g4(dt),
+                    g4(duration / dt)
                 ),
             )
         })?;
