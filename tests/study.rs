@@ -926,23 +926,83 @@ values = [0.8, 1.0, 1.25]
         part.iter().map(|t| &t.0).collect::<Vec<_>>()
     );
     for ((title, rows_all), (_, rows_part)) in all.iter().zip(&part) {
-        assert_eq!(rows_all[0], rows_part[0], "{title}: the column titles");
+        // The shard shows only the columns holding its cells (1.25 and 0.8 of the last axis),
+        // each under the title the whole study gives it.
+        let (head_all, head_part) = (&rows_all[0].1, &rows_part[0].1);
+        assert_eq!(rows_all[0].0, rows_part[0].0, "{title}: the row title");
+        assert_eq!(head_all.len(), 3, "{title}: {head_all:?}");
+        assert_eq!(
+            head_part.len(),
+            2,
+            "{title}: only flown columns {head_part:?}"
+        );
         let mut shown = 0;
         for (label, texts) in &rows_part[1..] {
             let (_, want) = rows_all
                 .iter()
                 .find(|(l, _)| l == label)
                 .unwrap_or_else(|| panic!("{title}: no row {label} in the whole study"));
-            assert_eq!(texts.len(), want.len(), "{title} row {label}");
-            for (col, (got, want)) in texts.iter().zip(want).enumerate() {
+            assert_eq!(texts.len(), head_part.len(), "{title} row {label}");
+            for (col, got) in head_part.iter().zip(texts) {
+                let at = head_all
+                    .iter()
+                    .position(|h| h == col)
+                    .unwrap_or_else(|| panic!("{title}: no column {col} in the whole study"));
                 if got != "–" {
-                    assert_eq!(got, want, "{title} row {label} column {col}");
+                    assert_eq!(got, &want[at], "{title} row {label} column {col}");
                     shown += 1;
                 }
             }
         }
         assert_eq!(shown, 2, "{title}: the shard's two cells");
     }
+}
+
+/// `report.html` is bounded by the rows flown, not by the grid: `limit = 4` of a
+/// 10³ × 10⁶ grid shows a heat map of the four flown cells (one row, four columns), not a
+/// header of 10⁶ columns (which made a 40 MB page).
+#[test]
+fn a_limited_huge_grid_gives_a_small_report() {
+    let d = fresh("bounded");
+    let f = study_file(
+        &d,
+        r#"
+name = "bounded"
+controllers = ["lqr"]
+duration = 1.0
+limit = 4
+
+[[grid]]
+key = "wind.peak"
+linspace = [1.0, 2.0, 1000]
+
+[[grid]]
+key = "wind.onset"
+linspace = [0.5, 0.9, 1000000]
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    assert_eq!(study.layout.total, 4);
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.len() < 64 * 1024,
+        "report.html is {} bytes",
+        html.len()
+    );
+    let tables = heat_tables(&html);
+    assert_eq!(tables.len(), 1, "one controller, no ratio");
+    let rows = &tables[0].1;
+    assert_eq!(rows.len(), 2, "the header and one row: {rows:?}");
+    assert_eq!(rows[0].1.len(), 4, "four flown columns: {:?}", rows[0].1);
+    assert!(
+        rows[0].1[0].starts_with("wind.onset = 0.5"),
+        "{:?}",
+        rows[0].1
+    );
+    assert_eq!(rows[1].1.len(), 4);
+    assert!(rows[1].1.iter().all(|t| t != "–"), "every shown cell flown");
 }
 
 /// A grid axis from -1e308 to 1e308 (a span beyond `f64::MAX`): the report's figure against

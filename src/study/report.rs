@@ -173,28 +173,34 @@ fn heat_table(
     let _ = write!(out, "<h3>{}</h3><table class=\"heat\"><tr>", esc(title));
     let row_keys: Vec<&str> = g[..g.len() - 1].iter().map(|(k, _)| k.as_str()).collect();
     let _ = write!(out, "<th>{}</th>", esc(&row_keys.join(" · ")));
-    for v in last_vals {
-        let _ = write!(
-            out,
-            "<th>{} = {}</th>",
-            esc(last_key),
-            esc(&KeyValue::of(v).text())
-        );
+    // A cell's place follows from its index (mixed radix, the last axis fastest): row
+    // `cell / n`, column `cell % n`. Only the columns and rows that hold a flown cell are
+    // shown, so the table is bounded by the rows flown, not by the grid (a `limit` of a
+    // 10⁶-value last axis gives a few columns, not 10⁶). A shard's cells need not start or
+    // end a row, so each row holds the cells it has, in their columns, and `–` in the others.
+    let n = last_vals.len().max(1) as u64;
+    let mut columns: Vec<u64> = cells.iter().map(|c| c.cell % n).collect();
+    columns.sort_unstable();
+    columns.dedup();
+    for &col in &columns {
+        let v = last_vals
+            .get(col as usize)
+            .map(|v| KeyValue::of(v).text())
+            .unwrap_or_default();
+        let _ = write!(out, "<th>{} = {}</th>", esc(last_key), esc(&v));
     }
     out.push_str("</tr>");
-    // A cell's place follows from its index (mixed radix, the last axis fastest): row
-    // `cell / n`, column `cell % n`. A shard's cells need not start or end a row, so each row
-    // holds the cells it has, in their columns, and `–` in the others.
-    let n = last_vals.len().max(1) as u64;
     for row in cells.chunk_by(|a, b| a.cell / n == b.cell / n) {
         let label: Vec<String> = row[0].values[..g.len() - 1]
             .iter()
             .map(|(_, v)| value_text(v))
             .collect();
         let _ = write!(out, "<tr><th>{}</th>", esc(&label.join(" · ")));
-        let mut slots: Vec<Option<&Cell>> = vec![None; n as usize];
+        let mut slots: Vec<Option<&Cell>> = vec![None; columns.len()];
         for c in row {
-            slots[(c.cell % n) as usize] = Some(c);
+            if let Ok(i) = columns.binary_search(&(c.cell % n)) {
+                slots[i] = Some(c);
+            }
         }
         for slot in slots {
             let Some(c) = slot else {
