@@ -919,6 +919,8 @@ values = [0.8, 1.0, 1.25]
     let r = run_study(&study, &opts(&shard, Shard { index: 2, count: 3 }, Some(1))).unwrap();
     assert_eq!(r.runs, 4);
     let read = |p: &Path| std::fs::read_to_string(p.join("report.html")).unwrap();
+    assert_no_empty_slots(&read(&whole), "heat whole");
+    assert_no_empty_slots(&read(&shard), "heat shard");
     let (all, part) = (heat_tables(&read(&whole)), heat_tables(&read(&shard)));
     assert_eq!(all.len(), 3, "two controllers and the ratio");
     assert_eq!(
@@ -991,6 +993,7 @@ linspace = [0.5, 0.9, 1000000]
         "report.html is {} bytes",
         html.len()
     );
+    assert_no_empty_slots(&html, "bounded");
     let tables = heat_tables(&html);
     assert_eq!(tables.len(), 1, "one controller, no ratio");
     let rows = &tables[0].1;
@@ -1030,6 +1033,7 @@ values = [-1e308, 0.0, 1e308]
     assert!(html.contains("<svg"), "a figure against the axis");
     assert!(html.contains("clipped"), "its axis is said to be clipped");
     assert!(!html.contains("failed:"));
+    assert_no_empty_slots(&html, "extreme");
 }
 
 // ------------------------------------------------------------- sizes, journals, merge refusals
@@ -1381,6 +1385,7 @@ values = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
     let out = d.join("out");
     run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert_no_empty_slots(&html, "failures");
     let marked = html.matches("energy failed:").count()
         + html.matches("lqr failed:").count()
         + html.matches("both failed:").count();
@@ -1389,4 +1394,254 @@ values = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
         serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
     assert_eq!(json["comparison"]["cells"], cells.len() as u64);
     assert!(json["cells"][0]["controllers"][0]["survival"]["ci95"].is_array());
+}
+
+// ------------------------------------------------------------------- the report's figures
+
+/// The text of a page (tags removed).
+fn page_text(html: &str) -> String {
+    let mut out = String::new();
+    let mut in_tag = false;
+    for ch in html.chars() {
+        match ch {
+            '<' => {
+                in_tag = true;
+                out.push(' ');
+            }
+            '>' => in_tag = false,
+            c if !in_tag => out.push(c),
+            _ => {}
+        }
+    }
+    out
+}
+
+/// A report's text has no empty slot: no sentence missing its value (" at ."), no empty
+/// parentheses or brackets, no `key = ,`, no NaN where a number is expected (in the text or
+/// in the figures' coordinates).
+fn assert_no_empty_slots(html: &str, what: &str) {
+    let text = page_text(html);
+    let squeezed: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    for bad in [
+        " at .", " at ,", "()", "( )", "[]", "[ ]", "[, ", ", ]", "= ,", "= .", "=,", ": .",
+        " in .", "of .",
+    ] {
+        assert!(
+            !squeezed.contains(bad),
+            "{what}: empty slot {bad:?} in …{}…",
+            squeezed
+                .find(bad)
+                .map(|i| &squeezed[i.saturating_sub(60)..(i + 40).min(squeezed.len())])
+                .unwrap_or("")
+        );
+    }
+    let lower = html.to_ascii_lowercase();
+    for (i, _) in lower.match_indices("nan") {
+        let before = lower[..i].chars().next_back().unwrap_or(' ');
+        let after = lower[i + 3..].chars().next().unwrap_or(' ');
+        assert!(
+            before.is_ascii_alphabetic() || after.is_ascii_alphabetic(),
+            "{what}: NaN at byte {i}: …{}…",
+            &html[i.saturating_sub(60)..(i + 20).min(html.len())]
+        );
+    }
+}
+
+/// The `cx` of every circle of `fill` colour and radius `r` in an SVG.
+fn circles(svg: &str, fill: &str, r: &str) -> Vec<f64> {
+    svg.split("<circle")
+        .skip(1)
+        .filter_map(|c| {
+            let c = c.split('>').next()?;
+            let attr = |name: &str| {
+                let at = c.find(&format!(" {name}=\""))? + name.len() + 3;
+                c[at..].split('"').next().map(str::to_string)
+            };
+            (attr("fill")?.eq_ignore_ascii_case(fill) && attr("r")? == r)
+                .then(|| attr("cx")?.parse().ok())
+                .flatten()
+        })
+        .collect()
+}
+
+/// One log-spaced grid axis: drawn on a log x axis (the points evenly spaced in pixels),
+/// failed cells marked with a legend entry naming the controller, axis titles with units, no
+/// quantile band for one flight a cell, the minimum span said, no empty slot in the text.
+#[test]
+fn a_log_spaced_axis_report_draws_log_x_marks_failures_and_names_units() {
+    let d = fresh("logaxis");
+    let f = study_file(
+        &d,
+        r#"
+name = "logaxis"
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+duration = 6.0
+
+[set]
+"wind.peak" = 15.0
+"wind.onset" = 1.0
+"wind.rise_time" = 1.0
+"wind.hold_time" = 1.0
+"wind.fall_time" = 1.0
+
+[[grid]]
+key = "controllers[0].k_e"
+logspace = [0.01, 1000.0, 6]
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let rows = study.run_in_memory(0..study.layout.total, None).unwrap();
+    let failed = |label: &str| {
+        rows.iter()
+            .any(|r| r.controller == label && r.status != quadctl::study::RowStatus::Ok)
+    };
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert_no_empty_slots(&html, "logaxis");
+    assert!(
+        failed("energy") || failed("lqr"),
+        "the 15 m/s gust at k_e up to 1000 loses a flight (the test needs one)"
+    );
+    for label in ["energy", "lqr"] {
+        assert_eq!(
+            html.contains(&format!("{label} failed flights")),
+            failed(label),
+            "{label}: a failure mark exactly when it failed"
+        );
+    }
+    let svgs: Vec<&str> = html.split("<svg").skip(1).collect();
+    assert!(!svgs.is_empty());
+    let mut checked = 0;
+    for svg in &svgs {
+        assert!(svg.contains("controllers[0].k_e (log scale)"));
+        // The energy medians (first palette colour, radius 4): on a log axis, the cells
+        // 10× apart are evenly spaced, so every gap is a whole multiple of the smallest.
+        let mut xs = circles(svg, "#0072B2", "4");
+        xs.sort_by(f64::total_cmp);
+        xs.dedup_by(|a, b| (*a - *b).abs() < 0.5);
+        if xs.len() >= 3 {
+            let gaps: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
+            let g = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+            for q in &gaps {
+                let k = (q / g).round();
+                assert!(
+                    k >= 1.0 && (q - k * g).abs() < 2.0,
+                    "gaps {gaps:?} are not a log axis"
+                );
+            }
+            checked += 1;
+        }
+        // One flight a cell: no band.
+        assert!(!svg.contains(" p5<") && !svg.contains(" p95<"));
+    }
+    assert!(checked > 0, "some figure has three energy medians");
+    for title in [
+        "rms_position_error (m)",
+        "cost_j (dimensionless)",
+        "max_abs_angle_deg.theta (deg)",
+    ] {
+        assert!(html.contains(title), "axis title {title}");
+    }
+    assert!(html.contains("at least 1 %"), "the minimum span is stated");
+    assert!(html.contains("no quantile band"));
+}
+
+/// Random axes only, with a seed key: no scatter against the seed, histogram ticks at round
+/// values between the ends (not only `0.0000` and the largest count), and the comparison's
+/// sentences have no empty slot although the study has no grid axis.
+#[test]
+fn a_random_study_report_has_readable_ticks_and_no_seed_scatter() {
+    let d = fresh("random");
+    let f = study_file(
+        &d,
+        r#"
+name = "random"
+controllers = ["energy", "lqr"]
+compare = ["energy", "lqr"]
+seed = 5
+duration = 3.0
+samples = 12
+replicates = 2
+seed_key = "simulation.seed"
+
+[[random]]
+key = "wind.peak"
+dist = "uniform"
+low = 1.0
+high = 9.0
+"#,
+    );
+    let study = Study::load(&f, Adjust::default()).unwrap();
+    let out = d.join("out");
+    run_study(&study, &opts(&out, Shard::ALL, Some(1))).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert_no_empty_slots(&html, "random");
+    assert!(
+        !html.contains("against simulation.seed"),
+        "no scatter against the seed"
+    );
+    assert!(html.contains("against wind.peak"));
+    let hist = html
+        .split("<svg")
+        .find(|s| s.contains("histogram of"))
+        .expect("a histogram");
+    let labels: Vec<&str> = hist
+        .split("text-anchor=\"middle\">")
+        .skip(1)
+        .filter_map(|t| t.split('<').next())
+        .filter(|t| t.parse::<f64>().is_ok())
+        .collect();
+    assert!(labels.len() >= 3, "x ticks between the ends: {labels:?}");
+    let counts: Vec<&str> = hist
+        .split("text-anchor=\"end\">")
+        .skip(1)
+        .filter_map(|t| t.split('<').next())
+        .filter(|t| t.parse::<f64>().is_ok())
+        .collect();
+    assert!(counts.len() >= 2, "{counts:?}");
+    for t in labels.iter().chain(&counts) {
+        assert!(!t.ends_with(".0000"), "tick {t} has needless decimals");
+    }
+    for t in &counts {
+        assert!(!t.contains('.'), "counts are whole: {t}");
+    }
+}
+
+/// The unit of every metric (the figures' axis titles) is the one docs/studies.md's column
+/// table gives it.
+#[test]
+fn metric_units_match_the_documented_column_table() {
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/studies.md")).unwrap();
+    let mut documented = std::collections::BTreeMap::new();
+    for line in doc.lines().filter(|l| l.starts_with("| `")) {
+        let cols: Vec<&str> = line.split(" | ").collect();
+        let names: Vec<&str> = cols[0].split('`').skip(1).step_by(2).collect();
+        let unit = cols
+            .get(1)
+            .and_then(|c| c.split_once('(').and_then(|(_, u)| u.split_once(')')))
+            .map(|(u, _)| u.to_string());
+        let stem = names[0].rsplit_once('.').map_or(names[0], |(s, _)| s);
+        for n in &names {
+            let full = if n.starts_with('.') {
+                format!("{stem}{n}")
+            } else {
+                n.to_string()
+            };
+            documented.insert(full, unit.clone());
+        }
+    }
+    for (name, unit) in quadctl::study::run::METRIC_UNITS {
+        assert_eq!(
+            documented.get(name),
+            Some(&Some(unit.to_string())),
+            "docs/studies.md's unit of {name}"
+        );
+        assert_eq!(
+            quadctl::study::run::metric_title(name),
+            format!("{name} ({unit})")
+        );
+    }
 }

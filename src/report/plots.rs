@@ -116,6 +116,25 @@ pub struct Panel {
     pub min_span: Option<MinSpan>,
     /// Equal scales on both axes (a top view).
     pub equal_aspect: bool,
+    /// A logarithmic x axis (for log-spaced sweeps; points with x ≤ 0 are not drawn).
+    pub log_x: bool,
+    /// Points marked with a cross (failed cells of a sweep), drawn over the series.
+    pub marks: Vec<Mark>,
+}
+
+/// A point marked with a cross and a legend entry (markers sharing a label get one entry):
+/// at `(x, y)`, or on the lower edge of the panel when `y` is absent (nothing to plot there,
+/// e.g. every flight of the cell failed), so a missing point is never a silent gap.
+#[derive(Debug, Clone)]
+pub struct Mark {
+    /// Legend label.
+    pub label: String,
+    /// Colour.
+    pub color: RGBColor,
+    /// x.
+    pub x: f64,
+    /// y, or `None` for the lower edge.
+    pub y: Option<f64>,
 }
 
 impl Panel {
@@ -128,6 +147,8 @@ impl Panel {
             series,
             min_span: None,
             equal_aspect: false,
+            log_x: false,
+            marks: Vec::new(),
         }
     }
 }
@@ -214,6 +235,8 @@ pub struct PanelGeometry {
     pub lower_left: (i32, i32),
     /// Pixel of `(x1, y1)` (upper right).
     pub upper_right: (i32, i32),
+    /// The x axis is logarithmic: pixels are linear in `log10 x` between the corners.
+    pub log_x: bool,
 }
 
 impl PanelGeometry {
@@ -232,6 +255,11 @@ impl PanelGeometry {
     /// The pixel column of data value `x`.
     pub fn col_of_x(&self, x: f64) -> f64 {
         let (x0, x1) = self.x_range;
+        let (x0, x1, x) = if self.log_x {
+            (x0.log10(), x1.log10(), x.log10())
+        } else {
+            (x0, x1, x)
+        };
         let (c0, c1) = (self.lower_left.0 as f64, self.upper_right.0 as f64);
         c0 + (x - x0) * (c1 - c0) / (x1 - x0)
     }
@@ -407,6 +435,20 @@ fn tick(v: f64, span: f64) -> String {
     format!("{v:.digits$}")
 }
 
+/// Tick label of a log axis at `v = log10 x`: `x` with up to 4 significant digits.
+fn log_tick(v: f64) -> String {
+    let x = 10f64.powf(v);
+    if !(1e-4..1e6).contains(&x) {
+        return format!("{x:.1e}");
+    }
+    let s = format!("{:.*}", (3 - v.floor() as i64).clamp(0, 8) as usize, x);
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 fn e2s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
@@ -416,9 +458,36 @@ fn draw_panel<DB: DrawingBackend>(
     p: &Panel,
     geometry: &mut Vec<PanelGeometry>,
 ) -> DrawResult {
-    let drawn: Vec<Vec<(f64, f64)>> = p.series.iter().map(|s| drawn_points(&s.points)).collect();
-    let (mut x0, mut x1) = bounds(drawn.iter().flatten().map(|q| q.0));
-    let (y0, y1) = bounds(drawn.iter().flatten().map(|q| q.1));
+    // A log x axis is drawn as a linear axis of `log10 x`, labelled with `x` itself.
+    let lx = |x: f64| if p.log_x { x.log10() } else { x };
+    let drawn: Vec<Vec<(f64, f64)>> = p
+        .series
+        .iter()
+        .map(|s| {
+            let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (lx(x), y)).collect();
+            drawn_points(&pts)
+        })
+        .collect();
+    let marks: Vec<(f64, Option<f64>)> = p
+        .marks
+        .iter()
+        .map(|m| (lx(m.x), m.y))
+        .filter(|(x, _)| x.is_finite())
+        .collect();
+    let (mut x0, mut x1) = bounds(
+        drawn
+            .iter()
+            .flatten()
+            .map(|q| q.0)
+            .chain(marks.iter().map(|m| m.0)),
+    );
+    let (y0, y1) = bounds(
+        drawn
+            .iter()
+            .flatten()
+            .map(|q| q.1)
+            .chain(marks.iter().filter_map(|m| m.1)),
+    );
     let (mut y0, mut y1) = widen(y0, y1, p.min_span);
     let (w, h) = area.dim_in_pixel();
     if p.equal_aspect {
@@ -444,9 +513,22 @@ fn draw_panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
-        .x_label_formatter(&|v| tick(*v, x1 - x0))
+        .x_label_formatter(&|v| {
+            if p.log_x {
+                log_tick(*v)
+            } else {
+                tick(*v, x1 - x0)
+            }
+        })
         .y_label_formatter(&|v| tick(*v, y1 - y0))
-        .x_labels(if small { 6 } else { 10 })
+        .x_labels(if p.log_x && x1 - x0 >= 1.0 {
+            // One label a decade (plotters then picks a step of 1 in log10 x).
+            ((x1 - x0).floor() as usize + 1).clamp(2, 12)
+        } else if small {
+            6
+        } else {
+            10
+        })
         .y_labels(if small { 5 } else { 10 })
         .axis_desc_style((FONT, if small { 18 } else { 22 }))
         .label_style((FONT, if small { 16 } else { 18 }))
@@ -457,12 +539,17 @@ fn draw_panel<DB: DrawingBackend>(
     let area_px = chart.plotting_area();
     geometry.push(PanelGeometry {
         title: p.title.clone(),
-        x_range: (x0, x1),
+        x_range: if p.log_x {
+            (10f64.powf(x0), 10f64.powf(x1))
+        } else {
+            (x0, x1)
+        },
         y_range: (y0, y1),
         lower_left: area_px.map_coordinate(&(x0, y0)),
         upper_right: area_px.map_coordinate(&(x1, y1)),
+        log_x: p.log_x,
     });
-    for (s, pts) in p.series.iter().zip(drawn) {
+    for (s, pts) in p.series.iter().zip(&drawn) {
         let style = ShapeStyle {
             color: s.color.to_rgba(),
             filled: false,
@@ -497,10 +584,28 @@ fn draw_panel<DB: DrawingBackend>(
                 .map_err(e2s)?;
         }
     }
-    if p.series.iter().any(|s| !s.label.is_empty()) {
+    let mut seen: Vec<&str> = Vec::new();
+    for (m, &(x, y)) in p.marks.iter().filter(|m| lx(m.x).is_finite()).zip(&marks) {
+        // On the lower edge (a little inside) when there is no value to mark.
+        let at = (x, y.unwrap_or(y0 + 0.02 * (y1 - y0)));
+        let color = m.color;
+        let a = chart
+            .draw_series(std::iter::once(Cross::new(
+                at,
+                9,
+                Color::stroke_width(&color, 3),
+            )))
+            .map_err(e2s)?;
+        if !m.label.is_empty() && !seen.contains(&m.label.as_str()) {
+            seen.push(m.label.as_str());
+            a.label(m.label.as_str())
+                .legend(move |c| Cross::new((c.0 + 12, c.1), 7, Color::stroke_width(&color, 3)));
+        }
+    }
+    if p.series.iter().any(|s| !s.label.is_empty()) || !seen.is_empty() {
         chart
             .configure_series_labels()
-            .position(emptiest_corner(p, (x0, x1), (y0, y1)))
+            .position(emptiest_corner(&drawn, (x0, x1), (y0, y1)))
             .label_font((FONT, if small { 16 } else { 18 }))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
@@ -522,7 +627,11 @@ fn clipped_caption(title: &str, x: bool, y: bool) -> String {
 }
 
 /// The legend corner with the fewest data points near it.
-fn emptiest_corner(p: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+fn emptiest_corner(
+    drawn: &[Vec<(f64, f64)>],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
     let corners = [
         (SeriesLabelPosition::UpperRight, 1.0, 1.0),
         (SeriesLabelPosition::UpperLeft, 0.0, 1.0),
@@ -530,9 +639,9 @@ fn emptiest_corner(p: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Ser
         (SeriesLabelPosition::LowerLeft, 0.0, 0.0),
     ];
     let count = |cx: f64, cy: f64| {
-        p.series
+        drawn
             .iter()
-            .flat_map(|s| s.points.iter())
+            .flatten()
             .filter(|(x, y)| {
                 let u = (x - x0) / (x1 - x0);
                 let v = (y - y0) / (y1 - y0);

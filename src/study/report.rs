@@ -8,12 +8,13 @@
 //! - random axes: a histogram of the primary metric per controller and its scatter against
 //!   each numeric sampled key (hand-drawn SVG, the first rows by run index).
 
-use super::run::{METRICS, Row, RowStatus};
+use super::run::{METRICS, Row, RowStatus, metric_title};
 use super::sample::{KeyValue, Layout};
 use super::schema::StudyFile;
 use super::{CLAIM4_THRESHOLD, Cell, Comparison, HEADLINE};
 use crate::output::table::ColumnType;
-use crate::report::plots::{Content, Figure, PALETTE, Panel, Series, render_svg};
+use crate::report::plots::{Content, Figure, Mark, PALETTE, Panel, Series, render_svg};
+use crate::reproduce::SWEEP_MIN_SPAN;
 use std::fmt::Write;
 
 /// Rows kept for the random-axis figures: per ok row, the controller index, the numeric
@@ -82,6 +83,7 @@ fn fmt(v: Option<f64>) -> String {
                 format!("{x:.4}")
             }
         }
+        Some(x) if x.is_nan() => "–".into(),
         Some(x) => format!("{x}"),
         None => "–".into(),
     }
@@ -232,6 +234,42 @@ fn heat_table(
     out.push_str("</table>");
 }
 
+/// Round tick values in `[lo, hi]`: a step of 1, 2 or 5 × 10^k giving at most about
+/// `target` ticks (and at least `min_step`: 1 for counts), and the decimals that step needs.
+fn nice_ticks(lo: f64, hi: f64, target: usize, min_step: f64) -> (Vec<f64>, usize) {
+    let span = hi - lo;
+    if !(span.is_finite() && span > 0.0) {
+        return (vec![lo], 0);
+    }
+    let raw = span / target.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|f| f * mag)
+        .find(|st| *st >= raw)
+        .unwrap_or(10.0 * mag)
+        .max(min_step);
+    let decimals = (-(step.log10().floor())).clamp(0.0, 12.0) as usize;
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    let ticks = (first..=last)
+        .take(4 * target.max(1))
+        .map(|k| k as f64 * step)
+        .collect();
+    (ticks, decimals)
+}
+
+/// A tick label: `decimals` decimals (exponent form for magnitudes ≥ 10⁵).
+fn tick_text(v: f64, decimals: usize) -> String {
+    if v.abs() >= 1e5 {
+        format!("{v:.2e}")
+    } else if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.decimals$}")
+    }
+}
+
 fn svg_scatter(
     title: &str,
     xl: &str,
@@ -278,9 +316,7 @@ fn svg_scatter(
          <line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\
          <line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{}\" stroke=\"black\"/>\
          <text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\
-         <text x=\"12\" y=\"{}\" transform=\"rotate(-90 12 {})\" text-anchor=\"middle\">{}</text>\
-         <text x=\"{m}\" y=\"{}\" text-anchor=\"start\">{}</text><text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>\
-         <text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text><text x=\"{}\" y=\"{m}\" text-anchor=\"end\">{}</text>",
+         <text x=\"12\" y=\"{}\" transform=\"rotate(-90 12 {})\" text-anchor=\"middle\">{}</text>",
         w / 2.0,
         esc(title),
         h - m,
@@ -293,17 +329,35 @@ fn svg_scatter(
         h / 2.0,
         h / 2.0,
         esc(yl),
-        h - m + 14.0,
-        fmt(Some(x0)),
-        w - m,
-        h - m + 14.0,
-        fmt(Some(x1)),
-        m - 4.0,
-        h - m,
-        fmt(Some(y0)),
-        m - 4.0,
-        fmt(Some(y1)),
     );
+    // Ticks at round steps (1, 2 or 5 × 10^k), labelled with the decimals the step needs.
+    let (xt, xd) = nice_ticks(x0, x1, 6, 0.0);
+    for x in xt {
+        let _ = write!(
+            s,
+            "<line x1=\"{0:.1}\" y1=\"{1}\" x2=\"{0:.1}\" y2=\"{2}\" stroke=\"black\"/>\
+             <text x=\"{0:.1}\" y=\"{3}\" text-anchor=\"middle\">{4}</text>",
+            px(x),
+            h - m,
+            h - m + 4.0,
+            h - m + 16.0,
+            tick_text(x, xd)
+        );
+    }
+    let (yt, yd) = nice_ticks(y0, y1, 5, if bars { 1.0 } else { 0.0 });
+    for y in yt {
+        let _ = write!(
+            s,
+            "<line x1=\"{0}\" y1=\"{1:.1}\" x2=\"{2}\" y2=\"{1:.1}\" stroke=\"black\"/>\
+             <text x=\"{3}\" y=\"{4:.1}\" text-anchor=\"end\">{5}</text>",
+            m - 4.0,
+            py(y),
+            m,
+            m - 6.0,
+            py(y) + 4.0,
+            tick_text(y, yd)
+        );
+    }
     for (i, (label, pts)) in series.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         let col = format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2);
@@ -429,7 +483,15 @@ pub fn html(
                 .iter()
                 .map(|(k, v)| format!("{k} = {}", value_text(v)))
                 .collect();
-            let _ = write!(out, "<p>Smallest ratio at {}.</p>", esc(&v.join(", ")));
+            if v.is_empty() {
+                let _ = write!(
+                    out,
+                    "<p>Smallest ratio in cell {} (no grid axis).</p>",
+                    cell.cell
+                );
+            } else {
+                let _ = write!(out, "<p>Smallest ratio at {}.</p>", esc(&v.join(", ")));
+            }
         }
     }
     let present: Vec<&str> = HEADLINE
@@ -461,9 +523,59 @@ pub fn html(
                     _ => i as f64,
                 })
                 .collect();
-            out.push_str("<h2>Against the grid axis</h2>");
+            // A log-spaced axis is drawn on a log x axis (its values are all > 0).
+            let log_x = numeric
+                && file.grid.first().is_some_and(|g| g.logspace.is_some())
+                && xs.iter().all(|x| *x > 0.0);
+            let _ = write!(
+                out,
+                "<h2>Against the grid axis</h2><p>Medians per controller{}; a cross marks a cell \
+                 where a controller's flights failed (on the curve when some flights of the cell \
+                 finished, on the lower edge when none did). Every y axis spans at least {} % of \
+                 its largest value, so a change smaller than that does not fill the panel{}.</p>",
+                if layout.samples * layout.replicates > 1 {
+                    ", with their 5 % and 95 % quantiles as dashed lines"
+                } else {
+                    " (one flight a cell: no quantile band)"
+                },
+                SWEEP_MIN_SPAN.relative * 100.0,
+                if log_x {
+                    "; the x axis is logarithmic, as the axis is log-spaced"
+                } else {
+                    ""
+                }
+            );
             for m in &present {
                 let mut series = Vec::new();
+                let mut marks = Vec::new();
+                // The band only when some cell holds more than one value of the metric.
+                let band = cells
+                    .iter()
+                    .flat_map(|c| &c.controllers)
+                    .any(|x| x.metrics.get(*m).is_some_and(|s| s.n > 1));
+                for (ci, label) in layout.controllers.iter().enumerate() {
+                    let color = PALETTE[ci % PALETTE.len()];
+                    for c in cells {
+                        let Some(x) = xs.get(layout.cell_indices(c.cell)[0]).copied() else {
+                            continue;
+                        };
+                        let Some(cc) = c.controllers.iter().find(|x| &x.controller == label) else {
+                            continue;
+                        };
+                        if cc.failed > 0 {
+                            marks.push(Mark {
+                                label: format!("{label} failed flights"),
+                                color,
+                                x,
+                                y: cc
+                                    .metrics
+                                    .get(*m)
+                                    .and_then(|s| s.p50)
+                                    .filter(|y| y.is_finite()),
+                            });
+                        }
+                    }
+                }
                 for (ci, label) in layout.controllers.iter().enumerate() {
                     let color = PALETTE[ci % PALETTE.len()];
                     let pick =
@@ -489,6 +601,9 @@ pub fn html(
                         markers: true,
                         points: pick(&|s| s.p50),
                     });
+                    if !band {
+                        continue;
+                    }
                     series.push(Series {
                         label: format!("{label} p5"),
                         color,
@@ -505,7 +620,7 @@ pub fn html(
                     });
                 }
                 series.retain(|s| !s.points.is_empty());
-                if series.is_empty() {
+                if series.is_empty() && marks.is_empty() {
                     continue;
                 }
                 let fig = Figure {
@@ -513,15 +628,17 @@ pub fn html(
                     title: format!("{m} against {key}"),
                     content: Content::Panels(vec![Panel {
                         title: String::new(),
-                        x_label: if numeric {
-                            key.clone()
-                        } else {
-                            format!("{key} (index)")
+                        x_label: match (numeric, log_x) {
+                            (true, true) => format!("{key} (log scale)"),
+                            (true, false) => key.clone(),
+                            (false, _) => format!("{key} (index)"),
                         },
-                        y_label: m.to_string(),
+                        y_label: metric_title(m),
                         series,
-                        min_span: None,
+                        min_span: Some(SWEEP_MIN_SPAN),
                         equal_aspect: false,
+                        log_x,
+                        marks,
                     }]),
                 };
                 match render_svg(&fig) {
@@ -614,13 +731,14 @@ pub fn html(
         }
         out.push_str(&svg_scatter(
             &format!("histogram of {m}"),
-            m,
-            "rows",
+            &metric_title(m),
+            "rows (count)",
             &hist,
             true,
         ));
         for (ki, (key, t)) in layout.keys.iter().enumerate().skip(layout.grid.len()) {
-            if *t != ColumnType::F64 {
+            // Not against a seed: it is an identity, not a quantity.
+            if *t != ColumnType::F64 || file.seed_key.as_deref() == Some(key.as_str()) {
                 continue;
             }
             let series: Vec<(String, Vec<(f64, f64)>)> = layout
@@ -642,7 +760,7 @@ pub fn html(
             out.push_str(&svg_scatter(
                 &format!("{m} against {key}"),
                 key,
-                m,
+                &metric_title(m),
                 &series,
                 false,
             ));

@@ -15,30 +15,60 @@ use std::path::PathBuf;
 /// the paper; `steps` a count), then the flight's robustness figures of `summary.json`:
 /// `max_tilt_deg` (deg) and, for the rigid-body plant (absent otherwise),
 /// `saturated_fraction`, `peak_rotor_speed` (rad/s) and `thrust_to_weight`.
-pub const METRICS: [&str; 22] = [
-    "rms_position_error",
-    "max_position_error",
-    "final_position_error",
-    "max_abs_angle_rad.psi",
-    "max_abs_angle_rad.theta",
-    "max_abs_angle_rad.phi",
-    "max_abs_angle_deg.psi",
-    "max_abs_angle_deg.theta",
-    "max_abs_angle_deg.phi",
-    "max_abs_thrust_deviation",
-    "max_abs_torque.psi",
-    "max_abs_torque.theta",
-    "max_abs_torque.phi",
-    "cost_j",
-    "max_position_deviation_during_gust",
-    "max_position_deviation_before_gust",
-    "max_lyapunov",
-    "steps",
-    "max_tilt_deg",
-    "saturated_fraction",
-    "peak_rotor_speed",
-    "thrust_to_weight",
+pub const METRICS: [&str; 22] = {
+    let mut out = [""; 22];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = METRIC_UNITS[i].0;
+        i += 1;
+    }
+    out
+};
+
+/// Each metric of [`METRICS`] with its unit, in the same order: the one place a metric's unit
+/// is stated (figures' axis titles; docs/studies.md's column table says the same).
+/// `max_lyapunov` is in the units of the controller's Lyapunov function (not an energy in
+/// joules in general); `cost_j` is the paper's dimensionless cost.
+pub const METRIC_UNITS: [(&str, &str); 22] = [
+    ("rms_position_error", "m"),
+    ("max_position_error", "m"),
+    ("final_position_error", "m"),
+    ("max_abs_angle_rad.psi", "rad"),
+    ("max_abs_angle_rad.theta", "rad"),
+    ("max_abs_angle_rad.phi", "rad"),
+    ("max_abs_angle_deg.psi", "deg"),
+    ("max_abs_angle_deg.theta", "deg"),
+    ("max_abs_angle_deg.phi", "deg"),
+    ("max_abs_thrust_deviation", "N"),
+    ("max_abs_torque.psi", "N m"),
+    ("max_abs_torque.theta", "N m"),
+    ("max_abs_torque.phi", "N m"),
+    ("cost_j", "dimensionless"),
+    ("max_position_deviation_during_gust", "m"),
+    ("max_position_deviation_before_gust", "m"),
+    ("max_lyapunov", "controller units"),
+    ("steps", "count"),
+    ("max_tilt_deg", "deg"),
+    ("saturated_fraction", "fraction"),
+    ("peak_rotor_speed", "rad/s"),
+    ("thrust_to_weight", "ratio"),
 ];
+
+/// The unit of metric `name` ([`METRIC_UNITS`]), or `None` for a name that is not a metric.
+pub fn metric_unit(name: &str) -> Option<&'static str> {
+    METRIC_UNITS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, u)| *u)
+}
+
+/// An axis title for metric `name`: `name (unit)`.
+pub fn metric_title(name: &str) -> String {
+    match metric_unit(name) {
+        Some(u) => format!("{name} ({u})"),
+        None => name.to_string(),
+    }
+}
 
 /// The number of metric columns.
 pub const METRIC_COLUMNS: usize = METRICS.len();
