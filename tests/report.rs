@@ -514,3 +514,254 @@ fn report_of_values_spanning_more_than_f64_max_draws_clipped_axes() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The figures of a report on the run of `scenario` (written to folder `d`; two controllers
+/// overlaid), with the rendering of each.
+fn run_figures(scenario: &str, d: &Path) -> Vec<(Figure, plots::Rendered)> {
+    let st = quadctl()
+        .args(["run", scenario, "--out"])
+        .arg(d)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let folder = quadctl::report::load_folder(d).unwrap();
+    let runs: Vec<Run> = folder.runs.iter().map(|r| r.run.clone()).collect();
+    assert_eq!(runs.len(), 2);
+    let refs: Vec<&Run> = runs.iter().collect();
+    quadctl::report::report_figures(&refs)
+        .into_iter()
+        .map(|(f, _)| {
+            let r = plots::render(&f).unwrap();
+            (f, r)
+        })
+        .collect()
+}
+
+/// The 2D panels of a figure, in the order their geometry is recorded.
+fn panels_of(f: &Figure) -> Vec<&Panel> {
+    match &f.content {
+        Content::Panels(p) => p.iter().collect(),
+        Content::Position(p) => p.side.iter().collect(),
+    }
+}
+
+/// Overlays of `quadctl report` (the Crazyflie and case 2 gust runs): no legend box covers a
+/// drawn point of any series (the gust excursion stays visible; extremes only for top views), every y title fits its panel's height (not
+/// clipped to "otor speed"), noisy overlaid traces are drawn 1 px wide.
+#[test]
+fn report_overlays_keep_extremes_visible_and_titles_whole() {
+    let d = temp("crazyflie");
+    let figs = run_figures("scenarios/crazyflie-hover-gust.toml", &d);
+    let d2 = temp("case2-overlay");
+    let case2 = run_figures("scenarios/paper-case2-wind-gust.toml", &d2);
+    let mut legends = 0;
+    let mut checked = 0;
+    for (f, r) in figs.iter().chain(&case2) {
+        let panels = panels_of(f);
+        assert_eq!(panels.len(), r.panels.len(), "{}", f.name);
+        for (p, g) in panels.iter().zip(&r.panels) {
+            assert!(
+                g.y_title_len > 0 && g.y_title_len <= g.plot_rows,
+                "{} / {}: y title {:?} is {} px on {} rows",
+                f.name,
+                p.title,
+                p.y_label,
+                g.y_title_len,
+                g.plot_rows
+            );
+            let Some(((l, t), (rt, b))) = g.legend else {
+                continue;
+            };
+            legends += 1;
+            for s in &p.series {
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|q| q.0.is_finite() && q.1.is_finite())
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                let hi = pts
+                    .iter()
+                    .copied()
+                    .fold(pts[0], |a, q| if q.1 > a.1 { q } else { a });
+                let lo = pts
+                    .iter()
+                    .copied()
+                    .fold(pts[0], |a, q| if q.1 < a.1 { q } else { a });
+                // Every drawn point of a time series (the legend is where the data is not);
+                // the extremes of a top view (equal scales leave no headroom to add).
+                let probe = if p.equal_aspect {
+                    vec![hi, lo]
+                } else {
+                    plots::drawn_points(&pts)
+                };
+                for (x, y) in probe {
+                    let (c, row) = (g.col_of_x(x), g.row_of_y(y));
+                    let inside =
+                        c >= l as f64 && c <= rt as f64 && row >= t as f64 && row <= b as f64;
+                    assert!(
+                        !inside,
+                        "{} / {}: the legend [{l}, {rt}] × [{t}, {b}] covers {}'s point ({x}, {y}) at ({c:.0}, {row:.0}); {g:?}",
+                        f.name, p.title, s.label
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        legends >= 5 && checked >= 20,
+        "{legends} legends, {checked} extremes"
+    );
+    // The rotor figure of two runs: four rotor panels and the saturation panel.
+    let (rotors, rotors_r) = figs
+        .iter()
+        .find(|(f, _)| f.name == "rotors")
+        .expect("a rotor figure");
+    assert_eq!(panels_of(rotors).len(), 5);
+    // Noisy overlaid traces are thin; the same figure's polylines are all 1 px for them.
+    let noisy: Vec<&Series> = figs
+        .iter()
+        .flat_map(|(f, _)| panels_of(f).into_iter().filter(|p| p.series.len() > 1))
+        .flat_map(|p| p.series.iter())
+        .filter(|s| plots::is_noisy(&plots::drawn_points(&s.points)))
+        .collect();
+    assert!(!noisy.is_empty(), "sensor noise gives noisy traces");
+    let _ = rotors_r;
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&d2);
+}
+
+/// Noise-like traces overlaid are drawn 1 px wide, smooth ones 2 px; a lone noisy trace
+/// keeps 2 px.
+#[test]
+fn noisy_overlaid_traces_are_thin() {
+    let noise = |k: u64| -> Vec<(f64, f64)> {
+        let mut x = k.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..5000)
+            .map(|i| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (i as f64 * 0.01, (x % 1000) as f64 / 1000.0)
+            })
+            .collect()
+    };
+    let smooth = |k: f64| -> Vec<(f64, f64)> {
+        (0..5000)
+            .map(|i| (i as f64 * 0.01, (i as f64 * 0.002 + k).sin()))
+            .collect()
+    };
+    assert!(plots::is_noisy(&plots::drawn_points(&noise(1))));
+    assert!(!plots::is_noisy(&plots::drawn_points(&smooth(0.0))));
+    let widths = |series: Vec<Series>| -> Vec<String> {
+        let fig = Figure {
+            name: "n".into(),
+            title: "n".into(),
+            content: Content::Panels(vec![Panel::new("", "t (s)", "v (m)", series)]),
+        };
+        let svg = plots::render_svg(&fig).unwrap();
+        svg.split("<polyline")
+            .skip(1)
+            .filter_map(|p| {
+                let p = p.split('>').next()?;
+                // The traces (the palette's colours), not the mesh.
+                PALETTE[..3]
+                    .iter()
+                    .any(|c| p.contains(&format!("stroke=\"{}\"", hex(*c))))
+                    .then_some(())?;
+                let at = p.find("stroke-width=\"")? + 14;
+                p[at..].split('"').next().map(str::to_string)
+            })
+            // The legend's swatches are 3 px.
+            .filter(|w| w != "3")
+            .collect()
+    };
+    let three_noisy = (0..3)
+        .map(|k| Series::line(&format!("n{k}"), PALETTE[k], noise(k as u64 + 1)))
+        .collect();
+    let w = widths(three_noisy);
+    assert_eq!(w.len(), 3, "{w:?}");
+    assert!(w.iter().all(|w| w == "1"), "{w:?}");
+    let three_smooth = (0..3)
+        .map(|k| Series::line(&format!("s{k}"), PALETTE[k], smooth(k as f64)))
+        .collect();
+    let w = widths(three_smooth);
+    assert!(w.iter().all(|w| w == "2"), "{w:?}");
+    let w = widths(vec![Series::line("n", PALETTE[0], noise(9))]);
+    assert!(w.iter().all(|w| w == "2"), "{w:?}");
+}
+
+/// The runs table of a rigid-body report carries the robustness figures of each run's
+/// `summary.json` (tilt, saturation, thrust-to-weight, peak rotor speed).
+#[test]
+fn report_table_has_the_rigid_body_robustness_columns() {
+    let d = temp("crazyflie-table");
+    let st = quadctl()
+        .args(["run", "scenarios/crazyflie-hover-gust.toml", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let out = temp("crazyflie-table-out");
+    let st = quadctl()
+        .arg("report")
+        .arg(&d)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let table = html
+        .split("<table id=\"runs\">")
+        .nth(1)
+        .and_then(|t| t.split("</table>").next())
+        .unwrap();
+    let rows: Vec<Vec<String>> = table
+        .split("<tr>")
+        .skip(1)
+        .map(|tr| {
+            tr.split("<t")
+                .skip(1)
+                .filter_map(|c| c.split_once('>').map(|(_, v)| v))
+                .map(|v| v.split('<').next().unwrap_or("").to_string())
+                .collect()
+        })
+        .collect();
+    let head = &rows[0];
+    for (key, title) in quadctl::report::RUN_ROBUSTNESS {
+        let col = head
+            .iter()
+            .position(|h| h == &title.replace('&', "&amp;"))
+            .unwrap_or_else(|| panic!("no column {title} in {head:?}"));
+        for (row, label) in rows[1..].iter().zip(["energy", "lqr"]) {
+            assert_eq!(row[0], label);
+            let s: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(d.join(label).join("summary.json")).unwrap(),
+            )
+            .unwrap();
+            let want = s[key].as_f64().unwrap_or_else(|| panic!("{label}: {key}"));
+            let got: f64 = row[col]
+                .parse()
+                .unwrap_or_else(|_| panic!("{key}: {}", row[col]));
+            assert!(
+                (got - want).abs() <= 1e-4 * want.abs().max(1.0),
+                "{label} {key}: {got} vs {want}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&out);
+}

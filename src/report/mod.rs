@@ -450,6 +450,15 @@ fn metric(s: &Option<serde_json::Value>, path: &str) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
+/// The robustness columns of the runs table: `summary.json` key and column title. All but
+/// `max_tilt_deg` exist for the rigid-body plant only, and are shown when a run has them.
+pub const RUN_ROBUSTNESS: [(&str, &str); 4] = [
+    ("max_tilt_deg", "max tilt (deg)"),
+    ("saturated_fraction", "saturated fraction"),
+    ("thrust_to_weight", "thrust-to-weight"),
+    ("peak_rotor_speed", "peak rotor speed (rad/s)"),
+];
+
 /// The `report.html` of `quadctl report`.
 fn report_page(
     folders: &[Folder],
@@ -485,10 +494,25 @@ fn report_page(
             esc(&f.notes.join("; "))
         );
     }
-    h.push_str("</table>\n<h2>Runs</h2>\n<table id=\"runs\"><caption>Metrics of each run (from its summary.json; n/a where absent)</caption><tr><th class=\"l\">run</th><th class=\"l\">status</th><th>end time (s)</th><th>rows</th><th>RMS position error (m)</th><th>max position error (m)</th><th>final position error (m)</th><th>max |ψ| (deg)</th><th>max |θ| (deg)</th><th>max |φ| (deg)</th><th>max |u − m g| (N)</th><th>max |τ_ψ| (N m)</th><th>max |τ_θ| (N m)</th><th>max |τ_φ| (N m)</th><th>cost J</th></tr>\n");
-    let summaries = folders
+    h.push_str("</table>\n<h2>Runs</h2>\n<table id=\"runs\"><caption>Metrics of each run (from its summary.json; n/a where absent)</caption><tr><th class=\"l\">run</th><th class=\"l\">status</th><th>end time (s)</th><th>rows</th><th>RMS position error (m)</th><th>max position error (m)</th><th>final position error (m)</th><th>max |ψ| (deg)</th><th>max |θ| (deg)</th><th>max |φ| (deg)</th><th>max |u − m g| (N)</th><th>max |τ_ψ| (N m)</th><th>max |τ_θ| (N m)</th><th>max |τ_φ| (N m)</th><th>cost J</th>");
+    let summaries: Vec<&Option<serde_json::Value>> = folders
         .iter()
-        .flat_map(|f| f.runs.iter().map(|r| &r.summary));
+        .flat_map(|f| f.runs.iter().map(|r| &r.summary))
+        .collect();
+    // The robustness columns of a rigid-body run, when any run has them.
+    let rigid = summaries.iter().any(|s| {
+        s.as_ref()
+            .is_some_and(|v| v.get("saturated_fraction").is_some())
+    });
+    let extra: Vec<(&str, &str)> = RUN_ROBUSTNESS
+        .iter()
+        .copied()
+        .filter(|(k, _)| rigid || *k == "max_tilt_deg")
+        .collect();
+    for (_, title) in &extra {
+        let _ = write!(h, "<th>{}</th>", esc(title));
+    }
+    h.push_str("</tr>\n");
     for (run, s) in runs.iter().zip(summaries) {
         let status = s
             .as_ref()
@@ -514,7 +538,10 @@ fn report_page(
             "metrics.max_abs_torque.theta",
             "metrics.max_abs_torque.phi",
             "metrics.cost_j",
-        ] {
+        ]
+        .into_iter()
+        .chain(extra.iter().map(|(k, _)| *k))
+        {
             let _ = write!(h, "<td>{}</td>", num(metric(s, k)));
         }
         h.push_str("</tr>\n");

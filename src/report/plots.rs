@@ -25,6 +25,9 @@ pub const HEIGHT: u32 = 800;
 const FONT: &str = "sans-serif";
 /// Stroke width of traces (px).
 pub const STROKE: u32 = 2;
+/// Stroke width of a noisy trace overlaid with others (px): three 2 px noisy traces make one
+/// block, 1 px ones stay apart.
+pub const THIN_STROKE: u32 = 1;
 /// Buckets of the min-max decimation of time series (about twice the plot width in px).
 pub const BUCKETS: usize = 1500;
 /// Points kept of a path that is not a function of time (3D paths, top views).
@@ -237,6 +240,12 @@ pub struct PanelGeometry {
     pub upper_right: (i32, i32),
     /// The x axis is logarithmic: pixels are linear in `log10 x` between the corners.
     pub log_x: bool,
+    /// The legend box `(upper left, lower right)` in pixels, if the panel has a legend.
+    pub legend: Option<((i32, i32), (i32, i32))>,
+    /// Length in pixels of the y title as drawn (rotated: along the plot's height).
+    pub y_title_len: u32,
+    /// Rows of pixels of the plot area.
+    pub plot_rows: u32,
 }
 
 impl PanelGeometry {
@@ -326,6 +335,27 @@ pub fn drawn_points(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     } else {
         stride(&finite, PATH_POINTS)
     }
+}
+
+/// Whether drawn points are noise-like: more than 100 points and the direction of y reverses
+/// at more than a quarter of them (a min-max decimated noisy trace reverses at nearly every
+/// point; a smooth response a few times).
+pub fn is_noisy(points: &[(f64, f64)]) -> bool {
+    if points.len() <= 100 {
+        return false;
+    }
+    let mut last = 0.0f64;
+    let mut reversals = 0usize;
+    for w in points.windows(2) {
+        let d = w[1].1 - w[0].1;
+        if d != 0.0 && d.is_finite() {
+            if d * last < 0.0 {
+                reversals += 1;
+            }
+            last = d;
+        }
+    }
+    reversals * 4 > points.len()
 }
 
 /// The widest span an axis is drawn over: plotters' tick computation needs a finite span
@@ -499,14 +529,94 @@ fn draw_panel<DB: DrawingBackend>(
         (y0, y1) = (cy - 0.5 * per * ph, cy + 0.5 * per * ph);
     }
     let (xr, yr) = (guard_axis(x0, x1), guard_axis(y0, y1));
-    let ((x0, x1), (y0, y1)) = ((xr.lo, xr.hi), (yr.lo, yr.hi));
+    let ((x0, x1), (y0, mut y1)) = ((xr.lo, xr.hi), (yr.lo, yr.hi));
     let caption = clipped_caption(&p.title, xr.clipped, yr.clipped);
     let small = h < 300;
-    let mut chart = ChartBuilder::on(area)
-        .caption(&caption, (FONT, if small { 20 } else { 24 }))
-        .margin(if small { 8 } else { 14 })
-        .x_label_area_size(if small { 46 } else { 56 })
-        .y_label_area_size(104)
+    let legend_font = if small { 16 } else { 18 };
+    // The plot area's size in pixels (it depends on the layout only, not on the ranges).
+    let (pw, ph) = plot_size((w, h), &caption, small)?;
+    // The y title at the largest size (down to 11 px) whose length fits the plot's height,
+    // so it is never clipped at both ends ("otor speed").
+    let mut desc_font = if small { 18 } else { 22 };
+    let desc_len = |size: u32| {
+        area.estimate_text_size(&p.y_label, &TextStyle::from((FONT, size).into_font()))
+            .map(|d| d.0)
+            .unwrap_or(0)
+    };
+    while desc_font > 11 && desc_len(desc_font) + 4 > ph {
+        desc_font -= 1;
+    }
+    // The legend goes in a corner where no drawn point or segment is; when every corner holds
+    // data, the y axis gets headroom above the data for it.
+    let mut labels: Vec<&str> = p
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .filter(|l| !l.is_empty())
+        .collect();
+    for m in &p.marks {
+        if !m.label.is_empty() && !labels[..].contains(&m.label.as_str()) {
+            labels.push(m.label.as_str());
+        }
+    }
+    // The legend: plotters' stacked box in a free corner; else a one-row box (drawn here) in a
+    // free corner; else the one-row box (or the stacked one) above the data, with headroom
+    // added to the y axis; else (a top view, or a legend taller than the panel allows) the
+    // stacked box in the corner over the fewest points.
+    let text_width = |l: &str| {
+        area.estimate_text_size(l, &TextStyle::from((FONT, legend_font).into_font()))
+            .map(|d| d.0 as i32)
+            .unwrap_or(0)
+    };
+    let row_dim = {
+        let items: i32 = labels.iter().map(|l| ROW_SWATCH + text_width(l)).sum();
+        let gaps = ROW_GAP * (labels.len() as i32 - 1).max(0);
+        ((items + gaps + 20).max(0) as u32, legend_font + 14)
+    };
+    let legend: Option<(SeriesLabelPosition, (u32, u32), bool)> = if labels.is_empty() {
+        None
+    } else {
+        let dim = legend_size(&labels, legend_font)?;
+        let mut pts: Vec<Vec<(f64, f64)>> = drawn.clone();
+        pts.push(
+            marks
+                .iter()
+                .map(|&(x, y)| (x, y.unwrap_or(y0 + 0.02 * (y1 - y0))))
+                .collect(),
+        );
+        let (pos, free) = legend_corner(&pts, (x0, x1), (y0, y1), (pw, ph), dim);
+        let row_fits = row_dim.0 + 10 <= pw;
+        let (row_pos, row_free) = if row_fits {
+            legend_corner(&pts, (x0, x1), (y0, y1), (pw, ph), row_dim)
+        } else {
+            (SeriesLabelPosition::UpperRight, false)
+        };
+        if free || p.equal_aspect {
+            Some((pos, dim, false))
+        } else if row_free {
+            Some((row_pos, row_dim, true))
+        } else {
+            let (hdim, row) = if row_fits {
+                (row_dim, true)
+            } else {
+                (dim, false)
+            };
+            let f = (hdim.1 as f64 + 5.0 + 2.0 * LEGEND_CLEARANCE) / ph as f64;
+            let top = pts
+                .iter()
+                .flatten()
+                .map(|q| q.1)
+                .filter(|v| v.is_finite())
+                .fold(f64::NEG_INFINITY, f64::max);
+            if f < 0.6 && top.is_finite() {
+                y1 = guard_axis(y0, (top - f * y0) / (1.0 - f)).hi.max(y1);
+                Some((SeriesLabelPosition::UpperRight, hdim, row))
+            } else {
+                Some((pos, dim, false))
+            }
+        }
+    };
+    let mut chart = chart_builder(area, &caption, small)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e2s)?;
     chart
@@ -530,14 +640,25 @@ fn draw_panel<DB: DrawingBackend>(
             10
         })
         .y_labels(if small { 5 } else { 10 })
-        .axis_desc_style((FONT, if small { 18 } else { 22 }))
+        .axis_desc_style((FONT, desc_font))
         .label_style((FONT, if small { 16 } else { 18 }))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
         .map_err(e2s)?;
     let area_px = chart.plotting_area();
+    let base = area_px.get_base_pixel();
+    let legend_box = legend.as_ref().map(|(pos, dim, _)| {
+        let (lx, ly) = label_origin(pos, *dim, (pw, ph));
+        (
+            (base.0 + lx, base.1 + ly),
+            (base.0 + lx + dim.0 as i32, base.1 + ly + dim.1 as i32),
+        )
+    });
     geometry.push(PanelGeometry {
+        legend: legend_box,
+        y_title_len: desc_len(desc_font),
+        plot_rows: ph,
         title: p.title.clone(),
         x_range: if p.log_x {
             (10f64.powf(x0), 10f64.powf(x1))
@@ -549,11 +670,16 @@ fn draw_panel<DB: DrawingBackend>(
         upper_right: area_px.map_coordinate(&(x1, y1)),
         log_x: p.log_x,
     });
+    let overlaid = p.series.len() > 1;
     for (s, pts) in p.series.iter().zip(&drawn) {
         let style = ShapeStyle {
             color: s.color.to_rgba(),
             filled: false,
-            stroke_width: STROKE,
+            stroke_width: if overlaid && is_noisy(pts) {
+                THIN_STROKE
+            } else {
+                STROKE
+            },
         };
         let (color, dashed) = (s.color, s.dashed);
         let anno = if s.dashed {
@@ -602,18 +728,76 @@ fn draw_panel<DB: DrawingBackend>(
                 .legend(move |c| Cross::new((c.0 + 12, c.1), 7, Color::stroke_width(&color, 3)));
         }
     }
-    if p.series.iter().any(|s| !s.label.is_empty()) || !seen.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(emptiest_corner(&drawn, (x0, x1), (y0, y1)))
-            .label_font((FONT, if small { 16 } else { 18 }))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
-            .map_err(e2s)?;
+    match legend {
+        Some((pos, _, false)) => {
+            chart
+                .configure_series_labels()
+                .position(pos)
+                .label_font((FONT, legend_font))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(180, 180, 180))
+                .draw()
+                .map_err(e2s)?;
+        }
+        Some((pos, dim, true)) => {
+            // One row: swatch, label, gap, ...
+            let pa = chart.plotting_area().strip_coord_spec();
+            let (lx, ly) = label_origin(&pos, dim, (pw, ph));
+            let corners = [(lx, ly), (lx + dim.0 as i32, ly + dim.1 as i32)];
+            pa.draw(&Rectangle::new(corners, WHITE.mix(0.85).filled()))
+                .map_err(e2s)?;
+            pa.draw(&Rectangle::new(corners, RGBColor(180, 180, 180)))
+                .map_err(e2s)?;
+            let mid = ly + dim.1 as i32 / 2;
+            let mut x = lx + 10;
+            let mut items: Vec<(&str, RGBColor, Option<bool>)> = p
+                .series
+                .iter()
+                .filter(|s| !s.label.is_empty())
+                .map(|s| (s.label.as_str(), s.color, Some(s.dashed)))
+                .collect();
+            for m in &p.marks {
+                if !m.label.is_empty() && !items.iter().any(|i| i.0 == m.label) {
+                    items.push((m.label.as_str(), m.color, None));
+                }
+            }
+            let font = TextStyle::from((FONT, legend_font).into_font()).pos(
+                plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Left,
+                    plotters::style::text_anchor::VPos::Center,
+                ),
+            );
+            for (label, color, dashed) in items {
+                let st = Color::stroke_width(&color, 3);
+                match dashed {
+                    Some(d) => {
+                        let gap = if d { 5 } else { 0 };
+                        pa.draw(&PathElement::new(vec![(x, mid), (x + 9, mid)], st))
+                            .map_err(e2s)?;
+                        pa.draw(&PathElement::new(
+                            vec![(x + 9 + gap, mid), (x + 24, mid)],
+                            st,
+                        ))
+                        .map_err(e2s)?;
+                    }
+                    None => {
+                        pa.draw(&Cross::new((x + 12, mid), 7, st)).map_err(e2s)?;
+                    }
+                }
+                pa.draw(&Text::new(label, (x + ROW_SWATCH, mid), font.clone()))
+                    .map_err(e2s)?;
+                x += ROW_SWATCH + text_width(label) + ROW_GAP;
+            }
+        }
+        None => {}
     }
     Ok(())
 }
+
+/// Width of a one-row legend's swatch and the space after it (px).
+const ROW_SWATCH: i32 = 30;
+/// Space between the entries of a one-row legend (px).
+const ROW_GAP: i32 = 14;
 
 /// A panel's title, with a note for each axis clipped by [`guard_axis`].
 fn clipped_caption(title: &str, x: bool, y: bool) -> String {
@@ -626,37 +810,141 @@ fn clipped_caption(title: &str, x: bool, y: bool) -> String {
     format!("{title} ({axes} clipped to a span of {MAX_AXIS_SPAN:e}: values beyond not shown)")
 }
 
-/// The legend corner with the fewest data points near it.
-fn emptiest_corner(
+/// Pixels kept free between the legend box and any drawn point or segment.
+const LEGEND_CLEARANCE: f64 = 6.0;
+
+/// The chart layout of a 2D panel (the same for the dry run of [`plot_size`]).
+fn chart_builder<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    small: bool,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, (FONT, if small { 20 } else { 24 }))
+        .margin(if small { 8 } else { 14 })
+        .x_label_area_size(if small { 46 } else { 56 })
+        .y_label_area_size(104);
+    b
+}
+
+/// The plot area's size of a panel of `dim` pixels, from a dry run of the same layout.
+fn plot_size(dim: (u32, u32), caption: &str, small: bool) -> Result<(u32, u32), String> {
+    let mut scratch = String::new();
+    let area = SVGBackend::with_string(&mut scratch, dim).into_drawing_area();
+    let chart = chart_builder(&area, caption, small)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(e2s)?;
+    Ok(chart.plotting_area().dim_in_pixel())
+}
+
+/// The legend box's size in pixels, as plotters lays it out (text block, 30 px swatch area,
+/// 10 px margins).
+fn legend_size(labels: &[&str], font: u32) -> Result<(u32, u32), String> {
+    let style: TextStyle = (FONT, font).into_font().into();
+    let mut text = MultiLineText::<(i32, i32), &str>::new((0, 0), &style);
+    for l in labels {
+        text.push_line(*l);
+    }
+    let (w, h) = text.estimate_dimension().map_err(e2s)?;
+    Ok(((w + 30 + 20).max(0) as u32, (h + 20).max(0) as u32))
+}
+
+/// The legend box's upper-left pixel in the plot area, as plotters places it.
+fn label_origin(pos: &SeriesLabelPosition, dim: (u32, u32), (pw, ph): (u32, u32)) -> (i32, i32) {
+    let (w, h) = (dim.0 as i32, dim.1 as i32);
+    let right = pw as i32 - w - 5;
+    let bottom = ph as i32 - h - 5;
+    match pos {
+        SeriesLabelPosition::UpperRight => (right, 5),
+        SeriesLabelPosition::LowerRight => (right, bottom),
+        SeriesLabelPosition::LowerLeft => (5, bottom),
+        _ => (5, 5),
+    }
+}
+
+/// Whether the segment `a`–`b` meets the rectangle `[l, r] × [t, btm]` (Liang–Barsky).
+fn segment_meets(a: (f64, f64), b: (f64, f64), (l, t, r, btm): (f64, f64, f64, f64)) -> bool {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a.0 - l),
+        (dx, r - a.0),
+        (-dy, a.1 - t),
+        (dy, btm - a.1),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let u = q / p;
+            if p < 0.0 {
+                t0 = t0.max(u);
+            } else {
+                t1 = t1.min(u);
+            }
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// The legend corner with the fewest drawn points and segments under the legend box (in the
+/// order upper right, upper left, lower right, lower left), and whether it is free of them.
+fn legend_corner(
     drawn: &[Vec<(f64, f64)>],
     (x0, x1): (f64, f64),
     (y0, y1): (f64, f64),
-) -> SeriesLabelPosition {
-    let corners = [
-        (SeriesLabelPosition::UpperRight, 1.0, 1.0),
-        (SeriesLabelPosition::UpperLeft, 0.0, 1.0),
-        (SeriesLabelPosition::LowerRight, 1.0, 0.0),
-        (SeriesLabelPosition::LowerLeft, 0.0, 0.0),
-    ];
-    let count = |cx: f64, cy: f64| {
-        drawn
-            .iter()
-            .flatten()
-            .filter(|(x, y)| {
-                let u = (x - x0) / (x1 - x0);
-                let v = (y - y0) / (y1 - y0);
-                (u - cx).abs() < 0.3 && (v - cy).abs() < 0.35
-            })
-            .count()
+    (pw, ph): (u32, u32),
+    dim: (u32, u32),
+) -> (SeriesLabelPosition, bool) {
+    let px = |(x, y): (f64, f64)| {
+        (
+            (x - x0) / (x1 - x0) * pw as f64,
+            (y1 - y) / (y1 - y0) * ph as f64,
+        )
     };
     let mut best = (SeriesLabelPosition::UpperRight, usize::MAX);
-    for (pos, cx, cy) in corners {
-        let n = count(cx, cy);
+    for pos in [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ] {
+        let (lx, ly) = label_origin(&pos, dim, (pw, ph));
+        let c = LEGEND_CLEARANCE;
+        let rect = (
+            lx as f64 - c,
+            ly as f64 - c,
+            (lx + dim.0 as i32) as f64 + c,
+            (ly + dim.1 as i32) as f64 + c,
+        );
+        let mut n = 0;
+        for s in drawn {
+            let q: Vec<(f64, f64)> = s
+                .iter()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .map(|&p| px(p))
+                .collect();
+            n += match q.as_slice() {
+                [] => 0,
+                [a] => usize::from(segment_meets(*a, *a, rect)),
+                _ => q
+                    .windows(2)
+                    .filter(|w| segment_meets(w[0], w[1], rect))
+                    .count(),
+            };
+        }
+        if n == 0 {
+            return (pos, true);
+        }
         if n < best.1 {
             best = (pos, n);
         }
     }
-    best.0
+    (best.0, false)
 }
 
 fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) -> DrawResult {
@@ -837,7 +1125,10 @@ fn draw<DB: DrawingBackend>(
     let root = root.titled(&fig.title, (FONT, 28)).map_err(e2s)?;
     match &fig.content {
         Content::Panels(panels) => {
-            let areas = root.split_evenly((panels.len().max(1), 1));
+            // Five panels or more go in two columns, so each keeps the height its axis
+            // titles and ticks need.
+            let cols = if panels.len() >= 5 { 2 } else { 1 };
+            let areas = root.split_evenly((panels.len().max(1).div_ceil(cols), cols));
             for (a, p) in areas.iter().zip(panels) {
                 draw_panel(a, p, geometry)?;
             }
