@@ -392,7 +392,7 @@ pub fn lyapunov(name: &str, title: &str, runs: &[&Run]) -> Option<Figure> {
     Some(fig(
         name,
         title,
-        Content::Panels(vec![Panel::new("", T, "V (J)", series)]),
+        Content::Panels(vec![Panel::new("", T, "V (controller units)", series)]),
     ))
 }
 
