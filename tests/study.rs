@@ -1785,3 +1785,34 @@ fn metric_units_match_the_documented_column_table() {
         );
     }
 }
+
+/// `linspace = [a, b, n, extra]` (and `logspace`) is refused at its line: the fourth number
+/// used to be dropped without a word and the study flown.
+#[test]
+fn a_grid_range_with_a_fourth_number_is_refused_at_its_line() {
+    for (kind, range) in [
+        ("linspace", "[1.0, 2.0, 3, 99]"),
+        ("logspace", "[1.0, 10.0, 3, 7]"),
+    ] {
+        let d = fresh(kind);
+        let f = study_file(
+            &d,
+            &format!("duration = 1.0\n\n[[grid]]\nkey = \"wind.peak\"\n{kind} = {range}\n"),
+        );
+        let out = d.join("out");
+        let o = sweep_cli(&f, &out, &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{kind}: {err}");
+        assert!(
+            err.contains(":6:") && err.contains("exactly 3"),
+            "{kind}: {err}"
+        );
+        assert!(!out.exists());
+        // Three numbers still work.
+        let ok = study_file(
+            &d,
+            &format!("duration = 1.0\n\n[[grid]]\nkey = \"wind.peak\"\n{kind} = [1.0, 2.0, 3]\n"),
+        );
+        assert!(Study::load(&ok, Adjust::default()).is_ok(), "{kind}");
+    }
+}

@@ -92,12 +92,21 @@ pub struct GridAxis {
     /// Explicit values, any TOML type (numbers, strings, arrays such as `[0, 1, 0]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<toml::Value>>,
-    /// `[a, b, n]`: `n` evenly spaced values from `a` to `b` inclusive.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// `[a, b, n]`: `n` evenly spaced values from `a` to `b` inclusive (exactly three
+    /// numbers: a fourth is refused, not dropped).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::validate::exact_opt"
+    )]
     pub linspace: Option<[f64; 3]>,
     /// `[a, b, n]`: `n` log-evenly spaced values from `a` to `b` inclusive (the endpoints
-    /// themselves, both > 0, not exponents).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// themselves, both > 0, not exponents; exactly three numbers).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::validate::exact_opt"
+    )]
     pub logspace: Option<[f64; 3]>,
 }
 
