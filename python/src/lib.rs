@@ -565,21 +565,6 @@ impl PyScenario {
 // ---------------------------------------------------------------------------------------
 // Flights
 
-/// The log as a table with one row per column of the flight's `trajectory.csv` (the core's
-/// `output::row_values`, so the columns are exactly the CSV's).
-fn table(samples: &[Sample], cols: quadctl::output::CsvColumns) -> Array2<f64> {
-    let n_cols = cols.header().split(',').count();
-    let mut out = Array2::<f64>::zeros((n_cols, samples.len()));
-    let mut row = Vec::with_capacity(n_cols);
-    for (j, s) in samples.iter().enumerate() {
-        quadctl::output::row_values(s, cols, &mut row);
-        for (i, v) in row.iter().enumerate() {
-            out[[i, j]] = *v;
-        }
-    }
-    out
-}
-
 struct Flown {
     label: String,
     status: String,
@@ -648,17 +633,28 @@ impl SampleSink for Log<'_> {
     }
 }
 
-/// [`table`] allocated fallibly.
-fn try_table(samples: &[Sample], cols: quadctl::output::CsvColumns) -> Result<Array2<f64>, Stop> {
+/// The log as a table with one row per column of the flight's `trajectory.csv` (the core's
+/// `output::row_values`, so the columns are exactly the CSV's), its one buffer allocated
+/// fallibly ([`Stop::Memory`] with the bytes asked).
+fn table(samples: &[Sample], cols: quadctl::output::CsvColumns) -> Result<Array2<f64>, Stop> {
     let n_cols = cols.header().split(',').count();
-    let n = n_cols as u128 * samples.len() as u128;
-    let mut v: Vec<f64> = Vec::new();
+    let n_rows = samples.len();
+    let n = n_cols as u128 * n_rows as u128;
+    let mut data: Vec<f64> = Vec::new();
     usize::try_from(n)
         .ok()
-        .and_then(|n| v.try_reserve_exact(n).ok())
+        .and_then(|n| data.try_reserve_exact(n).ok())
         .ok_or(Stop::Memory(n * 8))?;
-    drop(v);
-    Ok(table(samples, cols))
+    data.resize(n_cols * n_rows, 0.0);
+    let mut row = Vec::with_capacity(n_cols);
+    for (j, s) in samples.iter().enumerate() {
+        quadctl::output::row_values(s, cols, &mut row);
+        for (i, v) in row.iter().enumerate() {
+            data[i * n_rows + j] = *v;
+        }
+    }
+    // The buffer holds exactly n_cols × n_rows values, so the shape always fits.
+    Array2::from_shape_vec((n_cols, n_rows), data).map_err(|_| Stop::Memory(n * 8))
 }
 
 fn fly_all(s: &Scenario, cancel: &AtomicBool) -> Vec<Result<Flown, Stop>> {
@@ -683,7 +679,7 @@ fn fly_all(s: &Scenario, cancel: &AtomicBool) -> Vec<Result<Flown, Stop>> {
                 wall_time_s,
             };
             let summary = quadctl::runner::summary(s, d, &f);
-            let table = try_table(&f.samples, cols)?;
+            let table = table(&f.samples, cols)?;
             Ok(Flown {
                 label: f.label.clone(),
                 status: f.outcome.status.name().to_string(),
