@@ -948,6 +948,30 @@ pub struct ControllerCell {
     pub metrics: BTreeMap<String, Stats>,
 }
 
+impl ControllerCell {
+    /// The statuses `keep` selects that some row has, as text: `lost 2, singularity 1`, or the
+    /// name alone (`lost`) when it is the only one listed and `alone` says the count goes
+    /// without saying; `None` when no row has a selected status.
+    pub fn statuses(&self, keep: impl Fn(&str) -> bool, alone: bool) -> Option<String> {
+        let listed: Vec<(&str, u64)> = self
+            .status_counts
+            .iter()
+            .filter(|(k, n)| **n > 0 && keep(k))
+            .map(|(k, n)| (*k, *n))
+            .collect();
+        match &listed[..] {
+            [] => None,
+            [(k, _)] if alone => Some(k.to_string()),
+            many => Some(
+                many.iter()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            ),
+        }
+    }
+}
+
 /// A survival rate with its 95 % Wilson interval ([`intervals::wilson95`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Survival {
@@ -1505,23 +1529,8 @@ pub struct Claim4Cell {
 /// The statuses of a controller's rows in a cell, as text: `ok`, `lost`, or `ok 3, lost 1`
 /// when they differ.
 fn status_text(c: Option<&ControllerCell>) -> String {
-    let Some(c) = c else {
-        return "none".into();
-    };
-    let nonzero: Vec<(&str, u64)> = c
-        .status_counts
-        .iter()
-        .filter(|(_, n)| **n > 0)
-        .map(|(k, n)| (*k, *n))
-        .collect();
-    match &nonzero[..] {
-        [(k, _)] => k.to_string(),
-        many => many
-            .iter()
-            .map(|(k, n)| format!("{k} {n}"))
-            .collect::<Vec<_>>()
-            .join(", "),
-    }
+    c.and_then(|c| c.statuses(|_| true, true))
+        .unwrap_or_else(|| "none".into())
 }
 
 /// The result of [`claim4_small`]: the heat-map data and a verdict.

@@ -119,22 +119,11 @@ fn colour(v: f64, lo: f64, hi: f64) -> String {
     format!("#{r:02x}{g:02x}{b:02x}")
 }
 
-/// The failures of a controller in a cell, as text (`lost 2, singularity 1`), or `None`.
+/// The failures of a controller in a cell, as text (`lost 2, singularity 1`; the name alone
+/// for a cell of one flight), or `None`.
 fn failures(c: &Cell, label: &str) -> Option<String> {
     let x = c.controllers.iter().find(|x| x.controller == label)?;
-    let parts: Vec<String> = x
-        .status_counts
-        .iter()
-        .filter(|(k, n)| **n > 0 && **k != "ok" && **k != "invalid")
-        .map(|(k, n)| {
-            if x.count == 1 {
-                k.to_string()
-            } else {
-                format!("{k} {n}")
-            }
-        })
-        .collect();
-    (!parts.is_empty()).then(|| parts.join(", "))
+    x.statuses(|k| k != "ok" && k != "invalid", x.count == 1)
 }
 
 /// What a ratio cell shows when failures decided it (docs/studies.md, "Failures count").
