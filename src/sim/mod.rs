@@ -597,8 +597,10 @@ pub struct RotorMetrics {
     pub rotor_energy_j: f64,
 }
 
+/// What a flight counts as it goes besides the metrics accumulator: the peak tilt, and the
+/// rotor-level figures of [`RotorMetrics`] (rigid-body plant only).
 #[derive(Default)]
-struct RotorTally {
+struct Tally {
     tilt: envelope::PeakTilt,
     samples: u64,
     saturated: u64,
@@ -607,7 +609,7 @@ struct RotorTally {
     any: bool,
 }
 
-impl RotorTally {
+impl Tally {
     fn finish(&self) -> Option<RotorMetrics> {
         self.any.then(|| RotorMetrics {
             control_samples: self.samples,
@@ -697,7 +699,7 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
     let mut cmd = plant.initial_command();
     let mut saturated = false;
     let mut measured: Option<State> = None;
-    let mut tally = RotorTally::default();
+    let mut tally = Tally::default();
     let mut x_ref = controller.reference_state(&reference.point(0.0));
     let mut rows = 0usize;
     let mut last_logged: Option<usize> = None;
@@ -739,7 +741,7 @@ pub fn fly_plant<P: Dynamics, S: SampleSink>(
                 final_state: State,
                 acc: &Accumulator,
                 rows,
-                tally: &RotorTally| {
+                tally: &Tally| {
         Ok(Outcome {
             status,
             end_time,
