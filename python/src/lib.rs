@@ -704,14 +704,27 @@ fn interruptible<T: Send>(
     work: impl FnOnce() -> T + Send,
 ) -> PyResult<T> {
     std::thread::scope(|sc| {
-        let h = sc.spawn(work);
+        let (done, mut finished) = std::sync::mpsc::channel::<()>();
+        let h = sc.spawn(move || {
+            let out = work();
+            // The receiver may be gone only after an interrupt; the result is joined anyway.
+            let _ = done.send(());
+            out
+        });
         loop {
-            if h.is_finished() {
+            // Wakes as soon as the work ends (no fixed nap added to a short flight), or after
+            // 20 ms to look for a signal.
+            // (The receiver is not `Sync`: it is moved into the GIL-free wait and back.)
+            let (wait, rx) = py.detach(move || {
+                let w = finished.recv_timeout(std::time::Duration::from_millis(20));
+                (w, finished)
+            });
+            finished = rx;
+            if !matches!(wait, Err(std::sync::mpsc::RecvTimeoutError::Timeout)) {
                 return h
                     .join()
                     .map_err(|_| PyRuntimeError::new_err("a flight panicked"));
             }
-            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
             if let Err(e) = py.check_signals() {
                 cancel.store(true, Ordering::Relaxed);
                 let _ = h.join();
