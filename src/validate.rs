@@ -5,6 +5,29 @@
 use nalgebra::Vector3;
 use thiserror::Error;
 
+/// Numbers in messages (every layer's), `%.4g`-style: four significant digits, plain for
+/// `1e-3 ≤ |v| < 1e5` and scientific otherwise (`1.14`, `1105`, `2.500e-7`).
+pub fn g4(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if (1e-3..1e5).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 /// A value outside what its key allows.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("`{key}` = {found}: {allowed}")]

@@ -92,7 +92,7 @@ pub enum FlatError {
     /// `‖p̈ + g e₃‖` is (near) zero: free fall, the attitude is undefined.
     #[error(
         "the required thrust {} N is zero (free fall): the attitude is undefined",
-        crate::sim::g4(*.thrust)
+        crate::validate::g4(*.thrust)
     )]
     ZeroThrust {
         /// `‖F‖` (N).
@@ -102,8 +102,8 @@ pub enum FlatError {
     /// `|φ| = π/2`).
     #[error(
         "the required attitude theta = {} rad, phi = {} rad is singular",
-        crate::sim::g4(*.theta),
-        crate::sim::g4(*.phi)
+        crate::validate::g4(*.theta),
+        crate::validate::g4(*.phi)
     )]
     Singularity {
         /// The pitch found (rad).

@@ -18,9 +18,9 @@ pub enum PlaceError {
     /// A complex pole without its conjugate.
     #[error(
         "complex pole {} {}{}i has no conjugate in the list",
-        crate::sim::g4(*.re),
+        crate::validate::g4(*.re),
         if *.im < 0.0 { "-" } else { "+" },
-        crate::sim::g4(.im.abs())
+        crate::validate::g4(.im.abs())
     )]
     MissingConjugate {
         /// Real part.

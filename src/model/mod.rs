@@ -58,7 +58,7 @@ pub enum ModelError {
     /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
     #[error(
         "pitch theta = {} rad is at the singularity |theta| = pi/2, where J(eta) is singular",
-        crate::sim::g4(*.theta)
+        crate::validate::g4(*.theta)
     )]
     Singularity {
         /// The pitch angle found (rad).

@@ -61,8 +61,8 @@ pub enum PlantError {
     /// largest entry, its smallest singular value is below `1e-9` times its largest.
     #[error(
         "the rotor allocation matrix is singular: row-scaled singular values {} (smallest) and {} (largest), ratio below 1e-9; check rotor_positions, rotor_directions and k_torque",
-        crate::sim::g4(*.sigma_min),
-        crate::sim::g4(*.sigma_max)
+        crate::validate::g4(*.sigma_min),
+        crate::validate::g4(*.sigma_max)
     )]
     SingularAllocation {
         /// Smallest singular value of the row-scaled `A`.
@@ -74,9 +74,9 @@ pub enum PlantError {
     /// zero body torque (for a symmetric layout `[Σ k Ω_min², Σ k Ω_max²]`).
     #[error(
         "the vehicle cannot hover: weight m g = {} N, but with zero torque the rotors give a collective thrust in [{}, {}] N",
-        crate::sim::g4(*.weight),
-        crate::sim::g4(*.min_thrust),
-        crate::sim::g4(*.max_thrust)
+        crate::validate::g4(*.weight),
+        crate::validate::g4(*.min_thrust),
+        crate::validate::g4(*.max_thrust)
     )]
     CannotHover {
         /// `m g` (N).
@@ -89,7 +89,7 @@ pub enum PlantError {
     /// `|cos θ| < 1e-9`: `W(η)` is singular and generalized torques have no body-torque image.
     #[error(
         "pitch theta = {} rad is at the singularity |theta| = pi/2, where W(eta) is singular",
-        crate::sim::g4(*.theta)
+        crate::validate::g4(*.theta)
     )]
     Singularity {
         /// The pitch found (rad).

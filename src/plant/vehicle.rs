@@ -306,8 +306,8 @@ impl VehicleConfig {
                 "rotor_positions",
                 format!(
                     "a layout whose row-scaled allocation matrix has singular values {} .. {}",
-                    crate::sim::g4(sigma_min),
-                    crate::sim::g4(sigma_max)
+                    crate::validate::g4(sigma_min),
+                    crate::validate::g4(sigma_max)
                 ),
                 "an invertible allocation matrix (check rotor_positions, rotor_directions, k_torque)",
             )),
@@ -321,7 +321,7 @@ impl VehicleConfig {
                         "rotor_speed_max",
                         format!(
                             "a largest zero-torque collective thrust of {} N",
-                            crate::sim::g4(max_thrust)
+                            crate::validate::g4(max_thrust)
                         ),
                     )
                 } else {
@@ -329,7 +329,7 @@ impl VehicleConfig {
                         "rotor_speed_min",
                         format!(
                             "a smallest zero-torque collective thrust of {} N",
-                            crate::sim::g4(min_thrust)
+                            crate::validate::g4(min_thrust)
                         ),
                     )
                 };
@@ -338,7 +338,7 @@ impl VehicleConfig {
                     found,
                     format!(
                         "a thrust range that strictly contains the weight m g = {} N",
-                        crate::sim::g4(weight)
+                        crate::validate::g4(weight)
                     ),
                 ))
             }

@@ -617,8 +617,8 @@ impl Scenario {
         (self.largest_climb > bound).then(|| {
             format!(
                 "the altitude set-point climbs {} m in one step, beyond the {} m up to which the energy-based law keeps its vertical damping positive (docs/model.md §4.5): expect it to lose damping or diverge while far below the set-point; lower k_e or use k_e_mode = \"normalized\"",
-                crate::sim::g4(self.largest_climb),
-                crate::sim::g4(bound)
+                crate::validate::g4(self.largest_climb),
+                crate::validate::g4(bound)
             )
         })
     }

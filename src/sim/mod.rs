@@ -24,7 +24,7 @@ use crate::plant::{
 };
 use crate::sim::reference::Reference;
 use crate::sim::wind::{AeroForce, WindField};
-use crate::validate::{Invalid, finite3, positive};
+use crate::validate::{Invalid, finite3, g4, positive};
 pub use envelope::{Breach, Envelope, EnvelopeConfig, LostReason};
 use metrics::{Accumulator, Metrics};
 use nalgebra::Vector3;
@@ -71,29 +71,6 @@ pub enum Status {
         /// Time of the failed sample (s).
         t: f64,
     },
-}
-
-/// Numbers in messages, `%.4g`-style: four significant digits, plain for
-/// `1e-3 ≤ |v| < 1e5` and scientific otherwise (`1.14`, `1105`, `2.500e-7`).
-pub fn g4(v: f64) -> String {
-    if v == 0.0 {
-        return "0".into();
-    }
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-        let s = format!("{v:.digits$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        format!("{v:.3e}")
-    }
 }
 
 impl Status {

@@ -365,8 +365,8 @@ impl FirstOrder {
                 ratio: r,
                 reason: format!(
                     "process noise gain {} for σ = {}",
-                    crate::sim::g4(b),
-                    crate::sim::g4(sigma)
+                    crate::validate::g4(b),
+                    crate::validate::g4(sigma)
                 ),
             });
         }

@@ -2,7 +2,7 @@
 //! starts, a progress bar on a terminal, and otherwise (a log file, a cluster job) a plain line
 //! at most every [`PROGRESS_EVERY_S`] seconds.
 
-use crate::sim::g4;
+use crate::validate::g4;
 use std::io::IsTerminal;
 use std::time::Instant;
 

@@ -79,4 +79,4 @@ pub fn load_scenario(path: &Path, sets: &[Override]) -> Result<Scenario, Failure
 
 /// `%.4g`-style: four significant digits, plain or scientific as fits (the library's one
 /// formatter of numbers in messages).
-pub use quadctl::sim::g4 as sig4;
+pub use quadctl::validate::g4 as sig4;
