@@ -116,6 +116,7 @@
 // Errors carry the file text and key paths for their diagnostics; they are on the cold path.
 #![allow(clippy::result_large_err)]
 
+pub mod analyze;
 pub mod bench;
 pub mod control;
 pub mod lanes;

@@ -46,15 +46,18 @@ pub enum Writer {
     Report,
     /// `quadctl reproduce`.
     Reproduce,
+    /// `quadctl analyze`.
+    Analyze,
 }
 
 impl Writer {
-    const ALL: [Writer; 5] = [
+    const ALL: [Writer; 6] = [
         Writer::Run,
         Writer::Sweep,
         Writer::Merge,
         Writer::Report,
         Writer::Reproduce,
+        Writer::Analyze,
     ];
 
     /// The command's name (`run`, `sweep`, …).
@@ -65,6 +68,7 @@ impl Writer {
             Writer::Merge => "merge",
             Writer::Report => "report",
             Writer::Reproduce => "reproduce",
+            Writer::Analyze => "analyze",
         }
     }
 
@@ -76,6 +80,7 @@ impl Writer {
             Writer::Merge => "a study merged from its shards",
             Writer::Report => "a report on run folders",
             Writer::Reproduce => "the paper's reproduction",
+            Writer::Analyze => "a robustness analysis of a scenario's controllers",
         }
     }
 

@@ -1,6 +1,7 @@
 //! The `quadctl` command-line tool: argument parsing and exit codes; each command lives in its
 //! own module.
 
+mod analyze;
 mod bench;
 mod common;
 mod gains;
@@ -66,6 +67,12 @@ enum Command {
     /// overlaying their controllers.
     #[command(after_help = EXIT_CODES)]
     Report(report::Args),
+    /// How robust a scenario's controllers are, in numbers: stability margins (gain, phase,
+    /// delay, disk), the region of attraction (sampled), and the smallest gust peak that
+    /// defeats each controller; writes margins.json, roa.json, worst_gust.json and report.html
+    /// (see docs/robustness.md).
+    #[command(after_help = EXIT_CODES)]
+    Analyze(analyze::Args),
 }
 
 fn main() -> ExitCode {
@@ -85,6 +92,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => sweep::main(a),
         Command::Merge(a) => merge::main(a),
         Command::Report(a) => report::main(a),
+        Command::Analyze(a) => analyze::main(a),
     };
     match result {
         Ok(code) => ExitCode::from(code),

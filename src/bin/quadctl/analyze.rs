@@ -1,0 +1,123 @@
+//! `quadctl analyze`.
+
+use crate::common::{
+    Failure, bad_input, errln, load_scenario, other, outln, output_failure, overrides,
+};
+use quadctl::analyze::{self, Analysis};
+use quadctl::output::OutputDir;
+use quadctl::output::folder::{Writer, unique_folder};
+use std::path::{Path, PathBuf};
+
+/// The page every analysis folder holds.
+const REPORT_FILE: &str = "report.html";
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The scenario file (TOML; see docs/scenarios.md); its `[analysis]` table sets the ranges
+    /// and criteria (docs/robustness.md).
+    scenario: PathBuf,
+    /// The analyses to run, comma-separated: margins (gain, phase, delay and disk margins of
+    /// the loop broken at the plant input), roa (the region of attraction, sampled),
+    /// worst-gust (the smallest gust peak that defeats each controller, per direction).
+    #[arg(long, value_name = "LIST", default_value = "margins,roa,worst-gust")]
+    what: String,
+    /// Change a value of the scenario before it is validated (as for `quadctl run`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Output folder (default: a new folder results/<name>-analysis-<UTC time>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Write into a non-empty folder that holds no earlier quadctl result, or replace the
+    /// result of another command in it.
+    #[arg(long)]
+    force: bool,
+}
+
+/// The analyses `--what` names, in their fixed order, each once.
+fn parse_what(what: &str) -> Result<Vec<Analysis>, Failure> {
+    let mut chosen = Vec::new();
+    for name in what.split(',').map(str::trim) {
+        let Some(a) = Analysis::from_name(name) else {
+            return Err(bad_input(format!(
+                "--what {what}: `{name}` is not an analysis; the analyses are {}",
+                Analysis::names()
+            )));
+        };
+        if !chosen.contains(&a) {
+            chosen.push(a);
+        }
+    }
+    chosen.sort();
+    Ok(chosen)
+}
+
+pub fn main(a: Args) -> Result<u8, Failure> {
+    let what = parse_what(&a.what)?;
+    let sets = overrides(&a.set)?;
+    let s = load_scenario(&a.scenario, &sets)?;
+    let path = a.scenario.display().to_string();
+    let dir_path = match a.out {
+        Some(d) => d,
+        None => unique_folder(Path::new("results"), &format!("{}-analysis", s.name()))
+            .map_err(output_failure)?,
+    };
+    let mut planned: Vec<String> = what
+        .iter()
+        .map(|w| match w {
+            Analysis::Margins => analyze::margins::FILE,
+            Analysis::Roa => analyze::roa::FILE,
+            Analysis::WorstGust => analyze::worst_gust::FILE,
+        })
+        .map(String::from)
+        .collect();
+    planned.push(REPORT_FILE.into());
+    let dir =
+        OutputDir::open(&dir_path, Writer::Analyze, a.force, &planned).map_err(output_failure)?;
+    let fail = |e: analyze::AnalyzeError| match e {
+        analyze::AnalyzeError::Unsupported(m) => bad_input(format!("{path}: {m}")),
+        analyze::AnalyzeError::Numerical(m) => other(format!("{path}: {m}")),
+    };
+    let json = |e: serde_json::Error| other(format!("{path}: {e}"));
+    let mut sections = Vec::new();
+    for w in &what {
+        errln(&format!("analyze: {} ...", w.name()));
+        let (file, text, section) = match w {
+            Analysis::Margins => {
+                let r = analyze::margins::analyze(&s).map_err(fail)?;
+                (
+                    analyze::margins::FILE,
+                    r.to_json().map_err(json)?,
+                    r.html_section(),
+                )
+            }
+            Analysis::Roa => {
+                let r = analyze::roa::analyze(&s).map_err(fail)?;
+                (
+                    analyze::roa::FILE,
+                    r.to_json().map_err(json)?,
+                    r.html_section(),
+                )
+            }
+            Analysis::WorstGust => {
+                let r = analyze::worst_gust::analyze(&s).map_err(fail)?;
+                (
+                    analyze::worst_gust::FILE,
+                    r.to_json().map_err(json)?,
+                    r.html_section(),
+                )
+            }
+        };
+        dir.write(file, text.as_bytes()).map_err(output_failure)?;
+        sections.push(section);
+    }
+    let page = analyze::page::report_html(s.name(), &sections);
+    dir.write(REPORT_FILE, page.as_bytes())
+        .map_err(output_failure)?;
+    dir.finish().map_err(output_failure)?;
+    outln(&format!(
+        "analysis of {} -> {}",
+        s.name(),
+        dir_path.display()
+    ));
+    Ok(0)
+}
