@@ -40,6 +40,7 @@
 //! assert!(err.to_string().contains("simulation.duration"));
 //! ```
 
+pub mod analysis;
 pub mod diagnostic;
 pub mod host;
 pub mod load;
@@ -156,6 +157,7 @@ pub struct Scenario {
     body: Option<RigidBody>,
     rotors0: [f64; 4],
     sensors: Option<Sensors>,
+    analysis: analysis::AnalysisSettings,
 }
 
 impl std::fmt::Debug for Scenario {
@@ -273,6 +275,10 @@ impl Scenario {
             .envelope
             .validate()
             .map_err(|e| within(e, "envelope"))?;
+        let analysis = file
+            .analysis
+            .validate()
+            .map_err(|e| within(e, "analysis"))?;
         let duration = sim.steps as f64 * sim.dt;
         let x0 = file
             .initial
@@ -393,6 +399,7 @@ impl Scenario {
             body,
             rotors0,
             sensors,
+            analysis,
         })
     }
 
@@ -467,6 +474,11 @@ impl Scenario {
     /// The validated file (a copy of the configuration).
     pub fn file(&self) -> &ScenarioFile {
         &self.file
+    }
+
+    /// The validated `[analysis]` settings of `quadctl analyze`.
+    pub fn analysis(&self) -> &analysis::AnalysisSettings {
+        &self.analysis
     }
 
     /// The scenario's name.

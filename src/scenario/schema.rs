@@ -3,6 +3,7 @@
 
 use crate::control::{ControllerConfig, config::WeightsConfig};
 use crate::plant::{SensorConfig, VehicleConfig};
+use crate::scenario::analysis::AnalysisConfig;
 use crate::sim::metrics::MetricsConfig;
 use crate::sim::reference::ReferenceSpec;
 use crate::sim::wind::{Aero, WindConfig};
@@ -52,6 +53,9 @@ pub struct ScenarioFile {
     /// Metrics settings.
     #[serde(default, skip_serializing_if = "is_default_metrics")]
     pub metrics: MetricsConfig,
+    /// Settings of `quadctl analyze` (docs/robustness.md).
+    #[serde(default, skip_serializing_if = "AnalysisConfig::is_default")]
+    pub analysis: AnalysisConfig,
 }
 
 fn is_default_metrics(m: &MetricsConfig) -> bool {
