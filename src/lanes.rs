@@ -1,5 +1,6 @@
-//! Lane types: `f64` (one vehicle) or `simba`'s `WideF64x4` (four vehicles in one AVX2
-//! register), and the few operations the generic model, laws and integrator need beyond
+//! Lane types: `f64` (one vehicle) or `simba`'s `AutoF64x4` (four vehicles: plain `[f64; 4]`
+//! arrays that the compiler turns into one AVX2 register where the CPU has it, two SSE2
+//! registers elsewhere; see [`Isa`]), and the few operations the generic model, laws and integrator need beyond
 //! `SimdRealField`: a lane-wise `sin_cos` (`f64::sin_cos` itself at `f64`, a polynomial in
 //! lanes), finiteness masks, and packing one `f64` per lane.
 //!
@@ -10,8 +11,57 @@
 
 use nalgebra::{SVector, SimdBool, SimdRealField, SimdValue};
 
-/// Four `f64` lanes (one AVX2 register on x86-64-v3).
-pub type Lane4 = simba::simd::WideF64x4;
+/// Four `f64` lanes: element-wise arithmetic on `[f64; 4]`, compiled for the instruction set
+/// chosen at run time ([`Isa`]). The same IEEE operations in the same order on every path
+/// (no fused multiply-adds), so results do not depend on the CPU.
+pub type Lane4 = simba::simd::AutoF64x4;
+
+/// The instruction set the batched engine's lanes are compiled for, chosen at run time: the
+/// default build runs on any x86-64 CPU, and takes the AVX2 path where the CPU has it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// SSE2, which every x86-64 CPU has (and any other architecture's default).
+    Baseline,
+    /// AVX2: one 256-bit register per four lanes (x86-64 only).
+    Avx2,
+}
+
+impl Isa {
+    /// The environment variable that forces the baseline path (`QUADCTL_SIMD=baseline`), to
+    /// compare the paths on one machine.
+    pub const ENV: &'static str = "QUADCTL_SIMD";
+
+    /// The best instruction set this CPU has, unless [`Isa::ENV`] says `baseline`.
+    pub fn active() -> Isa {
+        static ACTIVE: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *ACTIVE.get_or_init(|| {
+            if std::env::var(Isa::ENV).is_ok_and(|v| v == "baseline") {
+                Isa::Baseline
+            } else {
+                Isa::detected()
+            }
+        })
+    }
+
+    /// The best instruction set this CPU has.
+    pub fn detected() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+
+    /// The name (`baseline`, `avx2`), as benchmarks report it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Baseline => "baseline",
+            Isa::Avx2 => "avx2",
+        }
+    }
+}
 
 /// A lane type: `f64`, or several `f64` lanes evaluated together.
 pub trait Lanes: SimdRealField<Element = f64> + Copy {
@@ -27,7 +77,7 @@ impl Lanes for f64 {
     }
 }
 
-impl Lanes for simba::simd::WideF64x4 {
+impl Lanes for Lane4 {
     #[inline(always)]
     fn lane_sin_cos(self) -> (Self, Self) {
         poly_sin_cos(self)
@@ -178,4 +228,22 @@ pub fn rk4<T: Lanes, const N: usize>(
     let k3 = f(2, &(x + k2 * half));
     let k4 = f(3, &(x + k3 * T::splat(dt)));
     x + (k1 + (k2 + k3) * T::splat(2.0) + k4) * T::splat(dt / 6.0)
+}
+
+/// `m v`, always inlined (so it is compiled for the caller's instruction set, [`Isa`]), summed
+/// in nalgebra's order: `Σ_j m[(r, j)] v[j]` from `j = 0` up, one product added at a time.
+#[inline(always)]
+pub fn mat_vec<T: Lanes, const R: usize, const C: usize>(
+    m: &nalgebra::SMatrix<T, R, C>,
+    v: &SVector<T, C>,
+) -> SVector<T, R> {
+    let mut out = [T::zero(); R];
+    for (r, o) in out.iter_mut().enumerate() {
+        let mut acc = m[(r, 0)] * v[0];
+        for j in 1..C {
+            acc = m[(r, j)] * v[j] + acc;
+        }
+        *o = acc;
+    }
+    SVector::<T, R>::from(out)
 }

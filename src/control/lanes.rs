@@ -2,7 +2,7 @@
 //! feedbacks written once, flown at `f64` by [`super::EnergyBased`] and
 //! [`super::LinearFeedback`] and in SIMD lanes by the batched engine (`crate::sim::batch`).
 
-use crate::lanes::{Lanes, Mask};
+use crate::lanes::{Lanes, Mask, mat_vec};
 use crate::model::{ModelL, ThrustModel, TrigL, q_of, qd_of};
 use nalgebra::{SMatrix, SVector, SimdBool, Vector4};
 
@@ -60,7 +60,13 @@ fn heading_frame<T: Lanes>(
     if at_zero.all() {
         return (*x, *x_ref);
     }
-    let rot = |v: &SVector<T, 12>| {
+    #[inline(always)]
+    fn rot<T: Lanes>(
+        v: &SVector<T, 12>,
+        (s, cs): (T, T),
+        psi: T,
+        at_zero: Mask<T>,
+    ) -> SVector<T, 12> {
         let mut o = *v;
         for base in [0usize, 6] {
             let (a, b) = (v[base], v[base + 1]);
@@ -68,9 +74,15 @@ fn heading_frame<T: Lanes>(
             o[base + 1] = -s * a + cs * b;
         }
         o[3] = v[3] - psi;
-        SVector::<T, 12>::from_fn(|i, _| v[i].select(at_zero, o[i]))
-    };
-    (rot(x), rot(x_ref))
+        for (oi, vi) in o.iter_mut().zip(v.iter()) {
+            *oi = vi.select(at_zero, *oi);
+        }
+        o
+    }
+    (
+        rot(x, (s, cs), psi, at_zero),
+        rot(x_ref, (s, cs), psi, at_zero),
+    )
 }
 
 /// The trigonometry of the state in the law's frame: the state's own, or with the
@@ -129,11 +141,12 @@ impl<T: Lanes> EnergyL<T> {
         let e = state_error(&x, &x_ref);
         let (e1, e2) = (q_of(&e), qd_of(&e));
         let eps = self.energy_error_of(&t, &e2, e[2]);
-        let (mv, singular) = b.mass_matrix_solve(&t, &(self.p21 * e1 + self.p22 * e2));
+        let (mv, singular) =
+            b.mass_matrix_solve(&t, &(mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2)));
         let w = e2 * (self.k_e * eps) + mv;
         let d = b.thrust_direction(&t);
         let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
-        let du = -(self.r_inv * bt_w);
+        let du = -mat_vec(&self.r_inv, &bt_w);
         (b.hover_input() + du, singular)
     }
 
@@ -145,7 +158,7 @@ impl<T: Lanes> EnergyL<T> {
         let t = frame_trig(&self.body, trig);
         let eps = self.energy_error_of(&t, &qd_of(&e), e[2]);
         let h = T::splat(0.5);
-        h * self.k_e * eps * eps + h * e.dot(&(self.p * e))
+        h * self.k_e * eps * eps + h * e.dot(&mat_vec(&self.p, &e))
     }
 }
 
@@ -170,7 +183,7 @@ impl<T: Lanes> LinearL<T> {
     /// `u = [m g, 0, 0, 0] − K x̄`; `sc` is `(sin ψ, cos ψ)` of `x`.
     #[inline(always)]
     pub fn control(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Vector4<T> {
-        self.body.hover_input() - self.k * self.error(sc, x, x_ref)
+        self.body.hover_input() - mat_vec(&self.k, &self.error(sc, x, x_ref))
     }
 
     /// `V = x̄ᵀ P x̄` (LQR); `sc` is `(sin ψ, cos ψ)` of `x`.
@@ -178,6 +191,6 @@ impl<T: Lanes> LinearL<T> {
     pub fn lyapunov(&self, sc: (T, T), x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Option<T> {
         let p = self.p.as_ref()?;
         let e = self.error(sc, x, x_ref);
-        Some(e.dot(&(p * e)))
+        Some(e.dot(&mat_vec(p, &e)))
     }
 }

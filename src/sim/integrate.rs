@@ -61,16 +61,21 @@ pub fn rk4_model<T: Lanes>(
         nonfinite: none,
         theta: T::zero(),
     };
-    let next = crate::lanes::rk4(x, dt, |i, y| {
-        let f = force(i, y);
-        let t = if i == 0 { *trig } else { TrigL::of(y) };
-        let (dx, sing, nonfin) = body.derivative(&t, y, u, &f);
-        let fresh = !(fail.singular | fail.nonfinite);
-        let s_new = sing & fresh;
-        fail.theta = y[4].select(s_new, fail.theta);
-        fail.singular = fail.singular | s_new;
-        fail.nonfinite = fail.nonfinite | (nonfin & !sing & fresh);
-        dx
-    });
+    let next = crate::lanes::rk4(
+        x,
+        dt,
+        #[inline(always)]
+        |i, y| {
+            let f = force(i, y);
+            let t = if i == 0 { *trig } else { TrigL::of(y) };
+            let (dx, sing, nonfin) = body.derivative(&t, y, u, &f);
+            let fresh = !(fail.singular | fail.nonfinite);
+            let s_new = sing & fresh;
+            fail.theta = y[4].select(s_new, fail.theta);
+            fail.singular = fail.singular | s_new;
+            fail.nonfinite = fail.nonfinite | (nonfin & !sing & fresh);
+            dx
+        },
+    );
     (next, fail)
 }

@@ -20,7 +20,7 @@
 
 use crate::control::lanes::{EnergyL, LinearL};
 use crate::control::{Controller, Law};
-use crate::lanes::{Lanes, Mask, all_finite, bit, lane as lane_of, pack};
+use crate::lanes::{Isa, Lanes, Mask, all_finite, bit, lane as lane_of, pack};
 use crate::model::{ModelL, TrigL};
 use crate::model::{Quadrotor, State, ThrustModel};
 use crate::sim::integrate::rk4_model;
@@ -162,6 +162,7 @@ enum LawL<T: Lanes> {
 }
 
 impl<T: Lanes> LawL<T> {
+    #[inline(always)]
     fn control(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> (Vector4<T>, Mask<T>) {
         match self {
             LawL::Energy(e) => e.control(t, x, xr),
@@ -172,6 +173,7 @@ impl<T: Lanes> LawL<T> {
         }
     }
 
+    #[inline(always)]
     fn lyapunov(&self, t: &TrigL<T>, x: &StateL<T>, xr: &StateL<T>) -> Option<T> {
         match self {
             LawL::Energy(e) => Some(e.lyapunov(t, x, xr)),
@@ -204,6 +206,12 @@ fn pack_mat<T: Lanes, const R: usize, const C: usize>(
 /// Flies every vehicle, `T::LANES` at a time, and returns their outcomes in order. All must
 /// share one [`BatchKey`] (else [`Unsupported`] and nothing is flown).
 pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
+    fly_on::<T>(Isa::active(), vehicles)
+}
+
+/// [`fly`] on the given instruction set (`Isa::Avx2` on a CPU without AVX2 falls back to the
+/// baseline); both give the same numbers.
+pub fn fly_on<T: Lanes>(isa: Isa, vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     const { assert!(T::LANES <= MAX_LANES) };
     let Some(first) = vehicles.first() else {
         return Ok(Vec::new());
@@ -219,6 +227,29 @@ pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsuppo
             return Err(Unsupported::UsedAccumulator);
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if isa == Isa::Avx2 && Isa::detected() == Isa::Avx2 {
+            // SAFETY: the CPU has AVX2 (detected at run time just above).
+            return unsafe { fly_chunks_avx2::<T>(vehicles) };
+        }
+    }
+    let _ = isa;
+    fly_chunks::<T>(vehicles)
+}
+
+/// [`fly_chunks`] compiled for AVX2: everything it inlines (the step, the model, the law,
+/// RK4, the metrics' core) uses 256-bit registers for [`Lane4`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fly_chunks_avx2<T: Lanes>(
+    vehicles: Vec<Vehicle<'_>>,
+) -> Result<Vec<Outcome>, Unsupported> {
+    fly_chunks::<T>(vehicles)
+}
+
+#[inline(always)]
+fn fly_chunks<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     let mut out = Vec::with_capacity(vehicles.len());
     let mut rest = vehicles;
     while !rest.is_empty() {
@@ -309,6 +340,7 @@ impl<T: Lanes> LanesDesign<T> {
     /// One closed-loop step of every lane (the law sampled at `x` against `x_ref`, then one
     /// RK4 step of `dt` in the air velocities `wind` at `t`, `t + dt/2`, `t + dt`): the next
     /// state, the input, and the lanes that failed (law or step).
+    #[inline(always)]
     pub fn closed_loop_step(
         &self,
         x: &StateL<T>,
@@ -361,6 +393,7 @@ impl LaneRun<'_> {
     }
 }
 
+#[inline(always)]
 fn fly_chunk<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     let n = vehicles.len();
     let cfg = *vehicles[0].cfg;
