@@ -179,8 +179,10 @@ pub fn mu_bounds(m: &CMat) -> (f64, f64) {
 /// every point: the points are visited in decreasing order of their Osborne-scaled bound (an
 /// upper bound itself) and the search stops once that is below the best optimized bound.
 pub fn multiloop(l: &Loop, grid: &[f64]) -> Disk {
-    let mut pts: Vec<(f64, CMat, f64, Vec<f64>)> = frequencies(l, grid)
-        .into_iter()
+    let ws = frequencies(l, grid);
+    let mut pts: Vec<(f64, CMat, f64, Vec<f64>)> = ws
+        .iter()
+        .copied()
         .filter_map(|w| {
             let m = m_of(l, w)?;
             let d = osborne(&m);
@@ -200,10 +202,30 @@ pub fn multiloop(l: &Loop, grid: &[f64]) -> Disk {
             best = (ub, *w, i);
         }
     }
-    let (mu_ub, w, i) = best;
-    let mu_lb = pts
+    let (mut mu_ub, mut w, i) = best;
+    let mut mu_lb = pts
         .get(i)
         .map_or(0.0, |(_, m, _, d)| mu_lower(m, &d_scaled_bound(m, d.clone()).1));
+    // Refine the peak between the grid neighbours of its frequency.
+    if let Some(j) = ws.iter().position(|&x| x == w) {
+        let lo = ws[j.saturating_sub(1)];
+        let hi = ws[(j + 1).min(ws.len() - 1)];
+        let ub_at = |x: f64| {
+            m_of(l, x).map_or(0.0, |m| {
+                let d = osborne(&m);
+                d_scaled_bound(&m, d).0.min(sigma_max(&m))
+            })
+        };
+        let (wr, ur) = super::siso::golden_max(lo, hi, ub_at);
+        if ur > mu_ub
+            && let Some(m) = m_of(l, wr)
+        {
+            mu_ub = ur;
+            w = wr;
+            let d = d_scaled_bound(&m, osborne(&m)).1;
+            mu_lb = mu_lb.max(mu_lower(&m, &d));
+        }
+    }
     let mut alpha = if mu_ub > 0.0 { 1.0 / mu_ub } else { f64::INFINITY };
     let mut alpha_upper = if mu_lb > 0.0 { 1.0 / mu_lb } else { f64::INFINITY };
     if l.period.is_none() {

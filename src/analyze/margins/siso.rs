@@ -59,6 +59,34 @@ fn bisect(mut a: f64, mut b: f64, f: impl Fn(f64) -> f64) -> f64 {
     0.5 * (a + b)
 }
 
+/// The maximum of `f` on `[a, b]` by golden-section search (`f` unimodal there), as
+/// `(argmax, max)`.
+pub fn golden_max(mut a: f64, mut b: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    let mut c = b - r * (b - a);
+    let mut d = a + r * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..80 {
+        if b - a <= 1e-14 * b.abs().max(1e-300) {
+            break;
+        }
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - r * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + r * (b - a);
+            fd = f(d);
+        }
+    }
+    if fc > fd { (c, fc) } else { (d, fd) }
+}
+
 /// `L(ω)` of a scalar loop.
 fn scalar(l: &Loop, w: f64) -> Option<Complex<f64>> {
     l.response(w).map(|m| m[(0, 0)])
@@ -125,13 +153,23 @@ pub fn margins(l: &Loop, grid: &[f64]) -> Scalar {
         .min_by(f64::total_cmp);
 
     // The symmetric disk margin.
-    let (mut peak, mut peak_w) = (0.0, 0.0);
-    for &(w, v) in &pts {
-        let one = Complex::new(1.0, 0.0);
+    let one = Complex::new(1.0, 0.0);
+    let s_minus_t = |w: f64| scalar(l, w).map_or(0.0, |v| ((one - v) / (one + v)).norm());
+    let (mut peak, mut peak_w, mut at) = (0.0, 0.0, 0);
+    for (i, &(w, v)) in pts.iter().enumerate() {
         let s = ((one - v) / (one + v)).norm();
         if s > peak || !s.is_finite() {
             peak = s;
             peak_w = w;
+            at = i;
+        }
+    }
+    if peak.is_finite() && !pts.is_empty() {
+        let lo = pts[at.saturating_sub(1)].0;
+        let hi = pts[(at + 1).min(pts.len() - 1)].0;
+        let (w, v) = golden_max(lo, hi, s_minus_t);
+        if v > peak {
+            (peak, peak_w) = (v, w);
         }
     }
     // A continuous loop here is strictly proper: |(1 − L)/(1 + L)| → 1 as ω → ∞, so α ≤ 2.
