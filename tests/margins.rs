@@ -73,7 +73,9 @@ fn lqr_guaranteed_margins_on_the_paper_design_model() {
     for name in ["paper-case2-wind-gust", "paper-case1-inspection"] {
         let mut s = Scenario::from_toml(&shipped(name)).unwrap();
         if s.select(Some("lqr")).is_empty() {
-            s = s.with_controller(ControllerKind::Lqr.default_config()).unwrap();
+            s = s
+                .with_controller(ControllerKind::Lqr.default_config())
+                .unwrap();
         }
         let r = margins::analyze_selected(&s, Some("lqr")).unwrap();
         let (_, c) = &r.controllers[0];
@@ -81,7 +83,12 @@ fn lqr_guaranteed_margins_on_the_paper_design_model() {
         assert!(p.stable);
         assert_eq!(p.channels.len(), 4);
         for ch in &p.channels {
-            assert!(ch.gain_margin.0 <= 0.5, "{name} {}: {:?}", ch.input, ch.gain_margin);
+            assert!(
+                ch.gain_margin.0 <= 0.5,
+                "{name} {}: {:?}",
+                ch.input,
+                ch.gain_margin
+            );
             assert_eq!(ch.gain_margin.1, None, "{name} {}", ch.input);
             let pm = ch.phase_margin_deg.unwrap();
             assert!(pm >= 60.0 - 1e-9, "{name} {}: {pm}", ch.input);
@@ -90,7 +97,10 @@ fn lqr_guaranteed_margins_on_the_paper_design_model() {
             let li = p.lp.channel(i);
             for &w in &grid() {
                 let l = li.response(w).unwrap()[(0, 0)];
-                assert!((Complex::new(1.0, 0.0) + l).norm() >= 1.0 - 1e-9, "{name} {i} {w}");
+                assert!(
+                    (Complex::new(1.0, 0.0) + l).norm() >= 1.0 - 1e-9,
+                    "{name} {i} {w}"
+                );
             }
         }
     }
@@ -135,7 +145,11 @@ fn decoupled_loop_multiloop_disk_margin_is_the_worst_channel() {
             .map(|c| c.disk_margin.alpha)
             .fold(f64::INFINITY, f64::min);
         let d = p.disk_margin.as_ref().unwrap();
-        assert!((d.alpha - worst).abs() < 1e-6 * worst, "{label}: {} vs {worst}", d.alpha);
+        assert!(
+            (d.alpha - worst).abs() < 1e-6 * worst,
+            "{label}: {} vs {worst}",
+            d.alpha
+        );
         assert!(d.alpha_upper.unwrap() >= d.alpha);
         assert!((d.alpha_upper.unwrap() - d.alpha).abs() < 1e-6 * worst);
     }
@@ -180,7 +194,10 @@ fn sampled_margins_converge_to_continuous_ones() {
             );
             assert!(pm_d < pm_c);
             // A finite upper gain margin, which grows as T shrinks.
-            let hi = d.gain_margin.1.expect("sampled loops have a finite upper gain margin");
+            let hi = d
+                .gain_margin
+                .1
+                .expect("sampled loops have a finite upper gain margin");
             assert!(hi > 1.0 / t, "T = {t}: {hi}");
             err = err.max((pm_d - pm_c).abs());
             let periods = d.delay_margin_periods.unwrap();
@@ -301,4 +318,26 @@ fn margins_along_a_trajectory_at_listed_times() {
         assert_eq!(c.later.len(), 1);
         assert_eq!(c.later[0].t_s, 5.0);
     }
+}
+
+#[test]
+fn cli_writes_margins_and_the_report_section() {
+    let dir = std::env::temp_dir().join(format!("quadctl-margins-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let scenario = format!(
+        "{}/scenarios/paper-case2-wind-gust.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(["analyze", &scenario, "--what", "margins", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("margins.json")).unwrap()).unwrap();
+    assert!(json["energy"]["channels"].as_array().unwrap().len() == 4);
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(page.contains("Stability margins") && page.contains("tau_theta"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

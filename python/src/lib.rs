@@ -842,6 +842,133 @@ fn gains<'py>(py: Python<'py>, scenario: &Bound<'py, PyScenario>) -> PyResult<Bo
 }
 
 // ---------------------------------------------------------------------------------------
+// Margins (docs/robustness.md, "Margins")
+
+/// One linearized loop of `margins`: `(label, t, A, B, K, dt)` with `dt = 0` for continuous
+/// time (python-control's convention).
+type MarginLoop<'py> = (
+    String,
+    f64,
+    Bound<'py, numpy::PyArray2<f64>>,
+    Bound<'py, numpy::PyArray2<f64>>,
+    Bound<'py, numpy::PyArray2<f64>>,
+    f64,
+);
+
+/// The stability margins of the scenario's controllers (only `controller`, a label or kind,
+/// when given), as `quadctl analyze --what margins` computes them, with the GIL released:
+/// `(margins_json, loops)`, `loops` one `(label, t, A, B, K, dt)` per controller and
+/// linearization time, the loop `L = K (sI − A)⁻¹ B` the margins are of.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller=None))]
+fn margins<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+    controller: Option<&str>,
+) -> PyResult<(String, Vec<MarginLoop<'py>>)> {
+    use quadctl::analyze::{AnalyzeError, margins};
+    let s = &scenario.get().inner;
+    if let Some(name) = controller
+        && s.select(Some(name)).is_empty()
+    {
+        let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
+        return Err(PyValueError::new_err(format!(
+            "controller {name:?}: the scenario has no controller with that label or kind; its \
+             labels are {}",
+            labels.join(", ")
+        )));
+    }
+    let report = py
+        .detach(|| margins::analyze_selected(s, controller))
+        .map_err(|e| match e {
+            AnalyzeError::Unsupported(m) => PyValueError::new_err(m),
+            AnalyzeError::Numerical(m) => PyRuntimeError::new_err(m),
+        })?;
+    let json = report
+        .to_json()
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let mut loops = Vec::new();
+    for (label, c) in &report.controllers {
+        for p in c.points() {
+            loops.push((
+                label.clone(),
+                p.t_s,
+                to_array2(&p.lp.a).into_pyarray(py),
+                to_array2(&p.lp.b).into_pyarray(py),
+                to_array2(&p.lp.k).into_pyarray(py),
+                p.lp.period.unwrap_or(0.0),
+            ));
+        }
+    }
+    Ok((json, loops))
+}
+
+/// The margins of any loop `L = K (sI − A)⁻¹ B` (`dt > 0`: `K (zI − A)⁻¹ B` sampled at `dt`)
+/// on the log grid `frequency_range` with `points_per_decade`, as `margins` computes them for
+/// a controller: the JSON of one linearization point (channels named `inputs`).
+#[pyfunction]
+#[pyo3(signature = (a, b, k, dt, inputs, frequency_range, points_per_decade))]
+#[allow(clippy::too_many_arguments)]
+fn loop_margins(
+    py: Python<'_>,
+    a: PyReadonlyArray2<'_, f64>,
+    b: PyReadonlyArray2<'_, f64>,
+    k: PyReadonlyArray2<'_, f64>,
+    dt: f64,
+    inputs: Vec<String>,
+    frequency_range: (f64, f64),
+    points_per_decade: u32,
+) -> PyResult<String> {
+    use quadctl::analyze::margins::{self, lti::Loop};
+    use quadctl::scenario::analysis::MarginsConfig;
+    let (a, b, k) = (
+        to_dmatrix("A", &a)?,
+        to_dmatrix("B", &b)?,
+        to_dmatrix("K", &k)?,
+    );
+    let (n, m) = (a.nrows(), b.ncols());
+    if a.ncols() != n || n == 0 {
+        return Err(shape_error("A", a.shape(), "(n, n) with n >= 1"));
+    }
+    if b.nrows() != n || m == 0 {
+        return Err(shape_error(
+            "B",
+            b.shape(),
+            &format!("({n}, m) with m >= 1"),
+        ));
+    }
+    if k.shape() != (m, n) {
+        return Err(shape_error("K", k.shape(), &format!("({m}, {n})")));
+    }
+    if inputs.len() != m {
+        return Err(PyValueError::new_err(format!(
+            "inputs has {} names, expected {m} (one per column of B)",
+            inputs.len()
+        )));
+    }
+    if !(dt.is_finite() && dt >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "dt = {dt}: a finite number >= 0 (0 for continuous time)"
+        )));
+    }
+    let settings = MarginsConfig {
+        frequency_range: Some([frequency_range.0, frequency_range.1]),
+        points_per_decade: Some(points_per_decade),
+        ..MarginsConfig::default()
+    }
+    .validate()
+    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let lp = Loop {
+        a,
+        b,
+        k,
+        period: (dt > 0.0).then_some(dt),
+    };
+    let p = py.detach(|| margins::margins_of_loop(&lp, &inputs, 0.0, &margins::grid(&settings)));
+    serde_json::to_string(&p).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+// ---------------------------------------------------------------------------------------
 // Studies (behind the `study` feature until the engine is merged)
 
 /// Runs a study in process (`quadctl sweep STUDY --out OUT [--shard I/N] [--threads T]`) with
@@ -919,6 +1046,8 @@ fn _quadctl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(place, m)?)?;
     m.add_function(wrap_pyfunction!(fly, m)?)?;
     m.add_function(wrap_pyfunction!(gains, m)?)?;
+    m.add_function(wrap_pyfunction!(margins, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_margins, m)?)?;
     #[cfg(feature = "study")]
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     #[cfg(feature = "study")]

@@ -36,6 +36,10 @@ pub struct Channel {
     /// `[lo, hi]`: the loop stays stable for gains in `(lo, hi)`; `lo = 0` when no reduction
     /// destabilizes, `hi = null` when no increase does.
     pub gain_margin: (f64, Option<f64>),
+    /// The frequencies (rad/s) at which the gains `lo` and `hi` put a closed-loop pole on the
+    /// stability boundary (the loop's crossings of the negative real axis; python-control's
+    /// `wcg`); `null` where there is none (`lo = 0`, `hi = null`).
+    pub gain_margin_rad_s: (Option<f64>, Option<f64>),
     /// The smallest-magnitude phase margin over the unit-gain crossovers (deg), `null` when
     /// `|L|` never crosses 1.
     pub phase_margin_deg: Option<f64>,
@@ -177,9 +181,18 @@ pub fn margins_of_loop(lp: &Loop, inputs: &[String], t_s: f64, grid: &[f64]) -> 
         .enumerate()
         .map(|(i, name)| {
             let s = siso::margins(&lp.channel(i), grid);
+            let at = |g: Option<f64>| {
+                let g = g.filter(|g| *g > 0.0)?;
+                s.real_crossings
+                    .iter()
+                    .filter(|(_, c)| (c - g).abs() <= 1e-6 * g)
+                    .min_by(|a, b| (a.1 - g).abs().total_cmp(&(b.1 - g).abs()))
+                    .map(|c| c.0)
+            };
             Channel {
                 input: name.clone(),
                 gain_margin: s.gain_margin,
+                gain_margin_rad_s: (at(Some(s.gain_margin.0)), at(s.gain_margin.1)),
                 phase_margin_deg: s.phase_margin_deg,
                 crossover_rad_s: s.crossover_rad_s,
                 delay_margin_s: s.delay_margin_s,
@@ -286,7 +299,11 @@ pub fn analyze_selected(scenario: &Scenario, name: Option<&str>) -> Result<Repor
             kind,
             plant,
             loop_broken_at: broken,
-            time_domain: if period.is_some() { "zoh" } else { "continuous" },
+            time_domain: if period.is_some() {
+                "zoh"
+            } else {
+                "continuous"
+            },
             sample_period_s: period,
             skipped: None,
             first: None,

@@ -59,7 +59,9 @@ __all__ = [
     "__version__",
     "care",
     "gains",
+    "loop_margins",
     "lqr",
+    "margins",
     "merge",
     "place",
     "read_study",
@@ -391,6 +393,95 @@ def gains(scenario: Union[Scenario, str, "os.PathLike[str]"]) -> Gains:
     Raises ``ValueError`` when a design fails.
     """
     return Gains(_quadctl.gains(_scenario(scenario)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Margins
+
+
+def _nan_if_none(v: Optional[float]) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _inf_if_none(v: Optional[float]) -> float:
+    return float("inf") if v is None else float(v)
+
+
+def margins(
+    scenario: Union[Scenario, str, "os.PathLike[str]"],
+    controller: Optional[str] = None,
+) -> Dict[str, Dict[str, Any]]:
+    """Stability margins of the scenario's controllers (docs/robustness.md, "Margins").
+
+    The same numbers as ``margins.json`` of ``quadctl analyze --what margins``: a dict keyed by
+    controller label (only ``controller``, a label or kind, when given), each with ``kind``,
+    ``plant``, ``loop_broken_at``, ``time_domain``, ``sample_period_s``, ``t_s``, ``stable``,
+    ``channels`` (in input order), ``disk_margin`` and ``later`` (the same for the later
+    ``[analysis.margins] times``). Each linearization point also has ``loop``: a dict with
+    ``A``, ``B``, ``K`` (ndarrays) and ``dt`` (0 for continuous time) such that the margins are
+    those of ``L = K (sI - A)^-1 B`` with negative feedback, e.g.
+    ``control.ss(A, B, K, 0, dt)`` in python-control.
+
+    Each channel has, besides the JSON keys, python-control's names for its loop-at-a-time
+    margins: ``gm`` (the upper gain margin ``hi`` as a ratio, ``inf`` when no increase
+    destabilizes), ``gm_lower`` (``lo``), ``pm`` (deg, the smallest in magnitude over the
+    crossovers, ``inf`` without a crossover), ``wcg`` (the frequency of ``hi``, rad/s, ``nan``
+    without one), ``wcp`` (the crossover frequency of ``pm``, rad/s, ``nan`` without one) and
+    ``dm`` (the delay margin, s, ``inf`` without a crossover).
+
+    Raises ``ValueError`` for a scenario or controller the analysis does not allow.
+    """
+    text, loops = _quadctl.margins(_scenario(scenario), controller)
+    out: Dict[str, Dict[str, Any]] = json.loads(text)
+    by_point: Dict[Tuple[str, float], Dict[str, Any]] = {}
+    for label, t, a, b, k, dt in loops:
+        by_point[(label, t)] = {"A": a, "B": b, "K": k, "dt": dt}
+    for label, c in out.items():
+        points = ([c] if "t_s" in c else []) + list(c.get("later", []))
+        c.setdefault("later", [])
+        for p in points:
+            p["loop"] = by_point.get((label, p["t_s"]))
+            _control_names(p)
+    return out
+
+
+def _control_names(p: Dict[str, Any]) -> None:
+    for ch in p.get("channels", []):
+        lo, hi = ch["gain_margin"]
+        ch["gm"] = _inf_if_none(hi)
+        ch["gm_lower"] = float(lo)
+        ch["pm"] = _inf_if_none(ch["phase_margin_deg"])
+        ch["wcg"] = _nan_if_none(ch["gain_margin_rad_s"][1])
+        ch["wcp"] = _nan_if_none(ch["crossover_rad_s"])
+        ch["dm"] = _inf_if_none(ch["delay_margin_s"])
+
+
+def loop_margins(
+    A: Any,
+    B: Any,
+    K: Any,
+    dt: float = 0.0,
+    inputs: Optional[Sequence[str]] = None,
+    frequency_range: Tuple[float, float] = (1e-4, 1e4),
+    points_per_decade: int = 100,
+) -> Dict[str, Any]:
+    """The margins of any loop ``L = K (sI - A)^-1 B`` (negative feedback; ``dt > 0``: the
+    discrete loop ``K (zI - A)^-1 B`` sampled at ``dt``), computed as :func:`margins` does for a
+    controller: a dict with ``stable``, ``channels`` (named ``inputs``, default ``u0``, ``u1``,
+    ...; with python-control's names ``gm``, ``gm_lower``, ``pm``, ``wcg``, ``wcp``, ``dm`` as
+    in :func:`margins`) and ``disk_margin``.
+    """
+    a, b = _system(A, B)[:2]
+    k = _matrix("K", K)
+    names = list(inputs) if inputs is not None else [f"u{i}" for i in range(b.shape[1])]
+    lo, hi = frequency_range
+    p: Dict[str, Any] = json.loads(
+        _quadctl.loop_margins(
+            a, b, k, float(dt), names, (float(lo), float(hi)), int(points_per_decade)
+        )
+    )
+    _control_names(p)
+    return p
 
 
 # ---------------------------------------------------------------------------------------------

@@ -161,6 +161,22 @@ def run(scenario: Union[Scenario, _PathLike], controller: Optional[str] = None) 
 def gains(scenario: Union[Scenario, _PathLike]) -> Gains:
     """The scenario's hover LQR and pole-placement designs."""
 
+def margins(
+    scenario: Union[Scenario, _PathLike], controller: Optional[str] = ...
+) -> Dict[str, Dict[str, Any]]:
+    """Stability margins of the scenario's controllers, keyed by label (margins.json)."""
+
+def loop_margins(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    K: npt.ArrayLike,
+    dt: float = ...,
+    inputs: Optional[Sequence[str]] = ...,
+    frequency_range: Tuple[float, float] = ...,
+    points_per_decade: int = ...,
+) -> Dict[str, Any]:
+    """The margins of the loop K (sI - A)^-1 B (negative feedback; sampled when dt > 0)."""
+
 def sweep(
     study: _PathLike,
     out: _PathLike,

@@ -203,9 +203,9 @@ pub fn multiloop(l: &Loop, grid: &[f64]) -> Disk {
         }
     }
     let (mut mu_ub, mut w, i) = best;
-    let mut mu_lb = pts
-        .get(i)
-        .map_or(0.0, |(_, m, _, d)| mu_lower(m, &d_scaled_bound(m, d.clone()).1));
+    let mut mu_lb = pts.get(i).map_or(0.0, |(_, m, _, d)| {
+        mu_lower(m, &d_scaled_bound(m, d.clone()).1)
+    });
     // Refine the peak between the grid neighbours of its frequency.
     if let Some(j) = ws.iter().position(|&x| x == w) {
         let lo = ws[j.saturating_sub(1)];
@@ -226,8 +226,16 @@ pub fn multiloop(l: &Loop, grid: &[f64]) -> Disk {
             mu_lb = mu_lb.max(mu_lower(&m, &d));
         }
     }
-    let mut alpha = if mu_ub > 0.0 { 1.0 / mu_ub } else { f64::INFINITY };
-    let mut alpha_upper = if mu_lb > 0.0 { 1.0 / mu_lb } else { f64::INFINITY };
+    let mut alpha = if mu_ub > 0.0 {
+        1.0 / mu_ub
+    } else {
+        f64::INFINITY
+    };
+    let mut alpha_upper = if mu_lb > 0.0 {
+        1.0 / mu_lb
+    } else {
+        f64::INFINITY
+    };
     if l.period.is_none() {
         // Strictly proper: S − I/2 → I/2 as ω → ∞, μ → 1/2.
         alpha = alpha.min(2.0);
@@ -263,8 +271,16 @@ mod tests {
     #[test]
     fn rank_one_mu_is_the_sum_of_products() {
         // μ(a bᴴ) = Σ |aᵢ| |bᵢ| for diagonal complex perturbations.
-        let a = [Complex::new(1.0, 2.0), Complex::new(-0.5, 0.1), Complex::new(0.3, -0.7)];
-        let b = [Complex::new(0.2, 0.0), Complex::new(1.5, -1.0), Complex::new(-0.4, 0.9)];
+        let a = [
+            Complex::new(1.0, 2.0),
+            Complex::new(-0.5, 0.1),
+            Complex::new(0.3, -0.7),
+        ];
+        let b = [
+            Complex::new(0.2, 0.0),
+            Complex::new(1.5, -1.0),
+            Complex::new(-0.4, 0.9),
+        ];
         let m = CMat::from_fn(3, 3, |i, j| a[i] * b[j].conj());
         let want: f64 = (0..3).map(|i| a[i].norm() * b[i].norm()).sum();
         let (ub, lb) = mu_bounds(&m);

@@ -84,7 +84,9 @@ pub fn design_model(
     let xv = DVector::from_iterator(12, x0.iter().copied());
     let uv = DVector::from_iterator(4, u0.iter().copied());
     let a = jacobian(&xv, 12, |x| f(&state_of(x), &u0))?;
-    let b = jacobian(&uv, 12, |u| f(&x0, &Input::from_iterator(u.iter().copied())))?;
+    let b = jacobian(&uv, 12, |u| {
+        f(&x0, &Input::from_iterator(u.iter().copied()))
+    })?;
     let k = -jacobian(&xv, 4, |x| {
         let u = ctrl.control_at(&state_of(x), r).map_err(model_err)?;
         Ok(DVector::from_iterator(4, u.iter().copied()))
@@ -200,9 +202,17 @@ pub fn rigid_body(
     let a = jacobian(&xi, n, |x| rigid_body_rates(body, aero, x, &cmd0, &cmd0))?;
     let c = DVector::from_column_slice(&cmd0);
     let b = jacobian(&c, n, |c| {
-        rigid_body_rates(body, aero, &xi, &[c[0], c[1], c[2], c[3]], &[c[0], c[1], c[2], c[3]])
+        rigid_body_rates(
+            body,
+            aero,
+            &xi,
+            &[c[0], c[1], c[2], c[3]],
+            &[c[0], c[1], c[2], c[3]],
+        )
     })?;
-    let k = -jacobian(&xi, 4, |x| Ok(DVector::from_column_slice(&law(&state_of(x))?)))?;
+    let k = -jacobian(&xi, 4, |x| {
+        Ok(DVector::from_column_slice(&law(&state_of(x))?))
+    })?;
     Ok(Linearized {
         lp: Loop {
             a,

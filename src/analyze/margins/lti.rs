@@ -56,7 +56,9 @@ impl Loop {
         let rhs = self.b.map(|v| Complex::new(v, 0.0));
         let x = m.lu().solve(&rhs)?;
         let l = self.k.map(|v| Complex::new(v, 0.0)) * x;
-        l.iter().all(|v| v.re.is_finite() && v.im.is_finite()).then_some(l)
+        l.iter()
+            .all(|v| v.re.is_finite() && v.im.is_finite())
+            .then_some(l)
     }
 
     /// The closed-loop state matrix with channel `i`'s feedback scaled by `gains[i]`:

@@ -108,10 +108,7 @@ impl MarginsConfig {
             return Err(Invalid::new(
                 "frequency_range[1]",
                 crate::validate::g4(hi),
-                format!(
-                    "more than frequency_range[0] = {}",
-                    crate::validate::g4(lo)
-                ),
+                format!("more than frequency_range[0] = {}", crate::validate::g4(lo)),
             ));
         }
         let ppd = self.points_per_decade.unwrap_or(DEFAULT_POINTS_PER_DECADE);
@@ -186,8 +183,14 @@ mod tests {
         assert_eq!(c(|m| m.times = Some(vec![])), "times");
         assert_eq!(c(|m| m.times = Some(vec![1.0, 1.0])), "times[1]");
         assert_eq!(c(|m| m.times = Some(vec![-1.0])), "times[0]");
-        assert_eq!(c(|m| m.frequency_range = Some([1.0, 0.5])), "frequency_range[1]");
-        assert_eq!(c(|m| m.frequency_range = Some([0.0, 1.0])), "frequency_range[0]");
+        assert_eq!(
+            c(|m| m.frequency_range = Some([1.0, 0.5])),
+            "frequency_range[1]"
+        );
+        assert_eq!(
+            c(|m| m.frequency_range = Some([0.0, 1.0])),
+            "frequency_range[0]"
+        );
         assert_eq!(c(|m| m.points_per_decade = Some(1)), "points_per_decade");
         assert_eq!(
             c(|m| {
