@@ -111,13 +111,14 @@ def test_multiloop_disk_margin_matches_python_control():
     loop = p["loop"]
     sys = control.ss(loop["A"], loop["B"], loop["K"], 0, loop["dt"])
     nyq = math.pi / loop["dt"]
-    omega = np.logspace(-4, math.log10(nyq), 2000)
-    dm, _dgm, _dpm = control.disk_margins(sys, omega, skew=0.0)
     d = p["disk_margin"]
-    # python-control's μ upper bound (SLICOT AB13MD) on its grid: our guaranteed α sits at or
-    # below it, our bracket [alpha, alpha_upper] contains it up to the grid's resolution.
-    assert d["alpha"] <= dm * (1 + 1e-3)
-    assert d["alpha_upper"] >= dm * (1 - 1e-3)
+    omega = np.sort(np.append(np.logspace(-4, math.log10(nyq), 2000), d["frequency_rad_s"]))
+    dm, _dgm, dpm = control.disk_margins(sys, omega, skew=0.0)
+    # python-control's μ upper bound (SLICOT AB13MD) on the grid plus our peak frequency: the
+    # same α, inside our bracket [alpha, alpha_upper].
+    assert d["alpha"] == pytest.approx(dm, rel=1e-6)
+    assert d["alpha"] <= dm * (1 + 1e-9) <= d["alpha_upper"] * (1 + 2e-9)
+    assert d["phase_deg"] == pytest.approx(dpm, rel=1e-6)
 
 
 def test_unknown_controller_is_a_value_error():
