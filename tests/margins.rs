@@ -333,11 +333,71 @@ fn cli_writes_margins_and_the_report_section() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("margins.json")).unwrap()).unwrap();
     assert!(json["energy"]["channels"].as_array().unwrap().len() == 4);
     let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(page.contains("Stability margins") && page.contains("tau_theta"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unstable_nominal_loop_has_no_margins() {
+    // ẋ = x + u with u = −0.5 x: the closed-loop pole +0.5.
+    let p = margins::margins_of_loop(&siso(1.0, 1.0, 0.5), &["u".into()], 0.0, &grid());
+    assert!(!p.stable);
+    assert!(p.channels.is_empty() && p.disk_margin.is_none());
+    let v: serde_json::Value = serde_json::to_value(&p).unwrap();
+    assert!(v["disk_margin"].is_null() && v["stable"] == false);
+}
+
+#[test]
+fn sampled_first_order_loop_matches_its_closed_form() {
+    // ẋ = −a x + u, u = −k x sampled at T: Φ = e^{−aT}, Γ = (1 − e^{−aT})/a. The closed
+    // loop Φ − g k Γ leaves the unit circle at −1: the upper gain margin (1 + Φ)/(k Γ).
+    let (a, k, t): (f64, f64, f64) = (1.0, 5.0, 0.05);
+    let phi = (-a * t).exp();
+    let gam = (1.0 - phi) / a;
+    let lin = margins::linearize::Linearized {
+        lp: siso(-a, 1.0, k),
+        inputs: vec!["u".into()],
+    };
+    let p = margins::margins_of(&lin, 0.0, Some(t), &grid());
+    let hi = p.channels[0].gain_margin.1.unwrap();
+    assert!((hi - (1.0 + phi) / (k * gam)).abs() < 1e-9 * hi, "{hi}");
+    assert_eq!(p.channels[0].gain_margin.0, 0.0);
+    // At z = −1, i.e. the Nyquist frequency.
+    let w = p.channels[0].gain_margin_rad_s.1.unwrap();
+    assert!((w - std::f64::consts::PI / t).abs() < 1e-9);
+}
+
+#[test]
+fn margins_settings_parse_from_the_scenario() {
+    let text = shipped("paper-case2-wind-gust")
+        + "\n[analysis.margins]\nfrequency_range = [1e-2, 1e2]\npoints_per_decade = 20\nsampling = \"zoh\"\n";
+    let s = Scenario::from_toml(&text).unwrap();
+    let m = &s.analysis().margins;
+    assert_eq!(m.frequency_range, [1e-2, 1e2]);
+    assert_eq!(m.points_per_decade, 20);
+    assert_eq!(margins::grid(m).len(), 81);
+    assert_eq!(margins::period_of(&s), Some(0.01));
+    let short =
+        shipped("paper-case2-wind-gust") + "\n[analysis.margins]\nfrequency_range = [1.0]\n";
+    // A parse error placed at the value in the file.
+    match Scenario::from_toml(&short).unwrap_err() {
+        quadctl::scenario::ScenarioError::Parse { message, span } => {
+            assert!(message.contains("exactly 2"), "{message}");
+            let at = &short[span.unwrap()];
+            assert_eq!(at, "[1.0]");
+        }
+        e => panic!("{e}"),
+    }
+    let unknown = shipped("paper-case2-wind-gust") + "\n[analysis.margins]\nfrequencies = 3\n";
+    let e = Scenario::from_toml(&unknown).unwrap_err().to_string();
+    assert!(e.contains("frequencies"), "{e}");
 }
