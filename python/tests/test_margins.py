@@ -60,8 +60,11 @@ def test_lqr_loop_is_quadctl_lqr_and_matches_stability_margins():
     np.testing.assert_allclose(loop["B"], g.B, atol=1e-9)
     omega = np.logspace(-4, 4, 801)
     for i, c in enumerate(p["channels"]):
-        sys = control.minreal(channel_loop(loop, i), tol=1e-9, verbose=False)
-        gms, pms, _sms, wpcs, wgcs, _ = control.stability_margins(sys, returnall=True)
+        sys = channel_loop(loop, i)
+        # On the frequency response (python-control's polynomial method needs a minimal
+        # realization, and minreal needs slycot).
+        frd = control.frd(sys, np.logspace(-3, 2, 3001), smooth=True)
+        gms, pms, _sms, wpcs, wgcs, _ = control.stability_margins(frd, returnall=True)
         # The phase margin and its crossover: python-control's smallest |PM|.
         j = int(np.argmin(np.abs(pms)))
         assert c["pm"] == pytest.approx(pms[j], abs=1e-5), c["input"]
