@@ -223,3 +223,55 @@ pub fn rigid_body(
         inputs: (1..=4).map(|i| format!("rotor_{i}")).collect(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::{Preset, to_euler_state};
+
+    #[test]
+    fn euler_rates_of_the_rigid_body_match_its_own_motion() {
+        // Away from hover (tilted, turning, lagging rotors): the rates of ξ agree with the
+        // central difference of the Euler state along the body's own derivative (this checks
+        // Ẇ, which vanishes at hover).
+        let body = RigidBody::new(Preset::Crazyflie.vehicle()).unwrap();
+        let hover = body.hover_rotor_speeds();
+        let xi = DVector::from_column_slice(&[
+            0.3,
+            -0.2,
+            1.1,
+            0.4,
+            0.2,
+            -0.3,
+            0.5,
+            -0.1,
+            0.2,
+            0.7,
+            -0.4,
+            0.9,
+            hover[0] * 1.01,
+            hover[1] * 0.98,
+            hover[2] * 1.02,
+            hover[3] * 0.99,
+        ]);
+        let cmd = [hover[0] * 1.03, hover[1], hover[2] * 0.97, hover[3]];
+        let aero = Aero::None;
+        let g = rigid_body_rates(&body, &aero, &xi, &cmd, &hover).unwrap();
+        let speeds = [xi[12], xi[13], xi[14], xi[15]];
+        let s = from_euler_state(&state_of(&xi), &speeds);
+        let ds = body.derivative_with_force(0.0, &s, &cmd, &Vector3::zeros(), &Vector3::zeros());
+        let h = 1e-6;
+        let fd = (to_euler_state(&(s + ds * h)) - to_euler_state(&(s - ds * h))) / (2.0 * h);
+        for i in 0..12 {
+            assert!(
+                (g[i] - fd[i]).abs() < 1e-6 * (1.0 + fd[i].abs()),
+                "{i}: {} vs {}",
+                g[i],
+                fd[i]
+            );
+        }
+        for i in 0..4 {
+            assert_eq!(g[12 + i], ds[13 + i]);
+        }
+    }
+}
