@@ -3,6 +3,7 @@
 //! closed loop ([`roa`]), and the smallest gust that defeats each controller ([`worst_gust`]).
 //! The assumptions behind each number are in docs/robustness.md.
 
+mod fleet;
 pub mod margins;
 pub mod page;
 pub mod roa;

@@ -6,7 +6,9 @@ use crate::common::{
 use quadctl::analyze::{self, Analysis};
 use quadctl::output::OutputDir;
 use quadctl::output::folder::{Writer, unique_folder};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// The page every analysis folder holds.
 const REPORT_FILE: &str = "report.html";
@@ -70,6 +72,9 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         })
         .map(String::from)
         .collect();
+    if what.contains(&Analysis::Roa) {
+        planned.push(analyze::roa::TABLE_FILE.into());
+    }
     planned.push(REPORT_FILE.into());
     let dir =
         OutputDir::open(&dir_path, Writer::Analyze, a.force, &planned).map_err(output_failure)?;
@@ -80,7 +85,9 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     let json = |e: serde_json::Error| other(format!("{path}: {e}"));
     let mut sections = Vec::new();
     for w in &what {
-        errln(&format!("analyze: {} ...", w.name()));
+        let bar = Bar::new(w.name());
+        let start = Instant::now();
+        let progress = |done: u64, total: u64| bar.update(done, total);
         let (file, text, section) = match w {
             Analysis::Margins => {
                 let r = analyze::margins::analyze(&s).map_err(fail)?;
@@ -91,7 +98,12 @@ pub fn main(a: Args) -> Result<u8, Failure> {
                 )
             }
             Analysis::Roa => {
-                let r = analyze::roa::analyze(&s).map_err(fail)?;
+                let r = analyze::roa::analyze_with(&s, &progress).map_err(fail)?;
+                let table = dir
+                    .claim_path(analyze::roa::TABLE_FILE)
+                    .map_err(output_failure)?;
+                r.write_table(&table)
+                    .map_err(|e| other(format!("{}: {e}", table.display())))?;
                 (
                     analyze::roa::FILE,
                     r.to_json().map_err(json)?,
@@ -99,7 +111,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
                 )
             }
             Analysis::WorstGust => {
-                let r = analyze::worst_gust::analyze(&s).map_err(fail)?;
+                let r = analyze::worst_gust::analyze_with(&s, &progress).map_err(fail)?;
                 (
                     analyze::worst_gust::FILE,
                     r.to_json().map_err(json)?,
@@ -107,6 +119,17 @@ pub fn main(a: Args) -> Result<u8, Failure> {
                 )
             }
         };
+        let flights = bar.finish();
+        errln(&format!(
+            "analyze: {} done in {:.1} s{}",
+            w.name(),
+            start.elapsed().as_secs_f64(),
+            if flights > 0 {
+                format!(" ({flights} flights)")
+            } else {
+                String::new()
+            }
+        ));
         dir.write(file, text.as_bytes()).map_err(output_failure)?;
         sections.push(section);
     }
@@ -120,4 +143,51 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         dir_path.display()
     ));
     Ok(0)
+}
+
+/// The progress of one analysis: a bar on a terminal, nothing otherwise (a line says when
+/// each analysis starts and ends).
+struct Bar {
+    bar: Option<indicatif::ProgressBar>,
+    done: std::sync::atomic::AtomicU64,
+}
+
+impl Bar {
+    fn new(name: &str) -> Bar {
+        errln(&format!("analyze: {name} ..."));
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::with_draw_target(
+                Some(0),
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{msg} {bar:40} {pos}/{len} flights, ETA {eta}",
+            ) {
+                b.set_style(style);
+            }
+            b.set_message(name.to_string());
+            b
+        });
+        Bar {
+            bar,
+            done: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    fn update(&self, done: u64, total: u64) {
+        self.done
+            .fetch_max(done, std::sync::atomic::Ordering::Relaxed);
+        if let Some(b) = &self.bar {
+            b.set_length(total.max(done));
+            b.set_position(done);
+        }
+    }
+
+    /// Clears the bar; the flights flown.
+    fn finish(&self) -> u64 {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        self.done.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
