@@ -127,7 +127,7 @@ pub fn roa_section(r: &roa::Report) -> String {
          the set-point ({}, {}, {}) m tilted about a random horizontal axis, with up to {} m/s, \
          {} °/s body rate and {} m offset, in still air for {} s. Recovered: ends ok within {} m, \
          {}° and {} m/s. Tilt limit off; the {}° singularity guard of the Euler angles counts as \
-         not recovered. An estimate from samples (docs/robustness.md).</p>\n",
+         not recovered. An estimate from samples (docs/robustness.md).</p>",
         s.samples_per_shell,
         g4(s.shell_width_deg),
         g4(s.max_tilt_deg),
@@ -294,8 +294,8 @@ fn polar(r: &worst_gust::Report, elevation: f64, id: &str) -> String {
         "<svg id=\"{id}\" xmlns=\"http://www.w3.org/2000/svg\" width=\"560\" height=\"400\" \
          viewBox=\"0 0 560 400\" font-family=\"sans-serif\" font-size=\"12\">\
          <rect width=\"560\" height=\"400\" fill=\"white\"/>\
-         <text x=\"{cx}\" y=\"20\" text-anchor=\"middle\" font-size=\"14\">elevation {}°: \
-         smallest defeating peak (m/s) by azimuth (deg)</text>",
+         <text x=\"10\" y=\"20\" font-size=\"14\">elevation {}°: smallest defeating peak \
+         (m/s, radius) by azimuth (deg)</text>",
         g4(elevation)
     );
     for k in 1..=4 {
@@ -303,9 +303,9 @@ fn polar(r: &worst_gust::Report, elevation: f64, id: &str) -> String {
         let _ = write!(
             s,
             "<circle cx=\"{cx}\" cy=\"{cy}\" r=\"{rr}\" fill=\"none\" stroke=\"#ccc\"/>\
-             <text x=\"{}\" y=\"{}\" fill=\"#666\">{} m/s</text>",
-            cx + 3.0,
-            cy - rr - 2.0,
+             <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#666\" font-size=\"11\">{}</text>",
+            cx + rr * 0.924 + 2.0,
+            cy - rr * 0.383 - 2.0,
             g4(scale_max * k as f64 / 4.0)
         );
     }
@@ -327,6 +327,12 @@ fn polar(r: &worst_gust::Report, elevation: f64, id: &str) -> String {
         };
         let color = PALETTE[i % PALETTE.len()];
         let col = format!("rgb({},{},{})", color.0, color.1, color.2);
+        // Every other controller dashed, so coinciding boundaries stay visible.
+        let dash = if i % 2 == 1 {
+            " stroke-dasharray=\"8 5\""
+        } else {
+            ""
+        };
         let mut pts: Vec<&worst_gust::BoundaryPoint> = c
             .boundary
             .iter()
@@ -346,7 +352,7 @@ fn polar(r: &worst_gust::Report, elevation: f64, id: &str) -> String {
         if line.len() >= 2 {
             let _ = write!(
                 s,
-                "<polygon points=\"{}\" fill=\"none\" stroke=\"{col}\" stroke-width=\"2\"/>",
+                "<polygon points=\"{}\" fill=\"none\" stroke=\"{col}\" stroke-width=\"2\"{dash}/>",
                 line.join(" ")
             );
         }
@@ -387,7 +393,7 @@ fn polar(r: &worst_gust::Report, elevation: f64, id: &str) -> String {
         }
         let _ = write!(
             s,
-            "<line x1=\"390\" y1=\"{legend_y}\" x2=\"415\" y2=\"{legend_y}\" stroke=\"{col}\" stroke-width=\"2\"/>\
+            "<line x1=\"390\" y1=\"{legend_y}\" x2=\"415\" y2=\"{legend_y}\" stroke=\"{col}\" stroke-width=\"2\"{dash}/>\
              <text x=\"420\" y=\"{}\">{}</text>",
             legend_y + 4.0,
             esc(label)
@@ -415,7 +421,7 @@ pub fn worst_gust_section(r: &worst_gust::Report) -> String {
         h,
         "<p>A 1-cosine gust (rise {} s, hold {} s, fall {} s) from onset {} s. Defeated when {}. \
          Bisection on [0, {}] m/s to {} %, each boundary point re-checked by single flights at \
-         ±2 %.</p>\n",
+         ±2 %.</p>",
         g4(c.shape_s[0]),
         g4(c.shape_s[1]),
         g4(c.shape_s[2]),

@@ -425,7 +425,7 @@ fn judge(o: &Outcome, s: &RoaSettings, set_point: [f64; 4]) -> (&'static str, bo
 pub fn flight_config(scenario: &Scenario, duration: f64) -> Result<SimConfig, AnalyzeError> {
     let mut cfg = *scenario.sim();
     let steps = (duration / cfg.dt).round();
-    if !(steps >= 1.0 && steps <= 1e9) {
+    if !(1.0..=1e9).contains(&steps) {
         return Err(AnalyzeError::Unsupported(format!(
             "[analysis.roa] duration = {duration} s is not 1 to 1e9 steps of dt = {} s",
             cfg.dt

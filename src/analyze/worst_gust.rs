@@ -116,17 +116,20 @@ pub struct Recheck {
     pub agrees: bool,
 }
 
+/// The answer to a batch of `(search, value)` queries: defeated or not, in order.
+pub type Oracle<'a> = dyn FnMut(&[(usize, f64)]) -> Vec<bool> + 'a;
+
 /// Brackets of the smallest defeating value of each of `n` searches on `[0, max]`:
 /// `defeated(queries)` answers `(search, value)` queries together. A search whose `max` is not
 /// defeated gives `None`; one whose 0 is defeated gives `[0, 0]`; else the bracket
-/// `[survived, defeated]` narrower than `rel_tol` of its upper end. Searches with `zero_known`
-/// skip the query at 0 (its answer given).
+/// `[survived, defeated]` narrower than `rel_tol` of its upper end. With `zero_defeated`
+/// given, the queries at 0 are not asked (that is their answer).
 pub fn bisect(
     n: usize,
     max: f64,
     rel_tol: f64,
     zero_defeated: Option<bool>,
-    defeated: &mut dyn FnMut(&[(usize, f64)]) -> Vec<bool>,
+    defeated: &mut Oracle<'_>,
 ) -> Vec<Option<[f64; 2]>> {
     let mut out: Vec<Option<[f64; 2]>> = vec![None; n];
     let top: Vec<(usize, f64)> = (0..n).map(|i| (i, max)).collect();
@@ -410,7 +413,7 @@ impl<'a> Search<'a> {
                 if gap <= 0.0 {
                     gap += 360.0;
                 }
-                if gap > 180.0 || gap < 2.0 * MIN_GAP_DEG {
+                if !(2.0 * MIN_GAP_DEG..=180.0).contains(&gap) {
                     continue;
                 }
                 let differ = match (a.peak, b.peak) {
