@@ -102,6 +102,7 @@ fn the_sampler_recovers_the_region_of_a_known_system() {
                 radius: r,
                 recovered: ok,
                 ended: if ok { roa::RECOVERED } else { "lost" },
+                shell: None,
             });
             // V = x², V̇ = 2x(−x + x³): negative exactly inside |x| < 1.
             let mut state = [0.0; 12];

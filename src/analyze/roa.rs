@@ -134,6 +134,18 @@ pub struct Judged {
     pub recovered: bool,
     /// How it ended (see [`Shell::ended`]).
     pub ended: &'static str,
+    /// The shell it was drawn in (`None`: the one its radius falls in).
+    pub shell: Option<usize>,
+}
+
+/// Degrees of `rad` to 12 significant digits (15° stays 15, not 14.999999999999998).
+pub fn degrees(rad: f64) -> f64 {
+    let d = rad.to_degrees();
+    if d == 0.0 || !d.is_finite() {
+        return d;
+    }
+    let scale = 10f64.powi(11 - d.abs().log10().floor() as i32);
+    (d * scale).round() / scale
 }
 
 /// The sampled Lyapunov level of one controller.
@@ -222,7 +234,10 @@ pub fn shells(samples: &[Judged], width: f64, max: f64) -> Vec<Shell> {
         })
         .collect();
     for s in samples {
-        let i = ((s.radius / width).floor().max(0.0) as usize).min(n - 1);
+        let i = s
+            .shell
+            .unwrap_or((s.radius / width).floor().max(0.0) as usize)
+            .min(n - 1);
         let sh = &mut out[i];
         sh.samples += 1;
         sh.survived += u64::from(s.recovered);
@@ -506,19 +521,19 @@ pub fn analyze_with(
     }
     Ok(Report {
         settings: SettingsOut {
-            shell_width_deg: s.shell_width.to_degrees(),
-            max_tilt_deg: s.max_tilt.to_degrees(),
+            shell_width_deg: degrees(s.shell_width),
+            max_tilt_deg: degrees(s.max_tilt),
             samples_per_shell: s.samples_per_shell,
             max_speed: s.max_speed,
-            max_body_rate_dps: s.max_body_rate.to_degrees(),
+            max_body_rate_dps: degrees(s.max_body_rate),
             max_position_offset: s.max_position_offset,
             duration: cfg.steps as f64 * cfg.dt,
             settle_position: s.settle_position,
-            settle_tilt_deg: s.settle_tilt.to_degrees(),
+            settle_tilt_deg: degrees(s.settle_tilt),
             settle_speed: s.settle_speed,
             seed,
             set_point,
-            singularity_guard_deg: cfg.singularity_guard.to_degrees(),
+            singularity_guard_deg: degrees(cfg.singularity_guard),
         },
         controllers,
         order,
@@ -569,6 +584,7 @@ fn one_controller(
             radius: tilt_deg,
             recovered,
             ended,
+            shell: Some(d.shell as usize),
         });
         rows.push(SampleRow {
             controller: design.label.clone(),
@@ -588,11 +604,11 @@ fn one_controller(
             final_speed: Vector3::new(x[6], x[7], x[8]).norm(),
         });
     }
-    let width = s.shell_width.to_degrees();
+    let width = degrees(s.shell_width);
     let roa = ControllerRoa {
         kind: design.config.kind().name().to_string(),
         max_recovered_tilt_deg: largest_recovered(&judged),
-        shells: shells(&judged, width, s.max_tilt.to_degrees()),
+        shells: shells(&judged, width, degrees(s.max_tilt)),
         lyapunov_level: level_of(scenario, c, x_ref, cfg.singularity_guard, level_states),
     };
     (rows, roa)
@@ -758,6 +774,14 @@ mod tests {
         let back =
             euler_rate_matrix(&Trig::new(x[3], x[4], x[5])) * Vector3::new(x[9], x[10], x[11]);
         assert!((back - w).norm() < 1e-12);
+    }
+
+    #[test]
+    fn degrees_read_as_written() {
+        assert_eq!(degrees(15f64.to_radians()), 15.0);
+        assert_eq!(degrees(std::f64::consts::PI), 180.0);
+        assert_eq!(degrees(60f64.to_radians()), 60.0);
+        assert_eq!(degrees(0.0), 0.0);
     }
 
     #[test]
