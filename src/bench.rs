@@ -158,6 +158,23 @@ pub fn time_plants() -> (f64, f64) {
     (rate(&rigid), rate(&model))
 }
 
+/// [`BenchReport::study_overhead_us_per_sample`]: µs per sample (best of 3) of 1,000 one-step
+/// samples of `studies/mass-uncertainty.toml` on one thread.
+pub fn study_overhead_us_per_sample() -> f64 {
+    let Ok(case2) = Scenario::from_toml(crate::reproduce::CASE2_TOML) else {
+        return f64::NAN;
+    };
+    let samples = 1_000;
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        match crate::study::time_study_overhead(&case2, samples) {
+            Ok(t) => best = best.min(t),
+            Err(_) => return f64::NAN,
+        }
+    }
+    best / samples as f64 * 1e6
+}
+
 /// Best-of-`reps` wall time of `f` (s).
 pub fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
@@ -227,6 +244,10 @@ pub struct BenchReport {
     pub batched_steps_per_second_all_cores: f64,
     /// `batched_steps_per_second_all_cores / batched_steps_per_second["energy"]`.
     pub batched_speedup: f64,
+    /// A study's cost per sample apart from flying (µs, best of 3, one thread): 1,000 samples
+    /// of `studies/mass-uncertainty.toml` cut to one step
+    /// ([`crate::study::time_study_overhead`]).
+    pub study_overhead_us_per_sample: f64,
     /// Cores available.
     pub cores: usize,
 }
@@ -600,6 +621,7 @@ pub fn run() -> BenchReport {
         })
         .unwrap_or(f64::NAN);
     BenchReport {
+        study_overhead_us_per_sample: study_overhead_us_per_sample(),
         rigid_body_steps_per_second: rigid_sps,
         design_model_steps_per_second: model_sps,
         rigid_body_cost_ratio: model_sps / rigid_sps,

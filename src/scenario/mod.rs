@@ -44,10 +44,12 @@ pub mod analysis;
 pub mod diagnostic;
 pub mod host;
 pub mod load;
+pub mod memo;
 pub mod overrides;
 pub mod schema;
 
 pub use load::LoadError;
+pub use memo::Memo;
 pub use overrides::{KeyPath, Override, OverrideError};
 pub use schema::ScenarioFile;
 
@@ -60,7 +62,7 @@ use crate::sim::wind::{Aero, Wind};
 use crate::sim::{PlantConfig, PlantKind, SimConfig};
 use crate::validate::Invalid;
 use std::ops::Range;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use thiserror::Error;
 
 /// An error in a scenario.
@@ -117,6 +119,10 @@ impl ScenarioError {
     }
 }
 
+fn load_parse(e: &toml::de::Error) -> ScenarioError {
+    ScenarioError::from_toml(e)
+}
+
 impl From<Invalid> for ScenarioError {
     fn from(e: Invalid) -> Self {
         ScenarioError::Invalid {
@@ -141,8 +147,7 @@ pub fn fnv1a_hex(text: &str) -> String {
 #[derive(Clone)]
 pub struct Scenario {
     file: ScenarioFile,
-    text: Arc<str>,
-    hash: String,
+    source: Source,
     model: Quadrotor,
     sim: SimConfig,
     x0: State,
@@ -164,12 +169,47 @@ impl std::fmt::Debug for Scenario {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Scenario")
             .field("name", &self.file.name)
-            .field("hash", &self.hash)
+            .field("hash", &self.hash())
             .field("model", &self.model)
             .field("sim", &self.sim)
             .field("controllers", &self.file.controllers)
             .finish_non_exhaustive()
     }
+}
+
+/// The TOML a scenario was validated from, and its document, each made from the other on
+/// first use: a scenario read from a file holds its text; one a study varies holds neither
+/// until asked (its text is then its validated file written as TOML).
+#[derive(Clone, Default)]
+struct Source {
+    text: OnceLock<Arc<str>>,
+    doc: OnceLock<Arc<toml::Table>>,
+    hash: OnceLock<String>,
+}
+
+impl Source {
+    fn of_text(text: &str) -> Source {
+        let s = Source::default();
+        let _ = s.text.set(Arc::from(text));
+        s
+    }
+}
+
+/// What a validation may take from elsewhere instead of computing it: designs and wind fields
+/// from a memo ([`Memo`]); with `design` false the entries are checked but not designed (the
+/// scenario's [`Scenario::designs`] is then empty: a study with `design = "nominal"` flies
+/// its base scenario's designs).
+#[derive(Clone, Copy)]
+struct Reuse<'a> {
+    memo: Option<&'a Memo>,
+    design: bool,
+}
+
+impl Reuse<'_> {
+    const NONE: Reuse<'static> = Reuse {
+        memo: None,
+        design: true,
+    };
 }
 
 fn within(e: Invalid, table: &str) -> ScenarioError {
@@ -237,6 +277,14 @@ impl Scenario {
     /// Validates a parsed file; `text` is the TOML it was read from (kept for
     /// [`Scenario::to_toml`] and hashed).
     pub fn validate(file: ScenarioFile, text: &str) -> Result<Scenario, ScenarioError> {
+        Self::validate_with(file, Source::of_text(text), Reuse::NONE)
+    }
+
+    fn validate_with(
+        file: ScenarioFile,
+        source: Source,
+        reuse: Reuse<'_>,
+    ) -> Result<Scenario, ScenarioError> {
         if file.name.trim().is_empty() {
             return Err(Invalid::new("name", "\"\"", "a non-empty name").into());
         }
@@ -344,7 +392,10 @@ impl Scenario {
                 )
                 .into());
             }
-            if let Some(j) = designs.iter().position(|d| d.label == c.label()) {
+            if let Some(j) = file.controllers[..i]
+                .iter()
+                .position(|d| d.label() == c.label())
+            {
                 return Err(Invalid::new(
                     format!("{key}.label"),
                     format!("{:?}", c.label()),
@@ -355,7 +406,14 @@ impl Scenario {
                 )
                 .into());
             }
-            let d = c.design(&model, &weights).map_err(|e| {
+            if !reuse.design {
+                continue;
+            }
+            let d = match reuse.memo {
+                Some(m) => m.design(&model, &weights, c),
+                None => c.design(&model, &weights),
+            };
+            let d = d.map_err(|e| {
                 ScenarioError::from(Invalid::new(
                     design_key(&file, &model.params, i, &e),
                     "a design that fails",
@@ -364,26 +422,27 @@ impl Scenario {
             })?;
             designs.push(d);
         }
-        let wind = Arc::new(
-            file.wind
-                .build(duration, sim.dt, file.simulation.seed)
-                .map_err(|e| match e {
-                    crate::sim::wind::WindError::Invalid(i) => within(i, "wind"),
-                    other => ScenarioError::from(Invalid::new(
-                        "wind",
-                        "a turbulence model that cannot be discretized",
-                        other.to_string(),
-                    )),
-                })?,
-        );
+        let seed = file.simulation.seed;
+        let build = || file.wind.build(duration, sim.dt, seed);
+        let wind = match reuse.memo {
+            Some(m) => m.wind((&file.wind, duration, sim.dt, seed), build),
+            None => build().map(Arc::new),
+        }
+        .map_err(|e| match e {
+            crate::sim::wind::WindError::Invalid(i) => within(i, "wind"),
+            other => ScenarioError::from(Invalid::new(
+                "wind",
+                "a turbulence model that cannot be discretized",
+                other.to_string(),
+            )),
+        })?;
         let damping_bound = designs
             .iter()
             .filter_map(|d| d.controller.damping_bound())
             .reduce(f64::min);
         let largest_climb = ReferenceConfig::largest_climb(&reference, x0[2]);
         Ok(Scenario {
-            hash: fnv1a_hex(text),
-            text: Arc::from(text),
+            source,
             file,
             model,
             sim,
@@ -409,8 +468,73 @@ impl Scenario {
     }
 
     /// A new scenario with `overrides` applied to this one's document and validated again.
+    /// The document is not parsed again, and the designs and wind field whose inputs the
+    /// overrides leave unchanged are this scenario's (no Riccati equation solved again for
+    /// `wind.peak`). An error is reported as reading the text with the overrides reports it
+    /// ([`load::from_text`]: the override to blame, the place in the file).
     pub fn with_overrides(&self, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
-        load::from_text(&self.text, overrides)
+        let memo = Memo::of(self);
+        self.vary(overrides, &memo, true, true)
+            .or_else(|_| load::from_text(self.to_toml(), overrides))
+    }
+
+    /// [`Scenario::with_overrides`] for a study's sample: designs and wind fields from `memo`
+    /// (shared by the samples), no design at all without `design` (the scenario's
+    /// [`Scenario::designs`] is then empty), and no TOML text written unless asked for
+    /// ([`Scenario::to_toml`] is then the validated file written as TOML). Errors are
+    /// [`Scenario::with_overrides`]'s.
+    pub fn with_overrides_memo(
+        &self,
+        overrides: &[Override],
+        memo: &Memo,
+        design: bool,
+    ) -> Result<Scenario, ScenarioError> {
+        self.vary(overrides, memo, design, false)
+            .or_else(|_| load::from_text(self.to_toml(), overrides))
+    }
+
+    /// The overrides applied to this scenario's document (parsed once and kept), the result
+    /// read as a [`ScenarioFile`] straight from the document (no TOML text in between) and
+    /// validated reusing `memo`. With `text`, the result holds its text as
+    /// [`load::from_text`] writes it. Errors are plain (see [`Scenario::with_overrides`]).
+    fn vary(
+        &self,
+        overrides: &[Override],
+        memo: &Memo,
+        design: bool,
+        text: bool,
+    ) -> Result<Scenario, ScenarioError> {
+        let mut doc: toml::Table = (*self.doc()?).clone();
+        overrides::apply_all(&mut doc, overrides)?;
+        let source = Source::default();
+        if text {
+            let t = toml::to_string(&doc).map_err(|e| ScenarioError::Parse {
+                message: e.to_string(),
+                span: None,
+            })?;
+            let _ = source.text.set(Arc::from(t));
+        }
+        let file: ScenarioFile =
+            toml::Value::Table(doc)
+                .try_into()
+                .map_err(|e: toml::de::Error| ScenarioError::Parse {
+                    message: e.message().to_string(),
+                    span: None,
+                })?;
+        let reuse = Reuse {
+            memo: Some(memo),
+            design,
+        };
+        Scenario::validate_with(file, source, reuse)
+    }
+
+    /// The document of [`Scenario::to_toml`] (parsed on first use, then kept).
+    fn doc(&self) -> Result<Arc<toml::Table>, ScenarioError> {
+        if let Some(d) = self.source.doc.get() {
+            return Ok(d.clone());
+        }
+        let d: toml::Table = toml::from_str(self.to_toml()).map_err(|e| load_parse(&e))?;
+        Ok(self.source.doc.get_or_init(|| Arc::new(d)).clone())
     }
 
     /// A new scenario that also flies `c` (validated again).
@@ -468,7 +592,12 @@ impl Scenario {
     /// The TOML this scenario was validated from (the file as given, or the document after
     /// overrides): writing it beside results lets any result folder be re-run as it stands.
     pub fn to_toml(&self) -> &str {
-        &self.text
+        self.source.text.get_or_init(|| {
+            let t = self.file.to_toml().unwrap_or_else(|e| {
+                format!("# the scenario could not be written as TOML: {e}\n")
+            });
+            Arc::from(t)
+        })
     }
 
     /// The validated file (a copy of the configuration).
@@ -493,7 +622,7 @@ impl Scenario {
 
     /// FNV-1a 64 hash of [`Scenario::to_toml`], hex.
     pub fn hash(&self) -> &str {
-        &self.hash
+        self.source.hash.get_or_init(|| fnv1a_hex(self.to_toml()))
     }
 
     /// The design model (and the plant flown with `[plant] kind = "model"`).

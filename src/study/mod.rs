@@ -43,6 +43,7 @@ use std::io::{BufRead, Read, Seek, Write};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
 
@@ -201,6 +202,8 @@ pub struct Study {
     pub base: Scenario,
     /// Its full document, defaults included.
     pub base_doc: toml::Value,
+    /// The designs and wind fields its samples share (the base scenario's to begin with).
+    pub memo: Arc<crate::scenario::Memo>,
     /// The hash of the base scenario file as read.
     pub base_scenario_hash: String,
     /// The study's identity: FNV-1a of the resolved file (JSON) and the base scenario hash.
@@ -399,6 +402,7 @@ impl Study {
         Ok(Study {
             label: label.to_string(),
             layout,
+            memo: Arc::new(crate::scenario::Memo::of(&base)),
             base,
             base_doc,
             base_scenario_hash: base0.hash().to_string(),
@@ -448,6 +452,7 @@ impl Study {
             layout: &self.layout,
             base: &self.base,
             base_doc: &self.base_doc,
+            memo: &self.memo,
             traces,
         }
     }
@@ -1697,6 +1702,30 @@ pub fn time_monte_carlo(case2: &Scenario, samples: u64, threads: usize) -> Resul
     let study = Study::resolve("mass-uncertainty", file, case2)?;
     let start = Instant::now();
     let rows = study.run_in_memory(0..study.layout.total, Some(threads.max(1)))?;
+    let t = start.elapsed().as_secs_f64();
+    if rows.len() as u64 != 2 * study.layout.total {
+        return Err(StudyError::Incomplete {
+            missing: 2 * study.layout.total - rows.len() as u64,
+            expected: 2 * study.layout.total,
+        });
+    }
+    Ok(t)
+}
+
+/// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` cut to one
+/// step (`duration` = the scenario's `dt`, so a flight costs next to nothing) flown in memory
+/// on one thread, with `case2` the scenario of `scenarios/paper-case2-wind-gust.toml`: the
+/// study's cost per sample apart from flying (forming the sample, its scenario, its wind
+/// field and its rows). `quadctl bench` reports it per sample as
+/// `study_overhead_us_per_sample`.
+pub fn time_study_overhead(case2: &Scenario, samples: u64) -> Result<f64, StudyError> {
+    let mut file =
+        StudyFile::parse(MASS_UNCERTAINTY_TOML).map_err(|e| StudyError::Invalid(e.to_string()))?;
+    file.limit = Some(samples);
+    file.duration = Some(case2.sim().dt);
+    let study = Study::resolve("mass-uncertainty", file, case2)?;
+    let start = Instant::now();
+    let rows = study.run_in_memory(0..study.layout.total, Some(1))?;
     let t = start.elapsed().as_secs_f64();
     if rows.len() as u64 != 2 * study.layout.total {
         return Err(StudyError::Incomplete {

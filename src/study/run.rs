@@ -332,6 +332,8 @@ pub struct Context<'a> {
     pub base: &'a Scenario,
     /// Its full document (defaults included), for relative axes.
     pub base_doc: &'a toml::Value,
+    /// The designs and wind fields the samples share ([`Scenario::with_overrides_memo`]).
+    pub memo: &'a crate::scenario::Memo,
     /// Where to write traces (`DIR/traces/run-<n>.parquet` resolved per run), if asked.
     pub traces: Option<&'a (dyn Fn(u64) -> Result<PathBuf, StudyError> + Sync)>,
 }
@@ -409,7 +411,9 @@ fn prepare(ctx: &Context<'_>, sample: u64) -> Prepared {
             return Err(invalid(vec![KeyValue::Num(f64::NAN); n], m));
         }
     };
-    match ctx.base.with_overrides(&ovs) {
+    // Under `design = "nominal"` the samples fly the base scenario's designs: none is made.
+    let design = ctx.file.design == DesignMode::Own;
+    match ctx.base.with_overrides_memo(&ovs, ctx.memo, design) {
         Ok(s) => Ok((s, keys)),
         Err(e) => Err(invalid(keys, describe(&e))),
     }

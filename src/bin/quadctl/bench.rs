@@ -71,6 +71,10 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         "K_E sweep, 24 runs:              {:.1} ms on 1 thread, {:.1} ms on {} ({:.2}x)",
         r.sweep_ms_1_thread, r.sweep_ms_all_cores, r.cores, r.sweep_speedup
     ));
+    outln(&format!(
+        "study overhead per sample:       {:.1} us (mass-uncertainty, one-step flights)",
+        r.study_overhead_us_per_sample
+    ));
     outln(&format!("cores:                           {}", r.cores));
     Ok(0)
 }
