@@ -8,7 +8,9 @@
 //! a study's [`super::Variation`] keeps a shared, bounded memo for all its samples, so that a
 //! grid designs each distinct design input once.
 
+use crate::control::config::WeightsConfig;
 use crate::control::{ControllerConfig, Design, DesignError, Weights};
+use crate::validate::Invalid;
 use crate::model::Quadrotor;
 use crate::sim::wind::{Wind, WindConfig};
 use std::collections::VecDeque;
@@ -37,11 +39,15 @@ struct WindEntry {
     wind: Arc<Wind>,
 }
 
-/// Designs and wind fields by their inputs (thread-safe, bounded).
+/// The most validated `[weights]` tables a memo keeps.
+pub const MAX_WEIGHTS: usize = 4;
+
+/// Designs, wind fields and validated weights by their inputs (thread-safe, bounded).
 #[derive(Default)]
 pub struct Memo {
     designs: Mutex<VecDeque<DesignEntry>>,
     winds: Mutex<VecDeque<WindEntry>>,
+    weights: Mutex<VecDeque<(WeightsConfig, Weights)>>,
 }
 
 impl std::fmt::Debug for Memo {
@@ -75,6 +81,9 @@ impl Memo {
                 );
             }
         }
+        if let Ok(mut q) = memo.weights.lock() {
+            q.push_back((s.file().weights.clone(), *s.weights()));
+        }
         if let Ok(mut q) = memo.winds.lock() {
             q.push_back(WindEntry {
                 config: s.file().wind.clone(),
@@ -85,6 +94,21 @@ impl Memo {
             });
         }
         memo
+    }
+
+    /// The validated `[weights]` table `w` (its definiteness checks solve eigenvalue
+    /// problems): a kept one, or `w.validate()` (kept when it succeeds).
+    pub fn weights(&self, w: &WeightsConfig) -> Result<Weights, Invalid> {
+        if let Ok(q) = self.weights.lock()
+            && let Some((_, v)) = q.iter().find(|(c, _)| c == w)
+        {
+            return Ok(*v);
+        }
+        let v = w.validate()?;
+        if let Ok(mut q) = self.weights.lock() {
+            push_bounded(&mut q, (w.clone(), v), MAX_WEIGHTS);
+        }
+        Ok(v)
     }
 
     /// The design of entry `c` on `model` with `weights`: a kept one with the same inputs, or

@@ -368,7 +368,11 @@ impl Scenario {
             }
             None => None,
         };
-        let weights = file.weights.validate().map_err(|e| within(e, "weights"))?;
+        let weights = match reuse.memo {
+            Some(m) => m.weights(&file.weights),
+            None => file.weights.validate(),
+        }
+        .map_err(|e| within(e, "weights"))?;
         file.metrics
             .validate(duration)
             .map_err(|e| within(e, "metrics"))?;
@@ -505,7 +509,7 @@ impl Scenario {
         text: bool,
     ) -> Result<Scenario, ScenarioError> {
         let mut doc: toml::Table = (*self.doc()?).clone();
-        overrides::apply_all(&mut doc, overrides)?;
+        overrides::apply_all_in_place(&mut doc, overrides)?;
         let source = Source::default();
         if text {
             let t = toml::to_string(&doc).map_err(|e| ScenarioError::Parse {

@@ -312,6 +312,22 @@ fn set(cur: &mut Value, segs: &[Segment], i: usize, ov: &Override) -> Result<(),
     }
 }
 
+/// Applies every override in order to a document that is thrown away on error: no copy is
+/// made, so on error `doc` may hold the earlier overrides and part of the failing one.
+pub fn apply_all_in_place(doc: &mut Table, ovs: &[Override]) -> Result<(), OverrideError> {
+    let mut root = Value::Table(std::mem::take(doc));
+    let r = ovs.iter().try_for_each(|ov| {
+        set(&mut root, &ov.key.0, 0, ov).map_err(|reason| OverrideError::Path {
+            text: ov.text.clone(),
+            reason,
+        })
+    });
+    if let Value::Table(t) = root {
+        *doc = t;
+    }
+    r
+}
+
 /// Applies every override in order.
 pub fn apply_all(doc: &mut Table, ovs: &[Override]) -> Result<(), OverrideError> {
     for o in ovs {
@@ -364,5 +380,23 @@ mod tests {
         assert!("nokey".parse::<Override>().is_err());
         let o: Override = "v=[0.0, 1.0, 0.0]".parse().expect("array");
         assert_eq!(o.value.as_array().map(Vec::len), Some(3));
+    }
+
+    #[test]
+    fn in_place_application_is_the_guarded_one_when_it_succeeds() {
+        let base = doc("[wind]\npeak = 4.5\n[[controllers]]\nkind = \"energy\"\n");
+        let ovs: Vec<Override> = ["wind.peak=9", "controllers[0].k_e=30.0", "a.b.c=1"]
+            .iter()
+            .map(|t| t.parse().expect("ov"))
+            .collect();
+        let (mut guarded, mut in_place) = (base.clone(), base.clone());
+        apply_all(&mut guarded, &ovs).expect("apply");
+        apply_all_in_place(&mut in_place, &ovs).expect("apply");
+        assert_eq!(guarded, in_place);
+        assert_eq!(in_place["a"]["b"]["c"].as_integer(), Some(1));
+        let bad: Override = "controllers[3].k_e=1".parse().expect("ov");
+        let e1 = apply_all(&mut guarded, std::slice::from_ref(&bad)).unwrap_err();
+        let e2 = apply_all_in_place(&mut in_place, &[bad]).unwrap_err();
+        assert_eq!(e1, e2);
     }
 }
