@@ -11,7 +11,10 @@ fn main() {
         std::process::exit(1);
     };
     match quadctl::study::time_study_overhead(&case2, n) {
-        Ok(t) => println!("{n} one-step samples: {t:.3} s ({:.1} us a sample)", t / n as f64 * 1e6),
+        Ok(t) => println!(
+            "{n} one-step samples: {t:.3} s ({:.1} us a sample)",
+            t / n as f64 * 1e6
+        ),
         Err(e) => {
             eprintln!("{e}");
             std::process::exit(1);

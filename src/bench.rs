@@ -355,15 +355,8 @@ pub fn care_problem(
     seed: u64,
 ) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
     let m = (n / 4).max(1);
-    let mut state = seed;
-    let mut next = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    let mut next = move || rng.uniform() * 2.0 - 1.0;
     let a = DMatrix::from_fn(n, n, |_, _| next()) / (n as f64).sqrt();
     let b = DMatrix::from_fn(n, m, |_, _| next());
     let c = DMatrix::from_fn(n, n, |_, _| next());

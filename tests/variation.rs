@@ -48,7 +48,10 @@ fn cases() -> Vec<Vec<Override>> {
             ov("wind", dryden()),
             ov("simulation.seed", toml::Value::Integer(12345)),
         ],
-        vec![ov("simulation.duration", f(20.0)), ov("vehicle.ixx", f(0.8))],
+        vec![
+            ov("simulation.duration", f(20.0)),
+            ov("vehicle.ixx", f(0.8)),
+        ],
     ]
 }
 
@@ -62,7 +65,11 @@ fn same_flights(a: &Scenario, b: &Scenario) {
         assert_eq!(da.label, db.label);
         let fa = quadctl::runner::fly_metrics(&a, da);
         let fb = quadctl::runner::fly_metrics(&b, db);
-        assert_eq!(fa.outcome.final_state, fb.outcome.final_state, "{}", da.label);
+        assert_eq!(
+            fa.outcome.final_state, fb.outcome.final_state,
+            "{}",
+            da.label
+        );
         assert_eq!(
             fa.outcome.metrics.rms_position_error.to_bits(),
             fb.outcome.metrics.rms_position_error.to_bits()
@@ -103,16 +110,22 @@ fn bad_values_are_reported_as_reading_the_text_reports_them() {
         vec![ov("wind.gustiness", f(1.0))],
         vec![ov("vehicle.mass", f(1e300))],
     ];
+    // A value only a design refuses (the Riccati solve fails on a 1e300 kg vehicle).
+    let design_only = |ovs: &[Override]| ovs[0].value.as_float() == Some(1e300);
     for ovs in bad {
         let slow = from_text(base.to_toml(), &ovs).expect_err("invalid");
         let fast = base.with_overrides(&ovs).expect_err("invalid");
         assert_eq!(fast, slow, "{ovs:?}");
         let memo = Memo::of(&base);
-        for design in [true, false] {
-            let sample = base
-                .with_overrides_memo(&ovs, &memo, design)
-                .expect_err("invalid");
-            assert_eq!(sample, slow, "{ovs:?}");
+        let sample = base.with_overrides_memo(&ovs, &memo, true);
+        assert_eq!(sample.expect_err("invalid"), slow, "{ovs:?}");
+        // Without designs (`design = "nominal"`) the same error, unless only the sample's own
+        // design (which is not made) fails.
+        let sample = base.with_overrides_memo(&ovs, &memo, false);
+        if design_only(&ovs) {
+            assert!(sample.expect("no design made").designs().is_empty());
+        } else {
+            assert_eq!(sample.expect_err("invalid"), slow, "{ovs:?}");
         }
     }
 }

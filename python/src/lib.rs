@@ -590,8 +590,9 @@ fn restrict(s: &Scenario, controller: Option<&str>) -> Result<Scenario, String> 
             let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
             format!(
                 "controller {name:?}: the scenario has no controller with that label or kind; \
-                     its labels are {}; the kinds are energy, lqr, pole-placement",
-                labels.join(", ")
+                     its labels are {}; the kinds are {}",
+                labels.join(", "),
+                ControllerKind::names()
             )
         })?;
         s = s

@@ -57,6 +57,12 @@ impl ControllerKind {
         }
     }
 
+    /// Every kind's [`ControllerKind::name`], in [`ControllerKind::ALL`] order, joined by
+    /// `", "` (for messages that list what is allowed).
+    pub fn names() -> String {
+        Self::ALL.map(Self::name).join(", ")
+    }
+
     /// The kind's entry with every setting at its default, labelled by the kind.
     pub fn default_config(self) -> ControllerConfig {
         match self {

@@ -122,17 +122,10 @@ fn join(p: &[f64; 3], a: &[f64; 3], v: &[f64; 3], r: &[f64; 3]) -> State {
     s
 }
 
-/// SplitMix64's output function of one increment (`seed + 0x9E3779B97F4A7C15`).
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// The seed of stream `stream` of a run seeded with `seed`:
 /// `splitmix64(seed ^ splitmix64(stream))`.
 pub fn stream_seed(seed: u64, stream: u64) -> u64 {
+    use crate::rng::splitmix64;
     splitmix64(seed ^ splitmix64(stream))
 }
 

@@ -10,9 +10,9 @@
 
 use crate::control::config::WeightsConfig;
 use crate::control::{ControllerConfig, Design, DesignError, Weights};
-use crate::validate::Invalid;
 use crate::model::Quadrotor;
 use crate::sim::wind::{Wind, WindConfig};
+use crate::validate::Invalid;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 

@@ -597,9 +597,10 @@ impl Scenario {
     /// overrides): writing it beside results lets any result folder be re-run as it stands.
     pub fn to_toml(&self) -> &str {
         self.source.text.get_or_init(|| {
-            let t = self.file.to_toml().unwrap_or_else(|e| {
-                format!("# the scenario could not be written as TOML: {e}\n")
-            });
+            let t = self
+                .file
+                .to_toml()
+                .unwrap_or_else(|e| format!("# the scenario could not be written as TOML: {e}\n"));
             Arc::from(t)
         })
     }

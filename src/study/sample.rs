@@ -16,48 +16,7 @@ use crate::output::table::ColumnType;
 use crate::scenario::KeyPath;
 use crate::scenario::overrides::Segment;
 
-/// φ · 2⁶⁴, the SplitMix64 increment.
-pub const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
-
-/// One SplitMix64 output for state `x` (the state advanced by [`GOLDEN`] first).
-pub fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(GOLDEN);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// `sm(seed ^ sm(i ^ stream · φ))`.
-pub fn mix(seed: u64, i: u64, stream: u64) -> u64 {
-    splitmix64(seed ^ splitmix64(i ^ stream.wrapping_mul(GOLDEN)))
-}
-
-/// A SplitMix64 generator.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// Starts at `state`.
-    pub fn new(state: u64) -> Rng {
-        Rng(state)
-    }
-    /// The next 64 bits.
-    pub fn next_u64(&mut self) -> u64 {
-        let out = splitmix64(self.0);
-        self.0 = self.0.wrapping_add(GOLDEN);
-        out
-    }
-    /// Uniform on [0, 1) with 53 random bits.
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    /// Standard normal (Box–Muller, the cosine branch: two uniforms per draw).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
+pub use crate::rng::{GOLDEN, SplitMix64 as Rng, mix, splitmix64};
 
 /// The layout of a resolved study.
 #[derive(Debug, Clone)]
@@ -368,15 +327,6 @@ pub fn point(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix_matches_the_reference_sequence() {
-        // The published SplitMix64 sequence from state 0 (Vigna's splitmix64.c).
-        let mut r = Rng::new(0);
-        assert_eq!(r.next_u64(), 0xe220_a839_7b1d_cdaf);
-        assert_eq!(r.next_u64(), 0x6e78_9e6a_a1b9_65f4);
-        assert_eq!(r.next_u64(), 0x06c4_5d18_8009_454f);
-    }
 
     #[test]
     fn uniform_and_normal_moments() {

@@ -42,8 +42,9 @@ pub fn main(a: Args) -> Result<u8, Failure> {
             let Ok(kind) = ControllerKind::from_str(name, false) else {
                 let labels: Vec<&str> = s.controllers().iter().map(|c| c.label()).collect();
                 return Err(bad_input(format!(
-                    "--controller {name}: {path} has no controller with that label or kind; its labels are {}; the kinds are energy, lqr, pole-placement",
-                    labels.join(", ")
+                    "--controller {name}: {path} has no controller with that label or kind; its labels are {}; the kinds are {}",
+                    labels.join(", "),
+                    ControllerKind::names()
                 )));
             };
             errln(&format!(
