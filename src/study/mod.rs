@@ -1696,20 +1696,7 @@ pub const MASS_UNCERTAINTY_TOML: &str = include_str!("../../studies/mass-uncerta
 /// `threads` threads, with `case2` the scenario of `scenarios/paper-case2-wind-gust.toml`.
 /// `time_monte_carlo(&case2, 500, t)` is the 1,000-run benchmark.
 pub fn time_monte_carlo(case2: &Scenario, samples: u64, threads: usize) -> Result<f64, StudyError> {
-    let mut file =
-        StudyFile::parse(MASS_UNCERTAINTY_TOML).map_err(|e| StudyError::Invalid(e.to_string()))?;
-    file.limit = Some(samples);
-    let study = Study::resolve("mass-uncertainty", file, case2)?;
-    let start = Instant::now();
-    let rows = study.run_in_memory(0..study.layout.total, Some(threads.max(1)))?;
-    let t = start.elapsed().as_secs_f64();
-    if rows.len() as u64 != 2 * study.layout.total {
-        return Err(StudyError::Incomplete {
-            missing: 2 * study.layout.total - rows.len() as u64,
-            expected: 2 * study.layout.total,
-        });
-    }
-    Ok(t)
+    time_mass_uncertainty(case2, samples, None, threads)
 }
 
 /// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` cut to one
@@ -1719,13 +1706,24 @@ pub fn time_monte_carlo(case2: &Scenario, samples: u64, threads: usize) -> Resul
 /// field and its rows). `quadctl bench` reports it per sample as
 /// `study_overhead_us_per_sample`.
 pub fn time_study_overhead(case2: &Scenario, samples: u64) -> Result<f64, StudyError> {
+    time_mass_uncertainty(case2, samples, Some(case2.sim().dt), 1)
+}
+
+/// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` (with
+/// `duration` when given) in memory on `threads` threads; every row must be there.
+fn time_mass_uncertainty(
+    case2: &Scenario,
+    samples: u64,
+    duration: Option<f64>,
+    threads: usize,
+) -> Result<f64, StudyError> {
     let mut file =
         StudyFile::parse(MASS_UNCERTAINTY_TOML).map_err(|e| StudyError::Invalid(e.to_string()))?;
     file.limit = Some(samples);
-    file.duration = Some(case2.sim().dt);
+    file.duration = duration;
     let study = Study::resolve("mass-uncertainty", file, case2)?;
     let start = Instant::now();
-    let rows = study.run_in_memory(0..study.layout.total, Some(1))?;
+    let rows = study.run_in_memory(0..study.layout.total, Some(threads.max(1)))?;
     let t = start.elapsed().as_secs_f64();
     if rows.len() as u64 != 2 * study.layout.total {
         return Err(StudyError::Incomplete {

@@ -19,39 +19,104 @@ pub const METRICS: [&str; 22] = {
     let mut out = [""; 22];
     let mut i = 0;
     while i < out.len() {
-        out[i] = METRIC_UNITS[i].0;
+        out[i] = METRIC_TABLE[i].name;
         i += 1;
     }
     out
 };
 
-/// Each metric of [`METRICS`] with its unit, in the same order: the one place a metric's unit
-/// is stated (figures' axis titles; docs/studies.md's column table says the same).
+/// Each metric of [`METRICS`] with its unit, in the same order (figures' axis titles;
+/// docs/studies.md's column table says the same), from [`METRIC_TABLE`].
+pub const METRIC_UNITS: [(&str, &str); 22] = {
+    let mut out = [("", ""); 22];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = (METRIC_TABLE[i].name, METRIC_TABLE[i].unit);
+        i += 1;
+    }
+    out
+};
+
+/// One metric column: its name, its unit and how its value is read from a flight.
+#[derive(Clone, Copy)]
+pub struct MetricColumn {
+    /// The column name (nested `summary.json` keys joined with a dot).
+    pub name: &'static str,
+    /// The unit.
+    pub unit: &'static str,
+    /// The value of a flight (`Outcome`) with at least one step, given the vehicle's
+    /// thrust-to-weight ratio (rigid-body plant only); `None` where the flight has none.
+    pub value: fn(&Outcome, Option<f64>) -> Option<f64>,
+}
+
+const fn metric(
+    name: &'static str,
+    unit: &'static str,
+    value: fn(&Outcome, Option<f64>) -> Option<f64>,
+) -> MetricColumn {
+    MetricColumn { name, unit, value }
+}
+
+/// The metric columns, in order: the one place a metric's name, unit and value are stated.
 /// `max_lyapunov` is in the units of the controller's Lyapunov function (not an energy in
 /// joules in general); `cost_j` is the paper's dimensionless cost.
-pub const METRIC_UNITS: [(&str, &str); 22] = [
-    ("rms_position_error", "m"),
-    ("max_position_error", "m"),
-    ("final_position_error", "m"),
-    ("max_abs_angle_rad.psi", "rad"),
-    ("max_abs_angle_rad.theta", "rad"),
-    ("max_abs_angle_rad.phi", "rad"),
-    ("max_abs_angle_deg.psi", "deg"),
-    ("max_abs_angle_deg.theta", "deg"),
-    ("max_abs_angle_deg.phi", "deg"),
-    ("max_abs_thrust_deviation", "N"),
-    ("max_abs_torque.psi", "N m"),
-    ("max_abs_torque.theta", "N m"),
-    ("max_abs_torque.phi", "N m"),
-    ("cost_j", "dimensionless"),
-    ("max_position_deviation_during_gust", "m"),
-    ("max_position_deviation_before_gust", "m"),
-    ("max_lyapunov", "cost units"),
-    ("steps", "count"),
-    ("max_tilt_deg", "deg"),
-    ("saturated_fraction", "fraction"),
-    ("peak_rotor_speed", "rad/s"),
-    ("thrust_to_weight", "ratio"),
+pub const METRIC_TABLE: [MetricColumn; 22] = [
+    metric("rms_position_error", "m", |o, _| {
+        Some(o.metrics.rms_position_error)
+    }),
+    metric("max_position_error", "m", |o, _| {
+        Some(o.metrics.max_position_error)
+    }),
+    metric("final_position_error", "m", |o, _| {
+        Some(o.metrics.final_position_error)
+    }),
+    metric("max_abs_angle_rad.psi", "rad", |o, _| {
+        Some(o.metrics.max_abs_angle_rad.psi)
+    }),
+    metric("max_abs_angle_rad.theta", "rad", |o, _| {
+        Some(o.metrics.max_abs_angle_rad.theta)
+    }),
+    metric("max_abs_angle_rad.phi", "rad", |o, _| {
+        Some(o.metrics.max_abs_angle_rad.phi)
+    }),
+    metric("max_abs_angle_deg.psi", "deg", |o, _| {
+        Some(o.metrics.max_abs_angle_deg.psi)
+    }),
+    metric("max_abs_angle_deg.theta", "deg", |o, _| {
+        Some(o.metrics.max_abs_angle_deg.theta)
+    }),
+    metric("max_abs_angle_deg.phi", "deg", |o, _| {
+        Some(o.metrics.max_abs_angle_deg.phi)
+    }),
+    metric("max_abs_thrust_deviation", "N", |o, _| {
+        Some(o.metrics.max_abs_thrust_deviation)
+    }),
+    metric("max_abs_torque.psi", "N m", |o, _| {
+        Some(o.metrics.max_abs_torque.psi)
+    }),
+    metric("max_abs_torque.theta", "N m", |o, _| {
+        Some(o.metrics.max_abs_torque.theta)
+    }),
+    metric("max_abs_torque.phi", "N m", |o, _| {
+        Some(o.metrics.max_abs_torque.phi)
+    }),
+    metric("cost_j", "dimensionless", |o, _| Some(o.metrics.cost_j)),
+    metric("max_position_deviation_during_gust", "m", |o, _| {
+        o.metrics.max_position_deviation_during_gust
+    }),
+    metric("max_position_deviation_before_gust", "m", |o, _| {
+        o.metrics.max_position_deviation_before_gust
+    }),
+    metric("max_lyapunov", "cost units", |o, _| o.metrics.max_lyapunov),
+    metric("steps", "count", |o, _| Some(o.metrics.steps as f64)),
+    metric("max_tilt_deg", "deg", |o, _| Some(o.max_tilt.to_degrees())),
+    metric("saturated_fraction", "fraction", |o, _| {
+        o.rotors.map(|r| r.saturated_fraction)
+    }),
+    metric("peak_rotor_speed", "rad/s", |o, _| {
+        o.rotors.map(|r| r.peak_rotor_speed)
+    }),
+    metric("thrust_to_weight", "ratio", |_, t| t),
 ];
 
 /// The unit of metric `name` ([`METRIC_UNITS`]), or `None` for a name that is not a metric.
@@ -81,30 +146,13 @@ pub fn metric_values(o: &Outcome, s: &Scenario) -> Vec<Option<f64>> {
 
 /// [`metric_values`] with the vehicle's thrust-to-weight ratio given (rigid-body plant only).
 pub fn outcome_values(o: &Outcome, thrust_to_weight: Option<f64>) -> Vec<Option<f64>> {
-    let m = &o.metrics;
-    if m.steps == 0 {
+    if o.metrics.steps == 0 {
         return vec![None; METRIC_COLUMNS];
     }
-    let a = |x: &crate::sim::metrics::Axes| [x.psi, x.theta, x.phi];
-    let mut v: Vec<Option<f64>> = vec![
-        Some(m.rms_position_error),
-        Some(m.max_position_error),
-        Some(m.final_position_error),
-    ];
-    v.extend(a(&m.max_abs_angle_rad).map(Some));
-    v.extend(a(&m.max_abs_angle_deg).map(Some));
-    v.push(Some(m.max_abs_thrust_deviation));
-    v.extend(a(&m.max_abs_torque).map(Some));
-    v.push(Some(m.cost_j));
-    v.push(m.max_position_deviation_during_gust);
-    v.push(m.max_position_deviation_before_gust);
-    v.push(m.max_lyapunov);
-    v.push(Some(m.steps as f64));
-    v.push(Some(o.max_tilt.to_degrees()));
-    v.push(o.rotors.map(|r| r.saturated_fraction));
-    v.push(o.rotors.map(|r| r.peak_rotor_speed));
-    v.push(thrust_to_weight);
-    v
+    METRIC_TABLE
+        .iter()
+        .map(|m| (m.value)(o, thrust_to_weight))
+        .collect()
 }
 
 /// How a row ended: the flight's [`Status`] by name, or `invalid` for a sample that could not
