@@ -158,6 +158,23 @@ pub fn time_plants() -> (f64, f64) {
     (rate(&rigid), rate(&model))
 }
 
+/// [`BenchReport::study_overhead_us_per_sample`]: µs per sample (best of 3) of 1,000 one-step
+/// samples of `studies/mass-uncertainty.toml` on one thread.
+pub fn study_overhead_us_per_sample() -> f64 {
+    let Ok(case2) = Scenario::from_toml(crate::reproduce::CASE2_TOML) else {
+        return f64::NAN;
+    };
+    let samples = 1_000;
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        match crate::study::time_study_overhead(&case2, samples) {
+            Ok(t) => best = best.min(t),
+            Err(_) => return f64::NAN,
+        }
+    }
+    best / samples as f64 * 1e6
+}
+
 /// Best-of-`reps` wall time of `f` (s).
 pub fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
@@ -227,6 +244,10 @@ pub struct BenchReport {
     pub batched_steps_per_second_all_cores: f64,
     /// `batched_steps_per_second_all_cores / batched_steps_per_second["energy"]`.
     pub batched_speedup: f64,
+    /// A study's cost per sample apart from flying (µs, best of 3, one thread): 1,000 samples
+    /// of `studies/mass-uncertainty.toml` cut to one step
+    /// ([`crate::study::time_study_overhead`]).
+    pub study_overhead_us_per_sample: f64,
     /// Cores available.
     pub cores: usize,
 }
@@ -334,15 +355,8 @@ pub fn care_problem(
     seed: u64,
 ) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
     let m = (n / 4).max(1);
-    let mut state = seed;
-    let mut next = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    let mut next = move || rng.uniform() * 2.0 - 1.0;
     let a = DMatrix::from_fn(n, n, |_, _| next()) / (n as f64).sqrt();
     let b = DMatrix::from_fn(n, m, |_, _| next());
     let c = DMatrix::from_fn(n, n, |_, _| next());
@@ -600,6 +614,7 @@ pub fn run() -> BenchReport {
         })
         .unwrap_or(f64::NAN);
     BenchReport {
+        study_overhead_us_per_sample: study_overhead_us_per_sample(),
         rigid_body_steps_per_second: rigid_sps,
         design_model_steps_per_second: model_sps,
         rigid_body_cost_ratio: model_sps / rigid_sps,

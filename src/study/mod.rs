@@ -42,6 +42,7 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, Read, Seek, Write};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use thiserror::Error;
@@ -201,6 +202,8 @@ pub struct Study {
     pub base: Scenario,
     /// Its full document, defaults included.
     pub base_doc: toml::Value,
+    /// The designs and wind fields its samples share (the base scenario's to begin with).
+    pub memo: Arc<crate::scenario::Memo>,
     /// The hash of the base scenario file as read.
     pub base_scenario_hash: String,
     /// The study's identity: FNV-1a of the resolved file (JSON) and the base scenario hash.
@@ -399,6 +402,7 @@ impl Study {
         Ok(Study {
             label: label.to_string(),
             layout,
+            memo: Arc::new(crate::scenario::Memo::of(&base)),
             base,
             base_doc,
             base_scenario_hash: base0.hash().to_string(),
@@ -448,6 +452,7 @@ impl Study {
             layout: &self.layout,
             base: &self.base,
             base_doc: &self.base_doc,
+            memo: &self.memo,
             traces,
         }
     }
@@ -1691,9 +1696,31 @@ pub const MASS_UNCERTAINTY_TOML: &str = include_str!("../../studies/mass-uncerta
 /// `threads` threads, with `case2` the scenario of `scenarios/paper-case2-wind-gust.toml`.
 /// `time_monte_carlo(&case2, 500, t)` is the 1,000-run benchmark.
 pub fn time_monte_carlo(case2: &Scenario, samples: u64, threads: usize) -> Result<f64, StudyError> {
+    time_mass_uncertainty(case2, samples, None, threads)
+}
+
+/// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` cut to one
+/// step (`duration` = the scenario's `dt`, so a flight costs next to nothing) flown in memory
+/// on one thread, with `case2` the scenario of `scenarios/paper-case2-wind-gust.toml`: the
+/// study's cost per sample apart from flying (forming the sample, its scenario, its wind
+/// field and its rows). `quadctl bench` reports it per sample as
+/// `study_overhead_us_per_sample`.
+pub fn time_study_overhead(case2: &Scenario, samples: u64) -> Result<f64, StudyError> {
+    time_mass_uncertainty(case2, samples, Some(case2.sim().dt), 1)
+}
+
+/// Wall time (s) of the first `samples` samples of `studies/mass-uncertainty.toml` (with
+/// `duration` when given) in memory on `threads` threads; every row must be there.
+fn time_mass_uncertainty(
+    case2: &Scenario,
+    samples: u64,
+    duration: Option<f64>,
+    threads: usize,
+) -> Result<f64, StudyError> {
     let mut file =
         StudyFile::parse(MASS_UNCERTAINTY_TOML).map_err(|e| StudyError::Invalid(e.to_string()))?;
     file.limit = Some(samples);
+    file.duration = duration;
     let study = Study::resolve("mass-uncertainty", file, case2)?;
     let start = Instant::now();
     let rows = study.run_in_memory(0..study.layout.total, Some(threads.max(1)))?;
