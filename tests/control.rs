@@ -5,7 +5,9 @@ use proptest::prelude::*;
 use quadctl::control::{
     ChannelPoles, Controller, EnergyBased, LinearFeedback, Weights, hover_pole_placement,
 };
-use quadctl::linalg::place::{PlaceError, ackermann, place, pole_error};
+use quadctl::linalg::place::{
+    PlaceError, PlaceMethod, ackermann, pair_conjugates, place, place_with_info, pole_error,
+};
 use quadctl::model::{Params, Quadrotor, State, ThrustModel};
 
 fn paper_model(thrust: ThrustModel) -> Quadrotor {
@@ -237,4 +239,298 @@ fn random_placements_are_accurate() {
         assert!(err < 1e-8, "case {case}: error {err:e}");
     }
     assert!(tried > 100, "only {tried} draws were tried");
+}
+
+/// Seeded random poles: `n` of them, real or conjugate pairs, with stable real parts; with
+/// `repeat` the first real pole (or pair) is repeated up to `repeat` times in all.
+fn random_poles(n: usize, repeat: usize, seed: &mut u64) -> Vec<Complex<f64>> {
+    let mut poles = Vec::new();
+    while poles.len() < n {
+        let re = -0.3 - 2.0 * (lcg(seed) + 1.0);
+        if n - poles.len() >= 2 && lcg(seed) > 0.0 {
+            let im = 0.2 + lcg(seed).abs();
+            poles.push(Complex::new(re, im));
+            poles.push(Complex::new(re, -im));
+        } else {
+            poles.push(Complex::new(re, 0.0));
+        }
+    }
+    if repeat > 1 {
+        let first = poles[0];
+        let w = if first.im == 0.0 { 1 } else { 2 };
+        let copies = repeat.min(n / w);
+        for c in 1..copies {
+            for k in 0..w {
+                poles[c * w + k] = poles[k];
+            }
+        }
+        // Keep the tail a valid list: a pair cut in half becomes a real pole.
+        let mut i = copies * w;
+        while i < n {
+            if poles[i].im != 0.0 && (i + 1 >= n || poles[i + 1] != poles[i].conj()) {
+                poles[i].im = 0.0;
+            }
+            i += if poles[i].im != 0.0 { 2 } else { 1 };
+        }
+    }
+    poles
+}
+
+/// The condition number of the unit-column eigenvector matrix of `A − B K`, computed from
+/// the closed loop alone (each eigenvector as the null vector of `A − BK − λI`, by SVD):
+/// an independent check of what [`place_with_info`] reports. Distinct poles only.
+fn closed_loop_condition(acl: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let n = acl.nrows();
+    let mut x = DMatrix::<Complex<f64>>::zeros(n, n);
+    for (j, &p) in poles.iter().enumerate() {
+        let mut s = acl.map(|v| Complex::new(v, 0.0));
+        for d in 0..n {
+            s[(d, d)] -= p;
+        }
+        let svd = nalgebra::linalg::SVD::new(s, false, true);
+        let vt = svd.v_t.unwrap();
+        let v = vt.row(n - 1).adjoint();
+        x.set_column(j, &(&v / Complex::new(v.norm(), 0.0)));
+    }
+    let sv = quadctl::linalg::singular_values(&x).unwrap();
+    sv.max() / sv.min()
+}
+
+/// SplitMix64 on [−1, 1), the former multi-input method's generator.
+fn splitmix(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// The former multi-input method, as it was (commit 9d81ecb): parametric eigenvectors
+/// `v = (A − λI)⁻¹ B h` for eight seeded directions `h`, in real form (Re v, Im v for a pair),
+/// the draw whose real-form `V` has the largest reciprocal condition kept. Returns the
+/// condition number of that draw's unit-column complex eigenvector matrix, the quantity the
+/// robust method reports. Distinct poles, conjugates adjacent.
+fn former_method_condition(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut seed = 0x5EED_u64;
+    let mut best: Option<(f64, f64)> = None;
+    for _ in 0..8 {
+        let mut v = DMatrix::<f64>::zeros(n, n);
+        let mut x = DMatrix::<Complex<f64>>::zeros(n, n);
+        let mut j = 0;
+        while j < n {
+            let lam = poles[j];
+            let h = nalgebra::DVector::<Complex<f64>>::from_fn(m, |_, _| {
+                let re = splitmix(&mut seed);
+                let im = if lam.im != 0.0 {
+                    splitmix(&mut seed)
+                } else {
+                    0.0
+                };
+                Complex::new(re, im)
+            });
+            let mut s = a.map(|v| Complex::new(v, 0.0));
+            for d in 0..n {
+                s[(d, d)] -= lam;
+            }
+            let vi = s
+                .lu()
+                .solve(&(b.map(|v| Complex::new(v, 0.0)) * h))
+                .unwrap();
+            let unit = &vi / Complex::new(vi.norm(), 0.0);
+            v.set_column(j, &vi.map(|c| c.re));
+            x.set_column(j, &unit);
+            if lam.im != 0.0 {
+                v.set_column(j + 1, &vi.map(|c| c.im));
+                x.set_column(j + 1, &unit.map(|c| c.conj()));
+                j += 2;
+            } else {
+                j += 1;
+            }
+        }
+        let sv = quadctl::linalg::singular_values(&v).unwrap();
+        let rc = sv.min() / sv.max();
+        let sx = quadctl::linalg::singular_values(&x).unwrap();
+        if best.is_none_or(|(r, _)| rc > r) {
+            best = Some((rc, sx.max() / sx.min()));
+        }
+    }
+    best.unwrap().1
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Random controllable multi-input pairs, n in 3..=8, m in 2..=4 (m < n), real poles and
+    /// conjugate pairs, the first repeated up to rank(B) times: every closed-loop pole within
+    /// 1e-8 relative, the reported conditioning finite, and equal (for distinct poles) to the
+    /// one recomputed from the closed loop's own eigenvectors.
+    #[test]
+    fn robust_placement_places_every_pole(
+        n in 3usize..=8, m in 2usize..=4, repeat in 1usize..=4, seed in any::<u64>(),
+    ) {
+        prop_assume!(m < n);
+        let mut seed = seed;
+        let a = DMatrix::from_fn(n, n, |_, _| lcg(&mut seed));
+        let b = DMatrix::from_fn(n, m, |_, _| lcg(&mut seed));
+        prop_assume!(ctrb_rcond(&a, &b) > 1e-3);
+        let poles = random_poles(n, repeat.min(m), &mut seed);
+        let p = place_with_info(&a, &b, &poles).unwrap_or_else(|e| panic!("{poles:?}: {e}"));
+        prop_assert_eq!(p.method, PlaceMethod::Robust);
+        let err = pole_error(&a, &b, &p.gain, &poles);
+        prop_assert!(err < 1e-8, "pole error {:e}", err);
+        prop_assert!(p.condition.is_finite() && p.condition >= 1.0, "{}", p.condition);
+        prop_assert!(p.det > 0.0 && p.det <= 1.0 + 1e-12, "{}", p.det);
+        prop_assert!(p.sweeps >= 1);
+        let distinct = poles.iter().enumerate().all(|(i, x)| {
+            poles[..i].iter().all(|y| (x - y).norm() > 1e-6)
+        });
+        if distinct {
+            let independent = closed_loop_condition(&(&a - &b * &p.gain), &poles);
+            prop_assert!(
+                (independent - p.condition).abs() <= 1e-5 * p.condition,
+                "reported {} vs recomputed {}", p.condition, independent
+            );
+            // No worse than the former parametric method (its draws are among the starts).
+            let old = former_method_condition(&a, &b, &pair_conjugates(&poles));
+            prop_assert!(p.condition <= old * (1.0 + 1e-9), "robust {} vs parametric {}", p.condition, old);
+        }
+    }
+}
+
+#[test]
+fn repeated_poles_up_to_the_rank_of_b() {
+    // The hover model (12 states, 4 inputs; four decoupled channels of 2, 2, 4 and 4 states,
+    // one input each): −1 and −2 four times each (one eigenvector in each channel) and four
+    // distinct poles for the remaining dimensions of the x and y channels.
+    let model = paper_model(ThrustModel::Paper);
+    let (a, b) = model.linearize_hover();
+    let ad = DMatrix::from_column_slice(12, 12, a.as_slice());
+    let bd = DMatrix::from_column_slice(12, 4, b.as_slice());
+    let mut poles: Vec<Complex<f64>> = [-1.0, -2.0]
+        .iter()
+        .flat_map(|&p| [Complex::new(p, 0.0); 4])
+        .chain([-3.0, -4.0, -5.0, -6.0].map(|p| Complex::new(p, 0.0)))
+        .collect();
+    let p = place_with_info(&ad, &bd, &poles).unwrap();
+    let err = pole_error(&ad, &bd, &p.gain, &poles);
+    assert!(err < 1e-8, "pole error {err:e}");
+    // A non-defective closed loop: the repeated eigenvalues have full eigenspaces.
+    let acl = &ad - &bd * &p.gain;
+    for lam in [-1.0, -2.0] {
+        let s = &acl - DMatrix::<f64>::identity(12, 12) * lam;
+        let sv = quadctl::linalg::singular_values(&s).unwrap();
+        let small = sv.iter().filter(|&&v| v < 1e-6 * sv.max()).count();
+        assert_eq!(small, 4, "eigenspace of {lam}: {sv}");
+    }
+    // −1, −2, −3 four times each fits rank(B) but not the channels: the 2-state z channel
+    // would need three eigenvectors. A typed error, not a huge or inaccurate gain.
+    let three: Vec<Complex<f64>> = [-1.0, -2.0, -3.0]
+        .iter()
+        .flat_map(|&p| [Complex::new(p, 0.0); 4])
+        .collect();
+    let err = place(&ad, &bd, &three).unwrap_err();
+    assert_eq!(err, PlaceError::SingularEigenvectors, "{err}");
+    poles = three;
+    poles[4] = Complex::new(-1.0, 0.0); // -1 five times, -2 three times
+    let err = place(&ad, &bd, &poles).unwrap_err();
+    assert_eq!(
+        err,
+        PlaceError::TooManyRepeats {
+            re: -1.0,
+            im: 0.0,
+            multiplicity: 5,
+            rank: 4
+        }
+    );
+    assert!(
+        err.to_string().contains("repeated 5 times but rank(B) = 4"),
+        "{err}"
+    );
+    // A rank-deficient B counts its rank, not its columns: two equal columns are rank 1.
+    let a2 = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+    let b2 = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 1.0, 1.0]);
+    let err = place(&a2, &b2, &[Complex::new(-1.0, 0.0); 2]).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PlaceError::TooManyRepeats {
+                multiplicity: 2,
+                rank: 1,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let k = place(
+        &a2,
+        &b2,
+        &[Complex::new(-1.0, 0.0), Complex::new(-2.0, 0.0)],
+    )
+    .unwrap();
+    assert!(
+        pole_error(
+            &a2,
+            &b2,
+            &k,
+            &[Complex::new(-1.0, 0.0), Complex::new(-2.0, 0.0)]
+        ) < 1e-10
+    );
+}
+
+#[test]
+fn repeated_complex_pairs_and_full_rank_inputs() {
+    // Two decoupled double integrators: the pair −1 ± 2i twice (multiplicity 2 = rank B).
+    let a = DMatrix::from_row_slice(
+        4,
+        4,
+        &[
+            0., 1., 0., 0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 0., 0.,
+        ],
+    );
+    let b = DMatrix::from_row_slice(4, 2, &[0., 0., 1., 0., 0., 0., 0., 1.]);
+    let pair = [Complex::new(-1.0, 2.0), Complex::new(-1.0, -2.0)];
+    let poles = [pair, pair].concat();
+    let p = place_with_info(&a, &b, &poles).unwrap();
+    assert!(pole_error(&a, &b, &p.gain, &poles) < 1e-10);
+    // The best possible here: each channel gets its own pair, K = diag([5, 2], [5, 2]).
+    let want = DMatrix::from_row_slice(2, 4, &[5., 2., 0., 0., 0., 0., 5., 2.]);
+    assert!((&p.gain - &want).amax() < 1e-8, "{}", p.gain);
+    // rank(B) = n: X = I, no sweep; K = B⁻¹ (A − Λ) in real form.
+    let b4 = DMatrix::<f64>::identity(4, 4) * 2.0;
+    let poles = [
+        Complex::new(-1.0, 1.0),
+        Complex::new(-1.0, -1.0),
+        Complex::new(-3.0, 0.0),
+        Complex::new(-3.0, 0.0),
+    ];
+    let p = place_with_info(&a, &b4, &poles).unwrap();
+    assert!(pole_error(&a, &b4, &p.gain, &poles) < 1e-12);
+    assert_eq!((p.sweeps, p.converged), (0, true));
+    assert!((p.condition - 1.0).abs() < 1e-12, "{}", p.condition);
+}
+
+#[test]
+fn single_input_keeps_ackermann_and_reports_its_conditioning() {
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+    let poles = [Complex::new(-1.0, 0.0), Complex::new(-2.0, 0.0)];
+    let p = place_with_info(&a, &b, &poles).unwrap();
+    assert_eq!(p.method, PlaceMethod::Ackermann);
+    let ack = ackermann(&a, &b.column(0).into_owned(), &poles).unwrap();
+    assert_eq!(p.gain, ack);
+    // Eigenvectors (1, −1)/√2 and (1, −2)/√5 (closed form): κ from their Gram matrix.
+    let c = closed_loop_condition(&(&a - &b * &p.gain), &poles);
+    assert!((p.condition - c).abs() < 1e-9 * c, "{} vs {c}", p.condition);
+    let cos = 3.0 / (2.0f64.sqrt() * 5.0f64.sqrt());
+    let kappa = ((1.0 + cos) / (1.0 - cos)).sqrt();
+    assert!(
+        (p.condition - kappa).abs() < 1e-9 * kappa,
+        "{} vs {kappa}",
+        p.condition
+    );
+    // A repeated single-input pole is a Jordan block: defective, infinite condition.
+    let p = place_with_info(&a, &b, &[Complex::new(-1.0, 0.0); 2]).unwrap();
+    assert!(p.condition > 1e12, "{}", p.condition);
 }

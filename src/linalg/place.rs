@@ -1,5 +1,6 @@
-//! Pole placement: Ackermann's formula (single input) and a parametric eigenvector method
-//! (multi-input). Sign convention `u = −K x`: the closed loop is `A − B K`.
+//! Pole placement: Ackermann's formula (single input) and a robust eigenvector-assignment
+//! method (multi-input: Kautsky–Nichols–Van Dooren / Tits–Yang, maximizing the determinant of
+//! the unit-column eigenvector matrix). Sign convention `u = −K x`: the closed loop is `A − B K`.
 
 use nalgebra::{Complex, DMatrix, DVector};
 use thiserror::Error;
@@ -78,9 +79,34 @@ pub enum PlaceError {
         /// Reciprocal condition number found.
         rcond: f64,
     },
-    /// The multi-input method needs distinct poles that are not eigenvalues of `A`.
-    #[error("the multi-input placement needs distinct poles that are not eigenvalues of A ({0})")]
-    Unsupported(&'static str),
+    /// A pole is repeated more often than the rank of `B`: `A − B K` could only have it as a
+    /// defective (Jordan) eigenvalue, which the robust method does not construct.
+    #[error(
+        "pole {} {}{}i is repeated {multiplicity} times but rank(B) = {rank}: a pole may be \
+         repeated at most rank(B) times",
+        crate::validate::g4(*.re),
+        if *.im < 0.0 { "-" } else { "+" },
+        crate::validate::g4(.im.abs())
+    )]
+    TooManyRepeats {
+        /// Real part.
+        re: f64,
+        /// Imaginary part.
+        im: f64,
+        /// How many times it is requested.
+        multiplicity: usize,
+        /// The rank of `B`.
+        rank: usize,
+    },
+    /// No invertible closed-loop eigenvector matrix exists or was found: typically repeated
+    /// poles whose multiplicities do not fit the pair's structure (a pole needs as many
+    /// independent eigenvectors as its multiplicity, which rank(B) bounds but does not ensure).
+    #[error(
+        "no invertible closed-loop eigenvector matrix was found (condition number above 1e14): \
+         the repeated poles cannot all get independent eigenvectors for this (A, B); make them \
+         distinct or repeat them less"
+    )]
+    SingularEigenvectors,
     /// The placed poles missed their targets.
     #[error("placement inaccurate: worst relative pole error {error:.3e}")]
     Inaccurate {
@@ -296,25 +322,62 @@ fn verify(
     }
 }
 
-/// A small deterministic generator for the free parameters of the multi-input method.
-fn splitmix(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+/// Which method produced a gain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlaceMethod {
+    /// Ackermann's formula (single input).
+    Ackermann,
+    /// The robust eigenvector assignment (several inputs, or a single input whose Ackermann
+    /// result failed the accuracy check).
+    Robust,
 }
 
+impl PlaceMethod {
+    /// The method's name in outputs and in Python (`"ackermann"`, `"robust"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PlaceMethod::Ackermann => "ackermann",
+            PlaceMethod::Robust => "robust",
+        }
+    }
+}
+
+/// A checked pole placement and how well conditioned it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// The m×n gain `K` (law `u = −K x`).
+    pub gain: DMatrix<f64>,
+    /// Which method computed it.
+    pub method: PlaceMethod,
+    /// 2-norm condition number `κ(X) = σ_max / σ_min` of the closed-loop eigenvector matrix
+    /// `X` with unit columns (complex form: a conjugate pair contributes `x` and `x̄`).
+    /// 1 for orthogonal eigenvectors; the larger, the more sensitive the placed poles are to
+    /// perturbations of `A`, `B` or `K`. Infinite (or huge) for a defective closed loop, as
+    /// single-input placement of a repeated pole.
+    pub condition: f64,
+    /// `|det X|` of the same matrix (1 for orthogonal eigenvectors, 0 when defective): the
+    /// quantity the robust method maximizes.
+    pub det: f64,
+    /// Sweeps of the robust method's update over all eigenvectors, from the start whose
+    /// run gave the kept `X` (0 for Ackermann and when rank(B) = n, where no iteration is
+    /// needed).
+    pub sweeps: usize,
+    /// Whether that run's `|det X|` settled (relative gain of a sweep below [`SWEEP_RTOL`])
+    /// within [`SWEEP_LIMIT`] sweeps; `true` when no iteration was needed.
+    pub converged: bool,
+}
+
+/// Most sweeps of the robust method.
+pub const SWEEP_LIMIT: usize = 500;
+/// The robust method stops when a sweep raises `|det X|` by less than this, relatively.
+pub const SWEEP_RTOL: f64 = 1e-6;
+
 /// General pole placement for `(A, B)` with any number of inputs: `A − B K` gets the given
-/// poles. Single input uses [`ackermann`]. Multi-input uses the parametric eigenvector
-/// method: for each target `λᵢ` a direction `hᵢ`, eigenvector `vᵢ = (A − λᵢ I)⁻¹ B hᵢ`, and
-/// `K = [h₁ … hₙ][v₁ … vₙ]⁻¹` (in real form for conjugate pairs). The directions are drawn
-/// from a fixed-seed generator; the best-conditioned of several draws is kept. Needs distinct
-/// poles that are not eigenvalues of `A`.
+/// poles. Returns the gain only; [`place_with_info`] also reports the conditioning.
 ///
 /// `A` must be n×n and `B` n×m (n, m ≥ 1), both finite, with n poles, complex ones in
-/// conjugate pairs; each violation is its own [`PlaceError`] whose message says what is wrong.
+/// conjugate pairs, each pole repeated at most rank(B) times (single input: any
+/// multiplicity); each violation is its own [`PlaceError`] whose message says what is wrong.
 /// Returns the m×n gain `K` (law `u = −K x`), checked: every target is an eigenvalue of
 /// `A − B K` to relative accuracy [`POLE_TOLERANCE`] (its `μ`-th root for a pole of
 /// multiplicity `μ`).
@@ -328,68 +391,266 @@ fn splitmix(state: &mut u64) -> f64 {
 /// let poles = [-1.0, -2.0, -3.0, -4.0].map(|p| Complex::new(p, 0.0));
 /// let k = place(&a, &b, &poles).unwrap();
 /// assert!(pole_error(&a, &b, &k, &poles) < 1e-10);
+/// // A double pole is allowed up to rank(B) = 2 times.
+/// let poles = [-1.0, -1.0, -2.0, -2.0].map(|p| Complex::new(p, 0.0));
+/// let k = place(&a, &b, &poles).unwrap();
+/// assert!(pole_error(&a, &b, &k, &poles) < 1e-10);
 /// ```
 pub fn place(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     poles: &[Complex<f64>],
 ) -> Result<DMatrix<f64>, PlaceError> {
-    check_system(a, b)?;
-    let m = b.ncols();
-    if m == 1 {
-        // Ackermann, or the eigenvector method where it is more accurate (distinct poles).
-        let ack = ackermann(a, &b.column(0).into_owned(), poles);
-        if !matches!(ack, Err(PlaceError::Inaccurate { .. })) {
-            return ack;
-        }
-        return eigenvector_placement(a, b, poles).or(ack);
-    }
-    eigenvector_placement(a, b, poles)
+    place_with_info(a, b, poles).map(|p| p.gain)
 }
 
-fn eigenvector_placement(
+/// [`place`] with the conditioning of the result.
+///
+/// Single input uses [`ackermann`] (and the robust method if Ackermann's result fails the
+/// accuracy check). Several inputs use the robust method of Kautsky, Nichols and Van Dooren
+/// (1985) in the determinant-maximizing form of Tits and Yang (1996), as
+/// `scipy.signal.place_poles`:
+///
+/// 1. `B = U Σ Vᵀ` (SVD), `r = rank B`, `U₁` the last `n − r` columns of `U`. Each target `λ`
+///    allows the eigenvectors `x` with `U₁ᵀ (A − λ I) x = 0` (then `(A − λI) x` lies in the
+///    range of `B`); an orthonormal basis `S_λ` (n×r) of that subspace is read off the SVD of
+///    `U₁ᵀ (A − λ I)` (its last `r` right singular vectors).
+/// 2. Start from `x = S_λ w` (`w` a column of a fixed orthogonal matrix, a different one for
+///    each copy of a repeated pole), and from [`PARAMETRIC_STARTS`] parametric draws
+///    `x = (A − λI)⁻¹ B h` (the former method's fixed-seed directions `h`), unit columns.
+/// 3. Sweep: replace each eigenvector (a real pole's `x`, a conjugate pair's `Re x, Im x`
+///    together, in real arithmetic) by the unit vector of its subspace that maximizes `|det X|`
+///    with the others fixed: with `Y` an orthonormal basis of the complement of the other
+///    columns (QR), `x ∝ S Sᵀ y` for a real pole; for a pair the top eigenvector of the
+///    symmetric form `(Re x)ᵀ (y₁y₂ᵀ − y₂y₁ᵀ) (Im x)` on the pair's real 2r-dimensional
+///    subspace. `|det X|` never decreases; stop when a sweep raises it by less than
+///    [`SWEEP_RTOL`] relatively, or after [`SWEEP_LIMIT`] sweeps. Of all starts and their
+///    ends, keep the `X` of smallest condition number (so never worse conditioned than the
+///    former method's pick); none below `10¹⁴` is [`PlaceError::SingularEigenvectors`].
+/// 4. `K = V_r Σ_r⁻¹ U_rᵀ (A − X Λ X⁻¹)`, `Λ` the real block-diagonal form of the poles.
+///
+/// rank(B) = n needs no iteration (`X = I`).
+pub fn place_with_info(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     poles: &[Complex<f64>],
-) -> Result<DMatrix<f64>, PlaceError> {
-    let n = a.nrows();
+) -> Result<Placement, PlaceError> {
+    check_system(a, b)?;
     let m = b.ncols();
-    if poles.len() != n {
-        return Err(PlaceError::WrongCount {
-            order: n,
-            found: poles.len(),
-        });
-    }
-    check_conjugates(poles)?;
-    let poles = &pair_conjugates(poles)[..];
-    for i in 0..n {
-        for j in 0..i {
-            if (poles[i] - poles[j]).norm() < 1e-9 * poles[i].norm().max(1.0) {
-                return Err(PlaceError::Unsupported("repeated pole"));
+    if m == 1 {
+        let ack = ackermann(a, &b.column(0).into_owned(), poles);
+        match ack {
+            Ok(gain) => {
+                // The eigenvectors are fixed by the poles (one-dimensional subspaces).
+                let poles = pair_conjugates(poles);
+                let (det, condition) = input_basis(b)
+                    .and_then(|ib| {
+                        let blocks = eigen_blocks(a, &ib, &poles).ok()?;
+                        let x = initial_vectors(&blocks, a.nrows());
+                        Some(conditioning(&x, &blocks))
+                    })
+                    .unwrap_or((0.0, f64::INFINITY));
+                return Ok(Placement {
+                    gain,
+                    method: PlaceMethod::Ackermann,
+                    condition,
+                    det,
+                    sweeps: 0,
+                    converged: true,
+                });
             }
+            // Ackermann's error if the robust method fails too (e.g. a repeated pole).
+            Err(e @ PlaceError::Inaccurate { .. }) => {
+                return robust_placement(a, b, poles).map_err(|_| e);
+            }
+            Err(e) => return Err(e),
         }
     }
-    // Controllability check on [B, AB, ..., A^{n-1}B].
-    let mut ctrb = DMatrix::<f64>::zeros(n, n * m);
-    let mut blk = b.clone();
-    for j in 0..n {
-        ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk);
-        blk = a * blk;
+    robust_placement(a, b, poles)
+}
+
+/// `B`'s rank `r`, the complement `U₁` (n×(n−r)) of its range and the pseudo-inverse
+/// `B⁺ = V_r Σ_r⁻¹ U_rᵀ` (m×n). `None` if the SVD does not converge.
+struct InputBasis {
+    rank: usize,
+    u1: DMatrix<f64>,
+    pinv: DMatrix<f64>,
+}
+
+fn input_basis(b: &DMatrix<f64>) -> Option<InputBasis> {
+    let (n, m) = b.shape();
+    let w = n.max(m);
+    // Padded to at least n columns so that the SVD returns all n left singular vectors.
+    let mut bp = DMatrix::<f64>::zeros(n, w);
+    bp.view_mut((0, 0), (n, m)).copy_from(b);
+    let svd = nalgebra::linalg::SVD::try_new(bp, true, true, f64::EPSILON, 200 * w.max(10))?;
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let sv = svd.singular_values; // descending
+    let tol = w as f64 * f64::EPSILON * sv[0];
+    let rank = sv.iter().filter(|&&s| s > tol).count();
+    let mut pinv = DMatrix::<f64>::zeros(m, n);
+    for k in 0..rank {
+        pinv += vt.view((k, 0), (1, m)).transpose() * u.column(k).transpose() / sv[k];
     }
-    let rcond = reciprocal_condition(&ctrb);
-    check_controllable(rcond)?;
+    Some(InputBasis {
+        rank,
+        u1: u.columns(rank, n - rank).into_owned(),
+        pinv,
+    })
+}
+
+/// One real pole (one column of `X`) or one conjugate pair (two columns `Re x, Im x`), with
+/// the orthonormal basis of its allowed eigenvectors (`im` for a pair: `S = re + i·im`).
+struct Block {
+    pole: Complex<f64>,
+    /// The pole as listed (`pole` or its conjugate).
+    listed: Complex<f64>,
+    re: DMatrix<f64>,
+    im: Option<DMatrix<f64>>,
+    /// Which copy of a repeated pole (0 for the first).
+    copy: usize,
+}
+
+impl Block {
+    fn width(&self) -> usize {
+        if self.im.is_some() { 2 } else { 1 }
+    }
+}
+
+/// The blocks for the (conjugate-paired) poles, or why the poles cannot be placed.
+fn eigen_blocks(
+    a: &DMatrix<f64>,
+    ib: &InputBasis,
+    poles: &[Complex<f64>],
+) -> Result<Vec<Block>, PlaceError> {
+    let n = a.nrows();
+    let r = ib.rank;
+    let same = |p: Complex<f64>, q: Complex<f64>| (p - q).norm() <= 1e-9 * p.norm().max(1.0);
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut i = 0;
+    while i < poles.len() {
+        let lam = if poles[i].im < 0.0 {
+            poles[i].conj()
+        } else {
+            poles[i]
+        };
+        let multiplicity = poles.iter().filter(|&&q| same(lam, q)).count();
+        if multiplicity > r {
+            return Err(PlaceError::TooManyRepeats {
+                re: lam.re,
+                im: lam.im,
+                multiplicity,
+                rank: r,
+            });
+        }
+        let copy = blocks.iter().filter(|b| same(lam, b.pole)).count();
+        let basis = allowed_eigenvectors(a, ib, lam).ok_or(PlaceError::SingularEigenvectors)?;
+        if lam.im == 0.0 {
+            blocks.push(Block {
+                pole: lam,
+                listed: poles[i],
+                re: basis.map(|c| c.re),
+                im: None,
+                copy,
+            });
+            i += 1;
+        } else {
+            blocks.push(Block {
+                pole: lam,
+                listed: poles[i],
+                re: basis.map(|c| c.re),
+                im: Some(basis.map(|c| c.im)),
+                copy,
+            });
+            i += 2;
+        }
+    }
+    debug_assert_eq!(blocks.iter().map(Block::width).sum::<usize>(), n);
+    Ok(blocks)
+}
+
+/// Orthonormal basis (n×r, complex) of `{x : U₁ᵀ (A − λ I) x = 0}`: the last r right singular
+/// vectors of `U₁ᵀ (A − λ I)` (padded with zero rows to n×n so that all n are computed).
+fn allowed_eigenvectors(
+    a: &DMatrix<f64>,
+    ib: &InputBasis,
+    lam: Complex<f64>,
+) -> Option<DMatrix<Complex<f64>>> {
+    let n = a.nrows();
+    let r = ib.rank;
+    if r == n {
+        return Some(DMatrix::identity(n, n));
+    }
+    let mut shifted = a.map(|v| Complex::new(v, 0.0));
+    for d in 0..n {
+        shifted[(d, d)] -= lam;
+    }
+    let mut padded = DMatrix::<Complex<f64>>::zeros(n, n);
+    padded
+        .view_mut((0, 0), (n - r, n))
+        .copy_from(&(ib.u1.map(|v| Complex::new(v, 0.0)).transpose() * shifted));
+    let svd = nalgebra::linalg::SVD::try_new(padded, false, true, f64::EPSILON, 200 * n.max(10))?;
+    let vt = svd.v_t?;
+    Some(vt.rows(n - r, r).adjoint())
+}
+
+/// The starting real-form eigenvector matrix: column(s) `S w` with `w` column `copy` of a
+/// fixed orthogonal r×r matrix, scaled to `‖x‖ = 1` (`‖Re x‖² + ‖Im x‖² = 1` for a pair).
+fn initial_vectors(blocks: &[Block], n: usize) -> DMatrix<f64> {
+    let mut x = DMatrix::<f64>::zeros(n, n);
+    let mut col = 0;
+    for b in blocks {
+        let r = b.re.ncols();
+        let w = super::fixed_rotation(r).column(b.copy % r).into_owned();
+        let re = &b.re * &w;
+        match &b.im {
+            None => {
+                x.set_column(col, &(&re / re.norm().max(f64::MIN_POSITIVE)));
+            }
+            Some(im) => {
+                let im = im * &w;
+                let norm = (re.norm_squared() + im.norm_squared())
+                    .sqrt()
+                    .max(f64::MIN_POSITIVE);
+                x.set_column(col, &(&re / norm));
+                x.set_column(col + 1, &(im / norm));
+            }
+        }
+        col += b.width();
+    }
+    x
+}
+
+/// A small deterministic generator (SplitMix64, uniform on [−1, 1)) for the parametric starts.
+fn splitmix(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// Number of parametric starts of the robust method (besides the fixed one).
+pub const PARAMETRIC_STARTS: usize = 8;
+
+/// The parametric starts: for each pole `x = (A − λI)⁻¹ B h` with `h` drawn from a fixed-seed
+/// generator (the former multi-input method's eight draws, in its order), which lies in the
+/// pole's allowed subspace; unit columns in real form. A draw is skipped when a pole is an
+/// eigenvalue of `A` (the solve fails).
+fn parametric_starts(a: &DMatrix<f64>, b: &DMatrix<f64>, blocks: &[Block]) -> Vec<DMatrix<f64>> {
+    let (n, m) = b.shape();
     let ac = a.map(|v| Complex::new(v, 0.0));
     let bc = b.map(|v| Complex::new(v, 0.0));
     let mut seed = 0x5EED_u64;
-    let mut best: Option<(f64, DMatrix<f64>)> = None;
-    for _attempt in 0..8 {
-        let mut v = DMatrix::<f64>::zeros(n, n);
-        let mut h = DMatrix::<f64>::zeros(m, n);
-        let mut i = 0;
+    let mut out = Vec::new();
+    for _ in 0..PARAMETRIC_STARTS {
+        let mut x = DMatrix::<f64>::zeros(n, n);
+        let mut col = 0;
         let mut ok = true;
-        while i < n {
-            let lam = poles[i];
-            let hv = DVector::<Complex<f64>>::from_fn(m, |_, _| {
+        for blk in blocks {
+            let lam = blk.listed;
+            let h = DVector::<Complex<f64>>::from_fn(m, |_, _| {
                 let re = splitmix(&mut seed);
                 let im = if lam.im != 0.0 {
                     splitmix(&mut seed)
@@ -402,43 +663,234 @@ fn eigenvector_placement(
             for d in 0..n {
                 shifted[(d, d)] -= lam;
             }
-            let Some(vi) = shifted.lu().solve(&(&bc * &hv)) else {
+            let v = shifted.lu().solve(&(&bc * &h));
+            let Some(v) = v.filter(|v| v.iter().all(|c| c.re.is_finite() && c.im.is_finite()))
+            else {
                 ok = false;
-                break;
+                continue;
             };
-            if lam.im == 0.0 {
-                v.set_column(i, &vi.map(|c| c.re));
-                h.set_column(i, &hv.map(|c| c.re));
-                i += 1;
-            } else {
-                // Real form of the pair: columns Re v, Im v; skip the conjugate.
-                v.set_column(i, &vi.map(|c| c.re));
-                v.set_column(i + 1, &vi.map(|c| c.im));
-                h.set_column(i, &hv.map(|c| c.re));
-                h.set_column(i + 1, &hv.map(|c| c.im));
-                i += 2;
+            // The eigenvector for `blk.pole` (the listed pole may be its conjugate).
+            let v = if lam.im < 0.0 { v.map(|c| c.conj()) } else { v };
+            let norm = v.norm();
+            if !(norm > 0.0) {
+                ok = false;
+                continue;
             }
+            x.set_column(col, &v.map(|c| c.re / norm));
+            if blk.im.is_some() {
+                x.set_column(col + 1, &v.map(|c| c.im / norm));
+            }
+            col += blk.width();
         }
-        if !ok {
-            return Err(PlaceError::Unsupported("a pole is an eigenvalue of A"));
-        }
-        // (A − λI) v = B h  ⇒  (A − B K) v = λ v with K v = h.
-        let rc = reciprocal_condition(&v);
-        let Some(vinv) = v.try_inverse() else {
-            continue;
-        };
-        let k = h * vinv;
-        if best.as_ref().is_none_or(|(r, _)| rc > *r) {
-            best = Some((rc, k));
+        if ok {
+            out.push(x);
         }
     }
-    let Some((_, k)) = best else {
-        return Err(PlaceError::Unsupported(
-            "no invertible eigenvector basis found",
-        ));
+    out
+}
+
+/// Sweeps from `x` until `|det X|` settles: `(X, sweeps, converged)`.
+fn ascend(mut x: DMatrix<f64>, blocks: &[Block]) -> (DMatrix<f64>, usize, bool) {
+    let mut det = x.determinant().abs();
+    let mut sweeps = 0;
+    while sweeps < SWEEP_LIMIT {
+        sweep(&mut x, blocks);
+        sweeps += 1;
+        let next = x.determinant().abs();
+        if next > 0.0 && next - det <= SWEEP_RTOL * next {
+            return (x, sweeps, true);
+        }
+        det = next;
+    }
+    (x, sweeps, false)
+}
+
+/// Orthonormal n×width basis of the complement of the columns of `x` other than
+/// `skip..skip+width` (the last columns of the full Q of their QR).
+fn complement(x: &DMatrix<f64>, skip: usize, width: usize) -> DMatrix<f64> {
+    let n = x.nrows();
+    if n == width {
+        return DMatrix::identity(n, n);
+    }
+    let others = x.clone().remove_columns(skip, width);
+    let mut qt = DMatrix::<f64>::identity(n, n);
+    others.qr().q_tr_mul(&mut qt);
+    qt.rows(n - width, width).transpose()
+}
+
+/// One sweep of the determinant-maximizing update over all blocks.
+fn sweep(x: &mut DMatrix<f64>, blocks: &[Block]) {
+    let mut col = 0;
+    for b in blocks {
+        let y = complement(x, col, b.width());
+        match &b.im {
+            None => {
+                let c = b.re.transpose() * y.column(0);
+                let norm = c.norm();
+                if norm > 1e-14 {
+                    x.set_column(col, &(&b.re * c / norm));
+                }
+            }
+            Some(im) => {
+                // x = S c, c = p_re + i p_im: Re x = [Sr, −Si] p, Im x = [Si, Sr] p.
+                let r = b.re.ncols();
+                let n = x.nrows();
+                let mut top = DMatrix::<f64>::zeros(n, 2 * r);
+                let mut bot = DMatrix::<f64>::zeros(n, 2 * r);
+                top.columns_mut(0, r).copy_from(&b.re);
+                top.columns_mut(r, r).copy_from(&(-im));
+                bot.columns_mut(0, r).copy_from(im);
+                bot.columns_mut(r, r).copy_from(&b.re);
+                let (y1, y2) = (y.column(0), y.column(1));
+                // det Yᵀ[Re x, Im x] = (Re x)ᵀ N (Im x), N = y₁y₂ᵀ − y₂y₁ᵀ.
+                let nmat = y1 * y2.transpose() - y2 * y1.transpose();
+                let h = top.transpose() * nmat * &bot;
+                let sym = (&h + h.transpose()) * 0.5;
+                let Some(eig) = nalgebra::linalg::SymmetricEigen::try_new(
+                    sym,
+                    f64::EPSILON,
+                    200 * (2 * r).max(10),
+                ) else {
+                    col += 2;
+                    continue;
+                };
+                let best = (0..2 * r)
+                    .max_by(|&i, &j| {
+                        eig.eigenvalues[i]
+                            .abs()
+                            .total_cmp(&eig.eigenvalues[j].abs())
+                    })
+                    .unwrap_or(0);
+                if eig.eigenvalues[best].abs() > 1e-14 {
+                    let p = eig.eigenvectors.column(best);
+                    x.set_column(col, &(&top * p));
+                    x.set_column(col + 1, &(&bot * p));
+                }
+            }
+        }
+        col += b.width();
+    }
+}
+
+/// `(|det X|, κ(X))` of the complex unit-column eigenvector matrix built from the real form.
+fn conditioning(xr: &DMatrix<f64>, blocks: &[Block]) -> (f64, f64) {
+    let n = xr.nrows();
+    let mut x = DMatrix::<Complex<f64>>::zeros(n, n);
+    let mut col = 0;
+    for b in blocks {
+        if b.im.is_none() {
+            x.set_column(col, &xr.column(col).map(|v| Complex::new(v, 0.0)));
+        } else {
+            for i in 0..n {
+                let z = Complex::new(xr[(i, col)], xr[(i, col + 1)]);
+                x[(i, col)] = z;
+                x[(i, col + 1)] = z.conj();
+            }
+        }
+        col += b.width();
+    }
+    for mut c in x.column_iter_mut() {
+        let norm = c.norm();
+        if norm > 0.0 {
+            c /= Complex::new(norm, 0.0);
+        }
+    }
+    let Some(sv) = super::singular_values(&x) else {
+        return (0.0, f64::INFINITY);
     };
-    verify(a, b, &k, poles)?;
-    Ok(k)
+    let max = sv.iter().copied().fold(0.0, f64::max);
+    let min = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    let det = sv.iter().product::<f64>();
+    (det, if min > 0.0 { max / min } else { f64::INFINITY })
+}
+
+fn robust_placement(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    poles: &[Complex<f64>],
+) -> Result<Placement, PlaceError> {
+    let n = a.nrows();
+    let m = b.ncols();
+    if poles.len() != n {
+        return Err(PlaceError::WrongCount {
+            order: n,
+            found: poles.len(),
+        });
+    }
+    check_conjugates(poles)?;
+    let poles = &pair_conjugates(poles)[..];
+    // Controllability check on [B, AB, ..., A^{n-1}B].
+    let mut ctrb = DMatrix::<f64>::zeros(n, n * m);
+    let mut blk = b.clone();
+    for j in 0..n {
+        ctrb.view_mut((0, j * m), (n, m)).copy_from(&blk);
+        blk = a * blk;
+    }
+    let rcond = reciprocal_condition(&ctrb);
+    check_controllable(rcond)?;
+    let ib = input_basis(b).ok_or(PlaceError::Uncontrollable { rcond })?;
+    let blocks = eigen_blocks(a, &ib, poles)?;
+    // rank(B) = n: any X will do, X = I is orthogonal. Else: the ascent from the fixed start
+    // and from each parametric start; of all starts and their ends, the best conditioned.
+    let (x, sweeps, converged) = if ib.rank == n {
+        (DMatrix::identity(n, n), 0, true)
+    } else {
+        let mut starts = vec![initial_vectors(&blocks, n)];
+        starts.extend(parametric_starts(a, b, &blocks));
+        let mut best: Option<(f64, DMatrix<f64>, usize, bool)> = None;
+        for x0 in starts {
+            let (x1, sweeps, converged) = ascend(x0.clone(), &blocks);
+            for x in [x1, x0] {
+                let (_, kappa) = conditioning(&x, &blocks);
+                if best.as_ref().is_none_or(|(k, ..)| kappa < *k) {
+                    best = Some((kappa, x, sweeps, converged));
+                }
+            }
+        }
+        let Some((kappa, x, sweeps, converged)) = best else {
+            return Err(PlaceError::SingularEigenvectors);
+        };
+        if !(kappa < 1e14) {
+            return Err(PlaceError::SingularEigenvectors);
+        }
+        (x, sweeps, converged)
+    };
+    // Λ: the real block-diagonal form of the poles, in X's column order.
+    let mut lambda = DMatrix::<f64>::zeros(n, n);
+    let mut col = 0;
+    for blk in &blocks {
+        let p = blk.pole;
+        lambda[(col, col)] = p.re;
+        if blk.im.is_some() {
+            // A [Re x, Im x] = [Re x, Im x] [[α, β], [−β, α]] for A x = (α + iβ) x.
+            lambda[(col, col + 1)] = p.im;
+            lambda[(col + 1, col)] = -p.im;
+            lambda[(col + 1, col + 1)] = p.re;
+        }
+        col += blk.width();
+    }
+    // A − B K = X Λ X⁻¹: solve Xᵀ Mᵀ = (X Λ)ᵀ.
+    let xl = &x * &lambda;
+    let closed = x
+        .transpose()
+        .lu()
+        .solve(&xl.transpose())
+        .ok_or(PlaceError::SingularEigenvectors)?
+        .transpose();
+    if closed.iter().any(|v| !v.is_finite()) {
+        return Err(PlaceError::SingularEigenvectors);
+    }
+    let gain = &ib.pinv * (a - closed);
+    verify(a, b, &gain, poles)?;
+    let (det, condition) = conditioning(&x, &blocks);
+    Ok(Placement {
+        gain,
+        method: PlaceMethod::Robust,
+        condition,
+        det,
+        sweeps,
+        converged,
+    })
 }
 
 /// Sorting pairs of conjugate poles so that a pair is adjacent (as [`place`] expects).
