@@ -41,7 +41,7 @@ create_exception!(
     PlaceError,
     PyValueError,
     "Pole placement failed: the message says why ((A, B) not controllable, a complex pole \
-     without its conjugate, repeated poles with several inputs, an inaccurate placement). \
+     without its conjugate, a pole repeated more than rank(B) times, an inaccurate placement). \
      Attribute `kind`: a kebab-case name of the cause."
 );
 create_exception!(
@@ -187,15 +187,19 @@ fn care<'py>(
 
 /// A gain `K` (m×n) with the eigenvalues of `A − BK` at `poles` (conjugate pairs complete).
 ///
-/// Raises `ValueError` for bad shapes, a wrong number of poles or non-finite entries, and
-/// `PlaceError` when the placement is impossible or inaccurate.
+/// Returns `(K, method, condition, det, sweeps, converged)`: the method's name (`ackermann`,
+/// `robust`), the condition number and `|det|` of the unit-column closed-loop eigenvector
+/// matrix, the robust method's sweeps and whether it converged. Raises `ValueError` for bad
+/// shapes, a wrong number of poles or non-finite entries, and `PlaceError` when the placement
+/// is impossible or inaccurate.
 #[pyfunction]
+#[allow(clippy::type_complexity)]
 fn place<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
     poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<Py<PyAny>> {
+) -> PyResult<(Py<PyAny>, &'static str, f64, f64, usize, bool)> {
     let a = to_dmatrix("A", &a)?;
     let b = to_dmatrix("B", &b)?;
     check_shapes(&a, &b, None, None)?;
@@ -217,10 +221,17 @@ fn place<'py>(
     {
         return Err(PyValueError::new_err(format!("pole {i} is not finite")));
     }
-    let k = py
-        .detach(|| quadctl::linalg::place::place(&a, &b, &poles))
+    let p = py
+        .detach(|| quadctl::linalg::place::place_with_info(&a, &b, &poles))
         .map_err(|e| place_error(py, &e))?;
-    Ok(to_array2(&k).into_pyarray(py).into_any().unbind())
+    Ok((
+        to_array2(&p.gain).into_pyarray(py).into_any().unbind(),
+        p.method.name(),
+        p.condition,
+        p.det,
+        p.sweeps,
+        p.converged,
+    ))
 }
 
 // ---------------------------------------------------------------------------------------

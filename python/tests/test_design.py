@@ -171,6 +171,69 @@ def test_place_multi_input():
     assert_poles(a, b, k, poles)
 
 
+def random_placement_problem(rng, n, m, repeat):
+    """A controllable (A, B) and n poles (real and conjugate pairs, stable), the first real
+    pole repeated `repeat` times."""
+    while True:
+        a = rng.standard_normal((n, n))
+        b = rng.standard_normal((n, m))
+        ctrb = np.hstack([np.linalg.matrix_power(a, k) @ b for k in range(n)])
+        sv = np.linalg.svd(ctrb, compute_uv=False)
+        if sv[-1] / sv[0] > 1e-3:
+            break
+    poles = []
+    while len(poles) < n:
+        re = -0.3 - 4.0 * rng.random()
+        if n - len(poles) >= 2 and rng.random() < 0.5:
+            im = 0.2 + rng.random()
+            poles += [re + 1j * im, re - 1j * im]
+        else:
+            poles += [re] * min(repeat, n - len(poles))
+            repeat = 1
+    return a, b, np.array(poles, dtype=complex)
+
+
+PLACE_CASES = [(s, 3 + s % 6, 2 + (s // 6) % min(3, 1 + s % 6)) for s in range(30)]
+
+
+@pytest.mark.parametrize("seed,n,m", PLACE_CASES)
+def test_place_matches_scipy_place_poles(seed, n, m):
+    # scipy.signal.place_poles (Tits-Yang, its default) is the reference: closed-loop poles to
+    # 1e-8, a gain no more than 10 % larger and eigenvectors no worse conditioned. Both climb
+    # |det X| from different starts, so they may stop at different local optima of equal
+    # conditioning: on these cases the gain ratio spans 0.90..1.01 (a smaller gain is no
+    # fault). Every third case repeats a pole (up to rank(B) times).
+    import scipy.signal
+
+    rng = np.random.default_rng(1000 + seed)
+    repeat = min(m, 2 + seed % 2) if seed % 3 == 0 else 1
+    a, b, poles = random_placement_problem(rng, n, m, repeat)
+    k, info = quadctl.place(a, b, poles, return_info=True)
+    assert info.method == "robust" and info.sweeps >= 1 and np.isfinite(info.condition)
+    assert_poles(a, b, k, poles, rtol=1e-8)
+    ref = scipy.signal.place_poles(a, b, poles, method="YT", rtol=1e-6, maxiter=200)
+    ratio = np.linalg.norm(k) / np.linalg.norm(ref.gain_matrix)
+    assert 0.8 <= ratio <= 1.1, f"|K| {np.linalg.norm(k):.4g} vs scipy {np.linalg.norm(ref.gain_matrix):.4g}"
+    # The reported condition number is that of the closed loop's unit-column eigenvectors.
+    x = ref.X / np.linalg.norm(ref.X, axis=0)
+    cond_scipy = np.linalg.cond(x)
+    assert info.condition <= 1.1 * cond_scipy, (info.condition, cond_scipy)
+
+
+def test_place_return_info():
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    b = np.array([[0.0], [1.0]])
+    k, info = quadctl.place(a, b, [-1, -2], return_info=True)
+    np.testing.assert_allclose(k, [[2.0, 3.0]], rtol=1e-12)
+    assert isinstance(info, quadctl.PlaceInfo) and info.method == "ackermann"
+    # Eigenvectors (1, -1) and (1, -2): the condition number of the unit-column matrix.
+    x = np.array([[1.0, 1.0], [-1.0, -2.0]])
+    x /= np.linalg.norm(x, axis=0)
+    assert info.condition == pytest.approx(np.linalg.cond(x), rel=1e-9)
+    assert info.det == pytest.approx(abs(np.linalg.det(x)), rel=1e-9)
+    assert isinstance(quadctl.place(a, b, [-1, -2]), np.ndarray)
+
+
 def test_place_hover_altitude_channel():
     # (z, ż) with u/m: K = [p1 p2, -(p1 + p2)] m for poles p1, p2 (closed form).
     k = quadctl.place([[0, 1], [0, 0]], [[0], [0.5]], [-1, -2])
@@ -291,8 +354,13 @@ def test_place_errors():
     with pytest.raises(quadctl.PlaceError) as info:
         quadctl.place(np.diag([1.0, 2.0]), np.array([[1.0], [0.0]]), [-1, -2])
     assert info.value.kind == "uncontrollable" and "not controllable" in str(info.value)
+    # A pole may be repeated rank(B) times (here 2), not more.
+    a3 = np.diag([1.0, 1.0], 1)
+    b3 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    assert_poles(a3, b3, quadctl.place(a3, b3, [-1, -1, -2]), [-1, -1, -2], rtol=1e-9)
     with pytest.raises(quadctl.PlaceError) as info:
-        quadctl.place(np.zeros((2, 2)), np.eye(2), [-1, -1])
-    assert info.value.kind == "unsupported"
+        quadctl.place(a3, b3, [-1, -1, -1])
+    assert info.value.kind == "too-many-repeats"
+    assert "repeated 3 times but rank(B) = 2" in str(info.value)
     with pytest.raises(ValueError, match="A must be square"):
         quadctl.place(np.ones((2, 3)), b, [-1, -2])

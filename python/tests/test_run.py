@@ -72,6 +72,18 @@ def test_flight_views(case2_flights):
     assert "Flight(label='lqr'" in repr(f)
 
 
+def test_max_tilt_is_named_in_degrees(case2_flights):
+    # The documented attribute exists, carries its unit in its name, and is in degrees: the
+    # largest tilt acos(cos θ cos φ) of the logged states, converted, is at most it (states
+    # between logged samples may tilt more) and close to it (the log is dense).
+    for f in case2_flights.values():
+        assert f.max_tilt_deg == f.summary["max_tilt_deg"]
+        theta, phi = f.state[:, 4], f.state[:, 5]
+        logged = np.degrees(np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1, 1))).max()
+        assert logged <= f.max_tilt_deg * (1 + 1e-12)
+        assert logged >= 0.99 * f.max_tilt_deg > 0
+
+
 def test_to_pandas(case2_flights):
     pd = pytest.importorskip("pandas")
     f = case2_flights["energy"]

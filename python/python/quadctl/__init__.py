@@ -4,7 +4,8 @@ Design (numpy float64 arrays in and out; any array-like accepted):
 
 - ``care(A, B, Q, R) -> X`` as ``scipy.linalg.solve_continuous_are``;
 - ``lqr(A, B, Q, R) -> (K, S, E)`` as ``control.lqr`` (``u = -K x``);
-- ``place(A, B, poles) -> K`` as ``control.place`` (eigenvalues of ``A - B K`` at ``poles``).
+- ``place(A, B, poles) -> K`` as ``control.place`` (eigenvalues of ``A - B K`` at ``poles``;
+  ``return_info=True`` adds a ``PlaceInfo``: conditioning and sweeps).
 
 Scenarios and flights:
 
@@ -29,6 +30,7 @@ import os
 import re
 import shutil
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -52,6 +54,7 @@ __all__ = [
     "HAS_STUDY",
     "IncompleteStudyError",
     "PlaceError",
+    "PlaceInfo",
     "RiccatiError",
     "Scenario",
     "ScenarioError",
@@ -182,29 +185,60 @@ def lqr(A: Any, B: Any, Q: Any, R: Any) -> Tuple[np.ndarray, np.ndarray, np.ndar
     return k, s, e
 
 
-def place(A: Any, B: Any, poles: Any) -> np.ndarray:
+@dataclass(frozen=True)
+class PlaceInfo:
+    """How a :func:`place` result was computed and how well conditioned it is.
+
+    Attributes
+    ----------
+    method : str — ``"ackermann"`` (single input) or ``"robust"`` (several inputs, or a single
+        input whose Ackermann result failed the accuracy check).
+    condition : float — 2-norm condition number of the closed-loop eigenvector matrix with unit
+        columns (1 for orthogonal eigenvectors; ``inf`` or huge for a defective closed loop,
+        as single-input placement of a repeated pole).
+    det : float — ``|det|`` of that matrix (1 orthogonal, 0 defective), which the robust
+        method maximizes.
+    sweeps : int — sweeps of the robust method's eigenvector update (0 when none is needed).
+    converged : bool — whether the robust method's ``|det|`` settled within its sweep limit.
+    """
+
+    method: str
+    condition: float
+    det: float
+    sweeps: int
+    converged: bool
+
+
+def place(A: Any, B: Any, poles: Any, return_info: bool = False) -> Any:
     """A gain ``K`` with the eigenvalues of ``A - B K`` at ``poles``, as ``control.place``.
 
-    Single input: Ackermann's formula (checked, with an eigenvector fallback); several inputs:
-    the parametric eigenvector method (distinct poles that are not eigenvalues of ``A``).
+    Single input: Ackermann's formula (checked, with a fallback to the robust method). Several
+    inputs: the robust eigenvector assignment of Kautsky, Nichols and Van Dooren in Tits and
+    Yang's determinant-maximizing form, as ``scipy.signal.place_poles`` (``docs/model.md``
+    §10.3); a pole may be repeated up to ``rank(B)`` times.
 
     Parameters
     ----------
     A : array_like, (n, n)
     B : array_like, (n, m)
     poles : array_like, (n,), real or complex; complex poles in conjugate pairs.
+    return_info : bool — also return a :class:`PlaceInfo` (conditioning, sweeps).
 
     Returns
     -------
-    K : ndarray, (m, n), float64
+    K : ndarray, (m, n), float64; with ``return_info=True`` the pair ``(K, info)``.
 
     Raises
     ------
     ValueError
         Bad shapes, a wrong number of poles, non-finite entries.
     PlaceError
-        ``(A, B)`` not controllable, a complex pole without its conjugate, repeated poles with
-        several inputs, or an inaccurate result (``error.kind`` names the cause).
+        ``(A, B)`` not controllable, a complex pole without its conjugate, a pole repeated more
+        than ``rank(B)`` times, or an inaccurate result (``error.kind`` names the cause).
+
+    >>> K, info = place([[0, 1], [0, 0]], [[0], [1]], [-1, -2], return_info=True)
+    >>> K.round(6).tolist(), info.method
+    ([[2.0, 3.0]], 'ackermann')
     """
     a, b, n, _m = _system(A, B)
     try:
@@ -221,7 +255,10 @@ def place(A: Any, B: Any, poles: Any) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(p))
     if bad.size:
         raise ValueError(f"pole {int(bad[0])} is not finite: {p[bad[0]]}")
-    return _quadctl.place(a, b, p)
+    k, method, condition, det, sweeps, converged = _quadctl.place(a, b, p)
+    if return_info:
+        return k, PlaceInfo(method, condition, det, sweeps, converged)
+    return k
 
 
 # ---------------------------------------------------------------------------------------------
@@ -285,7 +322,7 @@ class Flight:
 
     @property
     def state(self) -> np.ndarray:
-        """The state ``(x, y, z, ψ, θ, φ, ẋ, ẏ, ż, ψ̇, θ̇, φ̇)``, shape (N, 12)."""
+        """The state ``(x, y, z, ψ, θ, φ, ẋ, ẏ, ż, ψ̇, θ̇, φ̇)`` (m, rad, m/s, rad/s), shape (N, 12)."""
         return np.ascontiguousarray(self._table[1:13].T)
 
     @property
@@ -295,13 +332,20 @@ class Flight:
 
     @property
     def reference(self) -> np.ndarray:
-        """The position and attitude reference ``(x, y, z, ψ, θ, φ)``, shape (N, 6)."""
+        """The position and attitude reference ``(x, y, z, ψ, θ, φ)`` (m, rad), shape (N, 6)."""
         return np.ascontiguousarray(self._table[17:23].T)
 
     @property
     def wind(self) -> np.ndarray:
         """The air velocity at each sample (m/s), shape (N, 3)."""
         return np.ascontiguousarray(self._table[23:26].T)
+
+    @property
+    def max_tilt_deg(self) -> Optional[float]:
+        """The largest tilt of any state flown, in degrees (``summary.json``'s
+        ``max_tilt_deg``; None if it holds none): the angle between body z and world z."""
+        v = self.summary.get("max_tilt_deg")
+        return None if v is None else float(v)
 
     def to_pandas(self) -> Any:
         """The trajectory as a ``pandas.DataFrame`` (columns as in ``trajectory.csv``)."""

@@ -2,7 +2,19 @@
 
 import os
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import (
+    Any,
+    Dict,
+    Iterator,
+    List,
+    Literal,
+    Mapping,
+    Optional,
+    Sequence,
+    Tuple,
+    Union,
+    overload,
+)
 
 import numpy as np
 import numpy.typing as npt
@@ -124,6 +136,9 @@ class Flight:
     @property
     def wind(self) -> _F64:
         """The air velocity (m/s), (N, 3)."""
+    @property
+    def max_tilt_deg(self) -> Optional[float]:
+        """The largest tilt of any state flown (deg)."""
     def to_pandas(self) -> Any:
         """A pandas.DataFrame of the trajectory."""
     def to_polars(self) -> Any:
@@ -152,8 +167,28 @@ def lqr(
 ) -> Tuple[_F64, _F64, _C128]:
     """``(K, S, E)`` as control.lqr."""
 
-def place(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> _F64:
+class PlaceInfo:
+    """How a place() result was computed and how well conditioned it is."""
+
+    method: str
+    condition: float
+    det: float
+    sweeps: int
+    converged: bool
+    def __init__(
+        self, method: str, condition: float, det: float, sweeps: int, converged: bool
+    ) -> None: ...
+
+@overload
+def place(
+    A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, return_info: Literal[False] = ...
+) -> _F64:
     """``K`` with eig(A - B K) = poles, as control.place."""
+@overload
+def place(
+    A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, return_info: Literal[True]
+) -> Tuple[_F64, PlaceInfo]:
+    """``(K, info)``: the gain and its conditioning."""
 
 def run(scenario: Union[Scenario, _PathLike], controller: Optional[str] = None) -> Dict[str, Flight]:
     """Flies the scenario's controllers: ``{label: Flight}``."""
