@@ -135,6 +135,12 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
             "{name} differs between the unsharded and the merged study"
         );
     }
+    // The figures against the grid axis title it with the key's unit (before: `wind.peak`).
+    let report = std::fs::read_to_string(whole.join("report.html")).unwrap();
+    assert!(
+        report.contains(">wind.peak (m/s)<"),
+        "no x axis title `wind.peak (m/s)` in report.html"
+    );
     let (_, rows_a) = read_parquet(&whole.join("runs.parquet"));
     let (_, rows_b) = read_parquet(&merged.join("runs.parquet"));
     assert_eq!(rows_a.len(), 24);

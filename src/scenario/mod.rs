@@ -46,6 +46,7 @@ pub mod host;
 pub mod load;
 pub mod overrides;
 pub mod schema;
+pub mod units;
 
 pub use load::LoadError;
 pub use overrides::{KeyPath, Override, OverrideError};

@@ -15,6 +15,7 @@ use super::{CLAIM4_THRESHOLD, Cell, Comparison, HEADLINE};
 use crate::output::table::ColumnType;
 use crate::report::plots::{Content, Figure, Mark, PALETTE, Panel, Series, render_svg};
 use crate::reproduce::SWEEP_MIN_SPAN;
+use crate::scenario::units::axis_title;
 use std::fmt::Write;
 
 /// Rows kept for the random-axis figures: per ok row, the controller index, the numeric
@@ -618,8 +619,8 @@ pub fn html(
                     content: Content::Panels(vec![Panel {
                         title: String::new(),
                         x_label: match (numeric, log_x) {
-                            (true, true) => format!("{key} (log scale)"),
-                            (true, false) => key.clone(),
+                            (true, true) => format!("{} (log scale)", axis_title(key)),
+                            (true, false) => axis_title(key),
                             (false, _) => format!("{key} (index)"),
                         },
                         y_label: metric_title(m),
