@@ -2,6 +2,7 @@
 //! data's extremes through the axes, the PNG traces have no gaps, sweep axes keep a minimum
 //! span; and `quadctl report` on folders written by `quadctl run`.
 
+use plotters::style::RGBColor;
 use quadctl::report::data::Table;
 use quadctl::report::figures::{self, Run};
 use quadctl::report::plots::{
@@ -764,4 +765,155 @@ fn report_table_has_the_rigid_body_robustness_columns() {
     }
     let _ = std::fs::remove_dir_all(&d);
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The 3D view's legend box covers no drawn pixel of a path or marker. The data's pixels are
+/// found in the bitmap alone: the figure (legend labels removed) drawn twice, once with every
+/// path and marker in white; the pixels that differ are the data's. Checked on the position
+/// figures of `quadctl reproduce` (one run, as fig02/fig05; two runs, as fig09) and `report`.
+#[test]
+fn the_3d_legend_sits_beside_the_data() {
+    let mut checked = 0;
+    for (tag, scenario) in [
+        ("legend3d-case2", "scenarios/paper-case2-wind-gust.toml"),
+        ("legend3d-crazyflie", "scenarios/crazyflie-hover-gust.toml"),
+    ] {
+        let d = temp(tag);
+        let st = quadctl()
+            .args(["run", scenario, "--out"])
+            .arg(&d)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let folder = quadctl::report::load_folder(&d).unwrap();
+        let runs: Vec<Run> = folder.runs.iter().map(|r| r.run.clone()).collect();
+        let mut figs = vec![
+            figures::position("one", "one run", &[&runs[0]], false),
+            figures::position("two", "two runs", &[&runs[0], &runs[1]], true),
+        ];
+        let refs: Vec<&Run> = runs.iter().collect();
+        figs.extend(
+            quadctl::report::report_figures(&refs)
+                .into_iter()
+                .map(|(f, _)| f)
+                .filter(|f| matches!(f.content, Content::Position(_))),
+        );
+        if tag == "legend3d-case2" {
+            // A path along the top edge x = x0, z = z1 of the box, which passes under the
+            // plot's upper left corner, where the legend used to go whatever the data.
+            let edge: Vec<(f64, f64, f64)> = (0..=100)
+                .map(|i| (0.0, 40.0 - 0.4 * i as f64, 20.0))
+                .collect();
+            figs.push(Figure {
+                name: "edge".into(),
+                title: "a path where the legend was".into(),
+                content: Content::Position(plots::Position {
+                    paths: vec![
+                        plots::Path3 {
+                            label: "pole placement (solid)".into(),
+                            color: PALETTE[0],
+                            dashed: false,
+                            points: edge,
+                        },
+                        plots::Path3 {
+                            label: "reference".into(),
+                            color: PALETTE[2],
+                            dashed: true,
+                            points: vec![(30.0, 40.0, 0.0), (30.0, 39.0, 0.5)],
+                        },
+                    ],
+                    markers: [
+                        ("set-point", plots::Shape::Cross),
+                        ("start", plots::Shape::Circle),
+                        ("end", plots::Shape::Triangle),
+                    ]
+                    .into_iter()
+                    .map(|(label, shape)| plots::Marker3 {
+                        label: label.into(),
+                        color: PALETTE[1],
+                        shape,
+                        point: (30.0, 40.0, 0.0),
+                    })
+                    .collect(),
+                    // A side panel, as reproduce's figures have: the 3D view gets the left part.
+                    side: vec![Panel::new(
+                        "top view",
+                        "x (m)",
+                        "y (m)",
+                        vec![Series::line("", PALETTE[0], vec![(0.0, 0.0), (0.0, 40.0)])],
+                    )],
+                }),
+            });
+        }
+        for fig in figs {
+            let r = plots::render(&fig).unwrap();
+            let legend3 = r
+                .position_legend
+                .unwrap_or_else(|| panic!("{}: no legend", fig.name));
+            let ((l, t), (rt, b)) = legend3.legend;
+            let mut bare = fig.clone();
+            let Content::Position(p) = &mut bare.content else {
+                unreachable!()
+            };
+            p.paths.iter_mut().for_each(|x| x.label.clear());
+            p.markers.iter_mut().for_each(|m| m.label.clear());
+            let mut white = bare.clone();
+            let Content::Position(w) = &mut white.content else {
+                unreachable!()
+            };
+            w.paths
+                .iter_mut()
+                .for_each(|x| x.color = RGBColor(255, 255, 255));
+            w.markers
+                .iter_mut()
+                .for_each(|m| m.color = RGBColor(255, 255, 255));
+            let (a, z) = (
+                plots::render_rgb(&bare).unwrap(),
+                plots::render_rgb(&white).unwrap(),
+            );
+            let width = plots::WIDTH as i32;
+            // The former place: the plot area's upper left corner, 5 px in.
+            let ((pl, pt), _) = legend3.plot;
+            let (ol, ot) = (pl + 5, pt + 5);
+            let (or, ob) = (ol + rt - l, ot + b - t);
+            let mut under_old = 0;
+            let mut data_pixels = 0;
+            let mut covered = Vec::new();
+            for y in 0..plots::HEIGHT as i32 {
+                for x in 0..width {
+                    let i = 3 * (y * width + x) as usize;
+                    if a[i..i + 3] != z[i..i + 3] {
+                        data_pixels += 1;
+                        if x >= ol && x <= or && y >= ot && y <= ob {
+                            under_old += 1;
+                        }
+                        if x >= l && x <= rt && y >= t && y <= b {
+                            covered.push((x, y));
+                        }
+                    }
+                }
+            }
+            assert!(data_pixels > 500, "{}: {data_pixels} data pixels", fig.name);
+            assert!(
+                covered.is_empty(),
+                "{} ({tag}): the legend [{l}, {rt}] × [{t}, {b}] covers {} data pixels, e.g. {:?}",
+                fig.name,
+                covered.len(),
+                &covered[..covered.len().min(5)]
+            );
+            if fig.name == "edge" {
+                // The fixed upper-left legend covered this path (the failure this fixes).
+                assert!(
+                    under_old > 0,
+                    "edge: {under_old} data pixels under the old place"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 5, "{checked} figures");
 }

@@ -906,13 +906,38 @@ fn legend_corner(
             (y1 - y) / (y1 - y0) * ph as f64,
         )
     };
-    let mut best = (SeriesLabelPosition::UpperRight, usize::MAX);
-    for pos in [
-        SeriesLabelPosition::UpperRight,
-        SeriesLabelPosition::UpperLeft,
-        SeriesLabelPosition::LowerRight,
-        SeriesLabelPosition::LowerLeft,
-    ] {
+    let drawn: Vec<Vec<(f64, f64)>> = drawn
+        .iter()
+        .map(|s| {
+            s.iter()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .map(|&p| px(p))
+                .collect()
+        })
+        .collect();
+    legend_corner_px(
+        &drawn,
+        (pw, ph),
+        dim,
+        &[
+            SeriesLabelPosition::UpperRight,
+            SeriesLabelPosition::UpperLeft,
+            SeriesLabelPosition::LowerRight,
+            SeriesLabelPosition::LowerLeft,
+        ],
+    )
+}
+
+/// [`legend_corner`] on polylines already in pixels of the plot area, trying the corners in
+/// `order`: the first free one, else the one over the fewest segments.
+fn legend_corner_px(
+    drawn: &[Vec<(f64, f64)>],
+    (pw, ph): (u32, u32),
+    dim: (u32, u32),
+    order: &[SeriesLabelPosition],
+) -> (SeriesLabelPosition, bool) {
+    let mut best = (order[0].clone(), usize::MAX);
+    for pos in order.iter().cloned() {
         let (lx, ly) = label_origin(&pos, dim, (pw, ph));
         let c = LEGEND_CLEARANCE;
         let rect = (
@@ -922,12 +947,7 @@ fn legend_corner(
             (ly + dim.1 as i32) as f64 + c,
         );
         let mut n = 0;
-        for s in drawn {
-            let q: Vec<(f64, f64)> = s
-                .iter()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .map(|&p| px(p))
-                .collect();
+        for q in drawn {
             n += match q.as_slice() {
                 [] => 0,
                 [a] => usize::from(segment_meets(*a, *a, rect)),
@@ -947,7 +967,11 @@ fn legend_corner(
     (best.0, false)
 }
 
-fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) -> DrawResult {
+fn draw_3d<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    pos: &Position,
+    legend_box: &mut Option<Legend3>,
+) -> DrawResult {
     let all = || {
         pos.paths
             .iter()
@@ -1057,14 +1081,63 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, pos: &Position) ->
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, 17))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(e2s)?;
+    // The legend goes in the corner of the plot area where no projected point or segment
+    // is (upper left first), else where the fewest are.
+    let mut labels: Vec<&str> = pos
+        .paths
+        .iter()
+        .map(|p| p.label.as_str())
+        .filter(|l| !l.is_empty())
+        .collect();
+    for m in &pos.markers {
+        if !m.label.is_empty() && !labels.contains(&m.label.as_str()) {
+            labels.push(m.label.as_str());
+        }
+    }
+    if !labels.is_empty() {
+        let plot = chart.plotting_area();
+        let (bx, by) = plot.get_base_pixel();
+        let (pw, ph) = plot.dim_in_pixel();
+        let project = |q: &(f64, f64, f64)| {
+            let c = plot.map_coordinate(&(q.0, q.2, q.1));
+            ((c.0 - bx) as f64, (c.1 - by) as f64)
+        };
+        let mut drawn: Vec<Vec<(f64, f64)>> = pos
+            .paths
+            .iter()
+            .map(|p| stride(&p.points, PATH_POINTS).iter().map(project).collect())
+            .collect();
+        // A marker as a small square of its drawn size (radius 9 px).
+        for m in &pos.markers {
+            let (x, y) = project(&m.point);
+            drawn.push(vec![(x - 9.0, y - 9.0), (x + 9.0, y + 9.0)]);
+            drawn.push(vec![(x - 9.0, y + 9.0), (x + 9.0, y - 9.0)]);
+        }
+        let dim = legend_size(&labels, 17)?;
+        let order = [
+            SeriesLabelPosition::UpperLeft,
+            SeriesLabelPosition::UpperRight,
+            SeriesLabelPosition::LowerLeft,
+            SeriesLabelPosition::LowerRight,
+        ];
+        let (corner, _) = legend_corner_px(&drawn, (pw, ph), dim, &order);
+        let (lx, ly) = label_origin(&corner, dim, (pw, ph));
+        *legend_box = Some(Legend3 {
+            plot: ((bx, by), (bx + pw as i32, by + ph as i32)),
+            legend: (
+                (bx + lx, by + ly),
+                (bx + lx + dim.0 as i32, by + ly + dim.1 as i32),
+            ),
+        });
+        chart
+            .configure_series_labels()
+            .position(corner)
+            .label_font((FONT, 17))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()
+            .map_err(e2s)?;
+    }
     // The 3D axes take no titles: draw each beside the edge plotters labels (the lowest on
     // the screen of the axis' bottom edges; the leftmost vertical edge for z), pushed away
     // from the box's centre.
@@ -1120,6 +1193,7 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     fig: &Figure,
     geometry: &mut Vec<PanelGeometry>,
+    position_legend: &mut Option<Legend3>,
 ) -> DrawResult {
     root.fill(&WHITE).map_err(e2s)?;
     let root = root.titled(&fig.title, (FONT, 28)).map_err(e2s)?;
@@ -1135,10 +1209,10 @@ fn draw<DB: DrawingBackend>(
         }
         Content::Position(pos) => {
             if pos.side.is_empty() {
-                draw_3d(&root, pos)?;
+                draw_3d(&root, pos, position_legend)?;
             } else {
                 let (left, right) = root.split_horizontally(WIDTH * 11 / 20);
-                draw_3d(&left, pos)?;
+                draw_3d(&left, pos, position_legend)?;
                 let areas = right.split_evenly((pos.side.len(), 1));
                 for (a, p) in areas.iter().zip(&pos.side) {
                     draw_panel(a, p, geometry)?;
@@ -1160,17 +1234,36 @@ fn round_svg_joins(svg: &str) -> String {
 
 /// Renders a figure as SVG text, with the geometry of its panels.
 pub fn render_svg_with_geometry(fig: &Figure) -> Result<(String, Vec<PanelGeometry>), PlotError> {
+    render_svg_full(fig).map(|(s, g, _)| (s, g))
+}
+
+/// The 3D legend box `(upper left, lower right)` in pixels, if any.
+type LegendBox = Option<Legend3>;
+
+/// Where the 3D view's legend went: rectangles `(upper left, lower right)` in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Legend3 {
+    /// The 3D plot area (the legend is placed in one of its corners, 5 px in).
+    pub plot: ((i32, i32), (i32, i32)),
+    /// The legend box.
+    pub legend: ((i32, i32), (i32, i32)),
+}
+
+fn render_svg_full(fig: &Figure) -> Result<(String, Vec<PanelGeometry>, LegendBox), PlotError> {
     register_fonts();
     let mut svg = String::new();
     let mut geometry = Vec::new();
+    let mut legend = None;
     {
         let backend = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT));
-        draw(backend.into_drawing_area(), fig, &mut geometry).map_err(|reason| PlotError {
-            name: fig.name.clone(),
-            reason,
+        draw(backend.into_drawing_area(), fig, &mut geometry, &mut legend).map_err(|reason| {
+            PlotError {
+                name: fig.name.clone(),
+                reason,
+            }
         })?;
     }
-    Ok((round_svg_joins(&svg), geometry))
+    Ok((round_svg_joins(&svg), geometry, legend))
 }
 
 /// Renders a figure as SVG text.
@@ -1184,9 +1277,11 @@ pub fn render_rgb(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     let mut buf = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
     {
         let backend = RoundJoin(BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT)));
-        draw(backend.into_drawing_area(), fig, &mut Vec::new()).map_err(|reason| PlotError {
-            name: fig.name.clone(),
-            reason,
+        draw(backend.into_drawing_area(), fig, &mut Vec::new(), &mut None).map_err(|reason| {
+            PlotError {
+                name: fig.name.clone(),
+                reason,
+            }
         })?;
     }
     Ok(buf)
@@ -1203,11 +1298,13 @@ pub struct Rendered {
     pub png: Vec<u8>,
     /// Where each 2D panel's data landed (the same in both renderings).
     pub panels: Vec<PanelGeometry>,
+    /// The 3D view's plot area and legend box, if it has a legend.
+    pub position_legend: Option<Legend3>,
 }
 
 /// Renders a figure as SVG and PNG; the caller writes them.
 pub fn render(fig: &Figure) -> Result<Rendered, PlotError> {
-    let (svg, panels) = render_svg_with_geometry(fig)?;
+    let (svg, panels, position_legend) = render_svg_full(fig)?;
     let rgb = render_rgb(fig)?;
     let png = encode_png(&rgb, WIDTH, HEIGHT).map_err(|reason| PlotError {
         name: fig.name.clone(),
@@ -1218,6 +1315,7 @@ pub fn render(fig: &Figure) -> Result<Rendered, PlotError> {
         svg,
         png,
         panels,
+        position_legend,
     })
 }
 
