@@ -151,7 +151,7 @@ mod tests {
         for (key, unit) in KEY_UNITS {
             let leaf = key.rsplit('.').next().unwrap_or(key);
             assert!(
-                docs.contains(&format!("`{leaf}`")),
+                docs.contains(&format!("`{leaf}`")) || docs.contains(&format!("`{leaf} = ")),
                 "{key} is not in docs/scenarios.md"
             );
             if let KeyUnit::Unit(u) = unit {
