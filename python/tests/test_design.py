@@ -199,10 +199,12 @@ PLACE_CASES = [(s, 3 + s % 6, 2 + (s // 6) % min(3, 1 + s % 6)) for s in range(3
 @pytest.mark.parametrize("seed,n,m", PLACE_CASES)
 def test_place_matches_scipy_place_poles(seed, n, m):
     # scipy.signal.place_poles (Tits-Yang, its default) is the reference: closed-loop poles to
-    # 1e-8, a gain no more than 10 % larger and eigenvectors no worse conditioned. Both climb
-    # |det X| from different starts, so they may stop at different local optima of equal
-    # conditioning: on these cases the gain ratio spans 0.90..1.01 (a smaller gain is no
-    # fault). Every third case repeats a pole (up to rank(B) times).
+    # 1e-8, eigenvectors no worse conditioned, and a gain no more than 10 % larger than scipy's
+    # (a smaller one is no fault: case 18 has the same conditioning and a 10.1 % smaller gain)
+    # -- unless the eigenvectors are clearly (5 %) better conditioned than scipy's: quadctl
+    # keeps the best conditioned of its starts, which may trade gain size for conditioning
+    # (case 13: gain 1.66 times scipy's, condition number 17 % lower).
+    # Every third case repeats a pole (up to rank(B) times).
     import scipy.signal
 
     rng = np.random.default_rng(1000 + seed)
@@ -212,12 +214,18 @@ def test_place_matches_scipy_place_poles(seed, n, m):
     assert info.method == "robust" and info.sweeps >= 1 and np.isfinite(info.condition)
     assert_poles(a, b, k, poles, rtol=1e-8)
     ref = scipy.signal.place_poles(a, b, poles, method="YT", rtol=1e-6, maxiter=200)
-    ratio = np.linalg.norm(k) / np.linalg.norm(ref.gain_matrix)
-    assert 0.8 <= ratio <= 1.1, f"|K| {np.linalg.norm(k):.4g} vs scipy {np.linalg.norm(ref.gain_matrix):.4g}"
-    # The reported condition number is that of the closed loop's unit-column eigenvectors.
     x = ref.X / np.linalg.norm(ref.X, axis=0)
     cond_scipy = np.linalg.cond(x)
-    assert info.condition <= 1.1 * cond_scipy, (info.condition, cond_scipy)
+    assert info.condition <= 1.001 * cond_scipy, (info.condition, cond_scipy)
+    # The reported condition number is that of the closed loop's own unit-column eigenvectors.
+    w, v = np.linalg.eig(a - b @ k)
+    if np.min(np.abs(w[:, None] - w[None, :]) + np.eye(n)) > 1e-6:
+        assert info.condition == pytest.approx(np.linalg.cond(v / np.linalg.norm(v, axis=0)), rel=1e-5)
+    ratio = np.linalg.norm(k) / np.linalg.norm(ref.gain_matrix)
+    assert 0.75 <= ratio <= 1.1 or info.condition < 0.95 * cond_scipy, (
+        f"|K| {np.linalg.norm(k):.4g} vs scipy {np.linalg.norm(ref.gain_matrix):.4g}, "
+        f"condition {info.condition:.4g} vs scipy {cond_scipy:.4g}"
+    )
 
 
 def test_place_return_info():
