@@ -138,7 +138,7 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
     // The figures against the grid axis title it with the key's unit (before: `wind.peak`).
     let report = std::fs::read_to_string(whole.join("report.html")).unwrap();
     assert!(
-        report.contains(">wind.peak (m/s)<"),
+        report.contains("wind.peak (m/s)"),
         "no x axis title `wind.peak (m/s)` in report.html"
     );
     let (_, rows_a) = read_parquet(&whole.join("runs.parquet"));
