@@ -47,6 +47,7 @@ pub mod load;
 pub mod memo;
 pub mod overrides;
 pub mod schema;
+pub mod units;
 
 pub use load::LoadError;
 pub use memo::Memo;
