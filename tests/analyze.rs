@@ -363,7 +363,7 @@ fn the_command_writes_the_analyses_and_a_page_that_renders_offline() {
     let roa: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("roa.json")).unwrap()).unwrap();
     for label in ["energy", "lqr", "pole-placement"] {
-        let c = &roa["controllers"][label];
+        let c = &roa[label];
         assert!(c["max_recovered_tilt_deg"].is_number(), "{label}");
         let sh = &c["shells"][0];
         for k in ["tilt_deg", "samples", "survived", "wilson95"] {
@@ -371,13 +371,13 @@ fn the_command_writes_the_analyses_and_a_page_that_renders_offline() {
         }
         assert!(c.get("lyapunov_level").is_some());
     }
-    assert!(roa["controllers"]["lqr"]["lyapunov_level"]["c"].is_number());
-    assert!(roa["controllers"]["pole-placement"]["lyapunov_level"].is_null());
+    assert!(roa["lqr"]["lyapunov_level"]["c"].is_number());
+    assert!(roa["pole-placement"]["lyapunov_level"].is_null());
     let g: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("worst_gust.json")).unwrap())
             .unwrap();
-    assert!(g["criterion"]["deviation_bound"].is_number());
-    let p = &g["controllers"]["lqr"]["boundary"][0];
+    assert!(g["lqr"]["criterion"]["deviation_bound"].is_number());
+    let p = &g["lqr"]["boundary"][0];
     for k in ["azimuth_deg", "elevation_deg", "peak"] {
         assert!(p[k].is_number(), "{k}");
     }
