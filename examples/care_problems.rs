@@ -7,7 +7,7 @@
 //! ```
 //!
 //! The problems: `quadctl::bench::care_problem(n, CARE_SEED)` for every n of `CARE_SIZES`,
-//! the paper's 12×4 hover problem, and the CAREX examples of `tests/riccati.rs`.
+//! the paper's 12×4 hover problem, and the CAREX examples of `tests/physics/riccati.rs`.
 
 use nalgebra::{DMatrix, DVector};
 use quadctl::bench::{CARE_SEED, CARE_SIZES, care_problem, hover_problem, time_care};

@@ -5,8 +5,8 @@ use proptest::prelude::*;
 use quadctl::scenario::Scenario;
 
 const FILES: [&str; 2] = [
-    include_str!("../scenarios/paper-case1-inspection.toml"),
-    include_str!("../scenarios/paper-case2-wind-gust.toml"),
+    include_str!("../../scenarios/paper-case1-inspection.toml"),
+    include_str!("../../scenarios/paper-case2-wind-gust.toml"),
 ];
 
 #[derive(Debug, Clone)]

@@ -120,7 +120,7 @@ fn shortened_reproduce_writes_every_file() {
 /// `studies/claim4-gust.toml` gives; the study's cell counts are checked by phrase.
 #[test]
 fn readme_numbers_are_what_a_fresh_run_writes() {
-    let readme = include_str!("../README.md");
+    let readme = include_str!("../../README.md");
     let start = readme
         .find("## What the paper claims and what we measured")
         .unwrap();

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 const EXE: &str = env!("CARGO_BIN_EXE_quadctl");
 
 fn bin() -> Command {
@@ -323,7 +323,7 @@ fn durations_not_a_multiple_of_dt_are_refused() {
 /// naming the key.
 #[test]
 fn dryden_mean_is_a_vector_as_the_docs_say() {
-    let docs = include_str!("../docs/scenarios.md");
+    let docs = include_str!("../../docs/scenarios.md");
     let row = docs
         .lines()
         .find(|l| l.starts_with("| `\"dryden\"`"))
@@ -354,7 +354,7 @@ fn dryden_mean_is_a_vector_as_the_docs_say() {
 /// Lyapunov function (cost units, not an energy) is never labelled in joules.
 #[test]
 fn no_placeholder_in_the_model_docs_and_no_joules_for_v() {
-    let model = include_str!("../docs/model.md");
+    let model = include_str!("../../docs/model.md");
     for placeholder in ["will describe", "TODO", "TBD"] {
         assert!(
             !model.contains(placeholder),
@@ -364,13 +364,13 @@ fn no_placeholder_in_the_model_docs_and_no_joules_for_v() {
     for (file, text) in [
         (
             "src/reproduce/mod.rs",
-            include_str!("../src/reproduce/mod.rs"),
+            include_str!("../../src/reproduce/mod.rs"),
         ),
         (
             "src/report/figures.rs",
-            include_str!("../src/report/figures.rs"),
+            include_str!("../../src/report/figures.rs"),
         ),
-        ("src/report/mod.rs", include_str!("../src/report/mod.rs")),
+        ("src/report/mod.rs", include_str!("../../src/report/mod.rs")),
     ] {
         assert!(!text.contains("V (J)"), "{file} labels V in joules");
     }

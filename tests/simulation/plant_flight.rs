@@ -8,7 +8,7 @@ use quadctl::runner::{csv_columns, fly, fly_into, summary};
 use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::{Sample, Status};
 
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn set(s: &Scenario, overrides: &[&str]) -> Scenario {
     let o: Vec<Override> = overrides.iter().map(|t| t.parse().unwrap()).collect();
@@ -458,11 +458,11 @@ fn shipped_vehicle_scenarios_fly() {
     for (file, text) in [
         (
             "crazyflie-hover-gust",
-            include_str!("../scenarios/crazyflie-hover-gust.toml"),
+            include_str!("../../scenarios/crazyflie-hover-gust.toml"),
         ),
         (
             "hummingbird-square",
-            include_str!("../scenarios/hummingbird-square.toml"),
+            include_str!("../../scenarios/hummingbird-square.toml"),
         ),
     ] {
         let s = Scenario::from_toml(text).unwrap();
@@ -479,7 +479,7 @@ fn shipped_vehicle_scenarios_fly() {
 /// `crazyflie-hover-gust` without its sensors (smooth commands), shortened to 8 s (gust from
 /// 5 s), with the motor time constant `tau` (s).
 fn crazyflie_gust_clean(tau: f64) -> Scenario {
-    let mut text = include_str!("../scenarios/crazyflie-hover-gust.toml").to_string();
+    let mut text = include_str!("../../scenarios/crazyflie-hover-gust.toml").to_string();
     let a = text.find("[sensors]").unwrap();
     let b = text.find("# Bryson").unwrap();
     text.replace_range(a..b, "");
@@ -544,7 +544,7 @@ fn crazyflie_climb_from_a_tilt_needs_attitude_first_saturation() {
     // Issue 21's acceptance flight: the Crazyflie, LQR, a 1 m climb step from a 0.1 rad roll,
     // no wind. The LQR asks for more collective than the rotors have (0.575 N) while it
     // levels the vehicle.
-    let s = Scenario::from_toml(include_str!("../scenarios/crazyflie-climb-tilt.toml")).unwrap();
+    let s = Scenario::from_toml(include_str!("../../scenarios/crazyflie-climb-tilt.toml")).unwrap();
     assert_eq!(
         s.plant().saturation,
         quadctl::plant::SaturationPolicy::default()

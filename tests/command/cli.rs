@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_quadctl"))
@@ -207,7 +207,7 @@ fn unknown_key_names_the_nearest_valid_key_at_the_key() {
 #[test]
 fn computed_numbers_in_messages_have_four_significant_digits() {
     let dir = temp("g4");
-    let cf = include_str!("../scenarios/crazyflie-hover-gust.toml");
+    let cf = include_str!("../../scenarios/crazyflie-hover-gust.toml");
     // (scenario, --set, what the message must say)
     for (tag, text, set, says) in [
         // 0.015 / 0.01 = 1.4999999999999998 in binary.
@@ -246,7 +246,7 @@ fn computed_numbers_in_messages_have_four_significant_digits() {
 /// energy-based entry past the singularity guard after the gust, LQR flying, exit code 3.
 #[test]
 fn readme_override_example_shows_what_the_readme_says() {
-    let readme = include_str!("../README.md");
+    let readme = include_str!("../../README.md");
     let cmd = "quadctl run scenarios/paper-case2-wind-gust.toml --set 'controllers[0].k_e=30' --set wind.peak=9 --out D";
     assert!(readme.contains(cmd), "the README's example changed");
     for claim in [
@@ -309,7 +309,7 @@ fn rigid_body_plant_with_the_paper_thrust_model_is_warned_about() {
     let file = dir.join("scenario.toml");
     std::fs::write(
         &file,
-        include_str!("../scenarios/crazyflie-hover-gust.toml"),
+        include_str!("../../scenarios/crazyflie-hover-gust.toml"),
     )
     .unwrap();
     for (tag, model, warned) in [
@@ -820,7 +820,7 @@ fn a_killed_run_leaves_no_complete_looking_output() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-const CRAZYFLIE_GUST: &str = include_str!("../scenarios/crazyflie-hover-gust.toml");
+const CRAZYFLIE_GUST: &str = include_str!("../../scenarios/crazyflie-hover-gust.toml");
 
 #[test]
 fn renamed_saturation_policy_is_refused_at_its_line() {
@@ -960,7 +960,7 @@ fn an_error_in_a_later_controller_entry_names_that_entry() {
 /// thrust) names the override, not a place in the file.
 #[test]
 fn a_rigid_body_error_caused_by_a_set_names_the_set() {
-    let text = include_str!("../scenarios/crazyflie-hover-gust.toml");
+    let text = include_str!("../../scenarios/crazyflie-hover-gust.toml");
     let dir = temp("rb-set");
     for set in [
         "vehicle.mass=100.0",

@@ -10,8 +10,8 @@ use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::metrics::Accumulator;
 use quadctl::sim::step_metrics::{Signal, Step, StepMetricsConfig, step_response};
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn with(text: &str, sets: &[&str]) -> Scenario {
     let ovs: Vec<Override> = sets.iter().map(|s| s.parse().unwrap()).collect();
@@ -351,7 +351,7 @@ fn the_energy_term_damping_bound_is_where_the_vertical_damping_changes_sign() {
     assert!(near.damping_warning().is_none());
 }
 
-const MIN_SNAP: &str = include_str!("../scenarios/paper-case1-min-snap.toml");
+const MIN_SNAP: &str = include_str!("../../scenarios/paper-case1-min-snap.toml");
 
 /// Step responses belong to set-point references: a smooth trajectory (min-snap) has none, a
 /// `hold` away from the start has one per coordinate that differs, and case 1 keeps one per
@@ -415,7 +415,7 @@ fn step_responses_only_on_set_point_references() {
     assert_eq!(got, want);
 }
 
-const CIRCLE: &str = include_str!("../scenarios/circle-tracking.toml");
+const CIRCLE: &str = include_str!("../../scenarios/circle-tracking.toml");
 
 /// At every step of a flight along a path that crosses itself (lemniscate) or repeats (2.75
 /// laps of a circle), the path deviation is the distance to the nearest point of the whole

@@ -8,8 +8,8 @@ use quadctl::sim::envelope::tilt;
 use quadctl::sim::{LostReason, Outcome, Status, batch};
 use std::process::Command;
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn set(text: &str, overrides: &[&str]) -> Scenario {
     let o: Vec<Override> = overrides.iter().map(|t| t.parse().unwrap()).collect();

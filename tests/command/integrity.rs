@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 const EXE: &str = env!("CARGO_BIN_EXE_quadctl");
 
 fn bin() -> Command {

@@ -1,0 +1,11 @@
+//! The simulator and its loop: integration, controllers in the loop, scenario files (`sim`),
+//! the rigid-body plant in flight (`plant_flight`), metrics accumulated in the loop
+//! (`metrics`), flight outcomes at the edge of the envelope (`outcomes`), the batched engine
+//! against the scalar one (`batch`) and a loop that allocates nothing (`alloc`).
+
+mod alloc;
+mod batch;
+mod metrics;
+mod outcomes;
+mod plant_flight;
+mod sim;
