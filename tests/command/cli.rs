@@ -1,26 +1,13 @@
 //! The command-line tool: bad input by error class (exit code 2, the key and the line named,
 //! nothing written), early ends (exit 3), reproducibility, and interrupted runs.
 
-use std::path::{Path, PathBuf};
+use crate::common::{CASE1, CASE2, EXE, quadctl, run_text, temp};
+use std::path::Path;
 use std::process::{Command, Output};
-
-const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_quadctl"))
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// `quadctl run FILE --out OUT` with `RAYON_NUM_THREADS` set if given.
 fn run_to(file: &Path, out: &Path, threads: Option<&str>) -> Output {
-    let mut cmd = bin();
+    let mut cmd = quadctl();
     if let Some(t) = threads {
         cmd.env("RAYON_NUM_THREADS", t);
     }
@@ -30,21 +17,6 @@ fn run_to(file: &Path, out: &Path, threads: Option<&str>) -> Output {
         .arg(out)
         .output()
         .unwrap()
-}
-
-fn run_file(dir: &Path, text: &str, extra: &[&str]) -> (Output, PathBuf) {
-    let file = dir.join("scenario.toml");
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join("out");
-    let o = bin()
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .args(extra)
-        .output()
-        .unwrap();
-    (o, out)
 }
 
 /// The 1-based line of the first occurrence of `needle` in `text`.
@@ -61,7 +33,7 @@ fn expect_bad(tag: &str, base: &str, from: &str, to: &str, key: &str, needle: &s
     assert!(base.contains(from), "{tag}: {from:?} not in the base file");
     let text = base.replacen(from, to, 1);
     let dir = temp(tag);
-    let (o, out) = run_file(&dir, &text, &[]);
+    let (o, out) = run_text(&dir, &text, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
         o.status.code(),
@@ -150,7 +122,7 @@ fn unknown_key_names_the_nearest_valid_key_at_the_key() {
         let text = CASE2.replacen(from, to, 1);
         assert_ne!(text, CASE2, "{tag}");
         let dir = temp(&format!("dym-{tag}"));
-        let (o, out) = run_file(&dir, &text, &[]);
+        let (o, out) = run_text(&dir, &text, &[]);
         // The renderer wraps long headlines: joined back.
         let err = String::from_utf8_lossy(&o.stderr).replace("\n  │ ", " ");
         assert_eq!(o.status.code(), Some(2), "{tag}: {err}");
@@ -182,7 +154,7 @@ fn unknown_key_names_the_nearest_valid_key_at_the_key() {
         ("wind.zzz=9", None),
     ] {
         let out = dir.join("out");
-        let o = bin()
+        let o = quadctl()
             .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
             .arg(&out)
             .output()
@@ -223,7 +195,7 @@ fn computed_numbers_in_messages_have_four_significant_digits() {
         let file = dir.join(format!("{tag}.toml"));
         std::fs::write(&file, text).unwrap();
         let out = dir.join(format!("{tag}-out"));
-        let o = bin()
+        let o = quadctl()
             .args(["run", file.to_str().unwrap(), "--set", set, "--out"])
             .arg(&out)
             .output()
@@ -263,7 +235,7 @@ fn readme_override_example_shows_what_the_readme_says() {
     let file = dir.join("scenario.toml");
     std::fs::write(&file, CASE2).unwrap();
     let out = dir.join("D");
-    let o = bin()
+    let o = quadctl()
         .args(["run", file.to_str().unwrap()])
         .args([
             "--set",
@@ -317,7 +289,7 @@ fn rigid_body_plant_with_the_paper_thrust_model_is_warned_about() {
         ("rb", "\"rigid-body\"", false),
     ] {
         let out = dir.join(tag);
-        let o = bin()
+        let o = quadctl()
             .args([
                 "run",
                 file.to_str().unwrap(),
@@ -533,7 +505,7 @@ fn nan_or_inf_anywhere() {
 fn run_too_long_for_memory_is_refused_with_the_estimate() {
     let dir = temp("huge");
     let text = CASE1.replace("duration = 250.0", "duration = 1.0e9");
-    let (o, out) = run_file(&dir, &text, &[]);
+    let (o, out) = run_text(&dir, &text, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(
@@ -551,7 +523,7 @@ fn run_too_long_for_memory_is_refused_with_the_estimate() {
     // Rows stream to disk, so memory does not limit a run; the disk does: a CSV larger than
     // the free space is refused with the estimate before anything is written.
     let text = CASE1.replace("duration = 250.0", "duration = 1.5e6");
-    let (o, out) = run_file(&dir, &text, &[]);
+    let (o, out) = run_text(&dir, &text, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("MB are needed"), "{stderr}");
@@ -564,7 +536,7 @@ fn run_too_long_for_memory_is_refused_with_the_estimate() {
 
 #[test]
 fn missing_file_and_unwritable_output() {
-    let o = bin()
+    let o = quadctl()
         .args(["run", "/nonexistent/scenario.toml"])
         .output()
         .unwrap();
@@ -579,7 +551,7 @@ fn missing_file_and_unwritable_output() {
     std::fs::write(&file, CASE1).unwrap();
     let blocker = dir.join("a-file");
     std::fs::write(&blocker, "x").unwrap();
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -612,7 +584,7 @@ fn non_empty_output_needs_force() {
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     assert!(!out.join("energy").exists());
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -677,7 +649,7 @@ fn same_scenario_gives_byte_identical_outputs_at_any_thread_count() {
     // Another seed gives another run.
     let out = dir.join("other");
     std::fs::write(&file, text.replace("seed = 42", "seed = 43")).unwrap();
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -717,7 +689,7 @@ fn unstable_configurations_end_early_with_a_status_and_no_nan_rows() {
     ];
     for (tag, text) in cases {
         let dir = temp(tag);
-        let (o, out) = run_file(&dir, &text, &[]);
+        let (o, out) = run_text(&dir, &text, &[]);
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert_eq!(
             o.status.code(),
@@ -779,7 +751,7 @@ fn a_killed_run_leaves_no_complete_looking_output() {
     std::fs::write(&file, text).unwrap();
     for delay_ms in [300u64, 1500, 4000] {
         let out = dir.join(format!("out{delay_ms}"));
-        let mut child = bin()
+        let mut child = quadctl()
             .arg("run")
             .arg(&file)
             .arg("--out")
@@ -836,7 +808,7 @@ fn renamed_saturation_policy_is_refused_at_its_line() {
     );
     // The message says what became of it and lists the names.
     let dir = temp("prioritized-msg");
-    let (o, _) = run_file(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
+    let (o, _) = run_text(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     for needle in ["meaning changed", "thrust-first", "attitude-first", "clip"] {
         assert!(stderr.contains(needle), "{needle:?} missing:\n{stderr}");
@@ -857,7 +829,7 @@ fn a_file_size_limit_is_a_write_error_not_a_signal() {
     let o = Command::new("bash")
         .arg("-c")
         .arg("ulimit -f 64 && exec \"$0\" run \"$1\" --out \"$2\"")
-        .arg(env!("CARGO_BIN_EXE_quadctl"))
+        .arg(EXE)
         .arg(&file)
         .arg(&out)
         .output()
@@ -921,7 +893,7 @@ fn too_long_or_too_short_rigid_body_arrays_are_refused() {
         let needle = to.lines().last().unwrap();
         expect_bad(tag, CRAZYFLIE_GUST, from, to, key, needle);
         let dir = temp(&format!("{tag}-msg"));
-        let (o, _) = run_file(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
+        let (o, _) = run_text(&dir, &CRAZYFLIE_GUST.replacen(from, to, 1), &[]);
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert!(
             stderr.contains(length),
@@ -946,7 +918,7 @@ fn an_error_in_a_later_controller_entry_names_that_entry() {
         "k_e = 7.5",
     );
     let dir = temp("second-entry-set");
-    let (o, out) = run_file(&dir, CASE2, &["--set", "controllers[1].k_e=2.0"]);
+    let (o, out) = run_text(&dir, CASE2, &["--set", "controllers[1].k_e=2.0"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -966,7 +938,7 @@ fn a_rigid_body_error_caused_by_a_set_names_the_set() {
         "vehicle.mass=100.0",
         "vehicle.rotor_directions=[1.0, 1.0, 1.0, 1.0]",
     ] {
-        let (o, out) = run_file(
+        let (o, out) = run_text(
             &dir,
             text,
             &["--set", "simulation.duration=1.0", "--set", set],
@@ -988,7 +960,7 @@ fn a_rigid_body_error_caused_by_a_set_names_the_set() {
 fn a_set_value_holding_more_keys_is_refused() {
     let dir = temp("set-newline");
     let short = CASE2.replace("duration = 250.0", "duration = 1.0");
-    let (o, out) = run_file(&dir, &short, &["--set", "wind.peak=3\nwind.onset=0.9"]);
+    let (o, out) = run_text(&dir, &short, &["--set", "wind.peak=3\nwind.onset=0.9"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -996,7 +968,7 @@ fn a_set_value_holding_more_keys_is_refused() {
         "{err}"
     );
     assert!(!out.exists());
-    let (o, out) = run_file(&dir, &short, &["--set", "wind.direction=[0.0,\n1.0, 0.0]"]);
+    let (o, out) = run_text(&dir, &short, &["--set", "wind.direction=[0.0,\n1.0, 0.0]"]);
     assert_eq!(
         o.status.code(),
         Some(0),

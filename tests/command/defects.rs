@@ -2,52 +2,11 @@
 //! errors that must name their key, values that must not be silently accepted, early ends,
 //! the Lyapunov column, `gains --scenario`, `reproduce` shortening, `--set` and labels.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
-const EXE: &str = env!("CARGO_BIN_EXE_quadctl");
-
-fn bin() -> Command {
-    Command::new(EXE)
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-def-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn show(o: &Output) -> String {
-    format!(
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Writes `text` to DIR/s.toml and runs it into DIR/out with `extra` arguments.
-fn run_text(dir: &Path, text: &str, extra: &[&str]) -> (Output, PathBuf) {
-    let file = dir.join("s.toml");
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join("out");
-    let o = bin()
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .args(extra)
-        .output()
-        .unwrap();
-    (o, out)
-}
+use crate::common::{
+    CASE1, CASE2, EXE, case2, col, csv_numbers, edit, json, quadctl, run_text, show, stderr, temp,
+};
+use std::path::Path;
+use std::process::Command;
 
 /// Exit 2, stderr contains every one of `says`, nothing written.
 fn expect_refused(tag: &str, text: &str, says: &[&str]) {
@@ -60,11 +19,6 @@ fn expect_refused(tag: &str, text: &str, says: &[&str]) {
     }
     assert!(!out.exists(), "{tag}: written on exit 2");
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn edit(base: &str, from: &str, to: &str) -> String {
-    assert!(base.contains(from), "{from:?} not in the base file");
-    base.replacen(from, to, 1)
 }
 
 const C1_X: &str =
@@ -81,45 +35,6 @@ fn with_waypoints(waypoints: &str) -> String {
 }
 
 const GUST: &str = "[wind]\nkind = \"gust\"\nonset = 100.0\nrise_time = 10.0\nhold_time = 40.0\nfall_time = 10.0\npeak = 4.5\ndirection = [0.0, 1.0, 0.0]\n";
-
-fn case2(duration: &str) -> String {
-    edit(CASE2, "duration = 250.0", &format!("duration = {duration}"))
-}
-
-/// The CSV as a header and rows of floats (every field must parse as a float).
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| {
-            l.split(',')
-                .map(|f| {
-                    f.parse::<f64>().unwrap_or_else(|_| {
-                        panic!("{}: field {f:?} is not a float", path.display())
-                    })
-                })
-                .collect()
-        })
-        .collect();
-    for r in &rows {
-        assert_eq!(r.len(), header.len());
-    }
-    (header, rows)
-}
-
-fn col(header: &[String], name: &str) -> usize {
-    header.iter().position(|h| h == name).unwrap()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
 
 // ---------------------------------------------------------------- 11. too-long vectors
 
@@ -221,7 +136,7 @@ fn encoding_errors_say_where_and_what() {
     bytes.insert(at, 0xFF);
     let file = dir.join("latin.toml");
     std::fs::write(&file, &bytes).unwrap();
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -244,7 +159,7 @@ fn encoding_errors_say_where_and_what() {
     }
     let file = dir.join("utf16.toml");
     std::fs::write(&file, &utf16).unwrap();
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -272,7 +187,7 @@ fn gust_maxima(tag: &str, dir: &str) -> [f64; 3] {
     );
     let (o, out) = run_text(&d, &text, &["--controller", "energy"]);
     assert_eq!(o.status.code(), Some(0), "{tag}: {}", show(&o));
-    let (h, rows) = csv(&out.join("energy/trajectory.csv"));
+    let (h, rows) = csv_numbers(&out.join("energy/trajectory.csv"));
     assert_eq!(rows.len(), 12_001);
     let m = ["wind_x", "wind_y", "wind_z"].map(|c| {
         let i = col(&h, c);
@@ -341,7 +256,7 @@ fn dryden_mean_is_a_vector_as_the_docs_say() {
     let dir = temp("dryden-mean");
     let (o, out) = run_text(&dir, &dryden("[2.0, -1.0, 0.5]"), &["--controller", "lqr"]);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
-    let (h, rows) = csv(&out.join("lqr/trajectory.csv"));
+    let (h, rows) = csv_numbers(&out.join("lqr/trajectory.csv"));
     for (c, m) in [("wind_x", 2.0), ("wind_y", -1.0), ("wind_z", 0.5)] {
         let i = col(&h, c);
         assert!(rows.iter().all(|r| r[i] == m), "{c} is not the mean {m}");
@@ -388,7 +303,7 @@ fn dryden_sampled_far_slower_than_its_time_scale_flies_with_finite_wind() {
     );
     let (o, out) = run_text(&dir, &text, &["--controller", "lqr"]);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
-    let (h, rows) = csv(&out.join("lqr/trajectory.csv"));
+    let (h, rows) = csv_numbers(&out.join("lqr/trajectory.csv"));
     assert_eq!(rows.len(), 4001);
     for (c, sigma) in [("wind_x", 1.0), ("wind_y", 2.0), ("wind_z", 0.5)] {
         let i = col(&h, c);
@@ -428,7 +343,7 @@ fn a_controller_failing_at_t0_has_null_metrics_and_its_status() {
 fn reproduce_exits_3_when_a_sweep_point_ends_early() {
     let dir = temp("repro3");
     let out = dir.join("r");
-    let o = bin()
+    let o = quadctl()
         .args(["reproduce", "--sweep", "0,1e9", "--duration", "20", "--out"])
         .arg(&out)
         .output()
@@ -447,7 +362,7 @@ fn reproduce_exits_3_when_a_sweep_point_ends_early() {
         assert_ne!(sweep[1]["status"], "ok");
     }
     // And with a sweep that stays stable, 0.
-    let o = bin()
+    let o = quadctl()
         .args(["reproduce", "--sweep", "0,3", "--duration", "20", "--out"])
         .arg(&out)
         .output()
@@ -505,7 +420,7 @@ fn assert_logged_to_the_stop(tag: &str, text: &str, controller: &str, kind: &str
     assert_eq!(s["status"]["kind"], kind, "{tag}: {s}");
     let end = s["end_time"].as_f64().unwrap();
     assert!(end > 0.0, "{tag}: stopped at t = 0");
-    let (_, rows) = csv(&out.join(controller).join("trajectory.csv"));
+    let (_, rows) = csv_numbers(&out.join(controller).join("trajectory.csv"));
     assert!(rows.len() > 1, "{tag}: only the t = 0 row logged");
     let last = rows.last().unwrap();
     assert_eq!(
@@ -560,7 +475,7 @@ fn runs_stopped_at_the_guard_log_up_to_the_last_state() {
 
 /// `gains --scenario FILE --format json` parsed.
 fn gains_json(file: &Path) -> serde_json::Value {
-    let o = bin()
+    let o = quadctl()
         .arg("gains")
         .arg("--scenario")
         .arg(file)
@@ -578,7 +493,7 @@ fn the_lyapunov_column_is_xbar_p_xbar_for_lqr_and_nan_for_pole_placement() {
     text.push_str("\n[[controllers]]\nkind = \"pole-placement\"\n");
     let (o, out) = run_text(&dir, &text, &[]);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
-    let g = gains_json(&dir.join("s.toml"));
+    let g = gains_json(&dir.join("scenario.toml"));
     let p: Vec<Vec<f64>> = g["P"]
         .as_array()
         .unwrap()
@@ -593,7 +508,7 @@ fn the_lyapunov_column_is_xbar_p_xbar_for_lqr_and_nan_for_pole_placement() {
         .collect();
     assert_eq!(p.len(), 12);
     for c in ["energy", "lqr", "pole-placement"] {
-        let (h, rows) = csv(&out.join(c).join("trajectory.csv")); // every field a float
+        let (h, rows) = csv_numbers(&out.join(c).join("trajectory.csv")); // every field a float
         assert_eq!(rows.len(), 2001, "{c}");
         let l = col(&h, "lyapunov");
         match c {
@@ -645,7 +560,7 @@ fn block(text: &str, title: &str) -> Vec<(String, Vec<String>)> {
 }
 
 fn gains_text(file: &Path) -> String {
-    let o = bin()
+    let o = quadctl()
         .arg("gains")
         .arg("--scenario")
         .arg(file)
@@ -766,7 +681,7 @@ fn reproduce_says_shortened_only_when_it_shortens() {
     let dir = temp("short");
     for (dur, says) in [("1000", false), ("30", true)] {
         let out = dir.join(format!("r{dur}"));
-        let o = bin()
+        let o = quadctl()
             .args(["reproduce", "--sweep", "3", "--duration", dur, "--out"])
             .arg(&out)
             .output()
@@ -789,7 +704,7 @@ fn run_without_out_writes_results_name_utc_stamp() {
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
         .as_secs();
-    let o = bin()
+    let o = quadctl()
         .current_dir(&dir)
         .arg("run")
         .arg(&file)
@@ -838,10 +753,10 @@ fn a_design_error_is_printed_once() {
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
     assert_eq!(err.matches("not detectable").count(), 1, "{err}");
-    let o = bin()
+    let o = quadctl()
         .arg("gains")
         .arg("--scenario")
-        .arg(dir.join("s.toml"))
+        .arg(dir.join("scenario.toml"))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
@@ -862,7 +777,7 @@ fn set_overrides_are_written_flown_and_refused_by_name() {
     let file = dir.join("case2.toml");
     std::fs::write(&file, case2("2.0")).unwrap();
     let run = |args: &[&str], out: &Path| {
-        bin()
+        quadctl()
             .arg("run")
             .arg(&file)
             .args(args)
@@ -912,7 +827,7 @@ fn set_overrides_are_written_flown_and_refused_by_name() {
     let dpsi = dir.join("psi");
     let o = run(&["--set", "reference.psi.initial=1.5"], &dpsi);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
-    let (h, rows) = csv(&dpsi.join("energy/trajectory.csv"));
+    let (h, rows) = csv_numbers(&dpsi.join("energy/trajectory.csv"));
     let i = col(&h, "psi_ref");
     assert!(!rows.is_empty() && rows.iter().all(|r| r[i] == 1.5));
     let _ = std::fs::remove_dir_all(&dir);
@@ -947,9 +862,9 @@ fn labelled_entries_of_one_kind_each_get_a_folder_and_select_by_label() {
     );
     // --controller LABEL.
     let out2 = dir.join("mid");
-    let o = bin()
+    let o = quadctl()
         .arg("run")
-        .arg(dir.join("s.toml"))
+        .arg(dir.join("scenario.toml"))
         .args(["--controller", "mid", "--out"])
         .arg(&out2)
         .output()
@@ -986,7 +901,7 @@ fn every_set_error_starts_with_the_set_and_says_what_is_wrong() {
         ("reference.x.steps[0][0]=5", "is not set"),
     ] {
         let out = dir.join("o");
-        let o = bin()
+        let o = quadctl()
             .arg("run")
             .arg(&file)
             .args(["--set", set, "--out"])

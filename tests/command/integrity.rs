@@ -2,34 +2,11 @@
 //! concurrent writers, leftovers of killed runs, files quadctl did not write, scenario names
 //! that look like paths, memory and input-size bounds.
 
+use crate::common::{CASE1, CASE2, EXE, case2, quadctl, run_out, show, temp};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
-const EXE: &str = env!("CARGO_BIN_EXE_quadctl");
-
-fn bin() -> Command {
-    Command::new(EXE)
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-int-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn show(o: &Output) -> String {
-    format!(
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 fn write_scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
     let f = dir.join(name);
@@ -38,18 +15,7 @@ fn write_scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
 }
 
 fn run(args: &[&std::ffi::OsStr]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn run_out(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    bin()
-        .arg("run")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .unwrap()
+    quadctl().args(args).output().unwrap()
 }
 
 /// Waits for a child at most `limit` (a hang guard, not a speed test): kills it and panics past it.
@@ -147,11 +113,6 @@ fn case1_short(duration: &str) -> String {
         )
 }
 
-/// Case 2 with `duration` seconds.
-fn case2(duration: &str) -> String {
-    CASE2.replace("duration = 250.0", &format!("duration = {duration}"))
-}
-
 /// Case 2 with only the energy controller and `duration` seconds.
 fn case2_energy(duration: &str) -> String {
     CASE2
@@ -166,7 +127,7 @@ fn stdout_closed_after_the_first_line_still_completes_the_folder() {
     let dir = temp("head");
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-case1-inspection.toml");
     let out = dir.join("d");
-    let mut child = bin()
+    let mut child = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -194,7 +155,7 @@ fn stdout_to_dev_full_or_closed_with_stderr_closed_exits_with_a_documented_code(
     let file = write_scenario(&dir, "s.toml", &case1_short("5.0"));
     // stdout to /dev/full.
     let out = dir.join("a");
-    let o = bin()
+    let o = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -341,7 +302,7 @@ fn a_disk_filling_while_the_trajectory_is_written_exits_1_and_leaves_incomplete(
         &case2_energy("2000.0").replace("log_stride = 1", "log_stride = 10"),
     );
     let out = mnt.join("d");
-    let child = bin()
+    let child = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -389,7 +350,7 @@ fn a_second_run_into_a_folder_being_written_is_refused_with_the_holders_pid() {
     let dir = temp("lock");
     let file = write_scenario(&dir, "s.toml", &case2_energy("5000.0"));
     let out = dir.join("d");
-    let first = bin()
+    let first = quadctl()
         .arg("run")
         .arg(&file)
         .arg("--out")
@@ -461,7 +422,7 @@ fn runs_without_out_within_a_second_get_different_stamped_folders() {
     let file = write_scenario(&dir, "s.toml", &case1_short("0.05"));
     let mut outputs = Vec::new();
     for _ in 0..3 {
-        let o = bin()
+        let o = quadctl()
             .current_dir(&dir)
             .arg("run")
             .arg(&file)
@@ -506,7 +467,7 @@ fn a_sigkilled_run_leaves_no_temporaries_after_a_rerun() {
         &case2("200000.0").replace("log_stride = 1", "log_stride = 10"),
     );
     let out = dir.join("d");
-    let mut child = bin()
+    let mut child = quadctl()
         .arg("run")
         .arg(&long)
         .arg("--out")
@@ -682,7 +643,7 @@ fn scenario_names_that_look_like_paths_stay_under_results() {
             &format!("name = {name:?}"),
         );
         let file = write_scenario(&base, "s.toml", &text);
-        let o = bin()
+        let o = quadctl()
             .current_dir(&cwd)
             .arg("run")
             .arg(&file)
@@ -786,7 +747,7 @@ fn dryden_with_a_tiny_sample_time_is_refused_without_allocating() {
 #[test]
 fn device_files_are_refused_quickly() {
     for (dev, says) in [("/dev/zero", "larger than"), ("/dev/urandom", "")] {
-        let child = bin()
+        let child = quadctl()
             .args(["run", dev, "--out"])
             .arg(temp("dev").join("d"))
             .stdout(Stdio::piped())
@@ -810,7 +771,7 @@ fn a_sweep_of_ten_thousand_values_is_refused_or_bounded() {
         .map(|i| format!("{}", i as f64 * 1e-3))
         .collect();
     // --duration 1 keeps an uncapped sweep quick; the cap must not depend on it.
-    let child = bin()
+    let child = quadctl()
         .arg("reproduce")
         .arg("--out")
         .arg(dir.join("d"))
@@ -988,7 +949,7 @@ fn tiny_study(dir: &Path) -> PathBuf {
 }
 
 fn sweep(study: &Path, out: &Path, extra: &[&str]) -> Output {
-    bin()
+    quadctl()
         .arg("sweep")
         .arg(study)
         .arg("--out")
@@ -1097,7 +1058,7 @@ fn report_never_writes_into_a_folder_it_reads() {
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
     let before = snapshot(&out);
     for extra in [&[][..], &["--force"][..]] {
-        let o = bin()
+        let o = quadctl()
             .arg("report")
             .arg(&out)
             .arg("--out")
@@ -1114,7 +1075,7 @@ fn report_never_writes_into_a_folder_it_reads() {
         assert_eq!(snapshot(&out), before, "report {extra:?} changed its input");
     }
     // The same folder spelled another way (a trailing `/.`) is the same folder.
-    let o = bin()
+    let o = quadctl()
         .arg("report")
         .arg(&out)
         .arg("--out")
@@ -1189,7 +1150,7 @@ fn report_refuses_an_interrupted_run() {
     let o = run_out(&scen, &out, &[]);
     assert_eq!(o.status.code(), Some(0), "{}", show(&o));
     std::fs::write(out.join("INCOMPLETE"), "interrupted\n").unwrap();
-    let o = bin()
+    let o = quadctl()
         .arg("report")
         .arg(&out)
         .arg("--out")
@@ -1219,7 +1180,7 @@ fn report_reads_are_capped() {
         assert_eq!(o.status.code(), Some(0), "{}", show(&o));
         std::fs::remove_file(out.join(file)).unwrap();
         std::os::unix::fs::symlink("/dev/zero", out.join(file)).unwrap();
-        let child = bin()
+        let child = quadctl()
             .arg("report")
             .arg(&out)
             .arg("--out")

@@ -2,6 +2,9 @@
 //! reproducibility (`cli`), smaller defects at the command line (`defects`), data integrity and
 //! bounded resources (`integrity`), random mutations of the scenario files (`mutations`).
 
+#[path = "../common/mod.rs"]
+mod common;
+
 mod cli;
 mod defects;
 mod integrity;

@@ -1,13 +1,11 @@
 //! Random mutations of the shipped scenario files never panic the parser and validator: the
 //! result is always a scenario or a typed error, and an error renders with its place.
 
+use crate::common::{CASE1, CASE2};
 use proptest::prelude::*;
 use quadctl::scenario::Scenario;
 
-const FILES: [&str; 2] = [
-    include_str!("../../scenarios/paper-case1-inspection.toml"),
-    include_str!("../../scenarios/paper-case2-wind-gust.toml"),
-];
+const FILES: [&str; 2] = [CASE1, CASE2];
 
 #[derive(Debug, Clone)]
 enum Mutation {

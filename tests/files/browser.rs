@@ -5,15 +5,10 @@
 //! Without `chromium` on PATH the test fails when the `CI` environment variable is set (CI
 //! installs it from Debian packages, see .ci/run) and is skipped otherwise, saying why.
 
+use crate::common::{quadctl, temp_path};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-browser-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// `chromium` on PATH, or `None` after failing (CI) or explaining the skip.
 fn chromium() -> Option<PathBuf> {
@@ -235,10 +230,6 @@ fn check_page(bin: &Path, page: &Path, figures: &[String], tables: &[&str], work
     assert!(ink > 0.01, "the screenshot is blank ({ink})");
 }
 
-fn quadctl() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_quadctl"))
-}
-
 fn pngs(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -254,7 +245,7 @@ fn pngs(dir: &Path) -> Vec<String> {
 #[test]
 fn reports_render_offline_in_chromium() {
     let Some(bin) = chromium() else { return };
-    let work = temp("work");
+    let work = temp_path("work");
     // The checks catch what they are meant to: a page with a network image and a failing
     // script trips each of them.
     let probe = work.join("probe.html");
@@ -274,7 +265,7 @@ fn reports_render_offline_in_chromium() {
     assert!(console_lines(&r.log).iter().any(|l| l.contains("Uncaught")));
 
     // `quadctl report` on a case 2 run.
-    let run = temp("case2");
+    let run = temp_path("case2");
     let st = quadctl()
         .args(["run", "scenarios/paper-case2-wind-gust.toml", "--out"])
         .arg(&run)
@@ -301,7 +292,7 @@ fn reports_render_offline_in_chromium() {
     );
 
     // `quadctl reproduce`, shortened.
-    let rep = temp("reproduce");
+    let rep = temp_path("reproduce");
     quadctl::reproduce::reproduce(&quadctl::reproduce::Options {
         out: rep.clone(),
         duration: Some(30.0),

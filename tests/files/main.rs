@@ -2,6 +2,9 @@
 //! reports (`report`, `browser`: rendered in headless Chromium) and `quadctl reproduce`
 //! (`reproduce`).
 
+#[path = "../common/mod.rs"]
+mod common;
+
 mod browser;
 mod report;
 mod reproduce;

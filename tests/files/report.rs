@@ -2,19 +2,14 @@
 //! data's extremes through the axes, the PNG traces have no gaps, sweep axes keep a minimum
 //! span; and `quadctl report` on folders written by `quadctl run`.
 
+use crate::common::{quadctl, temp_path};
 use quadctl::report::data::Table;
 use quadctl::report::figures::{self, Run};
 use quadctl::report::plots::{
     self, Content, Figure, MinSpan, PALETTE, Panel, PanelGeometry, Series,
 };
 use quadctl::scenario::Scenario;
-use std::path::{Path, PathBuf};
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-report-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use std::path::Path;
 
 /// The pole-placement flight of case 1 (the paper's Fig. 7 run), as a run to draw.
 fn fig7_run() -> Run {
@@ -289,10 +284,6 @@ fn sweep_axes_keep_their_minimum_span() {
     assert!(r.panels[0].y_range.1 - r.panels[0].y_range.0 < 0.01);
 }
 
-fn quadctl() -> std::process::Command {
-    std::process::Command::new(env!("CARGO_BIN_EXE_quadctl"))
-}
-
 fn figures_in(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -307,7 +298,7 @@ fn figures_in(dir: &Path) -> Vec<String> {
 
 #[test]
 fn report_on_a_case2_run_has_every_figure() {
-    let d = temp("case2");
+    let d = temp_path("case2");
     let st = quadctl()
         .args(["run", "scenarios/paper-case2-wind-gust.toml", "--out"])
         .arg(&d)
@@ -359,7 +350,7 @@ fn report_on_a_case2_run_has_every_figure() {
 
 #[test]
 fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
-    let d = temp("rotors");
+    let d = temp_path("rotors");
     std::fs::create_dir_all(d.join("pp")).unwrap();
     std::fs::write(d.join("scenario.toml"), quadctl::reproduce::CASE2_TOML).unwrap();
     let mut csv = String::from(
@@ -379,7 +370,7 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
         ));
     }
     std::fs::write(d.join("pp/trajectory.csv"), csv).unwrap();
-    let out = temp("rotors-out");
+    let out = temp_path("rotors-out");
     let st = quadctl()
         .arg("report")
         .arg(&d)
@@ -403,7 +394,7 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
         .arg("report")
         .arg(&d)
         .arg("--out")
-        .arg(temp("bad"))
+        .arg(temp_path("bad"))
         .output()
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
@@ -414,7 +405,7 @@ fn report_draws_rotor_columns_and_skips_an_all_nan_lyapunov() {
 
 #[test]
 fn reproduce_states_findings_with_the_runs_numbers() {
-    let out = temp("findings");
+    let out = temp_path("findings");
     quadctl::reproduce::reproduce(&quadctl::reproduce::Options {
         out: out.clone(),
         duration: Some(30.0),
@@ -472,7 +463,7 @@ fn reproduce_states_findings_with_the_runs_numbers() {
 /// computation.
 #[test]
 fn report_of_values_spanning_more_than_f64_max_draws_clipped_axes() {
-    let d = temp("extreme");
+    let d = temp_path("extreme");
     let st = quadctl()
         .args([
             "run",
@@ -554,9 +545,9 @@ fn panels_of(f: &Figure) -> Vec<&Panel> {
 /// clipped to "otor speed"), noisy overlaid traces are drawn 1 px wide.
 #[test]
 fn report_overlays_keep_extremes_visible_and_titles_whole() {
-    let d = temp("crazyflie");
+    let d = temp_path("crazyflie");
     let figs = run_figures("scenarios/crazyflie-hover-gust.toml", &d);
-    let d2 = temp("case2-overlay");
+    let d2 = temp_path("case2-overlay");
     let case2 = run_figures("scenarios/paper-case2-wind-gust.toml", &d2);
     let mut legends = 0;
     let mut checked = 0;
@@ -703,14 +694,14 @@ fn noisy_overlaid_traces_are_thin() {
 /// `summary.json` (tilt, saturation, thrust-to-weight, peak rotor speed).
 #[test]
 fn report_table_has_the_rigid_body_robustness_columns() {
-    let d = temp("crazyflie-table");
+    let d = temp_path("crazyflie-table");
     let st = quadctl()
         .args(["run", "scenarios/crazyflie-hover-gust.toml", "--out"])
         .arg(&d)
         .output()
         .unwrap();
     assert!(st.status.success());
-    let out = temp("crazyflie-table-out");
+    let out = temp_path("crazyflie-table-out");
     let st = quadctl()
         .arg("report")
         .arg(&d)

@@ -1,18 +1,11 @@
 //! `quadctl reproduce` end to end, shortened.
 
+use crate::common::temp;
 use quadctl::reproduce::{Options, reproduce};
-use std::path::PathBuf;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-test-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn shortened_reproduce_writes_every_file() {
-    let out = temp_dir("reproduce");
+    let out = temp("reproduce");
     let outcome = reproduce(&Options {
         out: out.clone(),
         duration: Some(30.0),
@@ -126,7 +119,7 @@ fn readme_numbers_are_what_a_fresh_run_writes() {
         .unwrap();
     let end = start + readme[start..].find("\n## Commands").unwrap();
     let section = &readme[start..end];
-    let out = temp_dir("readme");
+    let out = temp("readme");
     reproduce(&Options {
         out: out.clone(),
         duration: None,

@@ -1,25 +1,12 @@
 //! Studies: shards and merge, threads, resume after SIGKILL, the Parquet schema against the
 //! CSV, bad keys and invalid samples, aggregates against closed forms, the shipped studies.
 
+use crate::common::{csv_numbers, quadctl, temp};
 use parquet::basic::{LogicalType, Type as PhysicalType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::record::Field;
 use quadctl::study::{Adjust, RunOptions, Shard, Study, StudyError, merge, run_study};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-static N: AtomicUsize = AtomicUsize::new(0);
-
-/// A fresh folder under the target's temporary directory.
-fn fresh(tag: &str) -> PathBuf {
-    let n = N.fetch_add(1, Ordering::Relaxed);
-    let p = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("study-{tag}-{}-{n}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&p);
-    std::fs::create_dir_all(&p).unwrap();
-    p
-}
 
 fn case2() -> String {
     format!(
@@ -108,7 +95,7 @@ fn read_parquet(p: &Path) -> (Vec<ColumnInfo>, Vec<Vec<Field>>) {
 
 #[test]
 fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
-    let d = fresh("shards");
+    let d = temp("shards");
     let f = study_file(&d, SMALL);
     let study = Study::load(&f, Adjust::default()).unwrap();
     assert_eq!(study.layout.total, 12);
@@ -177,7 +164,7 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
 
 #[test]
 fn parquet_has_the_documented_schema_and_matches_the_csv() {
-    let d = fresh("schema");
+    let d = temp("schema");
     let body = SMALL.replace(
         "[[grid]]\nkey = \"wind.peak\"\nlinspace = [1.0, 9.0, 3]",
         "[[grid]]\nkey = \"wind.direction\"\nvalues = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]",
@@ -270,12 +257,12 @@ fn parquet_has_the_documented_schema_and_matches_the_csv() {
 
 #[test]
 fn unknown_key_fails_the_study_with_exit_2_naming_it() {
-    let d = fresh("unknown");
+    let d = temp("unknown");
     let f = study_file(
         &d,
         "duration = 10.0\nsamples = 3\n[[random]]\nkey = \"vehicle.mas\"\ndist = \"uniform\"\nlow = 0.5\nhigh = 1.5\n",
     );
-    let out = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let out = quadctl()
         .arg("sweep")
         .arg(&f)
         .arg("--out")
@@ -288,11 +275,7 @@ fn unknown_key_fails_the_study_with_exit_2_naming_it() {
     assert!(!d.join("out").join("runs.parquet").exists());
     // A study-file typo is reported at its line and column.
     let f = study_file(&d, "duration = 10.0\nsampels = 3\n");
-    let out = Command::new(env!("CARGO_BIN_EXE_quadctl"))
-        .arg("sweep")
-        .arg(&f)
-        .output()
-        .unwrap();
+    let out = quadctl().arg("sweep").arg(&f).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("s.toml:3:1"), "{err}");
@@ -300,7 +283,7 @@ fn unknown_key_fails_the_study_with_exit_2_naming_it() {
 
 #[test]
 fn invalid_samples_are_rows_with_their_message() {
-    let d = fresh("invalid");
+    let d = temp("invalid");
     // A wide normal on the mass: some draws are negative.
     let f = study_file(
         &d,
@@ -349,7 +332,7 @@ fn q7(mut v: Vec<f64>, p: f64) -> f64 {
 
 #[test]
 fn aggregates_equal_their_closed_forms() {
-    let d = fresh("agg");
+    let d = temp("agg");
     // `steps` (states of the run) is 100 d + 1 for a flight of d seconds at dt = 0.01: linear
     // in the drawn duration. `max_position_error` is the initial distance to the set point,
     // |(20, 20, 20)| = 20 √3 m, whatever the mass: constant.
@@ -405,14 +388,14 @@ fn aggregates_equal_their_closed_forms() {
 #[cfg(unix)]
 #[test]
 fn a_killed_study_resumes_without_running_a_row_twice() {
-    let d = fresh("resume");
+    let d = temp("resume");
     let f = study_file(
         &d,
         "controllers = [\"energy\", \"lqr\"]\nduration = 50.0\nsamples = 200\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
     );
     let out = d.join("out");
     let journal = out.join(".runs.journal");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let mut child = quadctl()
         .arg("sweep")
         .arg(&f)
         .arg("--threads")
@@ -441,7 +424,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
         "the study was killed before it finished"
     );
     assert!(!out.join("runs.parquet").exists());
-    let again = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let again = quadctl()
         .arg("sweep")
         .arg(&f)
         .arg("--out")
@@ -480,7 +463,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
         );
     }
     // Re-running a finished study flies nothing.
-    let third = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let third = quadctl()
         .arg("sweep")
         .arg(&f)
         .arg("--out")
@@ -494,7 +477,7 @@ fn a_killed_study_resumes_without_running_a_row_twice() {
 /// Without a terminal, progress is a plain line at most every `--progress-every` seconds.
 #[test]
 fn progress_without_a_terminal_is_a_line_at_most_every_interval() {
-    let d = fresh("progress");
+    let d = temp("progress");
     let f = study_file(
         &d,
         "controllers = [\"energy\", \"lqr\"]\nduration = 50.0\nsamples = 60\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
@@ -539,13 +522,13 @@ fn progress_without_a_terminal_is_a_line_at_most_every_interval() {
 #[test]
 fn a_large_study_estimates_its_time_and_ctrl_c_says_how_to_resume() {
     use std::io::Read;
-    let d = fresh("estimate");
+    let d = temp("estimate");
     let f = study_file(
         &d,
         "controllers = [\"energy\", \"lqr\"]\nduration = 1.0\nsamples = 6000\nseed_key = \"simulation.seed\"\n[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 9.0\n",
     );
     let out = d.join("out dir");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let mut child = quadctl()
         .arg("sweep")
         .arg(&f)
         .args(["--threads", "1", "--out"])
@@ -655,7 +638,7 @@ fn shipped_studies_run_reduced() {
 fn nominal_design_flies_the_base_design_in_the_perturbed_vehicle() {
     // With design = "nominal" the LQR gain is the base vehicle's: a heavier vehicle flown by
     // it differs from the same vehicle flown by its own design.
-    let d = fresh("nominal");
+    let d = temp("nominal");
     let body = "controllers = [\"lqr\"]\nduration = 10.0\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [1.0, 1.5]\n";
     let own = Study::load(&study_file(&d, body), Adjust::default()).unwrap();
     let own_rows = own.run_in_memory(0..2, Some(1)).unwrap();
@@ -730,7 +713,7 @@ fn nominal_sweep_rows_in_lanes_equal_single_runs_of_their_points() {
 
 fn rows_equal_single_runs(nominal: bool) {
     use quadctl::scenario::{Override, Scenario};
-    let d = fresh("lanes");
+    let d = temp("lanes");
     let body = format!(
         "{}controllers = [\"energy\", \"lqr\"]\nduration = 20.0\n[[grid]]\nkey = \"wind.peak\"\nvalues = [0.0, 3.0, 6.0]\n[[grid]]\nkey = \"vehicle.mass\"\nvalues = [0.8, 1.0, 1.3]\n[[grid]]\nkey = \"wind.onset\"\nvalues = [2.0]\n",
         if nominal {
@@ -792,7 +775,7 @@ fn rows_equal_single_runs(nominal: bool) {
 #[test]
 fn sweep_rows_fly_the_scenarios_plant() {
     use quadctl::scenario::Scenario;
-    let d = fresh("rigid");
+    let d = temp("rigid");
     let scen = format!(
         "{}/scenarios/crazyflie-hover-gust.toml",
         env!("CARGO_MANIFEST_DIR")
@@ -839,27 +822,11 @@ fn sweep_rows_fly_the_scenarios_plant() {
     );
 }
 
-/// A trajectory CSV as its header's names and rows of numbers.
-fn read_csv_numbers(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(p).unwrap();
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|f| f.parse::<f64>().unwrap()).collect())
-        .collect();
-    (header, rows)
-}
-
 /// `quadctl sweep --traces` writes one trace per run with the trajectory CSV's columns, and
 /// each trace holds every `trace_stride`-th row of a single `quadctl run` of its sample.
 #[test]
 fn traces_have_the_trajectory_columns_and_the_single_run_rows() {
-    let d = fresh("traces");
+    let d = temp("traces");
     let f = study_file(
         &d,
         r#"
@@ -878,7 +845,7 @@ values = [3.0, 6.0]
 "#,
     );
     let out = d.join("out");
-    let st = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let st = quadctl()
         .args(["sweep", f.to_str().unwrap(), "--traces", "--out"])
         .arg(&out)
         .output()
@@ -890,7 +857,7 @@ values = [3.0, 6.0]
     );
     // Run 3: sample 1 (wind.peak = 6), controller 1 (lqr).
     let single = d.join("single");
-    let st = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let st = quadctl()
         .arg("run")
         .arg(case2())
         .args(["--controller", "lqr"])
@@ -907,7 +874,7 @@ values = [3.0, 6.0]
         "{}",
         String::from_utf8_lossy(&st.stderr)
     );
-    let (header, csv_rows) = read_csv_numbers(&single.join("lqr").join("trajectory.csv"));
+    let (header, csv_rows) = csv_numbers(&single.join("lqr").join("trajectory.csv"));
     assert_eq!(header.len(), 34);
     for run in 0..4 {
         assert!(out.join(format!("traces/run-{run}.parquet")).is_file());
@@ -995,7 +962,7 @@ fn heat_tables(html: &str) -> HeatTables {
 /// sits under the (row, column) labels where the whole study's report has it.
 #[test]
 fn a_shards_heat_map_puts_each_cell_under_its_labels() {
-    let d = fresh("heat");
+    let d = temp("heat");
     let f = study_file(
         &d,
         r#"
@@ -1074,7 +1041,7 @@ values = [0.8, 1.0, 1.25]
 /// header of 10⁶ columns (which made a 40 MB page).
 #[test]
 fn a_limited_huge_grid_gives_a_small_report() {
-    let d = fresh("bounded");
+    let d = temp("bounded");
     let f = study_file(
         &d,
         r#"
@@ -1121,7 +1088,7 @@ linspace = [0.5, 0.9, 1000000]
 /// it is drawn with a clipped axis and the study finishes, instead of hanging in plotting.
 #[test]
 fn a_grid_axis_spanning_more_than_f64_max_is_reported() {
-    let d = fresh("extreme");
+    let d = temp("extreme");
     let f = study_file(
         &d,
         r#"
@@ -1148,7 +1115,7 @@ values = [-1e308, 0.0, 1e308]
 // ------------------------------------------------------------- sizes, journals, merge refusals
 
 fn sweep_cli(f: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    quadctl()
         .arg("sweep")
         .arg(f)
         .arg("--out")
@@ -1162,7 +1129,7 @@ fn sweep_cli(f: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
 /// or written, naming the exact count and the limit.
 #[test]
 fn oversized_studies_are_refused_with_the_count_and_the_limit() {
-    let d = fresh("sizes");
+    let d = temp("sizes");
     let axis = |k: &str, n: u64| format!("[[grid]]\nkey = \"{k}\"\nlinspace = [0.0, 1.0, {n}]\n");
     let random = "[[random]]\nkey = \"wind.peak\"\ndist = \"uniform\"\nlow = 1.0\nhigh = 2.0\n";
     let twenty: String = (0..20)
@@ -1232,7 +1199,7 @@ fn oversized_studies_are_refused_with_the_count_and_the_limit() {
 
 #[test]
 fn merge_refuses_its_own_shards_another_studys_journal_and_a_claimed_shard_count() {
-    let d = fresh("merge-refusals");
+    let d = temp("merge-refusals");
     let f = study_file(&d, SMALL);
     let study = Study::load(&f, Adjust::default()).unwrap();
     let parts: Vec<PathBuf> = (1..=2).map(|i| d.join(format!("s{i}"))).collect();
@@ -1317,7 +1284,7 @@ fn merge_refuses_its_own_shards_another_studys_journal_and_a_claimed_shard_count
 
 #[test]
 fn an_interrupted_folder_with_an_empty_journal_resumes() {
-    let d = fresh("empty-journal");
+    let d = temp("empty-journal");
     let f = study_file(&d, SMALL);
     let study = Study::load(&f, Adjust::default()).unwrap();
     let whole = d.join("whole");
@@ -1356,7 +1323,7 @@ fn an_interrupted_folder_with_an_empty_journal_resumes() {
 /// (`k_e` on an LQR entry) fails the study at load with exit 2 (it flew as `invalid` rows).
 #[test]
 fn relative_axes_scale_preset_values_and_keys_an_entry_lacks_are_refused() {
-    let d = fresh("relative-preset");
+    let d = temp("relative-preset");
     let scen = d.join("preset.toml");
     let text = std::fs::read_to_string(case2()).unwrap();
     assert!(text.contains("[vehicle]\nmass = 1.0\n"));
@@ -1410,7 +1377,7 @@ fn relative_axes_scale_preset_values_and_keys_an_entry_lacks_are_refused() {
 /// `comparison` counts every cell, and the report's ratio map names each failed controller.
 #[test]
 fn failed_flights_count_in_every_comparison() {
-    let d = fresh("failures");
+    let d = temp("failures");
     let f = study_file(
         &d,
         r#"
@@ -1510,7 +1477,7 @@ values = [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
 /// and a kind that is no label is refused naming the labels.
 #[test]
 fn study_controllers_are_selected_by_label_only() {
-    let d = fresh("labels");
+    let d = temp("labels");
     let scenario = format!(
         "{}/scenarios/circle-tracking.toml",
         env!("CARGO_MANIFEST_DIR")
@@ -1609,7 +1576,7 @@ fn circles(svg: &str, fill: &str, r: &str) -> Vec<f64> {
 /// quantile band for one flight a cell, the minimum span said, no empty slot in the text.
 #[test]
 fn a_log_spaced_axis_report_draws_log_x_marks_failures_and_names_units() {
-    let d = fresh("logaxis");
+    let d = temp("logaxis");
     let f = study_file(
         &d,
         r#"
@@ -1693,7 +1660,7 @@ logspace = [0.01, 1000.0, 6]
 /// sentences have no empty slot although the study has no grid axis.
 #[test]
 fn a_random_study_report_has_readable_ticks_and_no_seed_scatter() {
-    let d = fresh("random");
+    let d = temp("random");
     let f = study_file(
         &d,
         r#"
@@ -1794,7 +1761,7 @@ fn a_grid_range_with_a_fourth_number_is_refused_at_its_line() {
         ("linspace", "[1.0, 2.0, 3, 99]"),
         ("logspace", "[1.0, 10.0, 3, 7]"),
     ] {
-        let d = fresh(kind);
+        let d = temp(kind);
         let f = study_file(
             &d,
             &format!("duration = 1.0\n\n[[grid]]\nkey = \"wind.peak\"\n{kind} = {range}\n"),

@@ -1,17 +1,10 @@
 //! The streaming table writer: Parquet and CSV read back with independent readers.
 
+use crate::common::temp;
 use parquet::basic::{Compression, LogicalType, Repetition, Type as PhysicalType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::record::Field;
 use quadctl::output::table::{Column, ColumnType, Schema, TableError, TableWriter, Value};
-use std::path::{Path, PathBuf};
-
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("table-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// SplitMix64, to make varied values reproducibly.
 fn mix(i: u64, salt: u64) -> u64 {
@@ -92,7 +85,7 @@ const GROUP: usize = 1024;
 
 #[test]
 fn ten_thousand_rows_read_back_from_parquet_and_csv() {
-    let d = dir("roundtrip");
+    let d = temp("roundtrip");
     let (csv_path, pq_path) = (d.join("runs.csv"), d.join("runs.parquet"));
     let mut w = TableWriter::create(schema(), Some(&csv_path), Some(&pq_path), GROUP).unwrap();
     for i in 0..ROWS {
@@ -247,7 +240,7 @@ fn ten_thousand_rows_read_back_from_parquet_and_csv() {
 
 #[test]
 fn an_unfinished_writer_leaves_no_file() {
-    let d = dir("unfinished");
+    let d = temp("unfinished");
     let (csv_path, pq_path) = (d.join("t.csv"), d.join("t.parquet"));
     let mut w = TableWriter::create(schema(), Some(&csv_path), Some(&pq_path), 100).unwrap();
     for i in 0..1000 {
@@ -279,7 +272,7 @@ fn bad_rows_and_schemas_are_refused() {
         Schema::new(vec![Column::new("", ColumnType::F64)]),
         Err(TableError::EmptyColumnName { index: 0 })
     ));
-    let d = dir("bad");
+    let d = temp("bad");
     assert!(matches!(
         TableWriter::create(schema(), None, None, 10),
         Err(TableError::NoTarget)

@@ -3,6 +3,9 @@
 //! (`metrics`), flight outcomes at the edge of the envelope (`outcomes`), the batched engine
 //! against the scalar one (`batch`) and a loop that allocates nothing (`alloc`).
 
+#[path = "../common/mod.rs"]
+mod common;
+
 mod alloc;
 mod batch;
 mod metrics;

@@ -1,6 +1,7 @@
 //! Metrics accumulated in the loop, the energy law against its plain formula, yaw handling and
 //! the energy term's damping bound.
 
+use crate::common::{CASE1, CASE2, flight};
 use nalgebra::{DMatrix, Matrix4};
 use proptest::prelude::*;
 use quadctl::control::{Controller, EnergyBased, Weights, design_lqr};
@@ -10,18 +11,9 @@ use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::metrics::Accumulator;
 use quadctl::sim::step_metrics::{Signal, Step, StepMetricsConfig, step_response};
 
-const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
-
 fn with(text: &str, sets: &[&str]) -> Scenario {
     let ovs: Vec<Override> = sets.iter().map(|s| s.parse().unwrap()).collect();
     quadctl::scenario::load::from_text(text, &ovs).unwrap()
-}
-
-fn flight(s: &Scenario, label: &str) -> runner::Flight {
-    let d = s.select(Some(label));
-    assert_eq!(d.len(), 1, "{label}");
-    runner::fly(s, d[0])
 }
 
 #[test]

@@ -2,14 +2,11 @@
 //! the batched engine, the exit code, the open-loop exemption from the Euler guard, and roll
 //! errors wrapped like yaw.
 
-use quadctl::runner::{batch_vehicle, fly};
+use crate::common::{CASE1, CASE2, flight, quadctl};
+use quadctl::runner::batch_vehicle;
 use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::envelope::tilt;
 use quadctl::sim::{LostReason, Outcome, Status, batch};
-use std::process::Command;
-
-const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn set(text: &str, overrides: &[&str]) -> Scenario {
     let o: Vec<Override> = overrides.iter().map(|t| t.parse().unwrap()).collect();
@@ -17,10 +14,6 @@ fn set(text: &str, overrides: &[&str]) -> Scenario {
         .unwrap()
         .with_overrides(&o)
         .unwrap()
-}
-
-fn flight(s: &Scenario, label: &str) -> quadctl::runner::Flight {
-    fly(s, s.select(Some(label))[0])
 }
 
 fn batched(s: &Scenario, label: &str) -> Outcome {
@@ -265,7 +258,7 @@ fn every_non_ok_status_exits_3_with_its_kind_in_the_summary() {
     .enumerate()
     {
         let out = dir.join(format!("out{i}"));
-        let mut c = Command::new(env!("CARGO_BIN_EXE_quadctl"));
+        let mut c = quadctl();
         c.arg("run")
             .arg(&file)
             .args(["--controller", "energy", "--out"])

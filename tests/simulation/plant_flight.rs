@@ -3,12 +3,11 @@
 //! against the motor lag's closed form), flies open-loop schedules and measures through seeded
 //! sensors with the configured statistics.
 
+use crate::common::CASE2;
 use quadctl::output::{CSV_HEADER, CsvColumns, CsvSink, MEASURED_COLUMNS, ROTOR_COLUMNS};
 use quadctl::runner::{csv_columns, fly, fly_into, summary};
 use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::{Sample, Status};
-
-const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn set(s: &Scenario, overrides: &[&str]) -> Scenario {
     let o: Vec<Override> = overrides.iter().map(|t| t.parse().unwrap()).collect();
