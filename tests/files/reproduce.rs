@@ -1,18 +1,11 @@
 //! `quadctl reproduce` end to end, shortened.
 
+use crate::common::temp;
 use quadctl::reproduce::{Options, reproduce};
-use std::path::PathBuf;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-test-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn shortened_reproduce_writes_every_file() {
-    let out = temp_dir("reproduce");
+    let out = temp("reproduce");
     let outcome = reproduce(&Options {
         out: out.clone(),
         duration: Some(30.0),
@@ -120,13 +113,13 @@ fn shortened_reproduce_writes_every_file() {
 /// `studies/claim4-gust.toml` gives; the study's cell counts are checked by phrase.
 #[test]
 fn readme_numbers_are_what_a_fresh_run_writes() {
-    let readme = include_str!("../README.md");
+    let readme = include_str!("../../README.md");
     let start = readme
         .find("## What the paper claims and what we measured")
         .unwrap();
     let end = start + readme[start..].find("\n## Commands").unwrap();
     let section = &readme[start..end];
-    let out = temp_dir("readme");
+    let out = temp("readme");
     reproduce(&Options {
         out: out.clone(),
         duration: None,
