@@ -1,6 +1,6 @@
 //! What quadctl writes: tables in Parquet and CSV (`table`), studies (`study`), figures and
-//! reports (`report`, `browser`: rendered in headless Chromium) and `quadctl reproduce`
-//! (`reproduce`).
+//! reports (`report`, `browser`: rendered in headless Chromium), `quadctl reproduce`
+//! (`reproduce`) and study samples varied without a text round trip (`variation`).
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -10,3 +10,4 @@ mod report;
 mod reproduce;
 mod study;
 mod table;
+mod variation;

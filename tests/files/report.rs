@@ -2,7 +2,7 @@
 //! data's extremes through the axes, the PNG traces have no gaps, sweep axes keep a minimum
 //! span; and `quadctl report` on folders written by `quadctl run`.
 
-use crate::common::{quadctl, temp_path};
+use crate::common::{quadctl, temp, temp_path};
 use plotters::style::RGBColor;
 use quadctl::report::data::Table;
 use quadctl::report::figures::{self, Run};

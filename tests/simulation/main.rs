@@ -1,13 +1,15 @@
 //! The simulator and its loop: integration, controllers in the loop, scenario files (`sim`),
 //! the rigid-body plant in flight (`plant_flight`), metrics accumulated in the loop
 //! (`metrics`), flight outcomes at the edge of the envelope (`outcomes`), the batched engine
-//! against the scalar one (`batch`) and a loop that allocates nothing (`alloc`).
+//! against the scalar one (`batch`), its AVX2 and baseline paths giving the same numbers
+//! (`isa`) and a loop that allocates nothing (`alloc`).
 
 #[path = "../common/mod.rs"]
 mod common;
 
 mod alloc;
 mod batch;
+mod isa;
 mod metrics;
 mod outcomes;
 mod plant_flight;

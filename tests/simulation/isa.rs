@@ -8,8 +8,8 @@ use quadctl::runner::batch_vehicle;
 use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::{Outcome, batch};
 
-const CASE1: &str = include_str!("../scenarios/paper-case1-inspection.toml");
-const CASE2: &str = include_str!("../scenarios/paper-case2-wind-gust.toml");
+const CASE1: &str = include_str!("../../scenarios/paper-case1-inspection.toml");
+const CASE2: &str = include_str!("../../scenarios/paper-case2-wind-gust.toml");
 
 fn set(text: &str, overrides: &[String]) -> Scenario {
     let o: Vec<Override> = overrides.iter().map(|t| t.parse().unwrap()).collect();
