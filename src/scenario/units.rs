@@ -116,10 +116,22 @@ pub fn key_unit(key: &str) -> Option<KeyUnit> {
 /// An axis title for a key: `wind.peak (m/s)`, `controllers[0].k_e (dimensionless)`, the key
 /// alone when its unit is unknown.
 pub fn axis_title(key: &str) -> String {
-    match key_unit(key) {
-        Some(KeyUnit::Unit(u)) => format!("{key} ({u})"),
-        Some(KeyUnit::Dimensionless) => format!("{key} (dimensionless)"),
-        None => key.to_string(),
+    axis_title_noted(key, None)
+}
+
+/// [`axis_title`] with a note on the axis in the same parentheses (`wind.peak (m/s, log
+/// scale)`).
+pub fn axis_title_noted(key: &str, note: Option<&str>) -> String {
+    let unit = match key_unit(key) {
+        Some(KeyUnit::Unit(u)) => Some(u),
+        Some(KeyUnit::Dimensionless) => Some("dimensionless"),
+        None => None,
+    };
+    match (unit, note) {
+        (Some(u), Some(n)) => format!("{key} ({u}, {n})"),
+        (Some(u), None) => format!("{key} ({u})"),
+        (None, Some(n)) => format!("{key} ({n})"),
+        (None, None) => key.to_string(),
     }
 }
 

@@ -15,7 +15,7 @@ use super::{CLAIM4_THRESHOLD, Cell, Comparison, HEADLINE};
 use crate::output::table::ColumnType;
 use crate::report::plots::{Content, Figure, Mark, PALETTE, Panel, Series, render_svg};
 use crate::reproduce::SWEEP_MIN_SPAN;
-use crate::scenario::units::axis_title;
+use crate::scenario::units::{axis_title, axis_title_noted};
 use std::fmt::Write;
 
 /// Rows kept for the random-axis figures: per ok row, the controller index, the numeric
@@ -619,7 +619,7 @@ pub fn html(
                     content: Content::Panels(vec![Panel {
                         title: String::new(),
                         x_label: match (numeric, log_x) {
-                            (true, true) => format!("{} (log scale)", axis_title(key)),
+                            (true, true) => axis_title_noted(key, Some("log scale")),
                             (true, false) => axis_title(key),
                             (false, _) => format!("{key} (index)"),
                         },

@@ -1628,7 +1628,7 @@ logspace = [0.01, 1000.0, 6]
     assert!(!svgs.is_empty());
     let mut checked = 0;
     for svg in &svgs {
-        assert!(svg.contains("controllers[0].k_e (log scale)"));
+        assert!(svg.contains("controllers[0].k_e (dimensionless, log scale)"));
         // The energy medians (first palette colour, radius 4): on a log axis, the cells
         // 10× apart are evenly spaced, so every gap is a whole multiple of the smallest.
         let mut xs = circles(svg, "#0072B2", "4");
