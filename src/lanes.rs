@@ -1,8 +1,8 @@
 //! Lane types: `f64` (one vehicle) or `simba`'s `AutoF64x4` (four vehicles: plain `[f64; 4]`
 //! arrays that the compiler turns into one AVX2 register where the CPU has it, two SSE2
 //! registers elsewhere; see [`Isa`]), and the few operations the generic model, laws and integrator need beyond
-//! `SimdRealField`: a lane-wise `sin_cos` (`f64::sin_cos` itself at `f64`, a polynomial in
-//! lanes), finiteness masks, and packing one `f64` per lane.
+//! `SimdRealField`: a lane-wise `sin_cos` (one polynomial at every width, so a flight's numbers
+//! depend neither on the lane width nor on the CPU), finiteness masks, and packing one `f64` per lane.
 //!
 //! The model (`crate::model`), the laws (`crate::control`), the aerodynamic force
 //! (`crate::sim::wind`) and RK4 (`crate::sim::integrate`) are written once over [`Lanes`];
@@ -65,15 +65,16 @@ impl Isa {
 
 /// A lane type: `f64`, or several `f64` lanes evaluated together.
 pub trait Lanes: SimdRealField<Element = f64> + Copy {
-    /// `(sin x, cos x)` lane by lane: `f64::sin_cos` for `f64` (so the kernels reproduce the
-    /// scalar engine bit for bit), [`poly_sin_cos`] for SIMD lanes.
+    /// `(sin x, cos x)` lane by lane: [`poly_sin_cos`] at every width (the C library's
+    /// `sin_cos` picks an FMA variant on some CPUs and would make results depend on the
+    /// machine).
     fn lane_sin_cos(self) -> (Self, Self);
 }
 
 impl Lanes for f64 {
     #[inline(always)]
     fn lane_sin_cos(self) -> (f64, f64) {
-        self.sin_cos()
+        poly_sin_cos(self)
     }
 }
 
@@ -85,7 +86,7 @@ impl Lanes for Lane4 {
 }
 
 /// The largest `|x|` for which [`poly_sin_cos`] reduces the argument itself (beyond it, and
-/// for non-finite lanes, a lane goes through `f64::sin_cos`).
+/// for non-finite lanes, a lane goes through `libm`'s `sincos`, crate::math).
 pub const POLY_SIN_COS_RANGE: f64 = 1.0e5;
 
 /// `(sin x, cos x)` per lane: `x = q π/2 + r` with `q = ⌊2x/π + ½⌋` and `r` by fdlibm's
@@ -148,7 +149,7 @@ pub fn poly_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T) {
     if !inside.all() {
         for l in 0..T::LANES {
             if !bit::<T>(inside, l) {
-                let (a, b) = x.extract(l).sin_cos();
+                let (a, b) = libm::sincos(x.extract(l));
                 s.replace(l, a);
                 c.replace(l, b);
             }

@@ -121,6 +121,7 @@ pub mod bench;
 pub mod control;
 pub mod lanes;
 pub mod linalg;
+pub mod math;
 pub mod model;
 pub mod output;
 pub mod paper;

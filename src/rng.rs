@@ -3,6 +3,7 @@
 //! the other) and xoshiro256** ([`Rng`]: turbulence and sensor noise). Each is defined here
 //! only.
 
+use crate::math::Libm;
 use std::f64::consts::PI;
 
 /// φ · 2⁶⁴, the SplitMix64 increment.
@@ -45,7 +46,7 @@ impl SplitMix64 {
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]
         let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        (-2.0 * u1.libm_ln()).sqrt() * (std::f64::consts::TAU * u2).libm_cos()
     }
 }
 
@@ -88,7 +89,7 @@ impl Rng {
     pub fn normal(&mut self) -> f64 {
         let u1 = self.uniform();
         let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+        (-2.0 * u1.libm_ln()).sqrt() * (2.0 * PI * u2).libm_cos()
     }
 }
 

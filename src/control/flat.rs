@@ -18,6 +18,7 @@
 //! the `atan2` and the square root exactly (no finite differences). The branch taken is the one
 //! with positive thrust, `|θ| < π/2` and `|φ| < π/2`.
 
+use crate::math::Libm;
 use crate::model::{Input, Quadrotor, SINGULAR_COS_THETA, State, ThrustModel, Trig, Vec6};
 use nalgebra::Vector3;
 use thiserror::Error;
@@ -139,7 +140,7 @@ fn atan2_d2(y: D2, x: D2) -> D2 {
     let num_d = x.v * y.dd - y.v * x.dd;
     let den_d = 2.0 * (x.v * x.d + y.v * y.d);
     D2 {
-        v: y.v.atan2(x.v),
+        v: y.v.libm_atan2(x.v),
         d: num / den,
         dd: (num_d * den - num * den_d) / (den * den),
     }
@@ -147,7 +148,7 @@ fn atan2_d2(y: D2, x: D2) -> D2 {
 
 /// `√(a² + b²)` and its derivatives: `ρ̇ = (a ȧ + b ḃ)/ρ`, `ρ̈ = (ȧ² + a ä + ḃ² + b b̈ − ρ̇²)/ρ`.
 fn hypot_d2(a: D2, b: D2) -> D2 {
-    let r = a.v.hypot(b.v);
+    let r = a.v.libm_hypot(b.v);
     let rd = (a.v * a.d + b.v * b.d) / r;
     let rdd = (a.d * a.d + a.v * a.dd + b.d * b.d + b.v * b.dd - rd * rd) / r;
     D2 {
@@ -186,7 +187,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
             let rho = hypot_d2(fy, fz);
             if !(rho.v.is_finite() && rho.v > SINGULAR_COS_THETA * thrust) {
                 return Err(FlatError::Singularity {
-                    theta: (-fx.v).atan2(rho.v),
+                    theta: (-fx.v).libm_atan2(rho.v),
                     phi: phi.v,
                 });
             }
@@ -196,7 +197,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
             // G = Rz(ψ)ᵀ F = u [sθ cφ, −sφ, cθ cφ];
             // Ġ = Rzᵀ Ḟ + ψ̇ S Rzᵀ F,  G̈ = Rzᵀ F̈ + 2 ψ̇ S Rzᵀ Ḟ + ψ̈ S Rzᵀ F − ψ̇² Rzᵀ F (xy part),
             // with S (a, b) = (b, −a).
-            let (s, c) = r.yaw.sin_cos();
+            let (s, c) = r.yaw.libm_sin_cos();
             let rot = |v: &Vector3<f64>| (c * v[0] + s * v[1], -s * v[0] + c * v[1]);
             let (w, wd) = (r.yaw_rate, r.yaw_acc);
             let (a0, b0) = rot(&f);
@@ -218,7 +219,7 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
             if !(rho.v.is_finite() && rho.v > SINGULAR_COS_THETA * thrust) {
                 return Err(FlatError::Singularity {
                     theta: theta.v,
-                    phi: (-gy.v).atan2(rho.v),
+                    phi: (-gy.v).libm_atan2(rho.v),
                 });
             }
             (theta, atan2_d2(gy.neg(), rho))

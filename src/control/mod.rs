@@ -364,7 +364,7 @@ impl LinearFeedback {
     /// `rigid-body` thrust model).
     fn heading(&self, x: &State) -> (f64, f64) {
         match self.model.thrust_model {
-            crate::model::ThrustModel::RigidBody => x[3].sin_cos(),
+            crate::model::ThrustModel::RigidBody => crate::lanes::Lanes::lane_sin_cos(x[3]),
             crate::model::ThrustModel::Paper => (0.0, 1.0),
         }
     }

@@ -11,6 +11,7 @@ use super::riccati::{
     validate_problem,
 };
 use super::{eigenvalues, min_symmetric_eigenvalue};
+use crate::math::Libm;
 use nalgebra::{Complex, DMatrix};
 
 /// A solution of the fast solver, before the public wrappers pick what they return.
@@ -137,7 +138,7 @@ fn sign_solve(
             no_conv("the Hamiltonian has an eigenvalue on the imaginary axis (singular iterate)")
         })?;
         let c = if scaling {
-            (-log_det / nn as f64).exp()
+            (-log_det / nn as f64).libm_exp()
         } else {
             1.0
         };

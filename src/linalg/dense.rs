@@ -5,6 +5,7 @@
 //! over contiguous columns (one `axpy` per column and pivot), which the compiler vectorises, and
 //! reuse caller-owned buffers.
 
+use crate::math::Libm;
 use nalgebra::DMatrix;
 
 /// Panel width of the blocked Gauss-Jordan inverse.
@@ -97,7 +98,7 @@ pub(crate) fn invert_in_place(a: &mut DMatrix<f64>, ws: &mut Workspace) -> Optio
     if s.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    Some(prod.ln() + exp as f64 * std::f64::consts::LN_2)
+    Some(prod.libm_ln() + exp as f64 * std::f64::consts::LN_2)
 }
 
 /// Scalar sweeps of pivots `kb..kb+b` restricted to the panel columns `kb..kb+b`, with partial
@@ -254,9 +255,9 @@ mod tests {
         assert!((id - DMatrix::identity(4, 4)).amax() < 1e-14);
         let det = a.clone().lu().determinant();
         assert!(
-            (ld - det.abs().ln()).abs() < 1e-13,
+            (ld - det.abs().libm_ln()).abs() < 1e-13,
             "{ld} vs {}",
-            det.abs().ln()
+            det.abs().libm_ln()
         );
     }
 
@@ -276,7 +277,68 @@ mod tests {
         let mut d = DMatrix::from_diagonal(&nalgebra::DVector::from_element(3, 1e200));
         let mut ws = Workspace::new(3);
         let ld = invert_in_place(&mut d, &mut ws).unwrap();
-        assert!((ld - 3.0 * 1e200f64.ln()).abs() < 1e-10);
+        assert!((ld - 3.0 * 1e200f64.libm_ln()).abs() < 1e-10);
         assert!((d[(0, 0)] - 1e-200).abs() < 1e-214);
+    }
+}
+
+/// The matrix exponential `e^A` by scaling and squaring: `A / 2^s` with its 1-norm at most ½,
+/// its Taylor series summed until a term no longer changes the sum (at most 30 terms; the
+/// remainder is below `½^k / k!`), then squared `s` times. Plain products and sums only, so
+/// the same bits on every CPU.
+pub fn expm(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = a.nrows();
+    let norm1 = (0..a.ncols())
+        .map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let mut s = 0u32;
+    let mut scale = 1.0;
+    while norm1 * scale > 0.5 && s < 1100 {
+        scale *= 0.5;
+        s += 1;
+    }
+    let x = a * scale;
+    let mut sum = DMatrix::<f64>::identity(n, n);
+    let mut term = DMatrix::<f64>::identity(n, n);
+    for k in 1..=30 {
+        term = &term * &x / k as f64;
+        let before = sum.clone();
+        sum += &term;
+        if sum == before {
+            break;
+        }
+    }
+    for _ in 0..s {
+        sum = &sum * &sum;
+    }
+    sum
+}
+
+#[cfg(test)]
+mod expm_tests {
+    use super::expm;
+    use crate::math::Libm;
+    use nalgebra::DMatrix;
+
+    /// Closed forms: a diagonal matrix, a rotation generator (`e^{θJ}` is the rotation by θ),
+    /// a nilpotent block (`e^N = I + N + N²/2`), and a large norm (many squarings).
+    #[test]
+    fn matches_closed_forms() {
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-3.0, 0.5, 7.0]));
+        let e = expm(&d);
+        for (i, v) in [-3.0f64, 0.5, 7.0].iter().enumerate() {
+            assert!((e[(i, i)] - v.libm_exp()).abs() <= 1e-14 * v.libm_exp());
+        }
+        assert!(e[(0, 1)] == 0.0 && e[(2, 0)] == 0.0);
+        for th in [0.1f64, 1.0, 3.0, 25.0] {
+            let j = DMatrix::from_row_slice(2, 2, &[0.0, -th, th, 0.0]);
+            let r = expm(&j);
+            let (s, c) = th.libm_sin_cos();
+            let want = DMatrix::from_row_slice(2, 2, &[c, -s, s, c]);
+            assert!((r - want).amax() < 1e-13 * th.max(1.0), "rotation {th}");
+        }
+        let n = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 5.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0]);
+        let want = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 8.0, 0.0, 1.0, 3.0, 0.0, 0.0, 1.0]);
+        assert!((expm(&n) - want).amax() < 1e-14);
     }
 }

@@ -12,6 +12,7 @@
 
 use super::dense::{Workspace, invert_in_place, sign_step};
 use super::real_schur;
+use crate::math::Libm;
 use nalgebra::DMatrix;
 
 /// Solves `F X + X Fᵀ + C = 0` by the Bartels-Stewart algorithm (see the module docs).
@@ -203,7 +204,7 @@ pub(crate) fn sign_with(
         finv.copy_from(&fk);
         let log_det = invert_in_place(&mut finv, ws)?;
         let s = if scaling {
-            (-log_det / n as f64).exp()
+            (-log_det / n as f64).libm_exp()
         } else {
             1.0
         };

@@ -7,7 +7,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod care_fast;
-mod dense;
+pub(crate) mod dense;
 pub mod lyapunov;
 pub mod place;
 pub mod riccati;

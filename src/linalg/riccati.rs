@@ -33,6 +33,7 @@
 
 use super::lyapunov::bartels_stewart;
 use super::{eigenvalues, min_singular_value, min_symmetric_eigenvalue, relative_asymmetry};
+use crate::math::Libm;
 use nalgebra::{Complex, DMatrix, SMatrix};
 use thiserror::Error;
 
@@ -563,8 +564,8 @@ fn solve_by_sign(
         let lu = z.clone().lu();
         // |det Z|^(-1/2n) from the LU diagonal, in logs to avoid overflow.
         let c = if scaling {
-            let log_det: f64 = lu.u().diagonal().iter().map(|d| d.abs().ln()).sum();
-            (-log_det / (2 * n) as f64).exp()
+            let log_det: f64 = lu.u().diagonal().iter().map(|d| d.abs().libm_ln()).sum();
+            (-log_det / (2 * n) as f64).libm_exp()
         } else {
             1.0
         };
@@ -697,7 +698,7 @@ pub fn lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
         let det = lu.determinant();
         let finv = lu.try_inverse()?;
         let s = if scaling && det.is_finite() && det != 0.0 {
-            det.abs().powf(-1.0 / n as f64)
+            det.abs().libm_powf(-1.0 / n as f64)
         } else {
             1.0
         };

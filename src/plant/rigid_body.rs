@@ -41,6 +41,7 @@
 use super::PlantError;
 use super::rotors::{Allocator, motor_step_response};
 use super::vehicle::Vehicle;
+use crate::math::Libm;
 use crate::model::{SINGULAR_COS_THETA, State, Trig, euler_rate_matrix};
 use nalgebra::{Matrix3, Quaternion, SVector, Unit, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
@@ -112,17 +113,17 @@ fn wrap_pi(a: f64) -> f64 {
 pub fn to_euler_state(x: &PlantState) -> State {
     let r = quaternion(x).to_rotation_matrix().into_inner();
     let s = (-r[(2, 0)]).clamp(-1.0, 1.0);
-    let theta = s.asin();
+    let theta = s.libm_asin();
     let (psi, phi) = if r[(0, 0)] == 0.0 && r[(1, 0)] == 0.0 {
-        (wrap_pi((-r[(0, 1)]).atan2(r[(1, 1)])), 0.0)
+        (wrap_pi((-r[(0, 1)]).libm_atan2(r[(1, 1)])), 0.0)
     } else {
         (
-            wrap_pi(r[(1, 0)].atan2(r[(0, 0)])),
-            wrap_pi(r[(2, 1)].atan2(r[(2, 2)])),
+            wrap_pi(r[(1, 0)].libm_atan2(r[(0, 0)])),
+            wrap_pi(r[(2, 1)].libm_atan2(r[(2, 2)])),
         )
     };
-    let (sth, cth) = theta.sin_cos();
-    let (sph, cph) = phi.sin_cos();
+    let (sth, cth) = theta.libm_sin_cos();
+    let (sph, cph) = phi.libm_sin_cos();
     let w = omega_body(x);
     let psid = (sph * w[1] + cph * w[2]) / cth.max(SINGULAR_COS_THETA);
     let thetad = cph * w[1] - sph * w[2];
@@ -471,8 +472,8 @@ pub fn lag_first_stage(
     end: &Stage,
 ) -> Stage {
     let r = h / tau;
-    let m1 = -(-r).exp_m1() / r;
-    let m2 = -(-2.0 * r).exp_m1() / (2.0 * r);
+    let m1 = -(-r).libm_exp_m1() / r;
+    let m2 = -(-2.0 * r).libm_exp_m1() / (2.0 * r);
     let mut first = Stage::at(*omega0);
     for i in 0..4 {
         let (c, d) = (cmd[i], omega0[i] - cmd[i]);

@@ -18,6 +18,7 @@
 //! `T_max = k_T Ω_max²`), and `Ω_cmd,i = √(T_i / k_T)`.
 
 use super::PlantError;
+use crate::math::Libm;
 use crate::model::{Input, SINGULAR_COS_THETA};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
@@ -260,8 +261,8 @@ pub fn generalized_to_body(
             what: "generalized torque or attitude",
         });
     }
-    let (sth, cth) = eta[1].sin_cos();
-    let (sph, cph) = eta[2].sin_cos();
+    let (sth, cth) = eta[1].libm_sin_cos();
+    let (sph, cph) = eta[2].libm_sin_cos();
     if cth.abs() < SINGULAR_COS_THETA {
         return Err(PlantError::Singularity { theta: eta[1] });
     }
@@ -669,7 +670,7 @@ impl Rotors {
 /// ```
 pub fn motor_step_response(omega0: f64, omega_cmd: f64, tau_m: f64, t: f64) -> f64 {
     if tau_m > 0.0 {
-        omega_cmd + (omega0 - omega_cmd) * (-t / tau_m).exp()
+        omega_cmd + (omega0 - omega_cmd) * (-t / tau_m).libm_exp()
     } else {
         omega_cmd
     }

@@ -14,6 +14,7 @@
 //! Open-loop flights (an `inputs` or `rotor_speeds` schedule) have no controller that could
 //! lose the vehicle: the tilt limit applies to them only when the file sets it.
 
+use crate::math::Libm;
 use crate::model::State;
 use crate::validate::Invalid;
 use serde::{Deserialize, Serialize};
@@ -180,7 +181,9 @@ pub enum Breach {
 
 /// The tilt `acos(cθ cφ)` of an Euler state (rad, in `[0, π]`).
 pub fn tilt(x: &State) -> f64 {
-    (x[4].cos() * x[5].cos()).clamp(-1.0, 1.0).acos()
+    (x[4].libm_cos() * x[5].libm_cos())
+        .clamp(-1.0, 1.0)
+        .libm_acos()
 }
 
 /// The running maximum of the tilt over a flight's states (rad). A state cannot raise it
@@ -259,7 +262,7 @@ mod tests {
         assert!((tilt(&state(0.0, 0.3, 0.0)) - 0.3).abs() < 1e-15);
         assert!((tilt(&state(0.0, 0.0, -0.3)) - 0.3).abs() < 1e-15);
         let a = 60f64.to_radians();
-        assert!((tilt(&state(0.0, a, a)) - 0.25f64.acos()).abs() < 1e-12);
+        assert!((tilt(&state(0.0, a, a)) - 0.25f64.libm_acos()).abs() < 1e-12);
         // A full roll is level again.
         assert!(tilt(&state(0.0, 0.0, -2.0 * std::f64::consts::PI)) < 1e-12);
     }

@@ -9,6 +9,7 @@
 //! [`WindConfig::build`] turns it into a [`Wind`], built once per scenario and cloned cheaply
 //! (the Dryden sample table is shared behind an [`Arc`]).
 
+use crate::math::Libm;
 use crate::validate::{Invalid, finite, finite3, non_negative, positive};
 use nalgebra::{Matrix2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -116,11 +117,11 @@ impl Gust {
         if t <= self.onset || t >= t3 {
             0.0
         } else if t < t1 {
-            0.5 * self.peak * (1.0 - (PI * (t - self.onset) / self.rise_time).cos())
+            0.5 * self.peak * (1.0 - (PI * (t - self.onset) / self.rise_time).libm_cos())
         } else if t <= t2 {
             self.peak
         } else {
-            0.5 * self.peak * (1.0 + (PI * (t - t2) / self.fall_time).cos())
+            0.5 * self.peak * (1.0 + (PI * (t - t2) / self.fall_time).libm_cos())
         }
     }
 }
@@ -164,9 +165,9 @@ impl DrydenSpec {
     pub fn autocorrelation(axis: usize, tau: f64, t: f64) -> f64 {
         let a = tau.abs() / t;
         if axis == 0 {
-            (-a).exp()
+            (-a).libm_exp()
         } else {
-            (1.0 - 0.5 * a) * (-a).exp()
+            (1.0 - 0.5 * a) * (-a).libm_exp()
         }
     }
 }
@@ -356,9 +357,9 @@ struct FirstOrder {
 
 impl FirstOrder {
     fn new(sigma: f64, r: f64) -> Result<FirstOrder, WindError> {
-        let a = (-r).exp();
+        let a = (-r).libm_exp();
         // 1 − a² = −expm1(−2r), accurate for small r.
-        let b = sigma * (-(-2.0 * r).exp_m1()).sqrt();
+        let b = sigma * (-(-2.0 * r).libm_exp_m1()).sqrt();
         if !(r > 0.0 && a.is_finite() && b.is_finite() && (b > 0.0 || sigma == 0.0)) {
             return Err(WindError::Discretization {
                 axis: 0,
@@ -385,7 +386,7 @@ impl FirstOrder {
 /// `e^x − 1 − Σ_{k<j} x^k/k!` times `e^{−x}`, for `x > 0`, without cancellation: the series
 /// `Σ_{k≥j} x^k/k!` below 1, the direct form above.
 fn exp_tail_scaled(x: f64, j: u32) -> f64 {
-    let e = (-x).exp();
+    let e = (-x).libm_exp();
     if x < 1.0 {
         let mut term = 1.0;
         for k in 1..=j {
@@ -476,7 +477,7 @@ impl SecondOrder {
         if r.is_nan() || r <= 0.0 {
             return Err(fail("h·V/L is not positive".into()));
         }
-        let e = (-r).exp();
+        let e = (-r).libm_exp();
         let phi = Matrix2::new(e, 0.0, r * e, e);
         let (q11, q12, q22) = second_order_qd(r);
         let noise_chol = chol2(q11, q12, q22)
@@ -824,7 +825,7 @@ impl WindConfig {
 /// `2L_w = h`, `L_u = 2L_v = h / (0.177 + 0.000823 h)^1.2`.
 pub fn low_altitude_scale_lengths_ft(h_ft: f64, spec: DrydenSpec) -> [f64; 3] {
     let h = h_ft.clamp(10.0, 1000.0);
-    let l_u = h / (0.177 + 0.000823 * h).powf(1.2);
+    let l_u = h / (0.177 + 0.000823 * h).libm_powf(1.2);
     match spec {
         DrydenSpec::MilF8785c => [l_u, l_u, h],
         DrydenSpec::MilHdbk1797 => [l_u, 0.5 * l_u, 0.5 * h],
@@ -836,8 +837,8 @@ mod tests {
     use super::*;
     use nalgebra::Matrix4;
 
-    /// `Q_d` by Van Loan's method with nalgebra's matrix exponential (independent of the
-    /// closed form), in the same √T-scaled coordinates (T = 1, h = r).
+    /// `Q_d` by Van Loan's method with the matrix exponential (independent of the closed
+    /// form), in the same √T-scaled coordinates (T = 1, h = r).
     fn van_loan(r: f64) -> (Matrix2<f64>, Matrix2<f64>) {
         let a = Matrix2::new(-1.0, 0.0, 1.0, -1.0);
         let g = Vector2::new(1.0, 0.0);
@@ -846,7 +847,14 @@ mod tests {
         vl.fixed_view_mut::<2, 2>(0, 2)
             .copy_from(&(g * g.transpose()));
         vl.fixed_view_mut::<2, 2>(2, 2).copy_from(&a.transpose());
-        let e = (vl * r).exp();
+        let e = Matrix4::from_column_slice(
+            crate::linalg::dense::expm(&nalgebra::DMatrix::from_column_slice(
+                4,
+                4,
+                (vl * r).as_slice(),
+            ))
+            .as_slice(),
+        );
         let phi = e.fixed_view::<2, 2>(2, 2).transpose();
         let qd = phi * e.fixed_view::<2, 2>(0, 2);
         (phi, (qd + qd.transpose()) * 0.5)

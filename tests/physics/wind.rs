@@ -1,6 +1,7 @@
 //! Wind configuration, the gust and Dryden turbulence (`docs/model.md` §7).
 
 use nalgebra::Vector3;
+use quadctl::math::Libm;
 use quadctl::sim::wind::{
     Aero, Dryden, DrydenParams, DrydenSpec, Gust, MAX_DRYDEN_SAMPLES, Wind, WindConfig, WindField,
     unit_direction,
@@ -48,7 +49,7 @@ fn shipped_scenarios_parse_unchanged() {
 }
 
 /// Today's (pre-config) gust: direction `d / |d|`, speed by the 1-cosine formula, written out
-/// independently here.
+/// independently here (with the elementary functions every flight uses, `quadctl::math`).
 fn old_gust_velocity(d: [f64; 3], t: f64) -> Vector3<f64> {
     let d = Vector3::from(d);
     let dir = d / d.norm();
@@ -56,11 +57,11 @@ fn old_gust_velocity(d: [f64; 3], t: f64) -> Vector3<f64> {
     let s = if t <= onset || t >= onset + rise + hold + fall {
         0.0
     } else if t < onset + rise {
-        0.5 * peak * (1.0 - (PI * (t - onset) / rise).cos())
+        0.5 * peak * (1.0 - (PI * (t - onset) / rise).libm_cos())
     } else if t <= onset + rise + hold {
         peak
     } else {
-        0.5 * peak * (1.0 + (PI * (t - (onset + rise + hold)) / fall).cos())
+        0.5 * peak * (1.0 + (PI * (t - (onset + rise + hold)) / fall).libm_cos())
     };
     dir * s
 }

@@ -107,13 +107,13 @@ impl Loop {
 
 /// The exact zero-order-hold discretization over `t` of `ẋ = A x + B u`: `(Φ, Γ)` with
 /// `Φ = e^{A t}` and `Γ = ∫₀ᵗ e^{A s} ds B`, both read off `exp([[A, B], [0, 0]] t)`
-/// (nalgebra's Padé scaling and squaring).
+/// (scaling and squaring, [`crate::linalg::dense::expm`]).
 pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (a.nrows(), b.ncols());
     let mut big = DMatrix::zeros(n + m, n + m);
     big.view_mut((0, 0), (n, n)).copy_from(&(a * t));
     big.view_mut((0, n), (n, m)).copy_from(&(b * t));
-    let e = big.exp();
+    let e = crate::linalg::dense::expm(&big);
     (
         e.view((0, 0), (n, n)).into_owned(),
         e.view((0, n), (n, m)).into_owned(),

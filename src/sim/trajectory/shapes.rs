@@ -35,6 +35,7 @@
 //! winding). The tangent `dc/dθ` never vanishes, so the yaw is defined at rest too.
 
 use super::{RefSample, Trajectory};
+use crate::math::Libm;
 use crate::validate::{self, Invalid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -150,7 +151,7 @@ fn sin_derivatives(amp: f64, n: f64, off: f64, theta: f64) -> [f64; 5] {
     let mut out = [0.0; 5];
     let mut scale = amp;
     for (k, o) in out.iter_mut().enumerate() {
-        *o = scale * (n * theta + off + k as f64 * FRAC_PI_2).sin();
+        *o = scale * (n * theta + off + k as f64 * FRAC_PI_2).libm_sin();
         scale *= n;
     }
     out
@@ -244,8 +245,8 @@ impl Lemniscate {
 /// `v' = −2 sin 2θ`, `u'' = −cos θ`, `v'' = −4 cos 2θ`:
 /// `α' = (u v' − v u')/(u² + v²)`, `α'' = ((u v'' − v u'')(u² + v²) − (u v' − v u') 2 (u u' + v v'))/(u² + v²)²`.
 fn lemniscate_heading(theta: f64) -> [f64; 3] {
-    let (s1, c1) = theta.sin_cos();
-    let (s2, c2) = (2.0 * theta).sin_cos();
+    let (s1, c1) = theta.libm_sin_cos();
+    let (s2, c2) = (2.0 * theta).libm_sin_cos();
     let (u, v) = (c1, c2);
     let (u1, v1) = (-s1, -2.0 * s2);
     let (u2, v2) = (-c1, -4.0 * c2);
@@ -253,7 +254,7 @@ fn lemniscate_heading(theta: f64) -> [f64; 3] {
     let num = u * v1 - v * u1;
     let num1 = u * v2 - v * u2;
     let den1 = 2.0 * (u * u1 + v * v1);
-    let mut alpha = v.atan2(u);
+    let mut alpha = v.libm_atan2(u);
     // The continuous branch lies in [−5π/4, π/4]; atan2 never returns (π/4, 3π/4) on it.
     if alpha > FRAC_PI_2 {
         alpha -= 2.0 * PI;
