@@ -46,6 +46,47 @@ impl Analysis {
     }
 }
 
+/// The layout of the analyses' JSON files: one object per controller label, in `order` (the
+/// scenario's), each with its results and `shared` flattened beside them (the settings or
+/// criterion they were judged by, the same in every entry).
+pub(crate) fn by_label_json<R: serde::Serialize, S: serde::Serialize>(
+    order: &[String],
+    results: &std::collections::BTreeMap<String, R>,
+    shared: &S,
+) -> serde_json::Result<String> {
+    use serde::ser::SerializeMap;
+    #[derive(serde::Serialize)]
+    struct Entry<'a, R, S> {
+        #[serde(flatten)]
+        results: &'a R,
+        #[serde(flatten)]
+        shared: &'a S,
+    }
+    struct ByLabel<'a, R, S>(
+        &'a [String],
+        &'a std::collections::BTreeMap<String, R>,
+        &'a S,
+    );
+    impl<R: serde::Serialize, S: serde::Serialize> serde::Serialize for ByLabel<'_, R, S> {
+        fn serialize<Z: serde::Serializer>(&self, z: Z) -> Result<Z::Ok, Z::Error> {
+            let mut m = z.serialize_map(Some(self.0.len()))?;
+            for label in self.0 {
+                if let Some(results) = self.1.get(label) {
+                    m.serialize_entry(
+                        label,
+                        &Entry {
+                            results,
+                            shared: self.2,
+                        },
+                    )?;
+                }
+            }
+            m.end()
+        }
+    }
+    serde_json::to_string_pretty(&ByLabel(order, results, shared))
+}
+
 /// Why an analysis could not be made.
 #[derive(Debug, Error)]
 pub enum AnalyzeError {

@@ -683,32 +683,17 @@ impl Report {
     /// The file's layout: one object per controller label, in the scenario's order, each with
     /// its results and the `settings` it was judged by.
     pub fn to_json(&self) -> serde_json::Result<String> {
-        use serde::ser::SerializeMap;
         #[derive(serde::Serialize)]
-        struct Entry<'a> {
-            #[serde(flatten)]
-            results: &'a ControllerRoa,
+        struct Shared<'a> {
             settings: &'a SettingsOut,
         }
-        struct ByLabel<'a>(&'a Report);
-        impl serde::Serialize for ByLabel<'_> {
-            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-                let mut m = s.serialize_map(Some(self.0.order.len()))?;
-                for label in &self.0.order {
-                    if let Some(results) = self.0.controllers.get(label) {
-                        m.serialize_entry(
-                            label,
-                            &Entry {
-                                results,
-                                settings: &self.0.settings,
-                            },
-                        )?;
-                    }
-                }
-                m.end()
-            }
-        }
-        serde_json::to_string_pretty(&ByLabel(self))
+        super::by_label_json(
+            &self.order,
+            &self.controllers,
+            &Shared {
+                settings: &self.settings,
+            },
+        )
     }
 
     /// Writes every sample to the Parquet file `path` ([`COLUMNS`]).

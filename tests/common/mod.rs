@@ -5,6 +5,8 @@
 // Each crate uses a part of them.
 #![allow(dead_code)]
 
+pub mod browser;
+
 use quadctl::runner::{self, Flight};
 use quadctl::scenario::Scenario;
 use std::path::{Path, PathBuf};

@@ -328,7 +328,7 @@ fn cli_writes_margins_and_the_report_section() {
         "{}/scenarios/paper-case2-wind-gust.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let out = crate::common::quadctl()
         .args(["analyze", &scenario, "--what", "margins", "--out"])
         .arg(&dir)
         .output()

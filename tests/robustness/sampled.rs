@@ -3,6 +3,8 @@
 //! bisection of single scalar flights and monotone in the bound, the command's files, and its
 //! report rendered offline by a real browser.
 
+use crate::common::browser::{chromium, run_chromium};
+use crate::common::{quadctl, temp};
 use nalgebra::Vector3;
 use quadctl::analyze::roa::{self, Judged, LevelPoint};
 use quadctl::analyze::worst_gust::{self, Search};
@@ -10,8 +12,7 @@ use quadctl::model::State;
 use quadctl::scenario::Scenario;
 use quadctl::sim::Plant;
 use quadctl::sim::wind::Wind;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 /// A short case-2-like scenario: hover at the set-point from the start, a short gust, the
 /// three paper controllers, and `extra` appended (analysis settings).
@@ -335,20 +336,13 @@ fn bad_settings_name_their_key_and_the_rigid_body_plant_is_refused() {
     assert!(e.contains("[plant]"), "{e}");
 }
 
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadctl-analyze-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
 #[test]
 fn the_command_writes_the_analyses_and_a_page_that_renders_offline() {
-    let dir = temp("cli");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp("analyze-cli");
     let file = dir.join("s.toml");
     std::fs::write(&file, scenario(SMALL).to_toml()).unwrap();
     let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+    let o = quadctl()
         .args([
             "analyze",
             file.to_str().unwrap(),
@@ -397,58 +391,23 @@ fn the_command_writes_the_analyses_and_a_page_that_renders_offline() {
     browser_check(&out.join("report.html"), &dir.join("browser"));
 }
 
-// ---- The browser check (the helpers of tests/browser.rs, reduced to what this page needs).
+// ---- The browser check (Chromium from tests/common/browser.rs).
 
-fn chromium() -> Option<PathBuf> {
-    let found = std::env::var_os("PATH").and_then(|p| {
-        std::env::split_paths(&p)
-            .map(|d| d.join("chromium"))
-            .find(|c| c.is_file())
-    });
-    if found.is_none() {
-        let why = "chromium is not on PATH: the browser test needs it (Debian: \
-                   `apt-get update && apt-get install -y chromium`, as .ci/run does)";
-        assert!(std::env::var_os("CI").is_none(), "CI is set and {why}");
-        eprintln!("skipping the browser check: {why}");
-    }
-    found
-}
-
-fn run_chromium(bin: &Path, page: &Path, work: &Path, extra: &[String]) -> String {
-    std::fs::create_dir_all(work).unwrap();
-    let mut args: Vec<String> = vec![
-        "--headless".into(),
-        "--no-sandbox".into(),
-        "--disable-gpu".into(),
-        "--no-first-run".into(),
-        "--disable-background-networking".into(),
-        "--disable-component-update".into(),
-        "--disable-sync".into(),
-        format!("--user-data-dir={}", work.join("profile").display()),
-        "--host-resolver-rules=MAP * ~NOTFOUND".into(),
-        "--enable-logging=stderr".into(),
-        "--v=0".into(),
-    ];
-    args.extend_from_slice(extra);
-    args.push(format!("file://{}", page.display()));
-    let o = Command::new(bin)
-        .args(&args)
-        .output()
-        .expect("chromium starts");
-    assert!(o.status.success(), "chromium exited with {}", o.status);
-    let log = String::from_utf8_lossy(&o.stderr).into_owned();
+/// Chromium's stdout for `page`, with no console message in its log.
+fn rendered(bin: &Path, page: &Path, work: &Path, extra: &[String]) -> String {
+    let (out, log) = run_chromium(bin, page, work, extra);
     let console: Vec<&str> = log
         .lines()
         .filter(|l| l.contains(":CONSOLE") || l.contains("Uncaught"))
         .collect();
     assert!(console.is_empty(), "console messages: {console:?}");
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    out
 }
 
 fn browser_check(page: &Path, work: &Path) {
     let Some(bin) = chromium() else { return };
     let source = std::fs::read_to_string(page).unwrap();
-    let dom = run_chromium(&bin, page, &work.join("dom"), &["--dump-dom".into()]);
+    let dom = rendered(&bin, page, &work.join("dom"), &["--dump-dom".into()]);
     let n = source.matches("<table").count();
     assert!(n >= 3);
     assert_eq!(dom.matches("<table").count(), n, "every table is rendered");
@@ -467,7 +426,7 @@ fn browser_check(page: &Path, work: &Path) {
         "network sources"
     );
     let shot = work.join("shot.png");
-    run_chromium(
+    rendered(
         &bin,
         page,
         &work.join("shot"),
