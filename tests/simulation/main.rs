@@ -2,7 +2,8 @@
 //! the rigid-body plant in flight (`plant_flight`), metrics accumulated in the loop
 //! (`metrics`), flight outcomes at the edge of the envelope (`outcomes`), the batched engine
 //! against the scalar one (`batch`), its AVX2 and baseline paths giving the same numbers
-//! (`isa`) and a loop that allocates nothing (`alloc`).
+//! (`isa`), a loop that allocates nothing (`alloc`) and random study batches against their
+//! flights alone (`study_lanes`).
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -18,3 +19,4 @@ mod outcomes;
 mod plant_flight;
 mod rigid_body_lanes;
 mod sim;
+mod study_lanes;
