@@ -882,7 +882,7 @@ impl OutputDir {
 
 impl Drop for OutputDir {
     /// Removes the lock file while still holding its lock (a writer that opened it meanwhile
-    /// sees it gone and takes a new one: [`take_lock`]).
+    /// sees it gone and takes a new one: `take_lock`).
     fn drop(&mut self) {
         if let Some(lock) = self.lock.take() {
             let _ = std::fs::remove_file(self.root.join(LOCK));

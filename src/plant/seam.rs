@@ -2,7 +2,7 @@
 //! command, one RK4 step), and [`LanePlant`], a plant flown in SIMD lanes by the one simulation
 //! loop ([`crate::sim::engine`]). [`PerLane`] flies any [`Dynamics`] as a [`LanePlant`]: one
 //! scalar state per lane, each lane stepped by its own scalar code. The design model in lanes
-//! is [`crate::plant::design::ModelPlant`].
+//! is `sim::ModelPlant` (layer 3, above this one).
 
 use crate::control::lane_law::MAX_LANES;
 use crate::control::{BodyState, Command, CommandKind, Observation};

@@ -5,7 +5,7 @@
 //! bit for bit the one a fresh validation would make.
 //!
 //! [`Memo::of`] holds one scenario's designs and wind (what `Scenario::with_overrides` reuses);
-//! a study's [`super::Variation`] keeps a shared, bounded memo for all its samples, so that a
+//! a study's variation (`study`) keeps a shared, bounded memo for all its samples, so that a
 //! grid designs each distinct design input once.
 
 use crate::control::config::WeightsConfig;

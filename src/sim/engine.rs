@@ -1,7 +1,7 @@
 //! The one simulation loop (`docs/model.md` §5, `docs/architecture.md`): [`fly`] flies up to
 //! `T::LANES` vehicles together, one per SIMD lane, over any plant in lanes
-//! ([`LanePlant`]: the design model [`crate::sim::ModelPlant`], or any scalar [`Dynamics`]
-//! through [`PerLane`]). At `T = f64` it is the scalar engine.
+//! ([`LanePlant`]: the design model [`crate::sim::ModelPlant`], or any scalar [`crate::plant::Dynamics`]
+//! through [`crate::plant::PerLane`]). At `T = f64` it is the scalar engine.
 //!
 //! Time `k·dt`; at the start of each control period each lane's controller is sampled at its
 //! (measured, if sensors are on) Euler state with its reference at that instant and its

@@ -107,7 +107,7 @@ impl Loop {
 
 /// The exact zero-order-hold discretization over `t` of `ẋ = A x + B u`: `(Φ, Γ)` with
 /// `Φ = e^{A t}` and `Γ = ∫₀ᵗ e^{A s} ds B`, both read off `exp([[A, B], [0, 0]] t)`
-/// (scaling and squaring, [`crate::linalg::dense::expm`]).
+/// (scaling and squaring, `linalg::dense::expm`).
 pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (a.nrows(), b.ncols());
     let mut big = DMatrix::zeros(n + m, n + m);
