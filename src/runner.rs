@@ -8,13 +8,12 @@ use crate::output::{
     ControllerSettings, CsvColumns, OutputDir, OutputError, Summary, Timing, VehicleOut,
     metrics_json, to_json,
 };
-use crate::plant::PerLane;
 use crate::plant::from_euler_state;
 use crate::scenario::Scenario;
 use crate::sim::batch::{BatchKey, PlantKey, Unsupported};
 use crate::sim::engine::{self, Flight as EngineFlight};
 use crate::sim::model_plant::ModelKey;
-use crate::sim::rigid_body_plant::fly_bodies;
+use crate::sim::rigid_body_plant::{BodyLanes, fly_bodies};
 use crate::sim::{
     Actuation, ModelPlant, Outcome, RigidBodyPlant, Sample, SampleSink, WrenchBodyPlant, log_len,
 };
@@ -104,11 +103,15 @@ pub fn fly_into<S: SampleSink>(
             engine::fly_one(&plant, scenario.sim(), flight)?
         }
         Some(body) if scenario.plant().actuation == Actuation::Wrench => {
-            let plant = PerLane::one(WrenchBodyPlant {
-                body,
-                wind: scenario.wind(),
-                aero: scenario.aero(),
-            });
+            let plant = BodyLanes::one(
+                WrenchBodyPlant {
+                    body,
+                    wind: scenario.wind(),
+                    aero: scenario.aero(),
+                },
+                scenario.aero(),
+                scenario.sim().dt,
+            );
             let flight = EngineFlight {
                 controller: design.controller.as_ref(),
                 reference: scenario.reference(),
@@ -121,13 +124,17 @@ pub fn fly_into<S: SampleSink>(
             engine::fly_one(&plant, scenario.sim(), flight)?
         }
         Some(body) => {
-            let plant = PerLane::one(RigidBodyPlant {
-                body,
-                wind: scenario.wind(),
-                aero: scenario.aero(),
-                saturation: scenario.plant().saturation,
-                rotor_schedule,
-            });
+            let plant = BodyLanes::one(
+                RigidBodyPlant {
+                    body,
+                    wind: scenario.wind(),
+                    aero: scenario.aero(),
+                    saturation: scenario.plant().saturation,
+                    rotor_schedule,
+                },
+                scenario.aero(),
+                scenario.sim().dt,
+            );
             let flight = EngineFlight {
                 controller: design.controller.as_ref(),
                 reference: scenario.reference(),

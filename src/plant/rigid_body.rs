@@ -22,9 +22,9 @@
 //!
 //! `Ω_cmd` is clamped to `[Ω_min, Ω_max]`. The motor equation is linear under the held
 //! command, so [`RigidBody::step`] integrates it exactly, not by RK4: over a step from `t`,
-//! `Ω(t + s) = Ω_cmd + (Ω(t) − Ω_cmd) e^{−s/τ_m}` ([`motor_step_response`]); the RK4
+//! `Ω(t + s) = Ω_cmd + (Ω(t) − Ω_cmd) e^{−s/τ_m}` ([`super::motor_step_response`]); the RK4
 //! stages of the rest of the state use these speeds at `t + dt/2` and `t + dt`, the first
-//! stage the values that make RK4's quadrature of the rotor terms exact ([`lag_first_stage`]),
+//! stage the values that make RK4's quadrature of the rotor terms exact,
 //! and the step ends with `Ω(t + dt)` in closed form. With `τ_m = 0` the rotors follow the command instantaneously:
 //! the forces use `Ω_cmd` directly, `Ω̇ = 0`, and [`RigidBody::step`] writes `Ω = Ω_cmd` into
 //! the state at the start of the step (so within a zero-order-hold period the state's `Ω` is
@@ -37,9 +37,14 @@
 //!
 //! The quaternion is used as stored in `q̇` (the equation is linear in `q`) and normalized
 //! for `R`; [`RigidBody::step`] renormalizes it after every step.
+//!
+//! The derivative and the step are written once, over lanes, in [`RigidBodyL`]
+//! (`super::rigid_body_lanes`); the scalar body's are that code at lane type `f64`
+//! ([`RigidBody::lanes`]).
 
 use super::PlantError;
-use super::rotors::{Allocator, motor_step_response};
+use super::rigid_body_lanes::RigidBodyL;
+use super::rotors::Allocator;
 use super::vehicle::Vehicle;
 use crate::math::Libm;
 use crate::model::{SINGULAR_COS_THETA, State, Trig, euler_rate_matrix};
@@ -239,8 +244,8 @@ impl RigidBody {
     }
 
     /// The rotor speeds the forces use: the command (clamped) for an ideal motor (`τ_m = 0`),
-    /// else the state's.
-    fn effective_speeds(&self, x: &PlantState, cmd: &[f64; 4]) -> [f64; 4] {
+    /// else the state's (rad/s).
+    pub fn acting_speeds(&self, x: &PlantState, cmd: &[f64; 4]) -> [f64; 4] {
         if self.vehicle.rotors.motor_time_constant > 0.0 {
             rotor_speeds(x)
         } else {
@@ -252,6 +257,13 @@ impl RigidBody {
     pub fn clamp_command(&self, cmd: &[f64; 4]) -> [f64; 4] {
         let r = &self.vehicle.rotors;
         cmd.map(|w| w.clamp(r.rotor_speed_min, r.rotor_speed_max))
+    }
+
+    /// This body as the generic [`RigidBodyL`] at lane type `f64`: the one implementation of
+    /// its derivative and step, which the scalar methods below call.
+    #[inline]
+    pub fn lanes(&self) -> RigidBodyL<f64> {
+        RigidBodyL::of(self)
     }
 
     /// The state derivative `ẋ = f(t, x, Ω_cmd, v_wind)` (module docs), with the rotor speed
@@ -268,7 +280,8 @@ impl RigidBody {
     }
 
     /// [`RigidBody::derivative`] with an extra external force `f_ext` (N, world frame) at the
-    /// centre of mass (for example a world-frame aerodynamic model).
+    /// centre of mass (for example a world-frame aerodynamic model):
+    /// [`RigidBodyL::derivative_with_force`].
     pub fn derivative_with_force(
         &self,
         _t: f64,
@@ -277,108 +290,17 @@ impl RigidBody {
         wind: &Vector3<f64>,
         f_ext: &Vector3<f64>,
     ) -> PlantState {
-        let speeds = self.effective_speeds(x, rotor_speed_cmd);
-        let mut dx = self.body_derivative(x, &Stage::at(speeds), wind, f_ext);
-        let tau = self.vehicle.rotors.motor_time_constant;
-        if tau > 0.0 {
-            let cmd = self.clamp_command(rotor_speed_cmd);
-            for i in 0..4 {
-                dx[ROTOR_SPEEDS + i] = (cmd[i] - x[ROTOR_SPEEDS + i]) / tau;
-            }
-        }
-        dx
-    }
-
-    /// The derivative of `p, v, q, ω_B` with the rotor terms of `stage` (thrusts and drag
-    /// torques from its squared speeds, rotor drag from its speeds), whatever the state's `Ω`;
-    /// the rotor entries are zero.
-    fn body_derivative(
-        &self,
-        x: &PlantState,
-        stage: &Stage,
-        wind: &Vector3<f64>,
-        f_ext: &Vector3<f64>,
-    ) -> PlantState {
-        let veh = &self.vehicle;
-        let rot = &veh.rotors;
-        let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
-        let r = Unit::new_normalize(q_raw).to_rotation_matrix().into_inner();
-        let w = omega_body(x);
-        let speeds = stage.speeds;
-        let wrench = rot.wrench_of_squares(&stage.squares);
-        let mut force_b = Vector3::new(0.0, 0.0, wrench[0]);
-        let mut torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
-        if self.has_drag {
-            let v_b = r.transpose() * (velocity(x) - wind);
-            let c = &veh.drag.frame;
-            force_b -= v_b.component_mul(c) * v_b.norm();
-            let k = &veh.drag.rotor;
-            for (ri, wi) in rot.positions.iter().zip(speeds) {
-                let v_local = v_b + w.cross(ri);
-                let f_i = -v_local.component_mul(k) * wi;
-                force_b += f_i;
-                torque_b += ri.cross(&f_i);
-            }
-        }
-        self.rigid_derivative(x, &q_raw, &r, &w, &force_b, &torque_b, f_ext)
-    }
-
-    /// The derivative of `p, v, q, ω_B` under the body force `force_b` and torque `torque_b`
-    /// (body frame), the world force `f_ext`, gravity and the gyroscopic term; the rotor
-    /// entries are zero. `q_raw` is the stored quaternion, `r` its normalized rotation.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn rigid_derivative(
-        &self,
-        x: &PlantState,
-        q_raw: &Quaternion<f64>,
-        r: &Matrix3<f64>,
-        w: &Vector3<f64>,
-        force_b: &Vector3<f64>,
-        torque_b: &Vector3<f64>,
-        f_ext: &Vector3<f64>,
-    ) -> PlantState {
-        let veh = &self.vehicle;
-        let acc = (r * force_b + f_ext) / veh.mass - Vector3::new(0.0, 0.0, veh.g);
-        let wdot = self.inertia_inv * (torque_b - w.cross(&(self.inertia * w)));
-        let qdot = q_raw * Quaternion::new(0.0, w[0], w[1], w[2]) * 0.5;
-        let mut dx = PlantState::zeros();
-        dx[0] = x[3];
-        dx[1] = x[4];
-        dx[2] = x[5];
-        dx[3] = acc[0];
-        dx[4] = acc[1];
-        dx[5] = acc[2];
-        dx[6] = qdot.w;
-        dx[7] = qdot.i;
-        dx[8] = qdot.j;
-        dx[9] = qdot.k;
-        dx[10] = wdot[0];
-        dx[11] = wdot[1];
-        dx[12] = wdot[2];
-        dx
-    }
-
-    /// The rotor speeds `s` seconds into a step that starts from the state `x` with the
-    /// command `Ω_cmd` held (rad/s): the clamped command for ideal motors, else the motor lag's
-    /// closed form `Ω_cmd + (Ω(x) − Ω_cmd) e^{−s/τ_m}` ([`motor_step_response`]).
-    pub fn lagged_speeds(&self, x: &PlantState, rotor_speed_cmd: &[f64; 4], s: f64) -> [f64; 4] {
-        let cmd = self.clamp_command(rotor_speed_cmd);
-        let tau = self.vehicle.rotors.motor_time_constant;
-        if tau > 0.0 {
-            std::array::from_fn(|i| motor_step_response(x[ROTOR_SPEEDS + i], cmd[i], tau, s))
-        } else {
-            cmd
-        }
+        self.lanes()
+            .derivative_with_force(x, rotor_speed_cmd, wind, f_ext)
     }
 
     /// One step with the air at each stage given by `air(t, x) = (v_wind, f_ext)` (m/s and N,
     /// world frame), `docs/model.md` §8.4: [`RigidBody::hold`]; a classical RK4 step of
     /// `p, v, q, ω_B` (the stage rule of the simulator's `rk4_step`) whose stages at
     /// `t + dt/2` and `t + dt` see the rotor speeds of the lag's closed form
-    /// ([`RigidBody::lagged_speeds`]) and whose first stage sees the values that make RK4's
-    /// quadrature of the rotor terms exact over the step ([`lag_first_stage`]); then
-    /// `Ω(t + dt)` in closed form and the quaternion renormalized.
+    /// ([`super::motor_step_response`]) and whose first stage sees the values that make RK4's
+    /// quadrature of the rotor terms exact over the step; then `Ω(t + dt)` in closed form and
+    /// the quaternion renormalized ([`RigidBodyL::step_in`]).
     pub fn step_in(
         &self,
         t: f64,
@@ -387,33 +309,15 @@ impl RigidBody {
         dt: f64,
         mut air: impl FnMut(f64, &PlantState) -> (Vector3<f64>, Vector3<f64>),
     ) -> PlantState {
-        let mut x0 = *x;
-        self.hold(&mut x0, rotor_speed_cmd);
         let times = crate::lanes::rk4_times(t, dt);
-        let mid = Stage::at(self.lagged_speeds(&x0, rotor_speed_cmd, 0.5 * dt));
-        let end = Stage::at(self.lagged_speeds(&x0, rotor_speed_cmd, dt));
-        let tau = self.vehicle.rotors.motor_time_constant;
-        let first = if tau > 0.0 {
-            let cmd = self.clamp_command(rotor_speed_cmd);
-            lag_first_stage(&rotor_speeds(&x0), &cmd, tau, dt, &mid, &end)
-        } else {
-            end
-        };
-        let stage = [first, mid, mid, end];
-        let mut next = crate::lanes::rk4(&x0, dt, |i, y| {
-            let (wind, f_ext) = air(times[i], y);
-            self.body_derivative(y, &stage[i], &wind, &f_ext)
-        });
-        next.fixed_rows_mut::<4>(ROTOR_SPEEDS)
-            .copy_from_slice(&end.speeds);
-        normalize_quaternion(&mut next);
-        next
+        self.lanes()
+            .step_in(t, x, rotor_speed_cmd, dt, |i, y| air(times[i], y))
     }
 
     /// The derivative of `p, v, q, ω_B` when the body wrench `[u, τ_x, τ_y, τ_z]` acts on the
     /// body as it is (`[plant] actuation = "wrench"`: no rotors, so no rotor drag, and `u` may
     /// be negative), with frame drag, the air velocity `wind` and the world force `f_ext`; the
-    /// rotor entries are zero.
+    /// rotor entries are zero ([`RigidBodyL::wrench_derivative`]).
     pub fn wrench_derivative(
         &self,
         x: &PlantState,
@@ -421,23 +325,13 @@ impl RigidBody {
         wind: &Vector3<f64>,
         f_ext: &Vector3<f64>,
     ) -> PlantState {
-        let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
-        let r = Unit::new_normalize(q_raw).to_rotation_matrix().into_inner();
-        let w = omega_body(x);
-        let mut force_b = Vector3::new(0.0, 0.0, wrench[0]);
-        let torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
-        let c = &self.vehicle.drag.frame;
-        if *c != Vector3::zeros() {
-            let v_b = r.transpose() * (velocity(x) - wind);
-            force_b -= v_b.component_mul(c) * v_b.norm();
-        }
-        self.rigid_derivative(x, &q_raw, &r, &w, &force_b, &torque_b, f_ext)
+        self.lanes().wrench_derivative(x, wrench, wind, f_ext)
     }
 
     /// One RK4 step of `dt` with the body wrench `wrench` held and acting as it is
     /// ([`RigidBody::wrench_derivative`]; the air at each stage from `air(t, x)`, as in
     /// [`RigidBody::step_in`]); the rotor speeds are left as they are and the quaternion is
-    /// renormalized.
+    /// renormalized ([`RigidBodyL::step_wrench`]).
     pub fn step_wrench(
         &self,
         t: f64,
@@ -447,22 +341,14 @@ impl RigidBody {
         mut air: impl FnMut(f64, &PlantState) -> (Vector3<f64>, Vector3<f64>),
     ) -> PlantState {
         let times = crate::lanes::rk4_times(t, dt);
-        let mut next = crate::lanes::rk4(x, dt, |i, y| {
-            let (wind, f_ext) = air(times[i], y);
-            self.wrench_derivative(y, wrench, &wind, &f_ext)
-        });
-        normalize_quaternion(&mut next);
-        next
+        self.lanes()
+            .step_wrench(t, x, wrench, dt, |i, y| air(times[i], y))
     }
 
     /// Sets the state's rotor speeds to the (clamped) command when the motor is ideal
     /// (`τ_m = 0`); leaves the state unchanged otherwise. Call at the hold instant.
     pub fn hold(&self, x: &mut PlantState, rotor_speed_cmd: &[f64; 4]) {
-        if self.vehicle.rotors.motor_time_constant > 0.0 {
-            return;
-        }
-        let cmd = self.clamp_command(rotor_speed_cmd);
-        x.fixed_rows_mut::<4>(ROTOR_SPEEDS).copy_from_slice(&cmd);
+        self.lanes().hold(x, rotor_speed_cmd);
     }
 
     /// One step of length `dt` with the wind evaluated at each stage time and no external
@@ -483,79 +369,12 @@ impl RigidBody {
 
     /// Total mechanical energy `½ m |v|² + ½ ω_Bᵀ I ω_B + m g z` (J).
     pub fn energy(&self, x: &PlantState) -> f64 {
-        let v = velocity(x);
-        let w = omega_body(x);
-        let veh = &self.vehicle;
-        0.5 * veh.mass * v.norm_squared()
-            + 0.5 * w.dot(&(self.inertia * w))
-            + veh.mass * veh.g * x[2]
+        self.lanes().energy(x)
     }
 }
 
 /// Normalizes the quaternion entries of `x` in place (`q ← q/|q|`); leaves a zero or
 /// non-finite quaternion unchanged.
 pub fn normalize_quaternion(x: &mut PlantState) {
-    let n = (x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]).sqrt();
-    if n > 0.0 && n.is_finite() {
-        for i in 6..10 {
-            x[i] /= n;
-        }
-    }
-}
-
-/// The rotor terms one RK4 stage sees: speeds `Ω_i` (for the rotor drag, linear in `Ω`) and
-/// squared speeds `Ω_i²` (for thrusts and drag torques).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stage {
-    /// `Ω_i` (rad/s).
-    pub speeds: [f64; 4],
-    /// `Ω_i²` ((rad/s)²).
-    pub squares: [f64; 4],
-}
-
-impl Stage {
-    /// The terms of rotors turning at `speeds`.
-    pub fn at(speeds: [f64; 4]) -> Stage {
-        Stage {
-            speeds,
-            squares: speeds.map(|w| w * w),
-        }
-    }
-}
-
-/// The first RK4 stage's rotor terms over a step of `h` from the speeds `omega0` with the
-/// (clamped) command `cmd` held and lag `tau > 0`, given the other stages' `mid` (at `h/2`)
-/// and `end` (at `h`): the values `g₁` with `(g₁ + 4 g_mid + g_end)/6 = (1/h) ∫₀ʰ g(Ω(s)) ds`
-/// for `g = Ω` and `g = Ω²`, the exact means of `Ω(s) = c + Δ e^{−s/τ}` (`Δ = Ω₀ − c`):
-///
-/// ```text
-/// mean Ω  = c + Δ m₁,               m₁ = (1 − e^{−h/τ}) τ/h
-/// mean Ω² = c² + 2 c Δ m₁ + Δ² m₂,  m₂ = (1 − e^{−2h/τ}) τ/(2h)
-/// ```
-///
-/// RK4 weighs the rotor terms of a step by Simpson's rule; with these first-stage values that
-/// rule integrates them exactly (for the state frozen over the step). When `τ ≫ h` they differ
-/// from the speeds at the step's start by `O((h/τ)⁴)` (Simpson's error), so the scheme keeps
-/// its fourth order; when `τ ≪ h` they tend to the command, so the flight tends to the ideal
-/// motor's. (The first-stage `Ω²` may be negative, as a quadrature weight can be.)
-pub fn lag_first_stage(
-    omega0: &[f64; 4],
-    cmd: &[f64; 4],
-    tau: f64,
-    h: f64,
-    mid: &Stage,
-    end: &Stage,
-) -> Stage {
-    let r = h / tau;
-    let m1 = -(-r).libm_exp_m1() / r;
-    let m2 = -(-2.0 * r).libm_exp_m1() / (2.0 * r);
-    let mut first = Stage::at(*omega0);
-    for i in 0..4 {
-        let (c, d) = (cmd[i], omega0[i] - cmd[i]);
-        let mean = c + d * m1;
-        let mean_sq = c * c + 2.0 * c * d * m1 + d * d * m2;
-        first.speeds[i] = 6.0 * mean - 4.0 * mid.speeds[i] - end.speeds[i];
-        first.squares[i] = 6.0 * mean_sq - 4.0 * mid.squares[i] - end.squares[i];
-    }
-    first
+    super::rigid_body_lanes::normalize_quaternion_lanes(x);
 }

@@ -1,27 +1,25 @@
 //! The rigid-body plant's step in SIMD lanes (`docs/model.md` §8.1): [`RigidBodyL`] holds the
 //! parameters of up to `T::LANES` bodies, one per lane, and steps a lane state
 //! [`PlantStateL<T>`] (the layout of [`PlantState`]) with the computation of
-//! [`RigidBody::step_in`] and [`RigidBody::step_wrench`], written once over [`Lanes`]: at
-//! `T = f64` its numbers are the scalar body's bit for bit, and at [`crate::lanes::Lane4`]
-//! each lane's are those of its body flown alone (the same IEEE operations in the same order,
-//! no fused multiply-adds, no per-lane library calls inside the step).
+//! [`RigidBody::step_in`] and [`RigidBody::step_wrench`], written once over [`Lanes`]: the
+//! scalar body is this kernel at `T = f64` ([`RigidBody::lanes`]), and at
+//! [`crate::lanes::Lane4`] each lane's numbers are those of its body flown alone (the same IEEE
+//! operations in the same order, no fused multiply-adds, no per-lane library calls inside the
+//! step).
 //!
 //! What branches in the scalar code on a body's parameters (ideal motors or a motor lag, drag
 //! or none, frame drag or none) is one choice for a whole batch: [`RigidBodyKey`] says which,
 //! and [`RigidBodyL::pack`] refuses bodies whose keys differ ([`MixedBodies`]).
 //!
 //! The motor lag's factors `e^{−dt/(2τ_m)}`, `e^{−dt/τ_m}` and the first-stage means of
-//! [`lag_first_stage`] depend on the step only; they are computed per lane with the same
-//! `libm` calls as the scalar body, once per step length ([`RigidBodyL::with_step`] caches
-//! them; a step of another length computes them).
+//! [`lag_first_stage`] depend on the step only; they are computed per lane with the `libm`
+//! calls of [`super::motor_step_response`], once per step length ([`RigidBodyL::with_step`]
+//! caches them; a step of another length computes them).
 
 use super::rigid_body::{PlantState, RigidBody, to_euler_state};
 use crate::lanes::{Lanes, finite, pack};
 use crate::math::Libm;
 use nalgebra::{Matrix3, Quaternion, SVector, SimdBool, Unit, Vector3, Vector4};
-
-#[cfg(doc)]
-use super::rigid_body::{Stage, lag_first_stage};
 
 /// A plant state in lanes: entry `i` of lane `l` is entry `i` of lane `l`'s [`PlantState`].
 pub type PlantStateL<T> = SVector<T, 17>;
@@ -94,7 +92,8 @@ impl RigidBodyKey {
     }
 }
 
-/// The rotor terms one RK4 stage sees, in lanes ([`Stage`]).
+/// The rotor terms one RK4 stage sees, per lane: speeds `Ω_i` (for the rotor drag, linear in
+/// `Ω`) and squared speeds `Ω_i²` (for thrusts and drag torques).
 #[derive(Debug, Clone, Copy)]
 struct StageL<T> {
     speeds: [T; 4],
@@ -160,6 +159,18 @@ impl<T: Lanes> RigidBodyL<T> {
         for b in &bodies[1..] {
             key.compatible(&RigidBodyKey::of(b))?;
         }
+        Ok(Self::build(key, bodies))
+    }
+
+    /// `body` in every lane (at `T = f64`: the scalar body, [`RigidBody::lanes`]).
+    #[inline]
+    pub fn of(body: &RigidBody) -> RigidBodyL<T> {
+        Self::build(RigidBodyKey::of(body), &[body])
+    }
+
+    /// The lanes of `bodies` (at least one, of key `key`), lanes past the end the last.
+    #[inline]
+    fn build(key: RigidBodyKey, bodies: &[&RigidBody]) -> RigidBodyL<T> {
         let at = |l: usize| bodies[l.min(bodies.len() - 1)];
         let p = |f: &dyn Fn(&RigidBody) -> f64| pack::<T>(|l| f(at(l)));
         let mat = |f: &dyn Fn(&RigidBody) -> Matrix3<f64>| {
@@ -168,7 +179,7 @@ impl<T: Lanes> RigidBodyL<T> {
         let vec3 = |f: &dyn Fn(&RigidBody) -> Vector3<f64>| {
             Vector3::from_fn(|i, _| pack::<T>(|l| f(at(l))[i]))
         };
-        Ok(RigidBodyL {
+        RigidBodyL {
             key,
             mass: p(&|b| b.vehicle().mass),
             g: p(&|b| b.vehicle().g),
@@ -184,7 +195,7 @@ impl<T: Lanes> RigidBodyL<T> {
             frame: vec3(&|b| b.vehicle().drag.frame),
             rotor: vec3(&|b| b.vehicle().drag.rotor),
             lag: None,
-        })
+        }
     }
 
     /// These bodies with the motor lag's factors for steps of `dt` computed once (a step of
@@ -239,8 +250,35 @@ impl<T: Lanes> RigidBodyL<T> {
         Vector4::new(f, tau[0], tau[1], tau[2])
     }
 
-    /// The derivative of `p, v, q, ω_B` with the rotor terms of `stage` (the scalar body's
-    /// `body_derivative`); the rotor entries are zero.
+    /// The state derivative `ẋ = f(x, Ω_cmd, v_wind, f_ext)` per lane (`docs/model.md` §8.1,
+    /// [`RigidBody::derivative_with_force`]): the rotor terms of the command (clamped) for ideal
+    /// motors, else of the state's speeds, and with a motor lag `Ω̇ = (Ω_cmd − Ω)/τ_m`.
+    #[inline(always)]
+    pub fn derivative_with_force(
+        &self,
+        x: &PlantStateL<T>,
+        rotor_speed_cmd: &[T; 4],
+        wind: &Vector3<T>,
+        f_ext: &Vector3<T>,
+    ) -> PlantStateL<T> {
+        let cmd = self.clamp_command(rotor_speed_cmd);
+        let speeds = if self.key.lagged {
+            std::array::from_fn(|i| x[13 + i])
+        } else {
+            cmd
+        };
+        let mut dx = self.body_derivative(x, &StageL::at(speeds), wind, f_ext);
+        if self.key.lagged {
+            for i in 0..4 {
+                dx[13 + i] = (cmd[i] - x[13 + i]) / self.tau;
+            }
+        }
+        dx
+    }
+
+    /// The derivative of `p, v, q, ω_B` with the rotor terms of `stage` (thrusts and drag
+    /// torques from its squared speeds, rotor drag from its speeds), whatever the state's `Ω`;
+    /// the rotor entries are zero.
     #[inline(always)]
     fn body_derivative(
         &self,
@@ -249,16 +287,14 @@ impl<T: Lanes> RigidBodyL<T> {
         wind: &Vector3<T>,
         f_ext: &Vector3<T>,
     ) -> PlantStateL<T> {
-        let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
-        let r = rotation_matrix(&q_raw);
-        let w = Vector3::new(x[10], x[11], x[12]);
+        let (q_raw, r, w) = attitude(x);
         let wrench = self.wrench_of_squares(&stage.squares);
         let z = T::zero();
         let mut force_b = Vector3::new(z, z, wrench[0]);
         let mut torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
         if self.key.drag {
-            let v_b = r.transpose() * (Vector3::new(x[3], x[4], x[5]) - wind);
-            force_b -= v_b.component_mul(&self.frame) * v_b.norm();
+            let (v_b, drag) = self.frame_drag(x, &r, wind);
+            force_b -= drag;
             for (ri, wi) in self.positions.iter().zip(stage.speeds) {
                 let v_local = v_b + w.cross(ri);
                 let f_i = -v_local.component_mul(&self.rotor) * wi;
@@ -269,8 +305,23 @@ impl<T: Lanes> RigidBodyL<T> {
         self.rigid_derivative(x, &q_raw, &r, &w, &force_b, &torque_b, f_ext)
     }
 
-    /// The derivative of `p, v, q, ω_B` under a body force and torque, the world force
-    /// `f_ext`, gravity and the gyroscopic term (the scalar body's `rigid_derivative`).
+    /// The air-relative body velocity `v_b = Rᵀ (v − v_wind)` and the frame drag
+    /// `|v_b| C v_b` it meets (to subtract from the body force).
+    #[inline(always)]
+    fn frame_drag(
+        &self,
+        x: &PlantStateL<T>,
+        r: &Matrix3<T>,
+        wind: &Vector3<T>,
+    ) -> (Vector3<T>, Vector3<T>) {
+        let v_b = r.transpose() * (Vector3::new(x[3], x[4], x[5]) - wind);
+        let drag = v_b.component_mul(&self.frame) * v_b.norm();
+        (v_b, drag)
+    }
+
+    /// The derivative of `p, v, q, ω_B` under the body force `force_b` and torque `torque_b`
+    /// (body frame), the world force `f_ext`, gravity and the gyroscopic term; the rotor
+    /// entries are zero. `q_raw` is the stored quaternion, `r` its normalized rotation.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn rigid_derivative(
@@ -345,7 +396,7 @@ impl<T: Lanes> RigidBodyL<T> {
             let lagged = |e: T| std::array::from_fn(|i| cmd[i] + (omega0[i] - cmd[i]) * e);
             let mid = StageL::at(lagged(lag.e_half));
             let end = StageL::at(lagged(lag.e_full));
-            let first = lag_first_stage_lanes(&omega0, &cmd, lag.m1, lag.m2, &mid, &end);
+            let first = lag_first_stage(&omega0, &cmd, lag.m1, lag.m2, &mid, &end);
             (first, mid, end)
         } else {
             let end = StageL::at(cmd);
@@ -368,25 +419,24 @@ impl<T: Lanes> RigidBodyL<T> {
         next
     }
 
-    /// The derivative of `p, v, q, ω_B` under the body wrench `[u, τ_x, τ_y, τ_z]` acting as
-    /// it is ([`RigidBody::wrench_derivative`]).
+    /// The derivative of `p, v, q, ω_B` per lane when the body wrench `[u, τ_x, τ_y, τ_z]` acts
+    /// on the body as it is (`[plant] actuation = "wrench"`: no rotors, so no rotor drag, and
+    /// `u` may be negative), with frame drag, the air velocity `wind` and the world force
+    /// `f_ext`; the rotor entries are zero ([`RigidBody::wrench_derivative`]).
     #[inline(always)]
-    fn wrench_derivative(
+    pub fn wrench_derivative(
         &self,
         x: &PlantStateL<T>,
         wrench: &Vector4<T>,
         wind: &Vector3<T>,
         f_ext: &Vector3<T>,
     ) -> PlantStateL<T> {
-        let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
-        let r = rotation_matrix(&q_raw);
-        let w = Vector3::new(x[10], x[11], x[12]);
+        let (q_raw, r, w) = attitude(x);
         let z = T::zero();
         let mut force_b = Vector3::new(z, z, wrench[0]);
         let torque_b = Vector3::new(wrench[1], wrench[2], wrench[3]);
         if self.key.frame_drag {
-            let v_b = r.transpose() * (Vector3::new(x[3], x[4], x[5]) - wind);
-            force_b -= v_b.component_mul(&self.frame) * v_b.norm();
+            force_b -= self.frame_drag(x, &r, wind).1;
         }
         self.rigid_derivative(x, &q_raw, &r, &w, &force_b, &torque_b, f_ext)
     }
@@ -426,6 +476,17 @@ impl<T: Lanes> RigidBodyL<T> {
             + h * w.dot(&(self.inertia * w))
             + self.mass * self.g * x[2]
     }
+}
+
+/// The stored quaternion of `x`, its rotation `R(q/|q|)` and the body rates `ω_B`.
+#[inline(always)]
+fn attitude<T: Lanes>(x: &PlantStateL<T>) -> (Quaternion<T>, Matrix3<T>, Vector3<T>) {
+    let q_raw = Quaternion::new(x[6], x[7], x[8], x[9]);
+    (
+        q_raw,
+        rotation_matrix(&q_raw),
+        Vector3::new(x[10], x[11], x[12]),
+    )
 }
 
 /// `R(q/|q|)`: nalgebra's `Unit::new_normalize(q).to_rotation_matrix()`, the same operations
@@ -472,10 +533,24 @@ fn half_rate<T: Lanes>(q: &Quaternion<T>, w: &Vector3<T>) -> Quaternion<T> {
     )
 }
 
-/// The first RK4 stage's rotor terms in lanes ([`lag_first_stage`], with its means `m₁`, `m₂`
-/// given).
+/// The first RK4 stage's rotor terms per lane over a step of `h` from the speeds `omega0` with
+/// the (clamped) command `cmd` held and lag `τ > 0`, given the other stages' `mid` (at `h/2`)
+/// and `end` (at `h`): the values `g₁` with `(g₁ + 4 g_mid + g_end)/6 = (1/h) ∫₀ʰ g(Ω(s)) ds`
+/// for `g = Ω` and `g = Ω²`, the exact means of `Ω(s) = c + Δ e^{−s/τ}` (`Δ = Ω₀ − c`):
+///
+/// ```text
+/// mean Ω  = c + Δ m₁,               m₁ = (1 − e^{−h/τ}) τ/h
+/// mean Ω² = c² + 2 c Δ m₁ + Δ² m₂,  m₂ = (1 − e^{−2h/τ}) τ/(2h)
+/// ```
+///
+/// (`m₁`, `m₂` given.) RK4 weighs the rotor terms of a step by Simpson's rule; with these
+/// first-stage values that rule integrates them exactly (for the state frozen over the step).
+/// When `τ ≫ h` they differ from the speeds at the step's start by `O((h/τ)⁴)` (Simpson's
+/// error), so the scheme keeps its fourth order; when `τ ≪ h` they tend to the command, so the
+/// flight tends to the ideal motor's. (The first-stage `Ω²` may be negative, as a quadrature
+/// weight can be.)
 #[inline(always)]
-fn lag_first_stage_lanes<T: Lanes>(
+fn lag_first_stage<T: Lanes>(
     omega0: &[T; 4],
     cmd: &[T; 4],
     m1: T,

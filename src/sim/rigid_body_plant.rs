@@ -12,16 +12,17 @@
 use crate::control::lane_law::MAX_LANES;
 use crate::control::{BodyState, Command, CommandKind, Observation};
 use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack};
-use crate::model::{Input, TrigL};
-use crate::plant::seam::{Held, LanePlant, StateL, StepError, Stepped};
+use crate::model::{Input, State, TrigL};
+use crate::plant::seam::{
+    Held, LanePlant, ROTORS_ACCEPTS, StateL, StepError, Stepped, WRENCH_ACCEPTS,
+};
 use crate::plant::{
     MixedBodies, PerLane, PlantState, PlantStateL, RigidBody, RigidBodyKey, RigidBodyL,
+    SaturationPolicy, Wrench, omega_body, position, quaternion, to_euler_state, velocity,
 };
+use crate::sim::wrench_to_generalized;
 use crate::sim::engine::{self, Flight, Unsupported};
-use crate::sim::{
-    Dynamics, Outcome, RigidBodyPlant, RotorSample, SampleSink, SimConfig, WrenchBodyPlant,
-    body_state,
-};
+use crate::sim::{Dynamics, Outcome, RotorSample, SampleSink, SimConfig};
 use crate::wind::{Aero, AeroForce, AeroL, WindField};
 use nalgebra::{Vector3, Vector4};
 
@@ -34,6 +35,284 @@ const STAGE_WIND: [usize; 4] = [0, 1, 1, 2];
 enum AirForce<T> {
     Shared(AeroL<T>),
     PerLane,
+}
+
+/// The rotor-level rigid body of [`crate::plant`] as a simulated plant: the controller's
+/// generalized input is allocated to rotor speed commands at each control sample
+/// (`τ_B = W(η)⁻ᵀ τ_η` at the attitude the controller saw, then [`SaturationPolicy`]), held,
+/// and the 17-entry state is integrated by RK4 with the wind, the body's own drag and the
+/// scenario's world-frame aerodynamic force ([`AeroForce`], on the air velocity relative to the
+/// body's velocity) evaluated at every stage; the motor lag is integrated in closed form
+/// ([`RigidBody::step_in`]).
+pub struct RigidBodyPlant<'a> {
+    /// The body.
+    pub body: &'a RigidBody,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The world-frame aerodynamic force.
+    pub aero: &'a dyn AeroForce,
+    /// How limited requests are resolved.
+    pub saturation: SaturationPolicy,
+    /// An open-loop rotor speed schedule `[t, Ω₁, Ω₂, Ω₃, Ω₄]` that replaces the allocation
+    /// (each row held from its time; hover speeds before the first).
+    pub rotor_schedule: Option<&'a [[f64; 5]]>,
+}
+
+/// The scheduled values in force at `t`: the last row whose time is `≤ t + 1e-9` s, or `None`
+/// before the first row.
+pub fn scheduled(rows: &[[f64; 5]], t: f64) -> Option<[f64; 4]> {
+    rows.iter()
+        .take_while(|r| r[0] <= t + 1e-9)
+        .last()
+        .map(|r| [r[1], r[2], r[3], r[4]])
+}
+
+impl RigidBodyPlant<'_> {
+    fn rotor_power(&self, speeds: &[f64; 4]) -> f64 {
+        let k = self.body.vehicle().rotors.k_torque;
+        speeds.iter().map(|w| k * w * w * w).sum()
+    }
+}
+
+/// The body view of a rigid-body state: position, velocity, `R(q)` and `ω_B`.
+pub fn body_state(x: &PlantState) -> BodyState {
+    BodyState {
+        p: position(x),
+        v: velocity(x),
+        r: quaternion(x).to_rotation_matrix().into_inner(),
+        omega: omega_body(x),
+    }
+}
+
+impl Dynamics for RigidBodyPlant<'_> {
+    type X = PlantState;
+    type Command = [f64; 4];
+
+    fn observe(&self, x: &PlantState) -> State {
+        to_euler_state(x)
+    }
+
+    fn accepts(&self) -> &'static [CommandKind] {
+        ROTORS_ACCEPTS
+    }
+
+    fn has_euler_state(&self) -> bool {
+        false
+    }
+
+    fn observe_body(&self, x: &PlantState) -> BodyState {
+        body_state(x)
+    }
+
+    /// Generalized forces as today ([`Dynamics::command`]); a body wrench through the
+    /// allocator with the saturation policy; rotor speeds clamped to `[Ω_min, Ω_max]`. The
+    /// recorded input is the request as generalized forces at the attitude seen.
+    fn apply(&self, t: f64, cmd: &Command, seen: &Observation) -> Option<Held<[f64; 4]>> {
+        if self.rotor_schedule.is_some() {
+            return self.command(t, &self.hover_input(), &seen.euler);
+        }
+        match cmd {
+            Command::Generalized(u) => self.command(t, u, &seen.euler),
+            Command::Wrench { thrust, moment } => {
+                let w = Wrench::new(*thrust, moment[0], moment[1], moment[2]);
+                let a = self
+                    .body
+                    .allocator()
+                    .allocate_body(&w, self.saturation)
+                    .ok()?;
+                Some(Held {
+                    command: a.rotor_speeds,
+                    input: wrench_to_generalized(*thrust, moment, &seen.euler),
+                    saturated: a.limited,
+                })
+            }
+            Command::RotorSpeeds(w) => {
+                let clamped = self.body.clamp_command(w);
+                let f = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
+                Some(Held {
+                    command: *w,
+                    input: wrench_to_generalized(
+                        f[0],
+                        &Vector3::new(f[1], f[2], f[3]),
+                        &seen.euler,
+                    ),
+                    saturated: clamped != *w,
+                })
+            }
+        }
+    }
+
+    fn hover_input(&self) -> Input {
+        Input::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn initial_command(&self) -> [f64; 4] {
+        self.body.hover_rotor_speeds()
+    }
+
+    fn command(&self, t: f64, u: &Input, seen: &State) -> Option<Held<[f64; 4]>> {
+        let eta = Vector3::new(seen[3], seen[4], seen[5]);
+        match self.rotor_schedule {
+            Some(rows) => {
+                let cmd = scheduled(rows, t).unwrap_or_else(|| self.body.hover_rotor_speeds());
+                let clamped = self.body.clamp_command(&cmd);
+                let w = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
+                let tau =
+                    crate::model::body_to_generalized_torque(&eta, &Vector3::new(w[1], w[2], w[3]));
+                Some(Held {
+                    command: cmd,
+                    input: Input::new(w[0], tau[0], tau[1], tau[2]),
+                    saturated: clamped != cmd,
+                })
+            }
+            None => {
+                let a = self
+                    .body
+                    .allocator()
+                    .allocate(u, &eta, self.saturation)
+                    .ok()?;
+                Some(Held {
+                    command: a.rotor_speeds,
+                    input: *u,
+                    saturated: a.limited,
+                })
+            }
+        }
+    }
+
+    fn step(
+        &self,
+        t: f64,
+        x: &PlantState,
+        cmd: &[f64; 4],
+        dt: f64,
+    ) -> Result<PlantState, StepError> {
+        Ok(self.body.step_in(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
+    }
+
+    fn is_finite(x: &PlantState) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    /// A rotor-speed schedule needs no Euler angles (the body has none).
+    fn euler_free(&self) -> bool {
+        self.rotor_schedule.is_some()
+    }
+
+    fn energy(&self, x: &PlantState) -> f64 {
+        self.body.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
+
+    fn has_rotors(&self) -> bool {
+        true
+    }
+
+    fn rotors(&self, x: &PlantState, cmd: &[f64; 4], saturated: bool) -> Option<RotorSample> {
+        Some(RotorSample {
+            speeds: self.body.acting_speeds(x, cmd),
+            commands: *cmd,
+            saturated,
+            quaternion: [x[6], x[7], x[8], x[9]],
+        })
+    }
+
+    fn step_rotor_energy(&self, x: &PlantState, next: &PlantState, cmd: &[f64; 4], dt: f64) -> f64 {
+        0.5 * dt
+            * (self.rotor_power(&self.body.acting_speeds(x, cmd)) + self.rotor_power(&self.body.acting_speeds(next, cmd)))
+    }
+}
+
+/// The rigid body of [`crate::plant`] with `[plant] actuation = "wrench"`: the commanded
+/// collective thrust and body moments act on the body as they are (no rotors, no saturation,
+/// the thrust may be negative), held over each control period; generalized forces are mapped
+/// to body moments by `τ_B = W(η)⁻ᵀ τ_η` at the attitude seen. Wind, frame drag and the
+/// world-frame aerodynamic force as for [`RigidBodyPlant`]; the rotor entries of the state
+/// stay as they start.
+pub struct WrenchBodyPlant<'a> {
+    /// The body.
+    pub body: &'a RigidBody,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The world-frame aerodynamic force.
+    pub aero: &'a dyn AeroForce,
+}
+
+impl Dynamics for WrenchBodyPlant<'_> {
+    type X = PlantState;
+    type Command = Wrench;
+
+    fn observe(&self, x: &PlantState) -> State {
+        to_euler_state(x)
+    }
+
+    fn accepts(&self) -> &'static [CommandKind] {
+        WRENCH_ACCEPTS
+    }
+
+    fn has_euler_state(&self) -> bool {
+        false
+    }
+
+    fn observe_body(&self, x: &PlantState) -> BodyState {
+        body_state(x)
+    }
+
+    fn hover_input(&self) -> Input {
+        Input::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn initial_command(&self) -> Wrench {
+        Wrench::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn command(&self, _t: f64, u: &Input, seen: &State) -> Option<Held<Wrench>> {
+        let eta = Vector3::new(seen[3], seen[4], seen[5]);
+        let tau = crate::plant::rotors::generalized_to_body(&Vector3::new(u[1], u[2], u[3]), &eta)
+            .ok()?;
+        Some(Held {
+            command: Wrench::new(u[0], tau[0], tau[1], tau[2]),
+            input: *u,
+            saturated: false,
+        })
+    }
+
+    fn apply(&self, t: f64, cmd: &Command, seen: &Observation) -> Option<Held<Wrench>> {
+        match cmd {
+            Command::Generalized(u) => self.command(t, u, &seen.euler),
+            Command::Wrench { thrust, moment } => Some(Held {
+                command: Wrench::new(*thrust, moment[0], moment[1], moment[2]),
+                input: wrench_to_generalized(*thrust, moment, &seen.euler),
+                saturated: false,
+            }),
+            Command::RotorSpeeds(_) => None,
+        }
+    }
+
+    fn step(&self, t: f64, x: &PlantState, cmd: &Wrench, dt: f64) -> Result<PlantState, StepError> {
+        Ok(self.body.step_wrench(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
+    }
+
+    fn is_finite(x: &PlantState) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    fn energy(&self, x: &PlantState) -> f64 {
+        self.body.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
 }
 
 /// A scalar rigid-body plant whose step [`BodyLanes`] takes in lanes: its body, wind and
@@ -128,16 +407,26 @@ impl<'a, T: Lanes, P: LanesBody<'a>> BodyLanes<'a, T, P> {
         dt: f64,
     ) -> Result<BodyLanes<'a, T, P>, MixedBodies> {
         let bodies: Vec<&RigidBody> = plants.iter().map(|p| p.parts().0).collect();
-        let body = RigidBodyL::<T>::pack(&bodies)?.with_step(dt);
+        let body = RigidBodyL::<T>::pack(&bodies)?;
+        Ok(Self::of(body, plants, aeros, dt))
+    }
+
+    /// The lanes of `plants` stepped by `body` (their bodies in lanes).
+    fn of(
+        body: RigidBodyL<T>,
+        plants: Vec<P>,
+        aeros: Option<&[&'a Aero]>,
+        dt: f64,
+    ) -> BodyLanes<'a, T, P> {
         let air = aeros
             .and_then(|a| shared_aero::<T, P>(&plants, a))
             .map_or(AirForce::PerLane, AirForce::Shared);
-        Ok(BodyLanes {
-            body,
+        BodyLanes {
+            body: body.with_step(dt),
             air,
             plants,
             _parts: std::marker::PhantomData,
-        })
+        }
     }
 
     /// The plant of lane `l` (lanes past the last vehicle: the last).
@@ -233,6 +522,15 @@ fn shared_aero<'a, T: Lanes, P: LanesBody<'a>>(plants: &[P], aeros: &[&Aero]) ->
 #[inline(always)]
 fn packed<T: Lanes>(ws: &[Vector3<f64>; MAX_LANES]) -> Vector3<T> {
     Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
+}
+
+impl<'a, P: LanesBody<'a>> BodyLanes<'a, f64, P> {
+    /// One plant flown alone, at lane width 1: the kernel of a batch at `T = f64` (`aero` is
+    /// the plant's own aerodynamic force, evaluated as in a batch of one kind).
+    pub fn one(plant: P, aero: &'a Aero, dt: f64) -> BodyLanes<'a, f64, P> {
+        let body = RigidBodyL::of(plant.parts().0);
+        Self::of(body, vec![plant], Some(std::slice::from_ref(&aero)), dt)
+    }
 }
 
 impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
