@@ -243,6 +243,21 @@ pub fn lane<T: Lanes, const N: usize>(v: &SVector<T, N>, l: usize) -> SVector<f6
     SVector::from_fn(|i, _| v[i].extract(l))
 }
 
+/// A vector in lanes from one vector per lane (`v.len()` at least 1; the lanes past the last
+/// repeat it).
+#[inline]
+pub fn pack_vectors<T: Lanes, const N: usize>(v: &[SVector<f64, N>]) -> SVector<T, N> {
+    SVector::from_fn(|i, _| pack(|l| v[l.min(v.len() - 1)][i]))
+}
+
+/// Sets lane `l` of the vector in lanes `x` to `v`.
+#[inline]
+pub fn set_lane<T: Lanes, const N: usize>(x: &mut SVector<T, N>, l: usize, v: &SVector<f64, N>) {
+    for i in 0..N {
+        x[i].replace(l, v[i]);
+    }
+}
+
 /// Builds a lane value from one `f64` per lane (`f(lane)`).
 #[inline]
 pub fn pack<T: Lanes>(f: impl Fn(usize) -> f64) -> T {

@@ -43,7 +43,7 @@
 //! ([`RigidBody::lanes`]).
 
 use super::PlantError;
-use super::rigid_body_lanes::RigidBodyL;
+use super::rigid_body_lanes::{RigidBodyL, state_of};
 use super::rotors::Allocator;
 use super::vehicle::Vehicle;
 use crate::math::Libm;
@@ -146,20 +146,12 @@ pub fn from_euler_state(s: &State, rotor_speeds: &[f64; 4]) -> PlantState {
         * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), s[4])
         * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), s[5]);
     let w = euler_rate_matrix(&Trig::new(s[3], s[4], s[5])) * Vector3::new(s[9], s[10], s[11]);
-    let mut x = PlantState::zeros();
-    x[0] = s[0];
-    x[1] = s[1];
-    x[2] = s[2];
-    x[3] = s[6];
-    x[4] = s[7];
-    x[5] = s[8];
-    x[6] = q.w;
-    x[7] = q.i;
-    x[8] = q.j;
-    x[9] = q.k;
-    x[10] = w[0];
-    x[11] = w[1];
-    x[12] = w[2];
+    let mut x = state_of(
+        &Vector3::new(s[0], s[1], s[2]),
+        &Vector3::new(s[6], s[7], s[8]),
+        q.quaternion(),
+        &w,
+    );
     x.fixed_rows_mut::<4>(ROTOR_SPEEDS)
         .copy_from_slice(rotor_speeds);
     x

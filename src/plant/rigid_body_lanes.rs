@@ -338,21 +338,7 @@ impl<T: Lanes> RigidBodyL<T> {
         let acc = (r * force_b + f_ext) / self.mass - Vector3::new(z, z, self.g);
         let wdot = self.inertia_inv * (torque_b - w.cross(&(self.inertia * w)));
         let qdot = half_rate(q_raw, w);
-        let mut dx = PlantStateL::<T>::zeros();
-        dx[0] = x[3];
-        dx[1] = x[4];
-        dx[2] = x[5];
-        dx[3] = acc[0];
-        dx[4] = acc[1];
-        dx[5] = acc[2];
-        dx[6] = qdot.w;
-        dx[7] = qdot.i;
-        dx[8] = qdot.j;
-        dx[9] = qdot.k;
-        dx[10] = wdot[0];
-        dx[11] = wdot[1];
-        dx[12] = wdot[2];
-        dx
+        state_of(&Vector3::new(x[3], x[4], x[5]), &acc, &qdot, &wdot)
     }
 
     /// Sets the rotor speeds to the clamped command for ideal motors; leaves the state
@@ -476,6 +462,25 @@ impl<T: Lanes> RigidBodyL<T> {
             + h * w.dot(&(self.inertia * w))
             + self.mass * self.g * x[2]
     }
+}
+
+/// The state `[p, v, q (w, x, y, z), ω_B, Ω]` with these `p`, `v`, `q`, `ω_B` and zero rotor
+/// speeds (the layout of [`PlantState`], module docs of [`super::rigid_body`]).
+#[inline(always)]
+pub(super) fn state_of<T: Lanes>(
+    p: &Vector3<T>,
+    v: &Vector3<T>,
+    q: &Quaternion<T>,
+    w: &Vector3<T>,
+) -> PlantStateL<T> {
+    let mut x = PlantStateL::<T>::zeros();
+    let entries = [
+        p[0], p[1], p[2], v[0], v[1], v[2], q.w, q.i, q.j, q.k, w[0], w[1], w[2],
+    ];
+    for (i, e) in entries.into_iter().enumerate() {
+        x[i] = e;
+    }
+    x
 }
 
 /// The stored quaternion of `x`, its rotation `R(q/|q|)` and the body rates `ω_B`.

@@ -266,6 +266,84 @@ pub trait LanePlant<T: Lanes> {
     }
 }
 
+/// The methods of a [`LanePlant`] whose answers are each lane's scalar [`Dynamics`]
+/// (`self.plant(l)`, lane 0's for the whole batch): the body view, the hover input, the
+/// initial and applied commands, the accepted kinds, the Euler flags, one lane's energy and
+/// wind, and the rotor log and tally hooks. Expanded in the `LanePlant` impls of [`PerLane`]
+/// and [`crate::sim::rigid_body_plant::BodyLanes`], whose lanes are scalar plants.
+macro_rules! scalar_lane_hooks {
+    () => {
+        fn observe_body(&self, l: usize, x: &Self::X) -> $crate::control::BodyState {
+            self.plant(l).observe_body(x)
+        }
+
+        fn hover_input(&self, l: usize) -> $crate::model::Input {
+            self.plant(l).hover_input()
+        }
+
+        fn initial_command(&self, l: usize) -> Self::Command {
+            self.plant(l).initial_command()
+        }
+
+        fn apply(
+            &self,
+            l: usize,
+            t: f64,
+            cmd: &$crate::control::Command,
+            seen: &$crate::control::Observation,
+        ) -> Option<$crate::plant::seam::Held<Self::Command>> {
+            self.plant(l).apply(t, cmd, seen)
+        }
+
+        fn accepts(&self) -> &'static [$crate::control::CommandKind] {
+            self.plant(0).accepts()
+        }
+
+        fn has_euler_state(&self) -> bool {
+            self.plant(0).has_euler_state()
+        }
+
+        fn euler_free(&self, l: usize) -> bool {
+            self.plant(l).euler_free()
+        }
+
+        fn lane_energy(&self, l: usize, x: &Self::X) -> f64 {
+            self.plant(l).energy(x)
+        }
+
+        #[inline]
+        fn wind(&self, l: usize, t: f64) -> nalgebra::Vector3<f64> {
+            self.plant(l).wind(t)
+        }
+
+        fn has_rotors(&self) -> bool {
+            self.plant(0).has_rotors()
+        }
+
+        fn rotors(
+            &self,
+            l: usize,
+            x: &Self::X,
+            cmd: &Self::Command,
+            saturated: bool,
+        ) -> Option<$crate::plant::seam::RotorSample> {
+            self.plant(l).rotors(x, cmd, saturated)
+        }
+
+        fn step_rotor_energy(
+            &self,
+            l: usize,
+            x: &Self::X,
+            next: &Self::X,
+            cmd: &Self::Command,
+            dt: f64,
+        ) -> f64 {
+            self.plant(l).step_rotor_energy(x, next, cmd, dt)
+        }
+    };
+}
+pub(crate) use scalar_lane_hooks;
+
 /// Any [`Dynamics`] flown in lanes: one plant (with its own wind, schedule …) and one scalar
 /// state per lane, each lane stepped by the plant's own scalar code. At one lane it is that
 /// plant flown alone.
@@ -336,18 +414,6 @@ impl<T: Lanes, P: Dynamics, const N: usize> LanePlant<T> for PerLane<P, N> {
         StateL::from_fn(|i, _| pack(|l| e[l][i]))
     }
 
-    fn observe_body(&self, l: usize, x: &P::X) -> BodyState {
-        self.plant(l).observe_body(x)
-    }
-
-    fn hover_input(&self, l: usize) -> Input {
-        self.plant(l).hover_input()
-    }
-
-    fn initial_command(&self, l: usize) -> P::Command {
-        self.plant(l).initial_command()
-    }
-
     fn pack_commands(&self, c: &[P::Command]) -> [P::Command; N] {
         std::array::from_fn(|l| c[l.min(c.len() - 1)])
     }
@@ -357,27 +423,7 @@ impl<T: Lanes, P: Dynamics, const N: usize> LanePlant<T> for PerLane<P, N> {
         held[l.min(N - 1)] = *c;
     }
 
-    fn apply(
-        &self,
-        l: usize,
-        t: f64,
-        cmd: &Command,
-        seen: &Observation,
-    ) -> Option<Held<P::Command>> {
-        self.plant(l).apply(t, cmd, seen)
-    }
-
-    fn accepts(&self) -> &'static [CommandKind] {
-        self.plants[0].accepts()
-    }
-
-    fn has_euler_state(&self) -> bool {
-        self.plants[0].has_euler_state()
-    }
-
-    fn euler_free(&self, l: usize) -> bool {
-        self.plant(l).euler_free()
-    }
+    scalar_lane_hooks!();
 
     #[inline]
     fn step(
@@ -415,25 +461,5 @@ impl<T: Lanes, P: Dynamics, const N: usize> LanePlant<T> for PerLane<P, N> {
             let l = l.min(n - 1);
             self.plants[l].energy(&x[l])
         })
-    }
-
-    fn lane_energy(&self, l: usize, x: &P::X) -> f64 {
-        self.plant(l).energy(x)
-    }
-
-    fn wind(&self, l: usize, t: f64) -> Vector3<f64> {
-        self.plant(l).wind(t)
-    }
-
-    fn has_rotors(&self) -> bool {
-        self.plants[0].has_rotors()
-    }
-
-    fn rotors(&self, l: usize, x: &P::X, cmd: &P::Command, saturated: bool) -> Option<RotorSample> {
-        self.plant(l).rotors(x, cmd, saturated)
-    }
-
-    fn step_rotor_energy(&self, l: usize, x: &P::X, next: &P::X, cmd: &P::Command, dt: f64) -> f64 {
-        self.plant(l).step_rotor_energy(x, next, cmd, dt)
     }
 }

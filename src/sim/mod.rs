@@ -20,17 +20,17 @@ pub mod trajectory;
 use crate::control::{AttitudeError, Command, CommandKind, Controller, Observation};
 use crate::metrics::{Accumulator, Metrics};
 use crate::model::{Input, ModelError, Quadrotor, State};
+use crate::plant::SaturationPolicy;
 pub use crate::plant::seam::{
     Dynamics, Held, MODEL_ACCEPTS, ROTORS_ACCEPTS, RotorSample, StepError, WRENCH_ACCEPTS,
 };
-use crate::plant::SaturationPolicy;
 use crate::sim::reference::Reference;
 use crate::validate::{Invalid, finite3, g4, positive};
 use crate::wind::{Aero, AeroForce, WindField};
 pub use envelope::{Breach, Envelope, EnvelopeConfig, LostReason};
 pub use model_plant::{ModelPlant, wrench_to_generalized};
-pub use rigid_body_plant::{RigidBodyPlant, WrenchBodyPlant, body_state, scheduled};
 use nalgebra::Vector3;
+pub use rigid_body_plant::{RigidBodyPlant, WrenchBodyPlant, body_state, scheduled};
 use serde::{Deserialize, Serialize};
 
 /// Why a run ended.

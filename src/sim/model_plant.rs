@@ -5,7 +5,7 @@
 
 use crate::control::lane_law::{MAX_LANES, pack_model};
 use crate::control::{BodyState, Command, CommandKind, Observation};
-use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack};
+use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
 use crate::model::{Input, ModelL, Quadrotor, State, ThrustModel, TrigL};
 use crate::plant::seam::{Held, LanePlant, MODEL_ACCEPTS, StateL, StepError, Stepped};
 use crate::wind::{Aero, AeroL, WindField};
@@ -164,7 +164,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
     }
 
     fn pack(&self, x: &[State]) -> StateL<T> {
-        StateL::from_fn(|i, _| pack(|l| x[l.min(x.len() - 1)][i]))
+        pack_vectors(x)
     }
 
     #[inline]
@@ -174,9 +174,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
 
     #[inline]
     fn set_lane(&self, x: &mut StateL<T>, l: usize, v: &State) {
-        for i in 0..12 {
-            x[i].replace(l, v[i]);
-        }
+        set_lane(x, l, v);
     }
 
     #[inline(always)]

@@ -11,17 +11,17 @@
 
 use crate::control::lane_law::MAX_LANES;
 use crate::control::{BodyState, Command, CommandKind, Observation};
-use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack};
+use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
 use crate::model::{Input, State, TrigL};
 use crate::plant::seam::{
-    Held, LanePlant, ROTORS_ACCEPTS, StateL, StepError, Stepped, WRENCH_ACCEPTS,
+    Held, LanePlant, ROTORS_ACCEPTS, StateL, StepError, Stepped, WRENCH_ACCEPTS, scalar_lane_hooks,
 };
 use crate::plant::{
     MixedBodies, PerLane, PlantState, PlantStateL, RigidBody, RigidBodyKey, RigidBodyL,
     SaturationPolicy, Wrench, omega_body, position, quaternion, to_euler_state, velocity,
 };
-use crate::sim::wrench_to_generalized;
 use crate::sim::engine::{self, Flight, Unsupported};
+use crate::sim::wrench_to_generalized;
 use crate::sim::{Dynamics, Outcome, RotorSample, SampleSink, SimConfig};
 use crate::wind::{Aero, AeroForce, AeroL, WindField};
 use nalgebra::{Vector3, Vector4};
@@ -225,7 +225,8 @@ impl Dynamics for RigidBodyPlant<'_> {
 
     fn step_rotor_energy(&self, x: &PlantState, next: &PlantState, cmd: &[f64; 4], dt: f64) -> f64 {
         0.5 * dt
-            * (self.rotor_power(&self.body.acting_speeds(x, cmd)) + self.rotor_power(&self.body.acting_speeds(next, cmd)))
+            * (self.rotor_power(&self.body.acting_speeds(x, cmd))
+                + self.rotor_power(&self.body.acting_speeds(next, cmd)))
     }
 }
 
@@ -315,26 +316,30 @@ impl Dynamics for WrenchBodyPlant<'_> {
     }
 }
 
+/// What the four numbers a rigid-body plant holds between control samples are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeldKind {
+    /// Rotor speed commands (rad/s), stepped by [`RigidBodyL::step_in`].
+    RotorSpeeds,
+    /// A body wrench `[u, τ_x, τ_y, τ_z]` acting as it is, stepped by
+    /// [`RigidBodyL::step_wrench`].
+    Wrench,
+}
+
 /// A scalar rigid-body plant whose step [`BodyLanes`] takes in lanes: its body, wind and
-/// aerodynamic force, its held command as four numbers, and the lane kernel of its step.
+/// aerodynamic force, and its held command as four numbers of kind [`LanesBody::HELD`].
 pub trait LanesBody<'a>: Dynamics<X = PlantState> {
+    /// What the held command's four numbers are (which kernel of [`RigidBodyL`] steps it).
+    const HELD: HeldKind;
     /// The body, the air velocity field and the world-frame aerodynamic force.
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce);
     /// The held command's four numbers.
     fn entries(c: &Self::Command) -> [f64; 4];
-    /// One step of every lane with the held commands `held` ([`RigidBodyL`]'s kernel of this
-    /// plant's [`Dynamics::step`]; `air` as in [`RigidBodyL::step_in`]).
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T>;
 }
 
 impl<'a> LanesBody<'a> for RigidBodyPlant<'a> {
+    const HELD: HeldKind = HeldKind::RotorSpeeds;
+
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce) {
         (self.body, self.wind, self.aero)
     }
@@ -343,21 +348,11 @@ impl<'a> LanesBody<'a> for RigidBodyPlant<'a> {
     fn entries(c: &[f64; 4]) -> [f64; 4] {
         *c
     }
-
-    #[inline(always)]
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T> {
-        body.step_in(t, x, held, dt, air)
-    }
 }
 
 impl<'a> LanesBody<'a> for WrenchBodyPlant<'a> {
+    const HELD: HeldKind = HeldKind::Wrench;
+
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce) {
         (self.body, self.wind, self.aero)
     }
@@ -365,18 +360,6 @@ impl<'a> LanesBody<'a> for WrenchBodyPlant<'a> {
     #[inline(always)]
     fn entries(c: &Vector4<f64>) -> [f64; 4] {
         [c[0], c[1], c[2], c[3]]
-    }
-
-    #[inline(always)]
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T> {
-        body.step_wrench(t, x, &Vector4::from(*held), dt, air)
     }
 }
 
@@ -478,6 +461,21 @@ impl<'a, T: Lanes, P: LanesBody<'a>> BodyLanes<'a, T, P> {
             }
         }
     }
+
+    /// The air of RK4 stage `i` (0 to 3) at the stage state `y`: the air velocity in lanes and
+    /// the world-frame aerodynamic force, from the air velocities `ws` at `t`, `t + dt/2`,
+    /// `t + dt` (`winds` the same in lanes).
+    #[inline(always)]
+    fn stage_air(
+        &self,
+        ws: &[&[Vector3<f64>; MAX_LANES]; 3],
+        winds: &[Vector3<T>; 3],
+        i: usize,
+        y: &PlantStateL<T>,
+    ) -> (Vector3<T>, Vector3<T>) {
+        let s = STAGE_WIND[i];
+        (winds[s], self.force(ws[s], &winds[s], y))
+    }
 }
 
 /// The [`AeroL`] of the lanes when `aeros` are the plants' own forces (by address) and of one
@@ -545,7 +543,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
     }
 
     fn pack(&self, x: &[PlantState]) -> PlantStateL<T> {
-        PlantStateL::from_fn(|i, _| pack(|l| x[l.min(x.len() - 1)][i]))
+        pack_vectors(x)
     }
 
     #[inline]
@@ -555,9 +553,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
 
     #[inline]
     fn set_lane(&self, x: &mut PlantStateL<T>, l: usize, v: &PlantState) {
-        for i in 0..17 {
-            x[i].replace(l, v[i]);
-        }
+        set_lane(x, l, v);
     }
 
     /// Each lane's Euler view by its plant's own scalar code (it needs `asin` and `atan2`).
@@ -573,18 +569,6 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         StateL::from_fn(|i, _| pack(|l| e[l][i]))
     }
 
-    fn observe_body(&self, _l: usize, x: &PlantState) -> BodyState {
-        body_state(x)
-    }
-
-    fn hover_input(&self, l: usize) -> Input {
-        self.plant(l).hover_input()
-    }
-
-    fn initial_command(&self, l: usize) -> P::Command {
-        self.plant(l).initial_command()
-    }
-
     fn pack_commands(&self, c: &[P::Command]) -> [T; 4] {
         let e: [[f64; 4]; MAX_LANES] = std::array::from_fn(|l| P::entries(&c[l.min(c.len() - 1)]));
         std::array::from_fn(|i| pack(|l| e[l][i]))
@@ -597,29 +581,9 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         }
     }
 
-    /// Lane `l`'s own scalar plant: the allocator with its saturation policy, or its rotor
-    /// schedule.
-    fn apply(
-        &self,
-        l: usize,
-        t: f64,
-        cmd: &Command,
-        seen: &Observation,
-    ) -> Option<Held<P::Command>> {
-        self.plant(l).apply(t, cmd, seen)
-    }
-
-    fn accepts(&self) -> &'static [CommandKind] {
-        self.plants[0].accepts()
-    }
-
-    fn has_euler_state(&self) -> bool {
-        self.plants[0].has_euler_state()
-    }
-
-    fn euler_free(&self, l: usize) -> bool {
-        self.plant(l).euler_free()
-    }
+    // Each lane's own scalar plant decides: the allocator with its saturation policy, or its
+    // rotor schedule; the rotor log and tally.
+    scalar_lane_hooks!();
 
     #[inline(always)]
     fn step(
@@ -636,18 +600,24 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         let end = self.winds_at(t + dt);
         let ws = [wind_now, &half, &end];
         let winds = [packed(wind_now), packed(&half), packed(&end)];
-        let next = P::step_lanes(
-            &self.body,
-            t,
-            x,
-            held,
-            dt,
-            #[inline(always)]
-            |i, y| {
-                let s = STAGE_WIND[i];
-                (winds[s], self.force(ws[s], &winds[s], y))
-            },
-        );
+        let next = match P::HELD {
+            HeldKind::RotorSpeeds => self.body.step_in(
+                t,
+                x,
+                held,
+                dt,
+                #[inline(always)]
+                |i, y| self.stage_air(&ws, &winds, i, y),
+            ),
+            HeldKind::Wrench => self.body.step_wrench(
+                t,
+                x,
+                &Vector4::from(*held),
+                dt,
+                #[inline(always)]
+                |i, y| self.stage_air(&ws, &winds, i, y),
+            ),
+        };
         let finite = all_finite(&next);
         let mut failed = [None; MAX_LANES];
         for (l, f) in failed.iter_mut().enumerate().take(self.plants.len()) {
@@ -665,40 +635,6 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
     #[inline(always)]
     fn energy(&self, x: &PlantStateL<T>, _trig: Option<&TrigL<T>>) -> T {
         self.body.energy(x)
-    }
-
-    fn lane_energy(&self, l: usize, x: &PlantState) -> f64 {
-        self.plant(l).energy(x)
-    }
-
-    #[inline]
-    fn wind(&self, l: usize, t: f64) -> Vector3<f64> {
-        self.plant(l).parts().1.velocity(t)
-    }
-
-    fn has_rotors(&self) -> bool {
-        self.plants[0].has_rotors()
-    }
-
-    fn rotors(
-        &self,
-        l: usize,
-        x: &PlantState,
-        cmd: &P::Command,
-        saturated: bool,
-    ) -> Option<RotorSample> {
-        self.plant(l).rotors(x, cmd, saturated)
-    }
-
-    fn step_rotor_energy(
-        &self,
-        l: usize,
-        x: &PlantState,
-        next: &PlantState,
-        cmd: &P::Command,
-        dt: f64,
-    ) -> f64 {
-        self.plant(l).step_rotor_energy(x, next, cmd, dt)
     }
 }
 

@@ -326,3 +326,102 @@ fn fly_batch_picks_the_lanes_or_falls_back_with_the_same_numbers() {
         }
     }
 }
+
+/// Still air, for the free-flight test.
+struct Still;
+
+impl quadctl::wind::WindField for Still {
+    fn velocity(&self, _t: f64) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::zeros()
+    }
+}
+
+/// A body flown alone takes the lanes kernel at width 1 (`BodyLanes::one`); that kernel against
+/// the laws of free flight, not against itself. A body of three different moments of inertia,
+/// spinning about a tilted axis, with no wrench, no drag and no wind: its centre of mass falls
+/// along the closed form `p₀ + v₀ t − ½ g t² e₃` (RK4 integrates a quadratic exactly, so to
+/// round-off), its rotational energy `½ ω_Bᵀ I ω_B` and its world-frame angular momentum
+/// `R(q) I ω_B` are conserved (Euler's torque-free equations; RK4's error at this step is far
+/// below the tolerance), so its total energy `½ m |v|² + ½ ω_Bᵀ I ω_B + m g z` too, and the
+/// quaternion stays a unit one.
+#[test]
+fn a_body_alone_in_free_flight_keeps_its_energy_and_angular_momentum() {
+    use nalgebra::{Matrix3, Vector3, Vector4};
+    use quadctl::control::lane_law::MAX_LANES;
+    use quadctl::plant::seam::LanePlant;
+    use quadctl::plant::{Preset, RigidBody, quaternion};
+
+    let mut vehicle = Preset::Crazyflie.vehicle();
+    vehicle.inertia = Vector3::new(1.4e-5, 2.1e-5, 2.9e-5);
+    let body = RigidBody::new(vehicle).expect("a valid body");
+    let aero = Aero::None;
+    let dt = 1e-3;
+    let lanes = BodyLanes::one(
+        WrenchBodyPlant {
+            body: &body,
+            wind: &Still,
+            aero: &aero,
+        },
+        &aero,
+        dt,
+    );
+    let (p0, v0) = (Vector3::new(0.3, -0.2, 5.0), Vector3::new(1.0, 0.5, 2.0));
+    let mut x = PlantState::zeros();
+    x.fixed_rows_mut::<3>(0).copy_from(&p0);
+    x.fixed_rows_mut::<3>(3).copy_from(&v0);
+    let q0 = nalgebra::UnitQuaternion::from_euler_angles(0.4, -0.3, 1.1);
+    x.fixed_rows_mut::<4>(6)
+        .copy_from(&Vector4::new(q0.w, q0.i, q0.j, q0.k));
+    x.fixed_rows_mut::<3>(10)
+        .copy_from(&Vector3::new(4.0, -6.0, 9.0));
+    let inertia = Matrix3::from_diagonal(&vehicle.inertia);
+    let rotational = |x: &PlantState| {
+        let w = Vector3::new(x[10], x[11], x[12]);
+        0.5 * w.dot(&(inertia * w))
+    };
+    let momentum = |x: &PlantState| {
+        let w = Vector3::new(x[10], x[11], x[12]);
+        quaternion(x).to_rotation_matrix().into_inner() * (inertia * w)
+    };
+    let (e0, k0, l0) = (body.energy(&x), rotational(&x), momentum(&x));
+    let held = [0.0; 4];
+    let still = [Vector3::zeros(); MAX_LANES];
+    let mut active = [false; MAX_LANES];
+    active[0] = true;
+    let g = vehicle.g;
+    for k in 0..2000 {
+        let t = k as f64 * dt;
+        let s = LanePlant::<f64>::step(&lanes, t, &x, None, &held, dt, &still, &active);
+        assert!(s.failed[0].is_none(), "step {k} failed");
+        x = s.next;
+        let te = (k + 1) as f64 * dt;
+        let p = p0 + v0 * te - Vector3::new(0.0, 0.0, 0.5 * g * te * te);
+        for i in 0..3 {
+            assert!(
+                (x[i] - p[i]).abs() < 1e-12,
+                "p[{i}] at {te} s: {} vs {}",
+                x[i],
+                p[i]
+            );
+        }
+        let qn = (x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]).sqrt();
+        assert!((qn - 1.0).abs() < 1e-14, "|q| = {qn} at {te} s");
+    }
+    let (e1, k1, l1) = (body.energy(&x), rotational(&x), momentum(&x));
+    assert!(
+        (k1 - k0).abs() < 1e-9 * k0,
+        "rotational energy {k0} -> {k1}"
+    );
+    assert!(
+        (l1 - l0).norm() < 1e-9 * l0.norm(),
+        "angular momentum {l0} -> {l1}"
+    );
+    assert!(
+        (e1 - e0).abs() < 1e-9 * e0.abs(),
+        "total energy {e0} -> {e1}"
+    );
+    // The spin is far from trivial: the body rates have turned (energy and momentum are kept
+    // by a real rotation, not by a state that stood still).
+    let w = Vector3::new(x[10], x[11], x[12]);
+    assert!((w - Vector3::new(4.0, -6.0, 9.0)).norm() > 1.0, "ω_B = {w}");
+}
