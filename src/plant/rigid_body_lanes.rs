@@ -11,10 +11,11 @@
 //! or none, frame drag or none) is one choice for a whole batch: [`RigidBodyKey`] says which,
 //! and [`RigidBodyL::pack`] refuses bodies whose keys differ ([`MixedBodies`]).
 //!
-//! The motor lag's factors `e^{−dt/(2τ_m)}`, `e^{−dt/τ_m}` and the first-stage means of
-//! [`lag_first_stage`] depend on the step only; they are computed per lane with the `libm`
-//! calls of [`super::motor_step_response`], once per step length ([`RigidBodyL::with_step`]
-//! caches them; a step of another length computes them).
+//! The motor lag's factors `e^{−dt/(2τ_m)}`, `e^{−dt/τ_m}` and the means of the first RK4
+//! stage's rotor terms (`lag_first_stage`, which makes RK4's quadrature of them exact) depend
+//! on the step only; they are computed per lane with the `libm` calls of
+//! [`super::motor_step_response`], once per step length ([`RigidBodyL::with_step`] caches
+//! them; a step of another length computes them).
 
 use super::rigid_body::{PlantState, RigidBody, to_euler_state};
 use crate::lanes::{Lanes, finite, pack};
@@ -358,7 +359,7 @@ impl<T: Lanes> RigidBodyL<T> {
     /// `i` (0 to 3, at the times [`crate::lanes::rk4_times`]`(t, dt)`) given by
     /// `air(i, y) = (v_wind, f_ext)` in lanes (m/s and N, world frame): lane by lane
     /// [`RigidBody::step_in`] (the hold, RK4 with the lag's closed form at `dt/2` and `dt` and
-    /// the first stage of [`lag_first_stage`], `Ω(t + dt)` in closed form, the quaternion
+    /// the first stage of `lag_first_stage`, `Ω(t + dt)` in closed form, the quaternion
     /// renormalized). `t` is the step's start time; the dynamics do not depend on it (the
     /// caller's `air` does, through the stage index).
     #[inline(always)]
