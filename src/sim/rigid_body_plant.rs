@@ -11,17 +11,18 @@
 
 use crate::control::lane_law::MAX_LANES;
 use crate::control::{BodyState, Command, CommandKind, Observation};
-use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack};
-use crate::model::{Input, TrigL};
-use crate::plant::seam::{Held, LanePlant, StateL, StepError, Stepped};
+use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
+use crate::model::{Input, State, TrigL};
+use crate::plant::seam::{
+    Held, LanePlant, ROTORS_ACCEPTS, StateL, StepError, Stepped, WRENCH_ACCEPTS, scalar_lane_hooks,
+};
 use crate::plant::{
     MixedBodies, PerLane, PlantState, PlantStateL, RigidBody, RigidBodyKey, RigidBodyL,
+    SaturationPolicy, Wrench, omega_body, position, quaternion, to_euler_state, velocity,
 };
 use crate::sim::engine::{self, Flight, Unsupported};
-use crate::sim::{
-    Dynamics, Outcome, RigidBodyPlant, RotorSample, SampleSink, SimConfig, WrenchBodyPlant,
-    body_state,
-};
+use crate::sim::wrench_to_generalized;
+use crate::sim::{Dynamics, Outcome, RotorSample, SampleSink, SimConfig};
 use crate::wind::{Aero, AeroForce, AeroL, WindField};
 use nalgebra::{Vector3, Vector4};
 
@@ -36,26 +37,309 @@ enum AirForce<T> {
     PerLane,
 }
 
+/// The rotor-level rigid body of [`crate::plant`] as a simulated plant: the controller's
+/// generalized input is allocated to rotor speed commands at each control sample
+/// (`τ_B = W(η)⁻ᵀ τ_η` at the attitude the controller saw, then [`SaturationPolicy`]), held,
+/// and the 17-entry state is integrated by RK4 with the wind, the body's own drag and the
+/// scenario's world-frame aerodynamic force ([`AeroForce`], on the air velocity relative to the
+/// body's velocity) evaluated at every stage; the motor lag is integrated in closed form
+/// ([`RigidBody::step_in`]).
+pub struct RigidBodyPlant<'a> {
+    /// The body.
+    pub body: &'a RigidBody,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The world-frame aerodynamic force.
+    pub aero: &'a dyn AeroForce,
+    /// How limited requests are resolved.
+    pub saturation: SaturationPolicy,
+    /// An open-loop rotor speed schedule `[t, Ω₁, Ω₂, Ω₃, Ω₄]` that replaces the allocation
+    /// (each row held from its time; hover speeds before the first).
+    pub rotor_schedule: Option<&'a [[f64; 5]]>,
+}
+
+/// The scheduled values in force at `t`: the last row whose time is `≤ t + 1e-9` s, or `None`
+/// before the first row.
+pub fn scheduled(rows: &[[f64; 5]], t: f64) -> Option<[f64; 4]> {
+    rows.iter()
+        .take_while(|r| r[0] <= t + 1e-9)
+        .last()
+        .map(|r| [r[1], r[2], r[3], r[4]])
+}
+
+impl RigidBodyPlant<'_> {
+    fn rotor_power(&self, speeds: &[f64; 4]) -> f64 {
+        let k = self.body.vehicle().rotors.k_torque;
+        speeds.iter().map(|w| k * w * w * w).sum()
+    }
+}
+
+/// The body view of a rigid-body state: position, velocity, `R(q)` and `ω_B`.
+pub fn body_state(x: &PlantState) -> BodyState {
+    BodyState {
+        p: position(x),
+        v: velocity(x),
+        r: quaternion(x).to_rotation_matrix().into_inner(),
+        omega: omega_body(x),
+    }
+}
+
+impl Dynamics for RigidBodyPlant<'_> {
+    type X = PlantState;
+    type Command = [f64; 4];
+
+    fn observe(&self, x: &PlantState) -> State {
+        to_euler_state(x)
+    }
+
+    fn accepts(&self) -> &'static [CommandKind] {
+        ROTORS_ACCEPTS
+    }
+
+    fn has_euler_state(&self) -> bool {
+        false
+    }
+
+    fn observe_body(&self, x: &PlantState) -> BodyState {
+        body_state(x)
+    }
+
+    /// Generalized forces as today ([`Dynamics::command`]); a body wrench through the
+    /// allocator with the saturation policy; rotor speeds clamped to `[Ω_min, Ω_max]`. The
+    /// recorded input is the request as generalized forces at the attitude seen.
+    fn apply(&self, t: f64, cmd: &Command, seen: &Observation) -> Option<Held<[f64; 4]>> {
+        if self.rotor_schedule.is_some() {
+            return self.command(t, &self.hover_input(), &seen.euler);
+        }
+        match cmd {
+            Command::Generalized(u) => self.command(t, u, &seen.euler),
+            Command::Wrench { thrust, moment } => {
+                let w = Wrench::new(*thrust, moment[0], moment[1], moment[2]);
+                let a = self
+                    .body
+                    .allocator()
+                    .allocate_body(&w, self.saturation)
+                    .ok()?;
+                Some(Held {
+                    command: a.rotor_speeds,
+                    input: wrench_to_generalized(*thrust, moment, &seen.euler),
+                    saturated: a.limited,
+                })
+            }
+            Command::RotorSpeeds(w) => {
+                let clamped = self.body.clamp_command(w);
+                let f = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
+                Some(Held {
+                    command: *w,
+                    input: wrench_to_generalized(
+                        f[0],
+                        &Vector3::new(f[1], f[2], f[3]),
+                        &seen.euler,
+                    ),
+                    saturated: clamped != *w,
+                })
+            }
+        }
+    }
+
+    fn hover_input(&self) -> Input {
+        Input::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn initial_command(&self) -> [f64; 4] {
+        self.body.hover_rotor_speeds()
+    }
+
+    fn command(&self, t: f64, u: &Input, seen: &State) -> Option<Held<[f64; 4]>> {
+        let eta = Vector3::new(seen[3], seen[4], seen[5]);
+        match self.rotor_schedule {
+            Some(rows) => {
+                let cmd = scheduled(rows, t).unwrap_or_else(|| self.body.hover_rotor_speeds());
+                let clamped = self.body.clamp_command(&cmd);
+                let w = self.body.vehicle().rotors.wrench_of_speeds(&clamped);
+                let tau =
+                    crate::model::body_to_generalized_torque(&eta, &Vector3::new(w[1], w[2], w[3]));
+                Some(Held {
+                    command: cmd,
+                    input: Input::new(w[0], tau[0], tau[1], tau[2]),
+                    saturated: clamped != cmd,
+                })
+            }
+            None => {
+                let a = self
+                    .body
+                    .allocator()
+                    .allocate(u, &eta, self.saturation)
+                    .ok()?;
+                Some(Held {
+                    command: a.rotor_speeds,
+                    input: *u,
+                    saturated: a.limited,
+                })
+            }
+        }
+    }
+
+    fn step(
+        &self,
+        t: f64,
+        x: &PlantState,
+        cmd: &[f64; 4],
+        dt: f64,
+    ) -> Result<PlantState, StepError> {
+        Ok(self.body.step_in(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
+    }
+
+    fn is_finite(x: &PlantState) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    /// A rotor-speed schedule needs no Euler angles (the body has none).
+    fn euler_free(&self) -> bool {
+        self.rotor_schedule.is_some()
+    }
+
+    fn energy(&self, x: &PlantState) -> f64 {
+        self.body.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
+
+    fn has_rotors(&self) -> bool {
+        true
+    }
+
+    fn rotors(&self, x: &PlantState, cmd: &[f64; 4], saturated: bool) -> Option<RotorSample> {
+        Some(RotorSample {
+            speeds: self.body.acting_speeds(x, cmd),
+            commands: *cmd,
+            saturated,
+            quaternion: [x[6], x[7], x[8], x[9]],
+        })
+    }
+
+    fn step_rotor_energy(&self, x: &PlantState, next: &PlantState, cmd: &[f64; 4], dt: f64) -> f64 {
+        0.5 * dt
+            * (self.rotor_power(&self.body.acting_speeds(x, cmd))
+                + self.rotor_power(&self.body.acting_speeds(next, cmd)))
+    }
+}
+
+/// The rigid body of [`crate::plant`] with `[plant] actuation = "wrench"`: the commanded
+/// collective thrust and body moments act on the body as they are (no rotors, no saturation,
+/// the thrust may be negative), held over each control period; generalized forces are mapped
+/// to body moments by `τ_B = W(η)⁻ᵀ τ_η` at the attitude seen. Wind, frame drag and the
+/// world-frame aerodynamic force as for [`RigidBodyPlant`]; the rotor entries of the state
+/// stay as they start.
+pub struct WrenchBodyPlant<'a> {
+    /// The body.
+    pub body: &'a RigidBody,
+    /// The air velocity field.
+    pub wind: &'a dyn WindField,
+    /// The world-frame aerodynamic force.
+    pub aero: &'a dyn AeroForce,
+}
+
+impl Dynamics for WrenchBodyPlant<'_> {
+    type X = PlantState;
+    type Command = Wrench;
+
+    fn observe(&self, x: &PlantState) -> State {
+        to_euler_state(x)
+    }
+
+    fn accepts(&self) -> &'static [CommandKind] {
+        WRENCH_ACCEPTS
+    }
+
+    fn has_euler_state(&self) -> bool {
+        false
+    }
+
+    fn observe_body(&self, x: &PlantState) -> BodyState {
+        body_state(x)
+    }
+
+    fn hover_input(&self) -> Input {
+        Input::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn initial_command(&self) -> Wrench {
+        Wrench::new(self.body.vehicle().weight(), 0.0, 0.0, 0.0)
+    }
+
+    fn command(&self, _t: f64, u: &Input, seen: &State) -> Option<Held<Wrench>> {
+        let eta = Vector3::new(seen[3], seen[4], seen[5]);
+        let tau = crate::plant::rotors::generalized_to_body(&Vector3::new(u[1], u[2], u[3]), &eta)
+            .ok()?;
+        Some(Held {
+            command: Wrench::new(u[0], tau[0], tau[1], tau[2]),
+            input: *u,
+            saturated: false,
+        })
+    }
+
+    fn apply(&self, t: f64, cmd: &Command, seen: &Observation) -> Option<Held<Wrench>> {
+        match cmd {
+            Command::Generalized(u) => self.command(t, u, &seen.euler),
+            Command::Wrench { thrust, moment } => Some(Held {
+                command: Wrench::new(*thrust, moment[0], moment[1], moment[2]),
+                input: wrench_to_generalized(*thrust, moment, &seen.euler),
+                saturated: false,
+            }),
+            Command::RotorSpeeds(_) => None,
+        }
+    }
+
+    fn step(&self, t: f64, x: &PlantState, cmd: &Wrench, dt: f64) -> Result<PlantState, StepError> {
+        Ok(self.body.step_wrench(t, x, cmd, dt, |s, y| {
+            let w = self.wind.velocity(s);
+            (w, self.aero.force(&w, &velocity(y)))
+        }))
+    }
+
+    fn is_finite(x: &PlantState) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+
+    fn energy(&self, x: &PlantState) -> f64 {
+        self.body.energy(x)
+    }
+
+    fn wind(&self, t: f64) -> Vector3<f64> {
+        self.wind.velocity(t)
+    }
+}
+
+/// What the four numbers a rigid-body plant holds between control samples are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeldKind {
+    /// Rotor speed commands (rad/s), stepped by [`RigidBodyL::step_in`].
+    RotorSpeeds,
+    /// A body wrench `[u, τ_x, τ_y, τ_z]` acting as it is, stepped by
+    /// [`RigidBodyL::step_wrench`].
+    Wrench,
+}
+
 /// A scalar rigid-body plant whose step [`BodyLanes`] takes in lanes: its body, wind and
-/// aerodynamic force, its held command as four numbers, and the lane kernel of its step.
+/// aerodynamic force, and its held command as four numbers of kind [`LanesBody::HELD`].
 pub trait LanesBody<'a>: Dynamics<X = PlantState> {
+    /// What the held command's four numbers are (which kernel of [`RigidBodyL`] steps it).
+    const HELD: HeldKind;
     /// The body, the air velocity field and the world-frame aerodynamic force.
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce);
     /// The held command's four numbers.
     fn entries(c: &Self::Command) -> [f64; 4];
-    /// One step of every lane with the held commands `held` ([`RigidBodyL`]'s kernel of this
-    /// plant's [`Dynamics::step`]; `air` as in [`RigidBodyL::step_in`]).
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T>;
 }
 
 impl<'a> LanesBody<'a> for RigidBodyPlant<'a> {
+    const HELD: HeldKind = HeldKind::RotorSpeeds;
+
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce) {
         (self.body, self.wind, self.aero)
     }
@@ -64,21 +348,11 @@ impl<'a> LanesBody<'a> for RigidBodyPlant<'a> {
     fn entries(c: &[f64; 4]) -> [f64; 4] {
         *c
     }
-
-    #[inline(always)]
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T> {
-        body.step_in(t, x, held, dt, air)
-    }
 }
 
 impl<'a> LanesBody<'a> for WrenchBodyPlant<'a> {
+    const HELD: HeldKind = HeldKind::Wrench;
+
     fn parts(&self) -> (&'a RigidBody, &'a dyn WindField, &'a dyn AeroForce) {
         (self.body, self.wind, self.aero)
     }
@@ -86,18 +360,6 @@ impl<'a> LanesBody<'a> for WrenchBodyPlant<'a> {
     #[inline(always)]
     fn entries(c: &Vector4<f64>) -> [f64; 4] {
         [c[0], c[1], c[2], c[3]]
-    }
-
-    #[inline(always)]
-    fn step_lanes<T: Lanes>(
-        body: &RigidBodyL<T>,
-        t: f64,
-        x: &PlantStateL<T>,
-        held: &[T; 4],
-        dt: f64,
-        air: impl FnMut(usize, &PlantStateL<T>) -> (Vector3<T>, Vector3<T>),
-    ) -> PlantStateL<T> {
-        body.step_wrench(t, x, &Vector4::from(*held), dt, air)
     }
 }
 
@@ -128,16 +390,26 @@ impl<'a, T: Lanes, P: LanesBody<'a>> BodyLanes<'a, T, P> {
         dt: f64,
     ) -> Result<BodyLanes<'a, T, P>, MixedBodies> {
         let bodies: Vec<&RigidBody> = plants.iter().map(|p| p.parts().0).collect();
-        let body = RigidBodyL::<T>::pack(&bodies)?.with_step(dt);
+        let body = RigidBodyL::<T>::pack(&bodies)?;
+        Ok(Self::of(body, plants, aeros, dt))
+    }
+
+    /// The lanes of `plants` stepped by `body` (their bodies in lanes).
+    fn of(
+        body: RigidBodyL<T>,
+        plants: Vec<P>,
+        aeros: Option<&[&'a Aero]>,
+        dt: f64,
+    ) -> BodyLanes<'a, T, P> {
         let air = aeros
             .and_then(|a| shared_aero::<T, P>(&plants, a))
             .map_or(AirForce::PerLane, AirForce::Shared);
-        Ok(BodyLanes {
-            body,
+        BodyLanes {
+            body: body.with_step(dt),
             air,
             plants,
             _parts: std::marker::PhantomData,
-        })
+        }
     }
 
     /// The plant of lane `l` (lanes past the last vehicle: the last).
@@ -189,6 +461,21 @@ impl<'a, T: Lanes, P: LanesBody<'a>> BodyLanes<'a, T, P> {
             }
         }
     }
+
+    /// The air of RK4 stage `i` (0 to 3) at the stage state `y`: the air velocity in lanes and
+    /// the world-frame aerodynamic force, from the air velocities `ws` at `t`, `t + dt/2`,
+    /// `t + dt` (`winds` the same in lanes).
+    #[inline(always)]
+    fn stage_air(
+        &self,
+        ws: &[&[Vector3<f64>; MAX_LANES]; 3],
+        winds: &[Vector3<T>; 3],
+        i: usize,
+        y: &PlantStateL<T>,
+    ) -> (Vector3<T>, Vector3<T>) {
+        let s = STAGE_WIND[i];
+        (winds[s], self.force(ws[s], &winds[s], y))
+    }
 }
 
 /// The [`AeroL`] of the lanes when `aeros` are the plants' own forces (by address) and of one
@@ -235,6 +522,15 @@ fn packed<T: Lanes>(ws: &[Vector3<f64>; MAX_LANES]) -> Vector3<T> {
     Vector3::from_fn(|i, _| pack(|l| ws[l][i]))
 }
 
+impl<'a, P: LanesBody<'a>> BodyLanes<'a, f64, P> {
+    /// One plant flown alone, at lane width 1: the kernel of a batch at `T = f64` (`aero` is
+    /// the plant's own aerodynamic force, evaluated as in a batch of one kind).
+    pub fn one(plant: P, aero: &'a Aero, dt: f64) -> BodyLanes<'a, f64, P> {
+        let body = RigidBodyL::of(plant.parts().0);
+        Self::of(body, vec![plant], Some(std::slice::from_ref(&aero)), dt)
+    }
+}
+
 impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
     type X = PlantState;
     type XL = PlantStateL<T>;
@@ -247,7 +543,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
     }
 
     fn pack(&self, x: &[PlantState]) -> PlantStateL<T> {
-        PlantStateL::from_fn(|i, _| pack(|l| x[l.min(x.len() - 1)][i]))
+        pack_vectors(x)
     }
 
     #[inline]
@@ -257,9 +553,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
 
     #[inline]
     fn set_lane(&self, x: &mut PlantStateL<T>, l: usize, v: &PlantState) {
-        for i in 0..17 {
-            x[i].replace(l, v[i]);
-        }
+        set_lane(x, l, v);
     }
 
     /// Each lane's Euler view by its plant's own scalar code (it needs `asin` and `atan2`).
@@ -275,18 +569,6 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         StateL::from_fn(|i, _| pack(|l| e[l][i]))
     }
 
-    fn observe_body(&self, _l: usize, x: &PlantState) -> BodyState {
-        body_state(x)
-    }
-
-    fn hover_input(&self, l: usize) -> Input {
-        self.plant(l).hover_input()
-    }
-
-    fn initial_command(&self, l: usize) -> P::Command {
-        self.plant(l).initial_command()
-    }
-
     fn pack_commands(&self, c: &[P::Command]) -> [T; 4] {
         let e: [[f64; 4]; MAX_LANES] = std::array::from_fn(|l| P::entries(&c[l.min(c.len() - 1)]));
         std::array::from_fn(|i| pack(|l| e[l][i]))
@@ -299,29 +581,9 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         }
     }
 
-    /// Lane `l`'s own scalar plant: the allocator with its saturation policy, or its rotor
-    /// schedule.
-    fn apply(
-        &self,
-        l: usize,
-        t: f64,
-        cmd: &Command,
-        seen: &Observation,
-    ) -> Option<Held<P::Command>> {
-        self.plant(l).apply(t, cmd, seen)
-    }
-
-    fn accepts(&self) -> &'static [CommandKind] {
-        self.plants[0].accepts()
-    }
-
-    fn has_euler_state(&self) -> bool {
-        self.plants[0].has_euler_state()
-    }
-
-    fn euler_free(&self, l: usize) -> bool {
-        self.plant(l).euler_free()
-    }
+    // Each lane's own scalar plant decides: the allocator with its saturation policy, or its
+    // rotor schedule; the rotor log and tally.
+    scalar_lane_hooks!();
 
     #[inline(always)]
     fn step(
@@ -338,18 +600,24 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         let end = self.winds_at(t + dt);
         let ws = [wind_now, &half, &end];
         let winds = [packed(wind_now), packed(&half), packed(&end)];
-        let next = P::step_lanes(
-            &self.body,
-            t,
-            x,
-            held,
-            dt,
-            #[inline(always)]
-            |i, y| {
-                let s = STAGE_WIND[i];
-                (winds[s], self.force(ws[s], &winds[s], y))
-            },
-        );
+        let next = match P::HELD {
+            HeldKind::RotorSpeeds => self.body.step_in(
+                t,
+                x,
+                held,
+                dt,
+                #[inline(always)]
+                |i, y| self.stage_air(&ws, &winds, i, y),
+            ),
+            HeldKind::Wrench => self.body.step_wrench(
+                t,
+                x,
+                &Vector4::from(*held),
+                dt,
+                #[inline(always)]
+                |i, y| self.stage_air(&ws, &winds, i, y),
+            ),
+        };
         let finite = all_finite(&next);
         let mut failed = [None; MAX_LANES];
         for (l, f) in failed.iter_mut().enumerate().take(self.plants.len()) {
@@ -367,40 +635,6 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
     #[inline(always)]
     fn energy(&self, x: &PlantStateL<T>, _trig: Option<&TrigL<T>>) -> T {
         self.body.energy(x)
-    }
-
-    fn lane_energy(&self, l: usize, x: &PlantState) -> f64 {
-        self.plant(l).energy(x)
-    }
-
-    #[inline]
-    fn wind(&self, l: usize, t: f64) -> Vector3<f64> {
-        self.plant(l).parts().1.velocity(t)
-    }
-
-    fn has_rotors(&self) -> bool {
-        self.plants[0].has_rotors()
-    }
-
-    fn rotors(
-        &self,
-        l: usize,
-        x: &PlantState,
-        cmd: &P::Command,
-        saturated: bool,
-    ) -> Option<RotorSample> {
-        self.plant(l).rotors(x, cmd, saturated)
-    }
-
-    fn step_rotor_energy(
-        &self,
-        l: usize,
-        x: &PlantState,
-        next: &PlantState,
-        cmd: &P::Command,
-        dt: f64,
-    ) -> f64 {
-        self.plant(l).step_rotor_energy(x, next, cmd, dt)
     }
 }
 
