@@ -12,12 +12,14 @@
 
 use crate::control::Weights;
 use crate::control::lanes::state_error;
-use crate::lanes::{Lanes, all_finite, finite, pack};
+use crate::lanes::{Lanes, Mask, all_finite, finite, pack};
 use crate::model::{Input, State};
 use crate::sim::Sample;
+mod rest;
 pub mod step;
 
 use nalgebra::{SMatrix, SVector, SimdBool, Vector3, Vector4};
+use rest::{RestL, WindowL};
 use serde::Serialize;
 use step::Polyline;
 
@@ -269,17 +271,6 @@ pub type GustWindow = (f64, f64, f64);
 
 const COORDS: [&str; 4] = ["x", "y", "z", "psi"];
 
-#[derive(Debug, Clone)]
-struct WindowAcc {
-    cfg: WindowConfig,
-    sum_sq: f64,
-    n: u64,
-    max_e: f64,
-    max_path: Option<f64>,
-    cost_j: f64,
-    max_ang: [f64; 3],
-}
-
 /// The online step-response tracker of one coordinate (allocated once, reused per step).
 #[derive(Debug, Clone)]
 struct Tracker {
@@ -468,8 +459,9 @@ fn quadratic<T: Lanes, const N: usize>(
 /// maximum and last value, the largest angles and input deviations, the cost `J` (trapezoid
 /// for the state term, held input for the input term), the control effort and the input
 /// deviations' sums of squares. [`Accumulator::step`] is this at `f64` plus the rest; the
-/// batched engine runs it in lanes.
-#[derive(Debug, Clone, Copy)]
+/// batched engine runs it in lanes, with the lane-generic remainder (the gust and time
+/// windows, the step count, the Lyapunov bookkeeping; [`CoreL::rest`], [`CoreL::lyapunov`]).
+#[derive(Debug, Clone)]
 pub struct CoreL<T: Lanes> {
     sum_sq: T,
     max_e: T,
@@ -483,6 +475,7 @@ pub struct CoreL<T: Lanes> {
     held_abs: Vector4<T>,
     input_sq: Vector4<T>,
     last_error: T,
+    rest: RestL<T>,
 }
 
 impl<T: Lanes> Default for CoreL<T> {
@@ -508,6 +501,7 @@ impl<T: Lanes> CoreL<T> {
             held_abs: Vector4::zeros(),
             input_sq: Vector4::zeros(),
             last_error: z,
+            rest: RestL::new(None),
         }
     }
 
@@ -571,18 +565,21 @@ impl<T: Lanes> CoreL<T> {
             held_abs: self.held_abs.map(x),
             input_sq: self.input_sq.map(x),
             last_error: x(self.last_error),
+            rest: self.rest.lane(l),
         }
     }
 
     /// The cores of up to `T::LANES` vehicles in lanes (lanes past the end repeat the last):
     /// `None` when there are none, too many, or some have started and others not (the lanes
     /// share one step count).
-    pub fn pack(cores: &[CoreL<f64>]) -> Option<CoreL<T>> {
+    pub fn pack(cores: &[&CoreL<f64>]) -> Option<CoreL<T>> {
         let n = cores.len();
         if n == 0 || n > T::LANES || cores.iter().any(|c| c.started != cores[0].started) {
             return None;
         }
-        let c = |l: usize| &cores[l.min(n - 1)];
+        let rests: Vec<&RestL<f64>> = cores.iter().map(|c| &c.rest).collect();
+        let rest = RestL::pack(&rests)?;
+        let c = |l: usize| cores[l.min(n - 1)];
         let p = |f: &dyn Fn(&CoreL<f64>) -> f64| pack::<T>(|l| f(c(l)));
         Some(CoreL {
             sum_sq: p(&|c| c.sum_sq),
@@ -597,7 +594,24 @@ impl<T: Lanes> CoreL<T> {
             held_abs: Vector4::from_fn(|i, _| p(&|c| c.held_abs[i])),
             input_sq: Vector4::from_fn(|i, _| p(&|c| c.input_sq[i])),
             last_error: p(&|c| c.last_error),
+            rest,
         })
+    }
+
+    /// What follows [`CoreL::step`] at the step time `t` (shared by the lanes) with the same
+    /// state `x`, its position error `e` and cost increment `dj`, and with a path the
+    /// distances `path_d` from it: the gust's maxima, the named windows and the step count.
+    #[inline(always)]
+    pub fn rest(&mut self, t: f64, x: &SVector<T, 12>, e: T, dj: T, path_d: Option<T>) {
+        self.rest.step(t, x, e, dj, path_d);
+    }
+
+    /// Adds the Lyapunov values `v` of the lanes of `m` at a control sample, with each lane's
+    /// reference `x_ref` and wind `wind` at that instant: consecutive samples of a lane with
+    /// both unchanged count towards its fraction of `V` increases.
+    #[inline(always)]
+    pub fn lyapunov(&mut self, m: Mask<T>, v: T, x_ref: &SVector<T, 12>, wind: &Vector3<T>) {
+        self.rest.lyapunov(m, v, x_ref, wind);
     }
 }
 
@@ -605,26 +619,22 @@ impl<T: Lanes> CoreL<T> {
 #[derive(Debug, Clone)]
 pub struct Accumulator {
     weights: WeightsL<f64>,
+    /// The per-step core and the lane-generic remainder (the batched engine keeps them in
+    /// lanes and hands each vehicle its own back).
     core: CoreL<f64>,
-    gust: Option<GustWindow>,
-    m: Metrics,
-    during: Option<f64>,
-    before: Option<f64>,
     path: Option<Polyline>,
     path_sq: f64,
     path_n: u64,
     path_max: f64,
     path_cursor: usize,
-    lyap_tol: f64,
-    lyap_prev: Option<(f64, State, Vector3<f64>)>,
-    lyap_pairs: u64,
-    lyap_up: u64,
-    windows: Vec<WindowAcc>,
+    /// The named windows, in the order of the core's window sums.
+    windows: Vec<WindowConfig>,
     bands: Vec<f64>,
     trackers: Vec<Tracker>,
     done_steps: Vec<StepResponse>,
     last_t: f64,
-    last_x_ref: Option<State>,
+    /// The last step's set-points of `x, y, z, ψ` (what a step response follows).
+    last_set_points: Option<[f64; 4]>,
 }
 
 impl Accumulator {
@@ -632,6 +642,8 @@ impl Accumulator {
     pub fn new(w: &Weights, hover: &Input, gust: Option<GustWindow>) -> Accumulator {
         let diagonal =
             |m: &[f64], n: usize| (0..n).all(|j| (0..n).all(|i| i == j || m[j * n + i] == 0.0));
+        let mut core = CoreL::new();
+        core.rest = RestL::new(gust);
         Accumulator {
             weights: WeightsL {
                 q: w.q,
@@ -640,26 +652,18 @@ impl Accumulator {
                 r_diag: diagonal(w.r.as_slice(), 4).then(|| w.r.diagonal()),
                 hover: *hover,
             },
-            core: CoreL::new(),
-            gust,
-            m: Metrics::default(),
-            during: None,
-            before: None,
+            core,
             path: None,
             path_sq: 0.0,
             path_n: 0,
             path_max: 0.0,
             path_cursor: 0,
-            lyap_tol: 1e-9,
-            lyap_prev: None,
-            lyap_pairs: 0,
-            lyap_up: 0,
             windows: Vec::new(),
             bands: Vec::new(),
             trackers: Vec::new(),
             done_steps: Vec::new(),
             last_t: 0.0,
-            last_x_ref: None,
+            last_set_points: None,
         }
     }
 
@@ -672,17 +676,10 @@ impl Accumulator {
 
     /// Also measures the named windows.
     pub fn with_windows(mut self, windows: &[WindowConfig]) -> Accumulator {
-        self.windows = windows
+        self.windows = windows.to_vec();
+        self.core.rest.windows = windows
             .iter()
-            .map(|w| WindowAcc {
-                cfg: w.clone(),
-                sum_sq: 0.0,
-                n: 0,
-                max_e: 0.0,
-                max_path: None,
-                cost_j: 0.0,
-                max_ang: [0.0; 3],
-            })
+            .map(|w| WindowL::new(w.start, w.end))
             .collect();
         self
     }
@@ -702,7 +699,7 @@ impl Accumulator {
 
     /// The relative tolerance of a `V` increase (default 1e-9).
     pub fn with_lyapunov_tolerance(mut self, lyapunov_tolerance: f64) -> Accumulator {
-        self.lyap_tol = lyapunov_tolerance;
+        self.core.rest.set_lyapunov_tolerance(lyapunov_tolerance);
         self
     }
 
@@ -711,7 +708,8 @@ impl Accumulator {
     #[inline]
     pub fn step(&mut self, t: f64, dt: f64, x: &State, u: &Input, x_ref: &State) {
         let (e, dj) = self.core.step(&self.weights, dt, x, u, x_ref);
-        self.rest(t, x, x_ref, e, dj);
+        let path_d = self.per_vehicle(t, x, x_ref);
+        self.core.rest(t, x, e, dj, path_d);
     }
 
     /// The weights of the cost and the hover input, as the generic [`WeightsL`] at `f64`.
@@ -719,8 +717,9 @@ impl Accumulator {
         &self.weights
     }
 
-    /// Replaces the per-step core's state: the batched engine keeps the cores of its lanes in
-    /// SIMD lanes and hands each vehicle its own back when it stops.
+    /// Replaces the per-step core's state (with the lane-generic remainder): the batched
+    /// engine keeps the cores of its lanes in SIMD lanes and hands each vehicle its own back
+    /// when it stops.
     pub(crate) fn set_core(&mut self, core: CoreL<f64>) {
         self.core = core;
     }
@@ -732,20 +731,14 @@ impl Accumulator {
 
     /// Whether no step has been added yet.
     pub fn is_fresh(&self) -> bool {
-        self.m.steps == 0 && !self.core.started && self.lyap_prev.is_none()
+        !self.core.started && self.core.rest.is_fresh()
     }
 
-    /// What [`Accumulator::step`] does after its core ([`CoreL::step`], which gave the
-    /// position error `e` and the cost increment `dj` of this step): the gust and time
-    /// windows, the path deviation, the step responses and the step count.
-    pub(crate) fn rest(&mut self, t: f64, x: &State, x_ref: &State, e: f64, dj: f64) {
-        if let Some((settle, start, end)) = self.gust {
-            if t >= start && t <= end {
-                self.during = Some(self.during.map_or(e, |v: f64| v.max(e)));
-            } else if t >= settle && t < start {
-                self.before = Some(self.before.map_or(e, |v: f64| v.max(e)));
-            }
-        }
+    /// The part of a step that stays with each vehicle, before [`CoreL::rest`]: the path
+    /// deviation (returned, with a path) and the step responses. Only a set-point change or
+    /// an active response costs more than a few tests.
+    #[inline]
+    pub(crate) fn per_vehicle(&mut self, t: f64, x: &State, x_ref: &State) -> Option<f64> {
         let path_d = if let Some(path) = &self.path {
             // The nearest point of the whole path (every lap and crossing), the search started
             // from the last step's nearest segment.
@@ -758,44 +751,41 @@ impl Accumulator {
         } else {
             None
         };
-        for w in &mut self.windows {
-            if t >= w.cfg.start && t <= w.cfg.end {
-                w.sum_sq += e * e;
-                w.n += 1;
-                w.max_e = w.max_e.max(e);
-                if let Some(pd) = path_d {
-                    w.max_path = Some(w.max_path.map_or(pd, |v: f64| v.max(pd)));
-                }
-                w.cost_j += dj;
-                for (i, a) in w.max_ang.iter_mut().enumerate() {
-                    *a = a.max(x[3 + i].abs());
-                }
-            }
-        }
         if !self.trackers.is_empty() {
-            for c in 0..4 {
-                // A set-point change, or at the start a set-point away from the initial state
-                // (a step from where the vehicle is).
-                let from = match self.last_x_ref {
-                    Some(r) if r[c] != x_ref[c] => Some(r[c]),
-                    None if x[c] != x_ref[c] => Some(x[c]),
-                    _ => None,
-                };
-                if let Some(from) = from {
-                    if self.trackers[c].active {
-                        let r = self.trackers[c].finish(c, t, &self.bands);
-                        self.done_steps.push(r);
-                    }
-                    self.trackers[c].start(t, from, x_ref[c], x[c]);
-                }
-                if self.trackers[c].active {
-                    self.trackers[c].add(t, x[c], &self.bands);
+            let set_points = [x_ref[0], x_ref[1], x_ref[2], x_ref[3]];
+            if self.last_set_points != Some(set_points) {
+                self.set_point_changes(t, x, &set_points);
+            }
+            for (c, tr) in self.trackers.iter_mut().enumerate() {
+                if tr.active {
+                    tr.add(t, x[c], &self.bands);
                 }
             }
+            self.last_set_points = Some(set_points);
         }
-        self.last_x_ref = Some(*x_ref);
         self.last_t = t;
-        self.m.steps += 1;
+        path_d
+    }
+
+    /// Starts a step response for every coordinate whose set-point changed (finishing its
+    /// previous one), or at the start for a set-point away from the initial state (a step
+    /// from where the vehicle is).
+    #[cold]
+    fn set_point_changes(&mut self, t: f64, x: &State, set_points: &[f64; 4]) {
+        for (c, &to) in set_points.iter().enumerate() {
+            let from = match self.last_set_points {
+                Some(r) if r[c] != to => Some(r[c]),
+                None if x[c] != to => Some(x[c]),
+                _ => None,
+            };
+            if let Some(from) = from {
+                if self.trackers[c].active {
+                    let r = self.trackers[c].finish(c, t, &self.bands);
+                    self.done_steps.push(r);
+                }
+                self.trackers[c].start(t, from, to, x[c]);
+            }
+        }
     }
 
     /// Adds a Lyapunov value at a control sample, with the reference it was computed for and
@@ -803,27 +793,18 @@ impl Accumulator {
     /// towards the fraction of `V` increases.
     #[inline]
     pub fn lyapunov(&mut self, v: f64, x_ref: &State, wind: &Vector3<f64>) {
-        let a = v.abs();
-        let vmax = self.m.max_lyapunov.map_or(a, |x: f64| x.max(a));
-        self.m.max_lyapunov = Some(vmax);
-        if let Some((pv, pr, pw)) = &self.lyap_prev
-            && pr == x_ref
-            && pw == wind
-        {
-            // An increase beyond the tolerance, relative to the largest V of the run so far
-            // (so round-off near the set-point, where V is tiny, does not count).
-            self.lyap_pairs += 1;
-            if v > pv + self.lyap_tol * vmax {
-                self.lyap_up += 1;
-            }
-        }
-        self.lyap_prev = Some((v, *x_ref, *wind));
+        self.core.lyapunov(true, v, x_ref, wind);
     }
 
     /// The metrics so far.
     pub fn finish(&self) -> Metrics {
-        let mut m = self.m.clone();
         let c = &self.core;
+        let rest = &c.rest;
+        let mut m = Metrics {
+            steps: rest.steps,
+            max_lyapunov: rest.lyapunov.max.get(),
+            ..Metrics::default()
+        };
         m.max_position_error = c.max_e;
         m.max_abs_angle_rad = Axes {
             psi: c.max_ang[0],
@@ -861,11 +842,12 @@ impl Accumulator {
             theta: m.max_abs_angle_rad.theta.to_degrees(),
             phi: m.max_abs_angle_rad.phi.to_degrees(),
         };
-        m.max_position_deviation_during_gust = self.during;
-        m.max_position_deviation_before_gust = self.before;
-        m.lyapunov_pairs_checked = self.lyap_pairs;
-        m.lyapunov_increase_fraction =
-            (self.lyap_pairs > 0).then(|| self.lyap_up as f64 / self.lyap_pairs as f64);
+        m.max_position_deviation_during_gust = rest.during.get();
+        m.max_position_deviation_before_gust = rest.before.get();
+        // Exact counts (below 2⁵³) kept as lane values.
+        let (pairs, up) = (rest.lyapunov.pairs as u64, rest.lyapunov.up as u64);
+        m.lyapunov_pairs_checked = pairs;
+        m.lyapunov_increase_fraction = (pairs > 0).then(|| up as f64 / pairs as f64);
         m.step_responses = self.done_steps.clone();
         for (c, tr) in self.trackers.iter().enumerate() {
             if tr.active {
@@ -882,19 +864,23 @@ impl Accumulator {
         m.windows = self
             .windows
             .iter()
-            .map(|w| WindowMetrics {
-                name: w.cfg.name.clone(),
-                start: w.cfg.start,
-                end: w.cfg.end,
-                rms_position_error: (w.n > 0).then(|| (w.sum_sq / w.n as f64).sqrt()),
-                max_position_error: (w.n > 0).then_some(w.max_e),
-                max_path_deviation: w.max_path,
-                cost_j: w.cost_j,
-                max_abs_angle_deg: Axes {
-                    psi: w.max_ang[0].to_degrees(),
-                    theta: w.max_ang[1].to_degrees(),
-                    phi: w.max_ang[2].to_degrees(),
-                },
+            .zip(&rest.windows)
+            .map(|(cfg, w)| {
+                let n = w.n as u64;
+                WindowMetrics {
+                    name: cfg.name.clone(),
+                    start: cfg.start,
+                    end: cfg.end,
+                    rms_position_error: (n > 0).then(|| (w.sum_sq / n as f64).sqrt()),
+                    max_position_error: (n > 0).then_some(w.max_e),
+                    max_path_deviation: (self.path.is_some() && n > 0).then_some(w.max_path),
+                    cost_j: w.cost_j,
+                    max_abs_angle_deg: Axes {
+                        psi: w.max_ang[0].to_degrees(),
+                        theta: w.max_ang[1].to_degrees(),
+                        phi: w.max_ang[2].to_degrees(),
+                    },
+                }
             })
             .collect();
         m
@@ -923,6 +909,7 @@ pub fn compute(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{SimdPartialOrd, SimdValue};
 
     /// The diagonal shortcut for `x̄ᵀ Q x̄` and `δuᵀ R δu` gives the same numbers, bit for bit,
     /// as the full products on a long random flight-like sequence.
@@ -981,6 +968,129 @@ mod tests {
                     assert!(a.cost_j.is_nan(), "{bad} at {i}: {}", a.cost_j);
                 }
             }
+        }
+    }
+
+    /// Four vehicles with their own gusts, windows (one with fewer) and Lyapunov samples,
+    /// accumulated in `Lane4` lanes and handed back, give each vehicle the metrics of its
+    /// scalar accumulator bit for bit; the gust maxima, window counts and Lyapunov pairs also
+    /// match a brute-force count over the recorded sequence.
+    #[test]
+    fn remainder_in_lanes_is_each_vehicles_own() {
+        use crate::lanes::Lane4;
+        let w = Weights::paper_case2();
+        let hover = Input::new(9.81, 0.0, 0.0, 0.0);
+        let gusts = [
+            Some((1.0, 2.0, 3.0)),
+            None,
+            Some((0.5, 0.7, 4.0)),
+            Some((2.0, 2.5, 2.6)),
+        ];
+        let win = |name: &str, start: f64, end: f64| WindowConfig {
+            name: name.into(),
+            start,
+            end,
+        };
+        let windows = [
+            vec![win("a", 0.0, 1.5), win("b", 2.2, 4.9)],
+            vec![win("a", 3.0, 3.0)],
+            vec![],
+            vec![win("a", 1.0, 2.0), win("b", 0.0, 9.0)],
+        ];
+        let mut scalar: Vec<Accumulator> = (0..4)
+            .map(|l| {
+                Accumulator::new(&w, &hover, gusts[l])
+                    .with_windows(&windows[l])
+                    .with_lyapunov_tolerance(1e-3 * l as f64)
+            })
+            .collect();
+        let mut lanes = scalar.clone();
+        let cores: Vec<&CoreL<f64>> = lanes.iter().map(|a| a.core()).collect();
+        let mut core = CoreL::<Lane4>::pack(&cores).expect("fresh");
+        let weights: Vec<&WeightsL<f64>> = lanes.iter().map(|a| a.weights()).collect();
+        let weights = WeightsL::<Lane4>::pack(&weights).expect("four");
+        let mut rng = crate::rng::Rng::new(11);
+        let mut errors = vec![Vec::new(); 4];
+        let mut samples = vec![Vec::new(); 4];
+        let dt = 0.01;
+        for k in 0..500 {
+            let t = k as f64 * dt;
+            let xs: [State; 4] = std::array::from_fn(|_| State::from_fn(|_, _| rng.normal()));
+            let us: [Input; 4] =
+                std::array::from_fn(|_| Input::from_fn(|_, _| 9.81 + rng.normal()));
+            // References and winds that change now and then, per lane.
+            let refs: [State; 4] =
+                std::array::from_fn(|l| State::from_element(((k + l) / 37) as f64));
+            let winds: [Vector3<f64>; 4] =
+                std::array::from_fn(|l| Vector3::from_element(((k + 3 * l) / 53) as f64));
+            let step_dt = if k == 0 { 0.0 } else { dt };
+            for l in 0..4 {
+                scalar[l].step(t, step_dt, &xs[l], &us[l], &refs[l]);
+                let d = xs[l].fixed_rows::<3>(0) - refs[l].fixed_rows::<3>(0);
+                errors[l].push((t, d.norm()));
+            }
+            let x = SVector::<Lane4, 12>::from_fn(|i, _| pack(|l| xs[l][i]));
+            let u = Vector4::<Lane4>::from_fn(|i, _| pack(|l| us[l][i]));
+            let xr = SVector::<Lane4, 12>::from_fn(|i, _| pack(|l| refs[l][i]));
+            let (e, dj) = core.step(&weights, step_dt, &x, &u, &xr);
+            core.rest(t, &x, e, dj, None);
+            if k % 3 == 0 {
+                // Lane 1 has no V at some samples, and a V that rises slowly elsewhere.
+                let vs: [f64; 4] = std::array::from_fn(|l| (k as f64).sin() + 0.01 * l as f64);
+                let have: [bool; 4] = std::array::from_fn(|l| l != 1 || k % 2 == 0);
+                for l in (0..4).filter(|&l| have[l]) {
+                    scalar[l].lyapunov(vs[l], &refs[l], &winds[l]);
+                    samples[l].push((vs[l], refs[l], winds[l]));
+                }
+                let m = SimdPartialOrd::simd_ne(
+                    pack::<Lane4>(|l| f64::from(u8::from(have[l]))),
+                    <Lane4 as SimdValue>::splat(0.0),
+                );
+                let wl = Vector3::from_fn(|i, _| pack(|l| winds[l][i]));
+                core.lyapunov(m, pack(|l| vs[l]), &xr, &wl);
+            }
+        }
+        for l in 0..4 {
+            lanes[l].set_core(core.lane(l));
+            let (a, b) = (lanes[l].finish(), scalar[l].finish());
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "lane {l}");
+            assert_eq!(a.windows.len(), windows[l].len());
+            // Brute force: the gust maxima and the window counts over the errors.
+            let max_in = |lo: f64, hi: f64, open_hi: bool| {
+                errors[l]
+                    .iter()
+                    .filter(|(t, _)| *t >= lo && if open_hi { *t < hi } else { *t <= hi })
+                    .map(|(_, e)| *e)
+                    .reduce(f64::max)
+            };
+            let (during, before) = match gusts[l] {
+                Some((s, a, b)) => (max_in(a, b, false), max_in(s, a, true)),
+                None => (None, None),
+            };
+            assert_eq!(a.max_position_deviation_during_gust, during, "lane {l}");
+            assert_eq!(a.max_position_deviation_before_gust, before, "lane {l}");
+            for (wm, wc) in a.windows.iter().zip(&windows[l]) {
+                assert_eq!(
+                    wm.max_position_error,
+                    max_in(wc.start, wc.end, false),
+                    "lane {l}"
+                );
+            }
+            // Brute force: pairs with the same reference and wind, and increases among them.
+            let tol = 1e-3 * l as f64;
+            let (mut pairs, mut up, mut vmax) = (0u64, 0u64, 0.0f64);
+            for (i, (v, r, wd)) in samples[l].iter().enumerate() {
+                vmax = vmax.max(v.abs());
+                if i > 0 && samples[l][i - 1].1 == *r && samples[l][i - 1].2 == *wd {
+                    pairs += 1;
+                    up += u64::from(*v > samples[l][i - 1].0 + tol * vmax);
+                }
+            }
+            assert!(pairs > 10 && up > 0 && up < pairs, "lane {l}: {pairs} {up}");
+            assert_eq!(a.lyapunov_pairs_checked, pairs, "lane {l}");
+            assert_eq!(a.lyapunov_increase_fraction, Some(up as f64 / pairs as f64));
+            assert_eq!(a.max_lyapunov, Some(vmax));
+            assert_eq!(a.steps, 500);
         }
     }
 

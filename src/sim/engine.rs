@@ -18,7 +18,7 @@
 
 use crate::control::lane_law::{BuiltinLaw, LaneLaw, MAX_LANES};
 use crate::control::{AttitudeError, BodyState, Command, Controller, Observation};
-use crate::lanes::{Isa, Lanes, all_finite, bit, lane as lane_of, pack};
+use crate::lanes::{Isa, Lanes, all_finite, bit, finite, lane as lane_of, pack};
 use crate::metrics::{Accumulator, CoreL, WeightsL};
 use crate::model::{Input, State, TrigL};
 use crate::plant::Sensors;
@@ -195,7 +195,7 @@ pub fn fly_on<T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink>(
     {
         return Err(Unsupported::Law);
     }
-    let cores: Vec<CoreL<f64>> = flights.iter().map(|f| *f.acc.core()).collect();
+    let cores: Vec<&CoreL<f64>> = flights.iter().map(|f| f.acc.core()).collect();
     let Some(core) = CoreL::<T>::pack(&cores) else {
         return Err(Unsupported::UsedAccumulator);
     };
@@ -232,7 +232,7 @@ pub fn fly_one<P: LanePlant<f64>, S: SampleSink>(
     flight: Flight<'_, P::X, S>,
 ) -> Result<Outcome, S::Error> {
     // One lane: its own core and weights, whatever the accumulator has seen.
-    let core = *flight.acc.core();
+    let core = flight.acc.core().clone();
     let weights = flight.acc.weights().clone();
     let law = lanes_law::<f64, _, S>(std::slice::from_ref(&flight));
     let mut out = None;
@@ -373,6 +373,12 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
     // The air velocities at the end of the previous step, at that time: reused when it is the
     // same number as this step's time (the wind field is a pure function of time).
     let mut w_end: Option<(f64, [Vector3<f64>; MAX_LANES])> = None;
+    // The lanes still flying, and the winds in lanes (for the metrics' Lyapunov bookkeeping).
+    let live = |runs: &Runs<'a, P::X, P::Command, S>| {
+        pack::<T>(|l| f64::from(u8::from(runs[l].as_ref().is_some_and(|r| r.active()))))
+            .simd_ne(T::zero())
+    };
+    let pack_wind = |w: &[Vector3<f64>; MAX_LANES]| Vector3::from_fn(|i, _| pack::<T>(|l| w[l][i]));
     let lane_lyapunov = |l: usize, xe_l: &State, r: &LaneRun<'_, P::X, P::Command, S>| match law {
         Some(law) => {
             let xs = xe_l.map(T::splat);
@@ -503,21 +509,13 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                     }
                     let v = law.lyapunov(trig, &xe, &xr);
                     if let Some(v) = v {
-                        for (l, r) in runs
-                            .iter_mut()
-                            .flatten()
-                            .enumerate()
-                            .filter(|(_, r)| r.active())
-                        {
-                            let vl = v.extract(l);
-                            if vl.is_finite() {
-                                r.acc.lyapunov(vl, &r.x_ref, &w_now[l]);
-                            }
-                        }
+                        core.lyapunov(live(&runs) & finite(v), v, &xr, &pack_wind(&w_now));
                     }
                     v_now = Some(v);
                 }
                 None => {
+                    // Each lane's finite V, added in lanes after the loop.
+                    let mut v_lanes = [None; MAX_LANES];
                     for (l, r) in runs
                         .iter_mut()
                         .flatten()
@@ -603,10 +601,15 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                         if let Some(v) = r.controller.lyapunov(&xe_l, &r.x_ref)
                             && v.is_finite()
                         {
-                            r.acc.lyapunov(v, &r.x_ref, &w_now[l]);
+                            v_lanes[l] = Some(v);
                         }
                     }
                     xr = pack_ref(&runs);
+                    if v_lanes.iter().any(Option::is_some) {
+                        let m = pack::<T>(|l| v_lanes[l].map_or(0.0, |_| 1.0)).simd_ne(T::zero());
+                        let v = pack(|l| v_lanes[l].unwrap_or(0.0));
+                        core.lyapunov(m, v, &xr, &pack_wind(&w_now));
+                    }
                 }
             }
             // Lanes past the last vehicle copy it (a plant that holds the input itself holds
@@ -658,6 +661,8 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         }
         let step_dt = if k == 0 { 0.0 } else { dt };
         let (e, dj) = core.step(&weights, step_dt, &xe, &u, &xr);
+        // The path deviation and step responses per vehicle, the rest of the metrics in lanes.
+        let mut path_d = [None; MAX_LANES];
         for (l, r) in runs
             .iter_mut()
             .flatten()
@@ -665,9 +670,14 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
             .filter(|(_, r)| r.active())
         {
             let xe_l = lane_of(&xe, l);
-            r.acc.rest(t, &xe_l, &r.x_ref, e.extract(l), dj.extract(l));
+            path_d[l] = r.acc.per_vehicle(t, &xe_l, &r.x_ref);
             r.tally.tilt.see(&xe_l);
         }
+        let path_d = path_d
+            .iter()
+            .any(Option::is_some)
+            .then(|| pack(|l| path_d[l].unwrap_or(f64::NAN)));
+        core.rest(t, &xe, e, dj, path_d);
         if k == cfg.steps {
             break;
         }
