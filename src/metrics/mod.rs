@@ -34,6 +34,22 @@ pub struct Axes {
     pub phi: f64,
 }
 
+impl Axes {
+    /// Of `[ψ, θ, φ]`.
+    fn of(v: [f64; 3]) -> Axes {
+        Axes {
+            psi: v[0],
+            theta: v[1],
+            phi: v[2],
+        }
+    }
+
+    /// Each in degrees (the value in radians).
+    fn to_degrees(self) -> Axes {
+        Axes::of([self.psi, self.theta, self.phi].map(f64::to_degrees))
+    }
+}
+
 /// The metrics of one run. Lengths in m, angles in rad (and deg where named), forces in N,
 /// torques in N·m. A run that ended before its first step has no metrics (see
 /// [`Metrics::steps`]).
@@ -806,24 +822,11 @@ impl Accumulator {
             ..Metrics::default()
         };
         m.max_position_error = c.max_e;
-        m.max_abs_angle_rad = Axes {
-            psi: c.max_ang[0],
-            theta: c.max_ang[1],
-            phi: c.max_ang[2],
-        };
+        m.max_abs_angle_rad = Axes::of(c.max_ang);
         m.max_abs_thrust_deviation = c.max_du[0];
-        m.max_abs_torque = Axes {
-            psi: c.max_du[1],
-            theta: c.max_du[2],
-            phi: c.max_du[3],
-        };
+        m.max_abs_torque = Axes::of([c.max_du[1], c.max_du[2], c.max_du[3]]);
         m.cost_j = c.cost_j;
-        m.control_effort = Inputs {
-            u: c.effort[0],
-            tau_psi: c.effort[1],
-            tau_theta: c.effort[2],
-            tau_phi: c.effort[3],
-        };
+        m.control_effort = Inputs::from(&Input::from(c.effort));
         if m.steps > 0 {
             m.rms_position_error = (c.sum_sq / m.steps as f64).sqrt();
             m.final_position_error = c.last_error;
@@ -837,11 +840,7 @@ impl Accumulator {
             m.rms_path_deviation = f64::NAN;
             m.max_path_deviation = f64::NAN;
         }
-        m.max_abs_angle_deg = Axes {
-            psi: m.max_abs_angle_rad.psi.to_degrees(),
-            theta: m.max_abs_angle_rad.theta.to_degrees(),
-            phi: m.max_abs_angle_rad.phi.to_degrees(),
-        };
+        m.max_abs_angle_deg = m.max_abs_angle_rad.to_degrees();
         m.max_position_deviation_during_gust = rest.during.get();
         m.max_position_deviation_before_gust = rest.before.get();
         // Exact counts (below 2⁵³) kept as lane values.
@@ -875,11 +874,7 @@ impl Accumulator {
                     max_position_error: (n > 0).then_some(w.max_e),
                     max_path_deviation: (self.path.is_some() && n > 0).then_some(w.max_path),
                     cost_j: w.cost_j,
-                    max_abs_angle_deg: Axes {
-                        psi: w.max_ang[0].to_degrees(),
-                        theta: w.max_ang[1].to_degrees(),
-                        phi: w.max_ang[2].to_degrees(),
-                    },
+                    max_abs_angle_deg: Axes::of(w.max_ang).to_degrees(),
                 }
             })
             .collect();

@@ -7,9 +7,10 @@
 //! (measured, if sensors are on) Euler state with its reference at that instant and its
 //! request converted to the lane's held command (zero-order hold); one RK4 step per `dt`. The
 //! law is evaluated in lanes when a [`LaneLaw`] is given (no sensors, no open-loop schedule),
-//! else each lane's `dyn Controller` on its own lane. The metrics' per-step core runs in
-//! lanes; everything else a flight keeps (its accumulator, reference, sensors, sink, rows,
-//! rotor tally, attitude log and law error) is its own.
+//! else each lane's `dyn Controller` on its own lane. The metrics run in lanes (the per-step
+//! core, the gust and time windows, the step count, the Lyapunov count) but for the path
+//! deviation and the step responses; everything else a flight keeps (its accumulator,
+//! reference, sensors, sink, rows, rotor tally, attitude log and law error) is its own.
 //!
 //! Each lane keeps its own status: a lane that diverges, leaves the envelope, passes the
 //! singularity guard, whose law fails or whose sink fails stops alone (and then flies its
