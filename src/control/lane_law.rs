@@ -17,8 +17,10 @@ pub const MAX_LANES: usize = 4;
 
 /// A control law over lanes: one vehicle per lane, each with its own design.
 ///
-/// `trig` is the trigonometry of `x` (`TrigL::of(x)`, shared with the plant). The input is
-/// the generalized input `[u, τ_ψ, τ_θ, τ_φ]` of each lane; the mask marks the lanes where the
+/// `trig` is the trigonometry of `x` (`TrigL::of(x)`, shared with the plant; the attitude's at
+/// heading zero, `TrigL::attitude`, when neither the law nor the plant reads the heading's,
+/// [`LaneLaw::reads_heading`]). The input is the generalized input `[u, τ_ψ, τ_θ, τ_φ]` of
+/// each lane; the mask marks the lanes where the
 /// law could not be evaluated (the engine stops them with `law-failed`, as it does for a
 /// non-finite input).
 pub trait LaneLaw<T: Lanes> {
@@ -37,6 +39,26 @@ pub trait LaneLaw<T: Lanes> {
         _x_ref: &SVector<T, 12>,
     ) -> Option<T> {
         None
+    }
+    /// [`LaneLaw::control`] and [`LaneLaw::lyapunov`] at the same state `x` together: the
+    /// input, the Lyapunov value and the failed lanes. The default calls the two; a law that
+    /// shares their work overrides it (the engine calls this at each control sample, where it
+    /// takes both).
+    #[inline(always)]
+    fn control_with_lyapunov(
+        &self,
+        trig: &TrigL<T>,
+        x: &SVector<T, 12>,
+        x_ref: &SVector<T, 12>,
+    ) -> (Vector4<T>, Option<T>, Mask<T>) {
+        let (u, fail) = self.control(trig, x, x_ref);
+        (u, self.lyapunov(trig, x, x_ref), fail)
+    }
+    /// Whether the law reads the sines and cosines of `ψ` in `trig` (default: yes). A law
+    /// that does not may be handed those of the attitude at heading zero
+    /// ([`TrigL::attitude`]), which the engine then computes with one `sin_cos` fewer.
+    fn reads_heading(&self) -> bool {
+        true
     }
 }
 
@@ -72,6 +94,35 @@ impl<T: Lanes> LaneLaw<T> for BuiltinLaw<T> {
             BuiltinLaw::Energy(e) => Some(e.lyapunov(t, x, xr)),
             BuiltinLaw::Linear(l) => l.lyapunov((t.s_psi, t.c_psi), x, xr),
         }
+    }
+
+    #[inline(always)]
+    fn control_with_lyapunov(
+        &self,
+        t: &TrigL<T>,
+        x: &SVector<T, 12>,
+        xr: &SVector<T, 12>,
+    ) -> (Vector4<T>, Option<T>, Mask<T>) {
+        match self {
+            BuiltinLaw::Energy(e) => {
+                let (u, v, fail) = e.control_with_lyapunov(t, x, xr);
+                (u, Some(v), fail)
+            }
+            BuiltinLaw::Linear(l) => {
+                let (u, v) = l.control_with_lyapunov((t.s_psi, t.c_psi), x, xr);
+                (u, v, crate::lanes::no_lanes::<T>())
+            }
+        }
+    }
+
+    /// Only with the `rigid-body` thrust model (the heading frame, docs/model.md §4.6): with
+    /// the `paper` one neither law reads `ψ`'s sines and cosines ([`crate::model::ModelL::trig`]).
+    fn reads_heading(&self) -> bool {
+        let body = match self {
+            BuiltinLaw::Energy(e) => &e.body,
+            BuiltinLaw::Linear(l) => &l.body,
+        };
+        body.thrust_model == ThrustModel::RigidBody
     }
 }
 

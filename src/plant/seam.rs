@@ -235,6 +235,12 @@ pub trait LanePlant<T: Lanes> {
     ) -> Stepped<Self::XL>;
     /// The total mechanical energy of every lane (J).
     fn energy(&self, x: &Self::XL, trig: Option<&TrigL<T>>) -> T;
+    /// Whether [`LanePlant::step`] and [`LanePlant::energy`] read the sines and cosines of `ψ`
+    /// in `trig` (default: yes). A plant that does not may be handed those of the attitude at
+    /// heading zero ([`TrigL::attitude`]).
+    fn reads_heading(&self) -> bool {
+        true
+    }
     /// Lane `l`'s total mechanical energy (J).
     fn lane_energy(&self, l: usize, x: &Self::X) -> f64;
     /// Lane `l`'s air velocity at `t` (m/s, world).

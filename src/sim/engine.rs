@@ -382,6 +382,17 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         }
         None => r.controller.lyapunov(xe_l, &r.x_ref),
     };
+    // The sines and cosines of the Euler view: those of the attitude at heading zero when
+    // neither the plant (where it uses them) nor the law reads ψ's (the `paper` thrust model,
+    // `ModelL::trig`), which saves one `sin_cos` per step; else all three angles'.
+    let level = (!P::USES_TRIG || !plant.reads_heading()) && law.is_none_or(|l| !l.reads_heading());
+    let trig_of = |x: &StateL<T>| {
+        if level {
+            TrigL::attitude(x[4], x[5])
+        } else {
+            TrigL::of(x)
+        }
+    };
     for k in 0..=cfg.steps {
         if runs.iter().flatten().all(|r| !r.active()) {
             break;
@@ -414,14 +425,14 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         };
         // The sines and cosines of this step's Euler view, for the law, V, the energy and the
         // first RK4 stage.
-        let trig = (P::USES_TRIG || law.is_some()).then(|| TrigL::of(&xe));
+        let trig = (P::USES_TRIG || law.is_some()).then(|| trig_of(&xe));
         let mut v_now: Option<Option<T>> = None;
         if k.is_multiple_of(every) {
             match law {
                 Some(law) => {
                     let trig = &match trig {
                         Some(t) => t,
-                        None => TrigL::of(&xe),
+                        None => trig_of(&xe),
                     };
                     if !constant_ref {
                         for r in runs.iter_mut().flatten().filter(|r| r.active()) {
@@ -429,7 +440,9 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                         }
                         xr = pack_ref(&runs);
                     }
-                    let (u_new, fail) = law.control(trig, &xe, &xr);
+                    // The law sees the true state here (a lanes law never meets sensors), so
+                    // its input and V come from one evaluation.
+                    let (u_new, v, fail) = law.control_with_lyapunov(trig, &xe, &xr);
                     let bad = fail | !all_finite(&u_new);
                     if P::HOLDS_INPUT {
                         // The plant holds the input itself: no per-lane allocation.
@@ -501,7 +514,6 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                             }
                         }
                     }
-                    let v = law.lyapunov(trig, &xe, &xr);
                     if let Some(v) = v {
                         for (l, r) in runs
                             .iter_mut()

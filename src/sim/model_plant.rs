@@ -253,7 +253,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
         wind_now: &[Vector3<f64>; MAX_LANES],
         _active: &[bool; MAX_LANES],
     ) -> Stepped<StateL<T>> {
-        let trig = trig.copied().unwrap_or_else(|| TrigL::of(x));
+        let trig = trig.copied().unwrap_or_else(|| self.body.trig(x));
         let end = self.winds_at(t + dt);
         let winds = [
             packed(wind_now),
@@ -287,8 +287,14 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
     fn energy(&self, x: &StateL<T>, trig: Option<&TrigL<T>>) -> T {
         match trig {
             Some(t) => self.body.energy(t, x),
-            None => self.body.energy(&TrigL::of(x), x),
+            None => self.body.energy(&self.body.trig(x), x),
         }
+    }
+
+    /// Only with the `rigid-body` thrust model: the model's derivative and energy read `ψ`'s
+    /// sines and cosines with no other ([`ModelL::trig`]).
+    fn reads_heading(&self) -> bool {
+        self.body.thrust_model == ThrustModel::RigidBody
     }
 
     fn lane_energy(&self, l: usize, x: &State) -> f64 {

@@ -377,3 +377,85 @@ fn a_lanes_law_from_outside_the_crate_equals_its_scalar_law_per_lane() {
     // The lanes differ (each its own gain): the comparison can fail.
     assert_ne!(a[0].final_state, a[1].final_state);
 }
+
+/// An off-reference state with a heading (ψ = 0.7 rad), some tilt and velocities.
+fn off_reference() -> (State, State) {
+    let x = State::from_column_slice(&[
+        0.3, -0.2, 1.4, 0.7, 0.12, -0.08, 0.5, -0.4, 0.2, 0.05, -0.1, 0.15,
+    ]);
+    let mut x_ref = State::zeros();
+    x_ref[2] = 2.0;
+    x_ref[3] = 0.2;
+    (x, x_ref)
+}
+
+/// The built-in lanes law's one-evaluation `control_with_lyapunov` (which the engine calls at
+/// each control sample) gives `control`'s input bit for bit, the same failed lanes, and
+/// `lyapunov`'s V (LQR bit for bit, the energy law to round-off: its sums run in another
+/// order), for both thrust models.
+#[test]
+fn the_builtin_lanes_law_gives_input_and_v_from_one_evaluation_as_from_two() {
+    use quadctl::control::Weights;
+    use quadctl::control::{BuiltinLaw, EnergyBased, LaneLaw};
+    use quadctl::model::{Params, Quadrotor, ThrustModel, TrigL};
+    let (x, x_ref) = off_reference();
+    for thrust in [ThrustModel::Paper, ThrustModel::RigidBody] {
+        let model = Quadrotor::new(Params::PAPER, thrust).unwrap();
+        let w = Weights::paper_case2();
+        let controllers: Vec<Box<dyn Controller>> = vec![
+            Box::new(EnergyBased::new(model, &w, 3.0).unwrap()),
+            Box::new(LinearFeedback::lqr(&model, &w).unwrap()),
+        ];
+        for c in &controllers {
+            let law = BuiltinLaw::<f64>::pack(&[c.as_ref()]).unwrap();
+            let trig = TrigL::of(&x);
+            let (u1, f1) = law.control(&trig, &x, &x_ref);
+            let v1 = law.lyapunov(&trig, &x, &x_ref).unwrap();
+            let (u2, v2, f2) = law.control_with_lyapunov(&trig, &x, &x_ref);
+            let v2 = v2.unwrap();
+            assert_eq!(u1, u2, "{thrust:?} {:?}", c.kind());
+            assert_eq!(f1, f2);
+            assert!(v1 > 0.0 && (v1 - v2).abs() <= 1e-13 * v1, "{v1} vs {v2}");
+            // The scalar controller's own V (the `f64` path the engine takes without a lanes
+            // law) is the same number.
+            let vs = c.lyapunov(&x, &x_ref).unwrap();
+            assert!((vs - v1).abs() <= 1e-13 * v1, "{vs} vs {v1}");
+        }
+    }
+}
+
+/// With the `paper` thrust model neither built-in law reads ψ's sines and cosines: the
+/// trigonometry of the attitude at heading zero (what the engine then computes, one
+/// `sin_cos` fewer) gives the same input and V bit for bit at a state with a heading. With the
+/// `rigid-body` thrust model the law says it reads them, and indeed gives another input.
+#[test]
+fn a_lanes_law_that_does_not_read_the_heading_is_the_same_with_the_attitude_trigonometry() {
+    use quadctl::control::Weights;
+    use quadctl::control::{BuiltinLaw, EnergyBased, LaneLaw};
+    use quadctl::model::{Params, Quadrotor, ThrustModel, TrigL};
+    let (x, x_ref) = off_reference();
+    for thrust in [ThrustModel::Paper, ThrustModel::RigidBody] {
+        let model = Quadrotor::new(Params::PAPER, thrust).unwrap();
+        let w = Weights::paper_case2();
+        let controllers: Vec<Box<dyn Controller>> = vec![
+            Box::new(EnergyBased::new(model, &w, 3.0).unwrap()),
+            Box::new(LinearFeedback::lqr(&model, &w).unwrap()),
+        ];
+        for c in &controllers {
+            let law = BuiltinLaw::<f64>::pack(&[c.as_ref()]).unwrap();
+            let full = law.control_with_lyapunov(&TrigL::of(&x), &x, &x_ref);
+            let level = law.control_with_lyapunov(&TrigL::attitude(x[4], x[5]), &x, &x_ref);
+            match thrust {
+                ThrustModel::Paper => {
+                    assert!(!law.reads_heading());
+                    assert_eq!(full.0, level.0, "{:?}", c.kind());
+                    assert_eq!(full.1, level.1);
+                }
+                ThrustModel::RigidBody => {
+                    assert!(law.reads_heading());
+                    assert_ne!(full.0, level.0, "{:?}", c.kind());
+                }
+            }
+        }
+    }
+}
