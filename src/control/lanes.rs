@@ -153,9 +153,9 @@ impl<T: Lanes> EnergyL<T> {
     /// [`EnergyL::control`] and [`EnergyL::lyapunov`] from one evaluation of the law's terms:
     /// `(u, V, failed lanes)` at the state `x`, whose trigonometry is `trig`. The input is
     /// `control`'s bit for bit; `V` reuses the frame, the error `x̄`, the energy error `ε̄` and
-    /// the law's `P₂₁ x̄₁ + P₂₂ x̄₂`, with `x̄ᵀ P x̄ = x̄₁ᵀ (P₁₁ x̄₁ + P₁₂ x̄₂) + x̄₂ᵀ (P₂₁ x̄₁ + P₂₂ x̄₂)`
-    /// (`lyapunov`'s value to round-off: its sums run in another order). For a loop that
-    /// takes both at a control sample (about 80 % of `lyapunov`'s own work saved).
+    /// the law's `P₂₁ x̄₁ + P₂₂ x̄₂`, and is `lyapunov`'s bit for bit (one kernel,
+    /// `lyapunov_of`). For a loop that takes both at a control sample (about 80 % of
+    /// `lyapunov`'s own work saved).
     #[inline(always)]
     pub fn control_with_lyapunov(
         &self,
@@ -175,6 +175,29 @@ impl<T: Lanes> EnergyL<T> {
         let d = b.thrust_direction(&t);
         let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
         let du = -mat_vec(&self.r_inv, &bt_w);
+        let v = self.lyapunov_of(&e, eps, &g2);
+        (b.hover_input() + du, v, singular)
+    }
+
+    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`. The same value, bit for bit, as
+    /// [`EnergyL::control_with_lyapunov`]'s (both through one kernel), so a flight's `V` does
+    /// not depend on which of the two its loop calls.
+    #[inline(always)]
+    pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
+        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
+        let e = state_error(&x, &x_ref);
+        let t = frame_trig(&self.body, trig);
+        let (e1, e2) = (q_of(&e), qd_of(&e));
+        let eps = self.energy_error_of(&t, &e2, e[2]);
+        let g2 = mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2);
+        self.lyapunov_of(&e, eps, &g2)
+    }
+
+    /// The one formula of `V` from the error `x̄`, the energy error `ε̄` and the law's
+    /// `P₂₁ x̄₁ + P₂₂ x̄₂`: `½ K_E ε̄² + ½ x̄ᵀ P x̄` with
+    /// `x̄ᵀ P x̄ = x̄₁ᵀ (P₁₁ x̄₁ + P₁₂ x̄₂) + x̄₂ᵀ (P₂₁ x̄₁ + P₂₂ x̄₂)`, summed in one order.
+    #[inline(always)]
+    fn lyapunov_of(&self, e: &SVector<T, 12>, eps: T, g2: &SVector<T, 6>) -> T {
         // P's first six rows times x̄.
         let mut g1 = [T::zero(); 6];
         for (r, o) in g1.iter_mut().enumerate() {
@@ -184,24 +207,12 @@ impl<T: Lanes> EnergyL<T> {
             }
             *o = acc;
         }
-        let mut quad = e1[0] * g1[0] + e2[0] * g2[0];
+        let mut quad = e[0] * g1[0] + e[6] * g2[0];
         for i in 1..6 {
-            quad += e1[i] * g1[i] + e2[i] * g2[i];
+            quad += e[i] * g1[i] + e[6 + i] * g2[i];
         }
         let h = T::splat(0.5);
-        let v = h * self.k_e * eps * eps + h * quad;
-        (b.hover_input() + du, v, singular)
-    }
-
-    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`.
-    #[inline(always)]
-    pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
-        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
-        let e = state_error(&x, &x_ref);
-        let t = frame_trig(&self.body, trig);
-        let eps = self.energy_error_of(&t, &qd_of(&e), e[2]);
-        let h = T::splat(0.5);
-        h * self.k_e * eps * eps + h * e.dot(&mat_vec(&self.p, &e))
+        h * self.k_e * eps * eps + h * quad
     }
 }
 

@@ -674,10 +674,10 @@ fn single_input_keeps_ackermann_and_reports_its_conditioning() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(100))]
 
-    /// The laws' combined kernels (`control_with_lyapunov`): the input of `control` bit for
-    /// bit, and `V` equal to `lyapunov`'s (energy law: to round-off, its sums run in another
-    /// order; linear feedback: bit for bit), on random states, both thrust models, any
-    /// heading. The energy law's `V` is also checked against its definition
+    /// The laws' combined kernels (`control_with_lyapunov`): the input of `control` and the
+    /// `V` of `lyapunov` bit for bit (a flight's `V` must not depend on which of the two its
+    /// loop calls: a batch in lanes against the flight alone), on random states, both thrust
+    /// models, any heading. The energy law's `V` is also checked against its definition
     /// `½ K_E ε̄² + ½ x̄ᵀ P x̄` (paper thrust model, where no heading frame applies).
     #[test]
     fn combined_kernels_equal_control_and_lyapunov(
@@ -706,7 +706,7 @@ proptest! {
         prop_assert_eq!(u, u_ref);
         prop_assert_eq!(failed, failed_ref);
         let v_ref = law.lyapunov(&t, &x, &r);
-        prop_assert!((v - v_ref).abs() <= 1e-13 * v_ref.abs(), "{} vs {}", v, v_ref);
+        prop_assert_eq!(v.to_bits(), v_ref.to_bits(), "{} vs {}", v, v_ref);
         if !rigid {
             let e = state_error(&x, &r);
             let eps = energy.energy_error(&x, &r);

@@ -390,9 +390,8 @@ fn off_reference() -> (State, State) {
 }
 
 /// The built-in lanes law's one-evaluation `control_with_lyapunov` (which the engine calls at
-/// each control sample) gives `control`'s input bit for bit, the same failed lanes, and
-/// `lyapunov`'s V (LQR bit for bit, the energy law to round-off: its sums run in another
-/// order), for both thrust models.
+/// each control sample) gives `control`'s input, the same failed lanes, and `lyapunov`'s V,
+/// all bit for bit, for both thrust models; so does the scalar controller's own V.
 #[test]
 fn the_builtin_lanes_law_gives_input_and_v_from_one_evaluation_as_from_two() {
     use quadctl::control::Weights;
@@ -415,11 +414,12 @@ fn the_builtin_lanes_law_gives_input_and_v_from_one_evaluation_as_from_two() {
             let v2 = v2.unwrap();
             assert_eq!(u1, u2, "{thrust:?} {:?}", c.kind());
             assert_eq!(f1, f2);
-            assert!(v1 > 0.0 && (v1 - v2).abs() <= 1e-13 * v1, "{v1} vs {v2}");
+            assert!(v1 > 0.0);
+            assert_eq!(v1.to_bits(), v2.to_bits(), "{v1} vs {v2}");
             // The scalar controller's own V (the `f64` path the engine takes without a lanes
             // law) is the same number.
             let vs = c.lyapunov(&x, &x_ref).unwrap();
-            assert!((vs - v1).abs() <= 1e-13 * v1, "{vs} vs {v1}");
+            assert_eq!(vs.to_bits(), v1.to_bits(), "{vs} vs {v1}");
         }
     }
 }
