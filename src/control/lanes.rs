@@ -127,77 +127,36 @@ impl<T: Lanes> EnergyL<T> {
         b.kinetic(t, e2) + b.mass * b.g * dz
     }
 
-    /// The input, with the lanes where the law fails (singular `M(q)`); `trig` is that of `x`.
+    /// The law's terms at `x` against `x_ref` (`trig` is that of `x`): everything the input
+    /// and `V` share.
     #[inline(always)]
-    pub fn control(
-        &self,
-        trig: &TrigL<T>,
-        x: &SVector<T, 12>,
-        x_ref: &SVector<T, 12>,
-    ) -> (Vector4<T>, Mask<T>) {
+    fn terms(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> Terms<T> {
         let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
-        let b = &self.body;
-        let t = frame_trig(b, trig);
+        let t = frame_trig(&self.body, trig);
         let e = state_error(&x, &x_ref);
         let (e1, e2) = (q_of(&e), qd_of(&e));
         let eps = self.energy_error_of(&t, &e2, e[2]);
-        let (mv, singular) =
-            b.mass_matrix_solve(&t, &(mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2)));
-        let w = e2 * (self.k_e * eps) + mv;
-        let d = b.thrust_direction(&t);
+        let g2 = mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2);
+        Terms { t, e, eps, g2 }
+    }
+
+    /// The input of the terms `k`, with the lanes where the law fails (singular `M(q)`).
+    #[inline(always)]
+    fn input_of(&self, k: &Terms<T>) -> (Vector4<T>, Mask<T>) {
+        let b = &self.body;
+        let (mv, singular) = b.mass_matrix_solve(&k.t, &k.g2);
+        let w = qd_of(&k.e) * (self.k_e * k.eps) + mv;
+        let d = b.thrust_direction(&k.t);
         let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
         let du = -mat_vec(&self.r_inv, &bt_w);
         (b.hover_input() + du, singular)
     }
 
-    /// [`EnergyL::control`] and [`EnergyL::lyapunov`] from one evaluation of the law's terms:
-    /// `(u, V, failed lanes)` at the state `x`, whose trigonometry is `trig`. The input is
-    /// `control`'s bit for bit; `V` reuses the frame, the error `x̄`, the energy error `ε̄` and
-    /// the law's `P₂₁ x̄₁ + P₂₂ x̄₂`, and is `lyapunov`'s bit for bit (one kernel,
-    /// `lyapunov_of`). For a loop that takes both at a control sample (about 80 % of
-    /// `lyapunov`'s own work saved).
-    #[inline(always)]
-    pub fn control_with_lyapunov(
-        &self,
-        trig: &TrigL<T>,
-        x: &SVector<T, 12>,
-        x_ref: &SVector<T, 12>,
-    ) -> (Vector4<T>, T, Mask<T>) {
-        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
-        let b = &self.body;
-        let t = frame_trig(b, trig);
-        let e = state_error(&x, &x_ref);
-        let (e1, e2) = (q_of(&e), qd_of(&e));
-        let eps = self.energy_error_of(&t, &e2, e[2]);
-        let g2 = mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2);
-        let (mv, singular) = b.mass_matrix_solve(&t, &g2);
-        let w = e2 * (self.k_e * eps) + mv;
-        let d = b.thrust_direction(&t);
-        let bt_w = Vector4::new(d[0] * w[0] + d[1] * w[1] + d[2] * w[2], w[3], w[4], w[5]);
-        let du = -mat_vec(&self.r_inv, &bt_w);
-        let v = self.lyapunov_of(&e, eps, &g2);
-        (b.hover_input() + du, v, singular)
-    }
-
-    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`. The same value, bit for bit, as
-    /// [`EnergyL::control_with_lyapunov`]'s (both through one kernel), so a flight's `V` does
-    /// not depend on which of the two its loop calls.
-    #[inline(always)]
-    pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
-        let (x, x_ref) = heading_frame(&self.body, (trig.s_psi, trig.c_psi), x, x_ref);
-        let e = state_error(&x, &x_ref);
-        let t = frame_trig(&self.body, trig);
-        let (e1, e2) = (q_of(&e), qd_of(&e));
-        let eps = self.energy_error_of(&t, &e2, e[2]);
-        let g2 = mat_vec(&self.p21, &e1) + mat_vec(&self.p22, &e2);
-        self.lyapunov_of(&e, eps, &g2)
-    }
-
-    /// The one formula of `V` from the error `x̄`, the energy error `ε̄` and the law's
-    /// `P₂₁ x̄₁ + P₂₂ x̄₂`: `½ K_E ε̄² + ½ x̄ᵀ P x̄` with
+    /// The one formula of `V` from the terms `k`: `½ K_E ε̄² + ½ x̄ᵀ P x̄` with
     /// `x̄ᵀ P x̄ = x̄₁ᵀ (P₁₁ x̄₁ + P₁₂ x̄₂) + x̄₂ᵀ (P₂₁ x̄₁ + P₂₂ x̄₂)`, summed in one order.
     #[inline(always)]
-    fn lyapunov_of(&self, e: &SVector<T, 12>, eps: T, g2: &SVector<T, 6>) -> T {
+    fn lyapunov_of(&self, k: &Terms<T>) -> T {
+        let (e, g2) = (&k.e, &k.g2);
         // P's first six rows times x̄.
         let mut g1 = [T::zero(); 6];
         for (r, o) in g1.iter_mut().enumerate() {
@@ -212,8 +171,53 @@ impl<T: Lanes> EnergyL<T> {
             quad += e[i] * g1[i] + e[6 + i] * g2[i];
         }
         let h = T::splat(0.5);
-        h * self.k_e * eps * eps + h * quad
+        h * self.k_e * k.eps * k.eps + h * quad
     }
+
+    /// The input, with the lanes where the law fails (singular `M(q)`); `trig` is that of `x`.
+    #[inline(always)]
+    pub fn control(
+        &self,
+        trig: &TrigL<T>,
+        x: &SVector<T, 12>,
+        x_ref: &SVector<T, 12>,
+    ) -> (Vector4<T>, Mask<T>) {
+        self.input_of(&self.terms(trig, x, x_ref))
+    }
+
+    /// [`EnergyL::control`] and [`EnergyL::lyapunov`] from one evaluation of the law's terms:
+    /// `(u, V, failed lanes)` at the state `x`, whose trigonometry is `trig`, each bit for bit
+    /// the value of its own function (`V` reuses the frame, the error `x̄`, the energy error
+    /// `ε̄` and the law's `P₂₁ x̄₁ + P₂₂ x̄₂`). For a loop that takes both at a control sample
+    /// (about 80 % of `lyapunov`'s own work saved).
+    #[inline(always)]
+    pub fn control_with_lyapunov(
+        &self,
+        trig: &TrigL<T>,
+        x: &SVector<T, 12>,
+        x_ref: &SVector<T, 12>,
+    ) -> (Vector4<T>, T, Mask<T>) {
+        let k = self.terms(trig, x, x_ref);
+        let (u, singular) = self.input_of(&k);
+        (u, self.lyapunov_of(&k), singular)
+    }
+
+    /// `V = ½ K_E ε̄² + ½ x̄ᵀ P x̄`; `trig` is that of `x`. The same number, bit for bit, as
+    /// [`EnergyL::control_with_lyapunov`]'s (one kernel), so a flight's `V` does not depend on
+    /// which of the two its loop calls.
+    #[inline(always)]
+    pub fn lyapunov(&self, trig: &TrigL<T>, x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> T {
+        self.lyapunov_of(&self.terms(trig, x, x_ref))
+    }
+}
+
+/// What the energy law's input and `V` share at one state: the trigonometry in the law's
+/// frame, the state error `x̄`, the energy error `ε̄` and `P₂₁ x̄₁ + P₂₂ x̄₂`.
+struct Terms<T: Lanes> {
+    t: TrigL<T>,
+    e: SVector<T, 12>,
+    eps: T,
+    g2: SVector<T, 6>,
 }
 
 /// A linear feedback, one per lane ([`crate::control::LinearFeedback`]).

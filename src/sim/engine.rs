@@ -22,7 +22,7 @@ use crate::lanes::{Isa, Lanes, all_finite, bit, lane as lane_of, pack};
 use crate::metrics::{Accumulator, CoreL, WeightsL};
 use crate::model::{Input, State, TrigL};
 use crate::plant::Sensors;
-use crate::plant::seam::{LanePlant, StateL, StepError};
+use crate::plant::seam::{Held, LanePlant, StateL, StepError};
 use crate::sim::reference::Reference;
 use crate::sim::{
     Envelope, Outcome, RotorSample, Sample, SampleSink, SimConfig, Status, Tally, limit_status,
@@ -156,6 +156,82 @@ impl<X, C, S: SampleSink> LaneRun<'_, X, C, S> {
             self.stopped = Some((status, t, x));
         }
     }
+}
+
+/// The lanes still flying, with their lane numbers.
+#[inline(always)]
+fn active_lanes<'s, 'a, X, C, S: SampleSink>(
+    runs: &'s mut Runs<'a, X, C, S>,
+) -> impl Iterator<Item = (usize, &'s mut LaneRun<'a, X, C, S>)> {
+    runs.iter_mut()
+        .flatten()
+        .enumerate()
+        .filter(|(_, r)| r.active())
+}
+
+/// Logs lane `l`'s row at step `k` (its Euler state `xe_l` at `t`, its held input in `u`, the
+/// wind `wind`, `V` from `v`) unless the loop has logged it already: the last row of a lane
+/// about to stop. `None` when the sink failed (the lane is then stopped with its error).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn log_last<'r, T: Lanes, P: LanePlant<T>, S: SampleSink>(
+    plant: &P,
+    r: &mut LaneRun<'r, P::X, P::Command, S>,
+    (l, k, t): (usize, usize, f64),
+    xe_l: &State,
+    x: &P::XL,
+    u: &Vector4<T>,
+    wind: Vector3<f64>,
+    v: impl FnOnce(&LaneRun<'r, P::X, P::Command, S>) -> Option<f64>,
+) -> Option<bool> {
+    if r.last_logged == Some(k) {
+        return Some(true);
+    }
+    let v = v(r);
+    let xl = plant.lane(x, l);
+    let e = plant.lane_energy(l, &xl);
+    r.log(t, xe_l, &lane_of(u, l), e, v, wind, |c, s| {
+        plant.rotors(l, &xl, c, s)
+    })
+}
+
+/// Lane `l`'s control sample at step `k` of `steps`, settled: a held command `h` goes into the
+/// lane (its recorded input into `u`, its command held in `held`) and is counted in the
+/// tally (the sample at `t` = duration is logged but never held over a step); `None` (the law
+/// failed, or its request could not be applied) logs the lane's last row ([`log_last`]) and
+/// stops it `law-failed`. Whether the lane holds a command.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn settle<'r, T: Lanes, P: LanePlant<T>, S: SampleSink>(
+    plant: &P,
+    r: &mut LaneRun<'r, P::X, P::Command, S>,
+    (l, k, t): (usize, usize, f64),
+    steps: usize,
+    h: Option<Held<P::Command>>,
+    xe_l: State,
+    x: &P::XL,
+    u: &mut Vector4<T>,
+    held: &mut P::CommandL,
+    wind: Vector3<f64>,
+    core: &CoreL<T>,
+    v: impl FnOnce(&LaneRun<'r, P::X, P::Command, S>) -> Option<f64>,
+) -> bool {
+    let Some(h) = h else {
+        log_last(plant, r, (l, k, t), &xe_l, x, u, wind, v);
+        r.stop(Status::LawFailed { t }, t, xe_l, core, l);
+        return false;
+    };
+    for i in 0..4 {
+        u[i].replace(l, h.input[i]);
+    }
+    r.cmd = h.command;
+    r.saturated = h.saturated;
+    plant.hold(held, l, &h.command);
+    if k < steps {
+        r.tally.samples += 1;
+        r.tally.saturated += u64::from(h.saturated);
+    }
+    true
 }
 
 /// Flies `flights` (one per lane of `plant`, at most `T::LANES`) with the numerics `cfg`: the
@@ -428,6 +504,29 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         let trig = (P::USES_TRIG || law.is_some()).then(|| trig_of(&xe));
         let mut v_now: Option<Option<T>> = None;
         if k.is_multiple_of(every) {
+            // A lane's control sample settled, on either path ([`settle`]).
+            let settle_lane = |r: &mut LaneRun<'a, P::X, P::Command, S>,
+                               l: usize,
+                               h: Option<Held<P::Command>>,
+                               xe_l: State,
+                               u: &mut Vector4<T>,
+                               held: &mut P::CommandL| {
+                let v = |r: &LaneRun<'a, P::X, P::Command, S>| lane_lyapunov(l, &xe_l, r);
+                settle(
+                    plant,
+                    r,
+                    (l, k, t),
+                    cfg.steps,
+                    h,
+                    xe_l,
+                    &x,
+                    u,
+                    held,
+                    w_now[l],
+                    &core,
+                    v,
+                )
+            };
             match law {
                 Some(law) => {
                     let trig = &match trig {
@@ -446,23 +545,10 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                     let bad = fail | !all_finite(&u_new);
                     if P::HOLDS_INPUT {
                         // The plant holds the input itself: no per-lane allocation.
-                        for (l, r) in runs
-                            .iter_mut()
-                            .flatten()
-                            .enumerate()
-                            .filter(|(_, r)| r.active())
-                        {
+                        for (l, r) in active_lanes(&mut runs) {
                             if bit::<T>(bad, l) {
                                 let xe_l = lane_of(&xe, l);
-                                if r.last_logged != Some(k) {
-                                    let v = lane_lyapunov(l, &xe_l, r);
-                                    let xl = plant.lane(&x, l);
-                                    let e = plant.lane_energy(l, &xl);
-                                    r.log(t, &xe_l, &lane_of(&u, l), e, v, w_now[l], |c, s| {
-                                        plant.rotors(l, &xl, c, s)
-                                    });
-                                }
-                                r.stop(Status::LawFailed { t }, t, xe_l, &core, l);
+                                settle_lane(r, l, None, xe_l, &mut u, &mut held);
                             } else if k < cfg.steps {
                                 r.tally.samples += 1;
                             }
@@ -470,12 +556,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                         u = u_new;
                         plant.hold_input(&mut held, &u);
                     } else {
-                        for (l, r) in runs
-                            .iter_mut()
-                            .flatten()
-                            .enumerate()
-                            .filter(|(_, r)| r.active())
-                        {
+                        for (l, r) in active_lanes(&mut runs) {
                             let xe_l = lane_of(&xe, l);
                             let h = if bit::<T>(bad, l) {
                                 None
@@ -487,40 +568,11 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                                 };
                                 plant.apply(l, t, &Command::Generalized(lane_of(&u_new, l)), &obs)
                             };
-                            match h {
-                                Some(h) => {
-                                    for i in 0..4 {
-                                        u[i].replace(l, h.input[i]);
-                                    }
-                                    r.cmd = h.command;
-                                    r.saturated = h.saturated;
-                                    plant.hold(&mut held, l, &h.command);
-                                    if k < cfg.steps {
-                                        r.tally.samples += 1;
-                                        r.tally.saturated += u64::from(h.saturated);
-                                    }
-                                }
-                                None => {
-                                    if r.last_logged != Some(k) {
-                                        let v = lane_lyapunov(l, &xe_l, r);
-                                        let xl = plant.lane(&x, l);
-                                        let e = plant.lane_energy(l, &xl);
-                                        r.log(t, &xe_l, &lane_of(&u, l), e, v, w_now[l], |c, s| {
-                                            plant.rotors(l, &xl, c, s)
-                                        });
-                                    }
-                                    r.stop(Status::LawFailed { t }, t, xe_l, &core, l);
-                                }
-                            }
+                            settle_lane(r, l, h, xe_l, &mut u, &mut held);
                         }
                     }
                     if let Some(v) = v {
-                        for (l, r) in runs
-                            .iter_mut()
-                            .flatten()
-                            .enumerate()
-                            .filter(|(_, r)| r.active())
-                        {
+                        for (l, r) in active_lanes(&mut runs) {
                             let vl = v.extract(l);
                             if vl.is_finite() {
                                 r.acc.lyapunov(vl, &r.x_ref, &w_now[l]);
@@ -530,12 +582,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                     v_now = Some(v);
                 }
                 None => {
-                    for (l, r) in runs
-                        .iter_mut()
-                        .flatten()
-                        .enumerate()
-                        .filter(|(_, r)| r.active())
-                    {
+                    for (l, r) in active_lanes(&mut runs) {
                         let point = r.reference.point(t);
                         r.x_ref = r.controller.reference_state(&point);
                         let xe_l = lane_of(&xe, l);
@@ -584,33 +631,8 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                                 None
                             }
                         };
-                        match h {
-                            Some(h) => {
-                                for i in 0..4 {
-                                    u[i].replace(l, h.input[i]);
-                                }
-                                r.cmd = h.command;
-                                r.saturated = h.saturated;
-                                plant.hold(&mut held, l, &h.command);
-                                // The sample at t = duration is logged but never held over a
-                                // step.
-                                if k < cfg.steps {
-                                    r.tally.samples += 1;
-                                    r.tally.saturated += u64::from(h.saturated);
-                                }
-                            }
-                            None => {
-                                if r.last_logged != Some(k) {
-                                    let v = r.controller.lyapunov(&xe_l, &r.x_ref);
-                                    let xl = plant.lane(&x, l);
-                                    let e = plant.lane_energy(l, &xl);
-                                    r.log(t, &xe_l, &lane_of(&u, l), e, v, w_now[l], |c, s| {
-                                        plant.rotors(l, &xl, c, s)
-                                    });
-                                }
-                                r.stop(Status::LawFailed { t }, t, xe_l, &core, l);
-                                continue;
-                            }
+                        if !settle_lane(r, l, h, xe_l, &mut u, &mut held) {
+                            continue;
                         }
                         if let Some(v) = r.controller.lyapunov(&xe_l, &r.x_ref)
                             && v.is_finite()
@@ -641,12 +663,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                 (Some(law), None) => trig.as_ref().and_then(|trig| law.lyapunov(trig, &xe, &xr)),
                 (None, _) => None,
             };
-            for (l, r) in runs
-                .iter_mut()
-                .flatten()
-                .enumerate()
-                .filter(|(_, r)| r.active())
-            {
+            for (l, r) in active_lanes(&mut runs) {
                 let xe_l = lane_of(&xe, l);
                 let vl = match law {
                     Some(_) => v.map(|v| v.extract(l)),
@@ -670,12 +687,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         }
         let step_dt = if k == 0 { 0.0 } else { dt };
         let (e, dj) = core.step(&weights, step_dt, &xe, &u, &xr);
-        for (l, r) in runs
-            .iter_mut()
-            .flatten()
-            .enumerate()
-            .filter(|(_, r)| r.active())
-        {
+        for (l, r) in active_lanes(&mut runs) {
             let xe_l = lane_of(&xe, l);
             r.acc.rest(t, &xe_l, &r.x_ref, e.extract(l), dj.extract(l));
             r.tally.tilt.see(&xe_l);
@@ -692,22 +704,12 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         let next = stepped.next;
         let next_e = plant.observe(&next);
         let t_next = (k + 1) as f64 * dt;
-        for (l, r) in runs
-            .iter_mut()
-            .flatten()
-            .enumerate()
-            .filter(|(_, r)| r.active())
-        {
+        for (l, r) in active_lanes(&mut runs) {
             let xe_l = lane_of(&xe, l);
             if let Some(err) = stepped.failed[l] {
-                if r.last_logged != Some(k) {
-                    let v = lane_lyapunov(l, &xe_l, r);
-                    let xl = plant.lane(&x, l);
-                    let e = plant.lane_energy(l, &xl);
-                    r.log(t, &xe_l, &lane_of(&u, l), e, v, wind_of(l), |c, s| {
-                        plant.rotors(l, &xl, c, s)
-                    });
-                }
+                log_last(plant, r, (l, k, t), &xe_l, &x, &u, wind_of(l), |r| {
+                    lane_lyapunov(l, &xe_l, r)
+                });
                 let status = match err {
                     StepError::Singularity { theta } => Status::Singularity { t, theta },
                     StepError::Diverged => Status::Diverged { t },
@@ -733,17 +735,13 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                 // The state past the limit is finite: it is the last state, logged and
                 // measured.
                 let ul = lane_of(&u, l);
-                if r.last_logged != Some(k) {
-                    let v = lane_lyapunov(l, &xe_l, r);
-                    let xl = plant.lane(&x, l);
-                    let e = plant.lane_energy(l, &xl);
-                    if r.log(t, &xe_l, &ul, e, v, wind_of(l), |c, s| {
-                        plant.rotors(l, &xl, c, s)
-                    })
-                    .is_none()
-                    {
-                        continue;
-                    }
+                let w = wind_of(l);
+                if log_last(plant, r, (l, k, t), &xe_l, &x, &u, w, |r| {
+                    lane_lyapunov(l, &xe_l, r)
+                })
+                .is_none()
+                {
+                    continue;
                 }
                 r.stop(status, t_next, ne_l, &core, l);
                 let v = lane_lyapunov(l, &ne_l, r);
