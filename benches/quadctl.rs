@@ -1,4 +1,4 @@
-//! `cargo bench`: closed-loop steps per controller with and without wind, one energy-based
+//! `cargo bench`: closed-loop steps of the engine (flights of 1,000 steps) per controller with and without wind, one energy-based
 //! control evaluation, the 12-state Riccati solve (reference and fast solvers), the fast solver
 //! on random problems of order 2 to 64, a whole case-1 run, and the rigid-body plant's step
 //! alone, scalar and four bodies in SIMD lanes.
@@ -6,13 +6,13 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadctl::bench::{
     CARE_SEED, CARE_SIZES, bench_state, bench_wind, care_problem, hover_problem, paper_controllers,
-    run_rigid_body_lanes_on, run_rigid_body_scalar,
+    run_rigid_body_lanes_on, run_rigid_body_scalar, run_steps,
 };
 use quadctl::control::{Weights, design_lqr};
 use quadctl::lanes::{Isa, Lane4};
 use quadctl::linalg::riccati::care;
 use quadctl::scenario::Scenario;
-use quadctl::sim::{Plant, closed_loop_step};
+use quadctl::sim::Plant;
 use quadctl::wind::{Aero, Wind};
 use std::hint::black_box;
 
@@ -32,8 +32,9 @@ fn steps(c: &mut Criterion) {
     let (x, r) = bench_state();
     for (name, ctrl) in &controllers {
         for (label, plant) in [("no wind", &still), ("gust", &windy)] {
-            c.bench_function(&format!("closed-loop step/{name}/{label}"), |b| {
-                b.iter(|| closed_loop_step(plant, ctrl.as_ref(), black_box(&x), &r, 120.0, 0.01))
+            // The engine's own step: one 1,000-step flight per iteration.
+            c.bench_function(&format!("closed-loop 1,000 steps/{name}/{label}"), |b| {
+                b.iter(|| run_steps(plant, ctrl.as_ref(), black_box(1000)))
             });
         }
     }

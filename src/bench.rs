@@ -9,7 +9,10 @@ use crate::scenario::Scenario;
 use crate::study::{Study, StudyError, StudyFile};
 use crate::wind::{Aero, Gust, Wind};
 
-use crate::sim::{Plant, closed_loop_step, simulate};
+use crate::metrics::Accumulator;
+use crate::sim::engine::{self, Flight};
+use crate::sim::reference::Reference;
+use crate::sim::{Discard, Plant, SimConfig, simulate};
 use nalgebra::DMatrix;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -39,11 +42,15 @@ pub fn paper_controllers() -> (Quadrotor, Named) {
     (model, v)
 }
 
-/// The wind used by the "with wind" step benchmarks: the paper's gust with quadratic drag,
-/// evaluated inside the gust.
+/// The wind used by the "with wind" step benchmarks: the paper's gust with quadratic drag, 120 s
+/// earlier (a bench flight's first 10 s lie in its 4.5 m/s hold).
 pub fn bench_wind() -> (Wind, Aero) {
+    let paper = Gust::paper();
     (
-        Wind::Gust(Gust::paper()),
+        Wind::Gust(Gust {
+            onset: paper.onset - 120.0,
+            ..paper
+        }),
         Aero::Quadratic {
             rho: 1.225,
             cd_a: 0.2,
@@ -71,62 +78,106 @@ pub fn bench_state() -> (State, State) {
     (x, r)
 }
 
-/// Runs `n` closed-loop steps from a perturbed hover, restarting from it every 1000 steps
-/// (so the state never decays into subnormal numbers, which would time the FPU, not the code).
+/// The engine's settings for a bench flight of `steps` steps of 10 ms (control at every step,
+/// the first and last states logged).
+fn bench_cfg(steps: usize) -> SimConfig {
+    SimConfig {
+        dt: 0.01,
+        control_every: 1,
+        steps,
+        log_stride: steps.max(1),
+        singularity_guard: 85f64.to_radians(),
+        envelope: Default::default(),
+    }
+}
+
+/// The flights of `n` steps in all, of at most 1,000 steps (10 s) each, every one from the
+/// bench state (so the state never decays into subnormal numbers, which would time the FPU, not
+/// the code): their numbers of steps.
+fn bench_flights(n: usize) -> impl Iterator<Item = usize> {
+    (0..n.div_ceil(1000)).map(move |i| (n - 1000 * i).min(1000))
+}
+
+/// Runs `n` closed-loop steps of the engine (the scalar engine, [`engine::fly_one`]: control,
+/// one RK4 step and the metrics' per-step core, no log) on `plant` with `c` from the bench
+/// state against its reference, in flights of 1,000 steps ([`bench_flights`]). Returns the
+/// last flight's final state.
 pub fn run_steps(plant: &Plant<'_>, c: &dyn Controller, n: usize) -> State {
     let (x0, r) = bench_state();
+    let reference = Reference::hover(r[0], r[1], r[2], r[3]);
+    let lanes = plant.lanes();
+    let acc = Accumulator::new(&Weights::paper_case2(), &plant.model.hover_input(), None);
     let mut x = x0;
-    let dt = 0.01;
-    for k in 0..n {
-        if k % 1000 == 0 {
-            x = x0;
-        }
-        // Start inside the gust window so wind is non-zero.
-        let t = 120.0 + (k % 1000) as f64 * dt;
-        x = match closed_loop_step(plant, c, &x, &r, t, dt) {
-            Ok((next, _)) => next,
-            Err(_) => x0,
+    for steps in bench_flights(n) {
+        let mut sink = Discard;
+        let flight = Flight {
+            controller: c,
+            reference: &reference,
+            x0,
+            acc: acc.clone(),
+            sensors: None,
+            inputs: None,
+            sink: &mut sink,
+        };
+        x = match engine::fly_one(&lanes, &bench_cfg(steps), flight) {
+            Ok(o) => o.final_state,
+            Err(never) => match never {},
         };
     }
     x
 }
 
 /// [`run_steps`] in SIMD lanes: `n` closed-loop steps of each of `T::LANES` vehicles (the
-/// bench state, each lane's position offset by its index) through
-/// [`crate::sim::batch::LanesDesign::closed_loop_step`], the same law, gust and drag, the air
-/// velocity evaluated per lane as the engine does. Returns the lanes' state.
+/// bench state, each lane's position offset by its index) in the engine with the law in lanes
+/// ([`engine::fly_on`] on the design model in lanes, the active instruction set), the same law,
+/// wind and drag. Returns the last flights' final states (`None` when `c` has no lanes form).
 pub fn run_steps_lanes<T: crate::lanes::Lanes>(
     model: &Quadrotor,
     wind: &Wind,
     aero: &Aero,
     c: &dyn Controller,
     n: usize,
-) -> Option<crate::sim::batch::StateL<T>> {
-    use crate::lanes::pack;
-    use crate::sim::batch::LanesDesign;
-    use crate::sim::batch::StateL;
+) -> Option<Vec<State>> {
+    use crate::control::BuiltinLaw;
+    use crate::sim::ModelPlant;
     use crate::wind::WindField;
-    let parts: Vec<(&Quadrotor, &Aero, &dyn Controller)> = vec![(model, aero, c); T::LANES];
-    let design = LanesDesign::<T>::new(&parts).ok()?;
+    let parts: Vec<(&Quadrotor, &dyn WindField, &Aero)> =
+        vec![(model, wind as &dyn WindField, aero); T::LANES];
+    let plant = ModelPlant::<T>::new(&parts).ok()?;
+    let law = BuiltinLaw::<T>::pack(&vec![c; T::LANES])?;
     let (x0, r) = bench_state();
-    let x0 = StateL::<T>::from_fn(|i, _| pack(|l| x0[i] + if i == 0 { l as f64 } else { 0.0 }));
-    let r = StateL::<T>::from_fn(|i, _| T::splat(r[i]));
-    let mut x = x0;
-    let dt = 0.01;
-    for k in 0..n {
-        if k % 1000 == 0 {
-            x = x0;
-        }
-        let t = 120.0 + (k % 1000) as f64 * dt;
-        let w = |s: f64| {
-            let v = wind.velocity(s);
-            nalgebra::Vector3::from_fn(|i, _| pack::<T>(|_| v[i]))
-        };
-        let winds = [w(t), w(t + 0.5 * dt), w(t + dt)];
-        let (next, _, _) = design.closed_loop_step(&x, &r, &winds, dt);
-        x = next;
+    let reference = Reference::hover(r[0], r[1], r[2], r[3]);
+    let acc = Accumulator::new(&Weights::paper_case2(), &model.hover_input(), None);
+    let mut last = Vec::new();
+    for steps in bench_flights(n) {
+        let mut sinks = vec![Discard; T::LANES];
+        let flights: Vec<Flight<'_, State, Discard>> = sinks
+            .iter_mut()
+            .enumerate()
+            .map(|(l, sink)| {
+                let mut x = x0;
+                x[0] += l as f64;
+                Flight {
+                    controller: c,
+                    reference: &reference,
+                    x0: x,
+                    acc: acc.clone(),
+                    sensors: None,
+                    inputs: None,
+                    sink,
+                }
+            })
+            .collect();
+        let out = engine::fly(&plant, Some(&law), &bench_cfg(steps), flights).ok()?;
+        last = out
+            .into_iter()
+            .map(|o| match o {
+                Ok(o) => o.final_state,
+                Err(never) => match never {},
+            })
+            .collect();
     }
-    Some(x)
+    Some(last)
 }
 
 /// Four Crazyflie-like bodies (the preset with masses `0.03 (1 + 0.01 l)` kg, motor lag; with
@@ -297,7 +348,8 @@ pub fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
 /// The figures of `quadctl bench --json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
-    /// Closed-loop RK4 steps per second (with the gust and drag), by controller.
+    /// Closed-loop steps per second of the scalar engine (control, one RK4 step with the gust
+    /// and drag, the metrics' per-step core; [`run_steps`]), by controller.
     pub steps_per_second: BTreeMap<String, f64>,
     /// Nanoseconds per closed-loop step (with wind), by controller.
     pub ns_per_step: BTreeMap<String, f64>,
@@ -334,12 +386,13 @@ pub struct BenchReport {
     pub batched_steps_per_second: BTreeMap<String, f64>,
     /// The same flights one by one in the scalar engine, on one thread.
     pub scalar_flight_steps_per_second: BTreeMap<String, f64>,
-    /// Closed-loop steps per second (the [`BenchReport::steps_per_second`] workload: control
-    /// and one RK4 step with gust and drag, no metrics) per vehicle, in `WideF64x4` lanes on
-    /// one thread, by controller ([`run_steps_lanes`]).
+    /// Closed-loop steps per second (the [`BenchReport::steps_per_second`] workload: the
+    /// engine's step, control and one RK4 step with gust and drag and the metrics' core) per
+    /// vehicle, four vehicles in `WideF64x4` lanes on one thread, by controller
+    /// ([`run_steps_lanes`]).
     pub batched_closed_loop_steps_per_second: BTreeMap<String, f64>,
-    /// The same through the lane kernels at lane type `f64` (one vehicle; bit for bit the
-    /// scalar engine's numbers).
+    /// The same in the engine at lane type `f64` with the law in lanes (one vehicle; bit for
+    /// bit the scalar engine's numbers).
     pub kernel_f64_steps_per_second: BTreeMap<String, f64>,
     /// Steps per second of a whole flight on the rotor-level rigid-body plant
     /// ([`time_plants`]: the shipped Crazyflie gust scenario, metrics only).

@@ -207,29 +207,6 @@ impl<'a> Plant<'a> {
         ModelPlant::single(self.model, self.wind, self.aero)
     }
 
-    /// One RK4 step from `(t, x)` with the held input `u` ([`integrate::rk4_model`] at `f64`,
-    /// the batched engine's step for one vehicle): the wind and the aerodynamic force at each
-    /// stage time.
-    #[inline]
-    pub fn rk4(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
-        let times = crate::lanes::rk4_times(t, dt);
-        let (next, fail) = integrate::rk4_model(
-            &self.model.lanes(),
-            &crate::model::Trig::of(x),
-            x,
-            u,
-            dt,
-            |i, y| self.external_force(times[i], y),
-        );
-        if fail.singular {
-            Err(StepError::Singularity { theta: fail.theta })
-        } else if fail.nonfinite {
-            Err(StepError::Diverged)
-        } else {
-            Ok(next)
-        }
-    }
-
     /// The state derivative with the held input `u` at time `t`.
     pub fn derivative(&self, t: f64, x: &State, u: &Input) -> Result<State, ModelError> {
         self.model
@@ -359,9 +336,26 @@ impl Dynamics for Plant<'_> {
         }
     }
 
+    /// One RK4 step ([`integrate::rk4_model`] at `f64`, the engine's step for one vehicle):
+    /// the wind and the aerodynamic force at each stage time.
     #[inline]
     fn step(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
-        self.rk4(t, x, u, dt)
+        let times = crate::lanes::rk4_times(t, dt);
+        let (next, fail) = integrate::rk4_model(
+            &self.model.lanes(),
+            &crate::model::Trig::of(x),
+            x,
+            u,
+            dt,
+            |i, y| self.external_force(times[i], y),
+        );
+        if fail.singular {
+            Err(StepError::Singularity { theta: fail.theta })
+        } else if fail.nonfinite {
+            Err(StepError::Diverged)
+        } else {
+            Ok(next)
+        }
     }
 
     #[inline]
@@ -770,28 +764,6 @@ pub fn simulate(
         Err(never) => match never {},
     };
     RunResult { samples, outcome }
-}
-
-/// One closed-loop step: sample the controller at `(t, x)` against `x_ref`, then one RK4 step
-/// of `dt` with that input held. Returns the new state and the input used. The building block
-/// of [`simulate_into`] when the control period equals `dt`, exposed for benchmarks and custom
-/// loops.
-pub fn closed_loop_step(
-    plant: &Plant<'_>,
-    controller: &dyn Controller,
-    x: &State,
-    x_ref: &State,
-    t: f64,
-    dt: f64,
-) -> Result<(State, Input), ModelError> {
-    let u = controller.control(x, x_ref)?;
-    let next = plant.rk4(t, x, &u, dt).map_err(|e| match e {
-        StepError::Singularity { theta } => ModelError::Singularity { theta },
-        StepError::Diverged => ModelError::NonFinite {
-            what: "acceleration",
-        },
-    })?;
-    Ok((next, u))
 }
 
 /// The largest number of integration steps a run may ask for.

@@ -461,3 +461,54 @@ fn waypoints_equal_per_coordinate_schedules() {
         "{err}"
     );
 }
+
+/// The benchmarks' closed-loop workload flies the engine: `run_steps` (the scalar engine) is
+/// `simulate` of the same flight to the bit (a second entry to the same loop), the engine at
+/// lane type `f64` with the law in lanes gives the same numbers, and four lanes give each
+/// vehicle its own flight (lane 0 is the scalar one, to round-off; the others start 1 m apart,
+/// so they end elsewhere); the state has moved from the bench state and stayed finite.
+#[test]
+fn the_bench_workload_is_the_engines_flight() {
+    use quadctl::bench::{bench_state, bench_wind, paper_controllers, run_steps, run_steps_lanes};
+    let (model, controllers) = paper_controllers();
+    let (wind, aero) = bench_wind();
+    assert!(
+        wind.velocity(5.0).norm() > 4.0,
+        "the bench flight lies in the gust"
+    );
+    let plant = Plant {
+        model: &model,
+        wind: &wind,
+        aero: &aero,
+    };
+    let (x0, r) = bench_state();
+    for (name, c) in &controllers {
+        let x = run_steps(&plant, c.as_ref(), 700);
+        let cfg = SimConfig {
+            dt: 0.01,
+            control_every: 1,
+            steps: 700,
+            log_stride: 700,
+            singularity_guard: 85f64.to_radians(),
+            envelope: Default::default(),
+        };
+        let reference = Reference::hover(r[0], r[1], r[2], r[3]);
+        let alone = simulate(&plant, c.as_ref(), &reference, &x0, &cfg, acc());
+        assert_eq!(x, alone.outcome.final_state, "{name}");
+        assert!(
+            x.iter().all(|v| v.is_finite()) && (x - x0).norm() > 0.1,
+            "{name}: {x}"
+        );
+        let one = run_steps_lanes::<f64>(&model, &wind, &aero, c.as_ref(), 700).unwrap();
+        assert_eq!(one, vec![x], "{name}");
+        let four = run_steps_lanes::<quadctl::lanes::Lane4>(&model, &wind, &aero, c.as_ref(), 700)
+            .unwrap();
+        assert_eq!(four.len(), 4);
+        let d = (four[0] - x).norm();
+        assert!(d <= 1e-9 * x.norm(), "{name}: lane 0 off by {d:e}");
+        assert!(
+            (four[1] - x).norm() > 1e-3,
+            "{name}: lane 1 flew its own flight"
+        );
+    }
+}

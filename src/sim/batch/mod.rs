@@ -16,25 +16,20 @@
 //! energy-based law, LQR and pole placement (without feed-forward), without sensors, metrics
 //! only. Everything else flies in the engine directly ([`crate::sim::engine::fly_auto`]).
 
-use crate::control::{BuiltinLaw, Controller, LaneLaw, LawForm};
-use crate::lanes::{Isa, Lanes, Mask};
+use crate::control::{BuiltinLaw, Controller, LawForm};
+use crate::lanes::{Isa, Lanes};
 use crate::metrics::Accumulator;
-use crate::model::{ModelL, Quadrotor, State, TrigL};
+use crate::model::{Quadrotor, State};
 use crate::sim::engine::{self, Flight};
-use crate::sim::integrate::rk4_model;
 use crate::sim::model_plant::ModelKey;
 use crate::sim::reference::Reference;
 use crate::sim::{Discard, ModelPlant, Outcome, SimConfig};
-use crate::wind::{Aero, AeroL, WindField};
-use nalgebra::{Vector3, Vector4};
+use crate::wind::{Aero, WindField};
 
 pub use crate::control::lane_law::MAX_LANES;
 pub use crate::lanes::Lane4;
 pub use crate::plant::seam::StateL;
 pub use crate::sim::engine::Unsupported;
-
-/// Which of the air velocities at `t`, `t + dt/2`, `t + dt` each RK4 stage sees.
-const STAGE_WIND: [usize; 4] = [0, 1, 1, 2];
 
 /// One vehicle to fly in a batch.
 pub struct Vehicle<'a> {
@@ -207,64 +202,6 @@ fn fly_chunk<T: Lanes>(isa: Isa, chunk: &[Vehicle<'_>]) -> Result<Vec<Outcome>, 
             Err(never) => match never {},
         })
         .collect())
-}
-
-/// The models, aerodynamic forces and laws of up to `T::LANES` vehicles, packed in lanes: one
-/// closed-loop step of every lane, for benchmarks and custom loops.
-pub struct LanesDesign<T: Lanes> {
-    body: ModelL<T>,
-    aero: AeroL<T>,
-    law: BuiltinLaw<T>,
-}
-
-impl<T: Lanes> LanesDesign<T> {
-    /// Packs `(model, aero, controller)` per lane (lanes past the end repeat the last
-    /// vehicle). All must share one [`BatchKey`]'s law, thrust model and aerodynamic kind.
-    pub fn new(
-        parts: &[(&Quadrotor, &Aero, &dyn Controller)],
-    ) -> Result<LanesDesign<T>, Unsupported> {
-        let Some(first) = parts.first() else {
-            return Err(Unsupported::Mixed("nothing: no vehicle"));
-        };
-        let k0 = ModelKey::of(first.0, first.1);
-        for (m, a, _) in parts {
-            k0.matches(&ModelKey::of(m, a))
-                .map_err(Unsupported::Mixed)?;
-        }
-        let controllers: Vec<&dyn Controller> = parts.iter().map(|p| p.2).collect();
-        let law = BuiltinLaw::pack(&controllers).ok_or(Unsupported::Law)?;
-        let none = crate::wind::Wind::None;
-        let plant_parts: Vec<(&Quadrotor, &dyn WindField, &Aero)> = parts
-            .iter()
-            .map(|p| (p.0, &none as &dyn WindField, p.1))
-            .collect();
-        let plant = ModelPlant::<T>::new(&plant_parts).map_err(Unsupported::Mixed)?;
-        Ok(LanesDesign {
-            body: *plant.body(),
-            aero: plant.aero(),
-            law,
-        })
-    }
-
-    /// One closed-loop step of every lane (the law sampled at `x` against `x_ref`, then one
-    /// RK4 step of `dt` in the air velocities `wind` at `t`, `t + dt/2`, `t + dt`): the next
-    /// state, the input, and the lanes that failed (law or step).
-    #[inline(always)]
-    pub fn closed_loop_step(
-        &self,
-        x: &StateL<T>,
-        x_ref: &StateL<T>,
-        wind: &[Vector3<T>; 3],
-        dt: f64,
-    ) -> (StateL<T>, Vector4<T>, Mask<T>) {
-        let trig = TrigL::of(x);
-        let (u, bad) = self.law.control(&trig, x, x_ref);
-        let (next, fail) = rk4_model(&self.body, &trig, x, &u, dt, |i, y| {
-            self.aero
-                .force(&wind[STAGE_WIND[i]], &Vector3::new(y[6], y[7], y[8]))
-        });
-        (next, u, bad | fail.singular | fail.nonfinite)
-    }
 }
 
 #[cfg(test)]
