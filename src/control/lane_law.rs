@@ -176,6 +176,21 @@ fn pack_mat<T: Lanes, const R: usize, const C: usize>(
     SMatrix::from_fn(|r, c| pack(|l| ms[l][(r, c)]))
 }
 
+/// Each lane's law of `controllers` (`n ≥ 1` of them; lanes past the end repeat the last) as
+/// `get` reads it from [`Controller::law`]: `None` when one is not of that kind.
+fn lane_laws<'c, L>(
+    controllers: &[&'c dyn Controller],
+    get: impl Fn(Law<'c>) -> Option<&'c L>,
+) -> Option<[&'c L; MAX_LANES]> {
+    let n = controllers.len();
+    let first = get(controllers.first()?.law())?;
+    let mut out = [first; MAX_LANES];
+    for (l, o) in out.iter_mut().enumerate().skip(1) {
+        *o = get(controllers[l.min(n - 1)].law())?;
+    }
+    Some(out)
+}
+
 impl<T: Lanes> BuiltinLaw<T> {
     /// The laws of `controllers` (one per lane; lanes past the end repeat the last), packed in
     /// lanes: `None` when one has no lanes form, or when they differ in [`LawForm`].
@@ -190,19 +205,13 @@ impl<T: Lanes> BuiltinLaw<T> {
                 return None;
             }
         }
-        let lane = |l: usize| controllers[l.min(n - 1)];
         Some(match f0 {
             LawForm::Energy(_) => {
-                let es: [Option<&EnergyL<f64>>; MAX_LANES] =
-                    std::array::from_fn(|l| match lane(l).law() {
-                        Law::Energy(e) => Some(e.lanes()),
-                        _ => None,
-                    });
-                if es[..n].iter().any(Option::is_none) {
-                    return None;
-                }
-                let e0 = es[0]?;
-                let e = |l: usize| es[l].unwrap_or(e0);
+                let es = lane_laws(controllers, |law| match law {
+                    Law::Energy(e) => Some(e.lanes()),
+                    _ => None,
+                })?;
+                let e = |l: usize| es[l];
                 BuiltinLaw::Energy(EnergyL {
                     body: pack_model(|l| e(l).body),
                     p: pack_mat(n, |l| e(l).p),
@@ -213,18 +222,13 @@ impl<T: Lanes> BuiltinLaw<T> {
                 })
             }
             LawForm::Linear { lyapunov, .. } => {
-                let fs: [Option<&LinearL<f64>>; MAX_LANES] =
-                    std::array::from_fn(|l| match lane(l).law() {
-                        Law::Linear(f) => Some(f.lanes()),
-                        _ => None,
-                    });
-                if fs[..n].iter().any(Option::is_none) {
-                    return None;
-                }
-                let f0 = fs[0]?;
-                let f = |l: usize| fs[l].unwrap_or(f0);
+                let fs = lane_laws(controllers, |law| match law {
+                    Law::Linear(f) => Some(f.lanes()),
+                    _ => None,
+                })?;
+                let f = |l: usize| fs[l];
                 let p = if lyapunov {
-                    let p0 = f0.p?;
+                    let p0 = fs[0].p?;
                     Some(pack_mat(n, |l| f(l).p.unwrap_or(p0)))
                 } else {
                     None
