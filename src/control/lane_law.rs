@@ -17,8 +17,10 @@ pub const MAX_LANES: usize = 4;
 
 /// A control law over lanes: one vehicle per lane, each with its own design.
 ///
-/// `trig` is the trigonometry of `x` (`TrigL::of(x)`, shared with the plant). The input is
-/// the generalized input `[u, τ_ψ, τ_θ, τ_φ]` of each lane; the mask marks the lanes where the
+/// `trig` is the trigonometry of `x` (`TrigL::of(x)`, shared with the plant; the attitude's at
+/// heading zero, `TrigL::attitude`, when neither the law nor the plant reads the heading's,
+/// [`LaneLaw::reads_heading`]). The input is the generalized input `[u, τ_ψ, τ_θ, τ_φ]` of
+/// each lane; the mask marks the lanes where the
 /// law could not be evaluated (the engine stops them with `law-failed`, as it does for a
 /// non-finite input).
 pub trait LaneLaw<T: Lanes> {
@@ -37,6 +39,26 @@ pub trait LaneLaw<T: Lanes> {
         _x_ref: &SVector<T, 12>,
     ) -> Option<T> {
         None
+    }
+    /// [`LaneLaw::control`] and [`LaneLaw::lyapunov`] at the same state `x` together: the
+    /// input, the Lyapunov value and the failed lanes. The default calls the two; a law that
+    /// shares their work overrides it (the engine calls this at each control sample, where it
+    /// takes both).
+    #[inline(always)]
+    fn control_with_lyapunov(
+        &self,
+        trig: &TrigL<T>,
+        x: &SVector<T, 12>,
+        x_ref: &SVector<T, 12>,
+    ) -> (Vector4<T>, Option<T>, Mask<T>) {
+        let (u, fail) = self.control(trig, x, x_ref);
+        (u, self.lyapunov(trig, x, x_ref), fail)
+    }
+    /// Whether the law reads the sines and cosines of `ψ` in `trig` (default: yes). A law
+    /// that does not may be handed those of the attitude at heading zero
+    /// ([`TrigL::attitude`]), which the engine then computes with one `sin_cos` fewer.
+    fn reads_heading(&self) -> bool {
+        true
     }
 }
 
@@ -72,6 +94,35 @@ impl<T: Lanes> LaneLaw<T> for BuiltinLaw<T> {
             BuiltinLaw::Energy(e) => Some(e.lyapunov(t, x, xr)),
             BuiltinLaw::Linear(l) => l.lyapunov((t.s_psi, t.c_psi), x, xr),
         }
+    }
+
+    #[inline(always)]
+    fn control_with_lyapunov(
+        &self,
+        t: &TrigL<T>,
+        x: &SVector<T, 12>,
+        xr: &SVector<T, 12>,
+    ) -> (Vector4<T>, Option<T>, Mask<T>) {
+        match self {
+            BuiltinLaw::Energy(e) => {
+                let (u, v, fail) = e.control_with_lyapunov(t, x, xr);
+                (u, Some(v), fail)
+            }
+            BuiltinLaw::Linear(l) => {
+                let (u, v) = l.control_with_lyapunov((t.s_psi, t.c_psi), x, xr);
+                (u, v, crate::lanes::no_lanes::<T>())
+            }
+        }
+    }
+
+    /// Only with the `rigid-body` thrust model (the heading frame, docs/model.md §4.6): with
+    /// the `paper` one neither law reads `ψ`'s sines and cosines ([`crate::model::ModelL::trig`]).
+    fn reads_heading(&self) -> bool {
+        let body = match self {
+            BuiltinLaw::Energy(e) => &e.body,
+            BuiltinLaw::Linear(l) => &l.body,
+        };
+        body.thrust_model == ThrustModel::RigidBody
     }
 }
 
@@ -125,6 +176,21 @@ fn pack_mat<T: Lanes, const R: usize, const C: usize>(
     SMatrix::from_fn(|r, c| pack(|l| ms[l][(r, c)]))
 }
 
+/// Each lane's law of `controllers` (`n ≥ 1` of them; lanes past the end repeat the last) as
+/// `get` reads it from [`Controller::law`]: `None` when one is not of that kind.
+fn lane_laws<'c, L>(
+    controllers: &[&'c dyn Controller],
+    get: impl Fn(Law<'c>) -> Option<&'c L>,
+) -> Option<[&'c L; MAX_LANES]> {
+    let n = controllers.len();
+    let first = get(controllers.first()?.law())?;
+    let mut out = [first; MAX_LANES];
+    for (l, o) in out.iter_mut().enumerate().skip(1) {
+        *o = get(controllers[l.min(n - 1)].law())?;
+    }
+    Some(out)
+}
+
 impl<T: Lanes> BuiltinLaw<T> {
     /// The laws of `controllers` (one per lane; lanes past the end repeat the last), packed in
     /// lanes: `None` when one has no lanes form, or when they differ in [`LawForm`].
@@ -139,19 +205,13 @@ impl<T: Lanes> BuiltinLaw<T> {
                 return None;
             }
         }
-        let lane = |l: usize| controllers[l.min(n - 1)];
         Some(match f0 {
             LawForm::Energy(_) => {
-                let es: [Option<&EnergyL<f64>>; MAX_LANES] =
-                    std::array::from_fn(|l| match lane(l).law() {
-                        Law::Energy(e) => Some(e.lanes()),
-                        _ => None,
-                    });
-                if es[..n].iter().any(Option::is_none) {
-                    return None;
-                }
-                let e0 = es[0]?;
-                let e = |l: usize| es[l].unwrap_or(e0);
+                let es = lane_laws(controllers, |law| match law {
+                    Law::Energy(e) => Some(e.lanes()),
+                    _ => None,
+                })?;
+                let e = |l: usize| es[l];
                 BuiltinLaw::Energy(EnergyL {
                     body: pack_model(|l| e(l).body),
                     p: pack_mat(n, |l| e(l).p),
@@ -162,18 +222,13 @@ impl<T: Lanes> BuiltinLaw<T> {
                 })
             }
             LawForm::Linear { lyapunov, .. } => {
-                let fs: [Option<&LinearL<f64>>; MAX_LANES] =
-                    std::array::from_fn(|l| match lane(l).law() {
-                        Law::Linear(f) => Some(f.lanes()),
-                        _ => None,
-                    });
-                if fs[..n].iter().any(Option::is_none) {
-                    return None;
-                }
-                let f0 = fs[0]?;
-                let f = |l: usize| fs[l].unwrap_or(f0);
+                let fs = lane_laws(controllers, |law| match law {
+                    Law::Linear(f) => Some(f.lanes()),
+                    _ => None,
+                })?;
+                let f = |l: usize| fs[l];
                 let p = if lyapunov {
-                    let p0 = f0.p?;
+                    let p0 = fs[0].p?;
                     Some(pack_mat(n, |l| f(l).p.unwrap_or(p0)))
                 } else {
                     None
