@@ -8,12 +8,13 @@ use crate::output::{
     ControllerSettings, CsvColumns, OutputDir, OutputError, Summary, Timing, VehicleOut,
     metrics_json, to_json,
 };
+use crate::plant::RigidBody;
 use crate::plant::from_euler_state;
 use crate::scenario::Scenario;
 use crate::sim::batch::{BatchKey, PlantKey, Unsupported};
 use crate::sim::engine::{self, Flight as EngineFlight};
 use crate::sim::model_plant::ModelKey;
-use crate::sim::rigid_body_plant::{BodyLanes, fly_bodies};
+use crate::sim::rigid_body_plant::{BodyLanes, LanesBody, fly_bodies};
 use crate::sim::{
     Actuation, ModelPlant, Outcome, RigidBodyPlant, Sample, SampleSink, WrenchBodyPlant, log_len,
 };
@@ -86,21 +87,12 @@ pub fn fly_into<S: SampleSink>(
     design: &Design,
     sink: &mut S,
 ) -> Result<(Outcome, f64), S::Error> {
-    let (inputs, rotor_schedule) = design.config.schedules();
+    let rotor_schedule = design.config.schedules().1;
     let start = Instant::now();
     let outcome = match scenario.rigid_body() {
         None => {
             let plant = ModelPlant::single(scenario.model(), scenario.wind(), scenario.aero());
-            let flight = EngineFlight {
-                controller: design.controller.as_ref(),
-                reference: scenario.reference(),
-                x0: *scenario.x0(),
-                acc: accumulator(scenario),
-                sensors: scenario.sensors(),
-                inputs,
-                sink,
-            };
-            engine::fly_one(&plant, scenario.sim(), flight)?
+            fly_on(&plant, *scenario.x0(), (scenario, design), sink)?
         }
         Some(body) if scenario.plant().actuation == Actuation::Wrench => {
             let plant = BodyLanes::one(
@@ -112,16 +104,7 @@ pub fn fly_into<S: SampleSink>(
                 scenario.aero(),
                 scenario.sim().dt,
             );
-            let flight = EngineFlight {
-                controller: design.controller.as_ref(),
-                reference: scenario.reference(),
-                x0: from_euler_state(scenario.x0(), &scenario.initial_rotor_speeds()),
-                acc: accumulator(scenario),
-                sensors: scenario.sensors(),
-                inputs,
-                sink,
-            };
-            engine::fly_one(&plant, scenario.sim(), flight)?
+            fly_on(&plant, body_x0(scenario), (scenario, design), sink)?
         }
         Some(body) => {
             let plant = BodyLanes::one(
@@ -135,19 +118,28 @@ pub fn fly_into<S: SampleSink>(
                 scenario.aero(),
                 scenario.sim().dt,
             );
-            let flight = EngineFlight {
-                controller: design.controller.as_ref(),
-                reference: scenario.reference(),
-                x0: from_euler_state(scenario.x0(), &scenario.initial_rotor_speeds()),
-                acc: accumulator(scenario),
-                sensors: scenario.sensors(),
-                inputs,
-                sink,
-            };
-            engine::fly_one(&plant, scenario.sim(), flight)?
+            fly_on(&plant, body_x0(scenario), (scenario, design), sink)?
         }
     };
     Ok((outcome, start.elapsed().as_secs_f64()))
+}
+
+/// The rigid-body plant's initial state of `scenario`: its Euler state with the initial rotor
+/// speeds.
+fn body_x0(scenario: &Scenario) -> crate::plant::PlantState {
+    from_euler_state(scenario.x0(), &scenario.initial_rotor_speeds())
+}
+
+/// Flies `design` of `scenario` on `plant` from `x0` into `sink` (the one flight of every
+/// plant of [`fly_into`]).
+fn fly_on<P: crate::plant::LanePlant<f64>, S: SampleSink>(
+    plant: &P,
+    x0: P::X,
+    (scenario, design): (&Scenario, &Design),
+    sink: &mut S,
+) -> Result<Outcome, S::Error> {
+    let flight = engine_flight((scenario, design), sink, x0);
+    engine::fly_one(plant, scenario.sim(), flight)
 }
 
 /// The flight of `design` in `scenario` as a vehicle of [`crate::sim::batch::fly`] (the
@@ -210,11 +202,6 @@ pub fn fly_batch<S: SampleSink>(
     for (s, d) in items {
         k0.matches(&batch_key(s, d))?;
     }
-    let cfg = s0.sim();
-    let rigid_x0 = |s: &Scenario| from_euler_state(s.x0(), &s.initial_rotor_speeds());
-    let pairs = items.iter().copied().zip(sinks.iter_mut());
-    // The rigid body's step in lanes when the bodies share a key, else each lane's own.
-    let aeros: Vec<&crate::wind::Aero> = items.iter().map(|(s, _)| s.aero()).collect();
     match s0.rigid_body() {
         None => {
             let parts: Vec<(
@@ -226,46 +213,51 @@ pub fn fly_batch<S: SampleSink>(
                 .map(|(s, _)| (s.model(), s.wind() as &dyn crate::wind::WindField, s.aero()))
                 .collect();
             let plant = ModelPlant::<Lane4>::new(&parts).map_err(Unsupported::Mixed)?;
-            let flights = pairs.map(|(i, k)| engine_flight(i, k, *i.0.x0())).collect();
-            engine::fly_auto(&plant, cfg, flights)
+            let flights = (items.iter().copied().zip(sinks.iter_mut()))
+                .map(|(i, k)| engine_flight(i, k, *i.0.x0()))
+                .collect();
+            engine::fly_auto(&plant, s0.sim(), flights)
         }
         Some(_) if s0.plant().actuation == Actuation::Wrench => {
-            let plants = items
-                .iter()
-                .map(|(s, _)| {
-                    let body = s.rigid_body().ok_or(Unsupported::Mixed("the plant"))?;
-                    Ok(WrenchBodyPlant {
-                        body,
-                        wind: s.wind(),
-                        aero: s.aero(),
-                    })
-                })
-                .collect::<Result<Vec<_>, Unsupported>>()?;
-            let flights = pairs
-                .map(|(i, k)| engine_flight(i, k, rigid_x0(i.0)))
-                .collect();
-            fly_bodies(plants, &aeros, cfg, flights)
+            fly_body_batch(items, sinks, |s, _, body| WrenchBodyPlant {
+                body,
+                wind: s.wind(),
+                aero: s.aero(),
+            })
         }
-        Some(_) => {
-            let plants = items
-                .iter()
-                .map(|(s, d)| {
-                    let body = s.rigid_body().ok_or(Unsupported::Mixed("the plant"))?;
-                    Ok(RigidBodyPlant {
-                        body,
-                        wind: s.wind(),
-                        aero: s.aero(),
-                        saturation: s.plant().saturation,
-                        rotor_schedule: d.config.schedules().1,
-                    })
-                })
-                .collect::<Result<Vec<_>, Unsupported>>()?;
-            let flights = pairs
-                .map(|(i, k)| engine_flight(i, k, rigid_x0(i.0)))
-                .collect();
-            fly_bodies(plants, &aeros, cfg, flights)
-        }
+        Some(_) => fly_body_batch(items, sinks, |s, d, body| RigidBodyPlant {
+            body,
+            wind: s.wind(),
+            aero: s.aero(),
+            saturation: s.plant().saturation,
+            rotor_schedule: d.config.schedules().1,
+        }),
     }
+}
+
+/// [`fly_batch`] on a rigid-body plant: `plant` builds each lane's scalar plant from its
+/// scenario, design and body, [`fly_bodies`] flies them.
+fn fly_body_batch<'a, P: LanesBody<'a>, S: SampleSink>(
+    items: &[(&'a Scenario, &'a Design)],
+    sinks: &mut [S],
+    plant: impl Fn(&'a Scenario, &'a Design, &'a RigidBody) -> P,
+) -> Result<Vec<Result<Outcome, S::Error>>, Unsupported> {
+    let plants = items
+        .iter()
+        .map(|&(s, d)| {
+            let body = s.rigid_body().ok_or(Unsupported::Mixed("the plant"))?;
+            Ok(plant(s, d, body))
+        })
+        .collect::<Result<Vec<_>, Unsupported>>()?;
+    // The rigid body's step in lanes when the bodies share a key, else each lane's own.
+    let aeros: Vec<&crate::wind::Aero> = items.iter().map(|(s, _)| s.aero()).collect();
+    let flights = items
+        .iter()
+        .copied()
+        .zip(sinks.iter_mut())
+        .map(|(i, k)| engine_flight(i, k, body_x0(i.0)))
+        .collect();
+    fly_bodies(plants, &aeros, items[0].0.sim(), flights)
 }
 
 /// The engine flight of `design` in `scenario` from `x0` into `sink`.
