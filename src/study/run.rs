@@ -60,50 +60,31 @@ const fn metric(
     MetricColumn { name, unit, value }
 }
 
+/// A [`MetricColumn`] of a scalar that every flight has: `Some(o.metrics.<field>)`.
+macro_rules! summary_metric {
+    ($name:literal, $unit:literal, $($field:ident).+) => {
+        metric($name, $unit, |o, _| Some(o.metrics.$($field).+))
+    };
+}
+
 /// The metric columns, in order: the one place a metric's name, unit and value are stated.
 /// `max_lyapunov` is in the units of the controller's Lyapunov function (not an energy in
 /// joules in general); `cost_j` is the paper's dimensionless cost.
 pub const METRIC_TABLE: [MetricColumn; 22] = [
-    metric("rms_position_error", "m", |o, _| {
-        Some(o.metrics.rms_position_error)
-    }),
-    metric("max_position_error", "m", |o, _| {
-        Some(o.metrics.max_position_error)
-    }),
-    metric("final_position_error", "m", |o, _| {
-        Some(o.metrics.final_position_error)
-    }),
-    metric("max_abs_angle_rad.psi", "rad", |o, _| {
-        Some(o.metrics.max_abs_angle_rad.psi)
-    }),
-    metric("max_abs_angle_rad.theta", "rad", |o, _| {
-        Some(o.metrics.max_abs_angle_rad.theta)
-    }),
-    metric("max_abs_angle_rad.phi", "rad", |o, _| {
-        Some(o.metrics.max_abs_angle_rad.phi)
-    }),
-    metric("max_abs_angle_deg.psi", "deg", |o, _| {
-        Some(o.metrics.max_abs_angle_deg.psi)
-    }),
-    metric("max_abs_angle_deg.theta", "deg", |o, _| {
-        Some(o.metrics.max_abs_angle_deg.theta)
-    }),
-    metric("max_abs_angle_deg.phi", "deg", |o, _| {
-        Some(o.metrics.max_abs_angle_deg.phi)
-    }),
-    metric("max_abs_thrust_deviation", "N", |o, _| {
-        Some(o.metrics.max_abs_thrust_deviation)
-    }),
-    metric("max_abs_torque.psi", "N m", |o, _| {
-        Some(o.metrics.max_abs_torque.psi)
-    }),
-    metric("max_abs_torque.theta", "N m", |o, _| {
-        Some(o.metrics.max_abs_torque.theta)
-    }),
-    metric("max_abs_torque.phi", "N m", |o, _| {
-        Some(o.metrics.max_abs_torque.phi)
-    }),
-    metric("cost_j", "dimensionless", |o, _| Some(o.metrics.cost_j)),
+    summary_metric!("rms_position_error", "m", rms_position_error),
+    summary_metric!("max_position_error", "m", max_position_error),
+    summary_metric!("final_position_error", "m", final_position_error),
+    summary_metric!("max_abs_angle_rad.psi", "rad", max_abs_angle_rad.psi),
+    summary_metric!("max_abs_angle_rad.theta", "rad", max_abs_angle_rad.theta),
+    summary_metric!("max_abs_angle_rad.phi", "rad", max_abs_angle_rad.phi),
+    summary_metric!("max_abs_angle_deg.psi", "deg", max_abs_angle_deg.psi),
+    summary_metric!("max_abs_angle_deg.theta", "deg", max_abs_angle_deg.theta),
+    summary_metric!("max_abs_angle_deg.phi", "deg", max_abs_angle_deg.phi),
+    summary_metric!("max_abs_thrust_deviation", "N", max_abs_thrust_deviation),
+    summary_metric!("max_abs_torque.psi", "N m", max_abs_torque.psi),
+    summary_metric!("max_abs_torque.theta", "N m", max_abs_torque.theta),
+    summary_metric!("max_abs_torque.phi", "N m", max_abs_torque.phi),
+    summary_metric!("cost_j", "dimensionless", cost_j),
     metric("max_position_deviation_during_gust", "m", |o, _| {
         o.metrics.max_position_deviation_during_gust
     }),
