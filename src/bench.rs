@@ -100,7 +100,7 @@ fn bench_flights(n: usize) -> impl Iterator<Item = usize> {
 
 /// Runs `n` closed-loop steps of the engine (the scalar engine, [`engine::fly_one`]: control,
 /// one RK4 step and the metrics' per-step core, no log) on `plant` with `c` from the bench
-/// state against its reference, in flights of 1,000 steps ([`bench_flights`]). Returns the
+/// state against its reference, in flights of 1,000 steps (`bench_flights`). Returns the
 /// last flight's final state.
 pub fn run_steps(plant: &Plant<'_>, c: &dyn Controller, n: usize) -> State {
     let (x0, r) = bench_state();
