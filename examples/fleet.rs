@@ -12,10 +12,10 @@ fn main() {
         _ => vec![Engine::Scalar, Engine::Lanes1, Engine::Lanes4],
     };
     let duration: f64 = args.next().and_then(|a| a.parse().ok()).unwrap_or(250.0);
-    use quadctl::sim::batch::{Lane4, Vehicle};
+    use quadctl::sim::batch::{Lane4, Member};
     println!(
         "bytes: a vehicle {} (its accumulator {}), a 4-lane law {}, a 4-lane state {}",
-        std::mem::size_of::<Vehicle<'_>>(),
+        std::mem::size_of::<Member<'_>>(),
         std::mem::size_of::<quadctl::metrics::Accumulator>(),
         std::mem::size_of::<quadctl::control::BuiltinLaw<Lane4>>(),
         std::mem::size_of::<quadctl::sim::batch::StateL<Lane4>>(),

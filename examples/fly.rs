@@ -5,7 +5,7 @@ use quadctl::control::{Controller, EnergyBased, LinearFeedback, Weights};
 use quadctl::metrics::Accumulator;
 use quadctl::model::{Params, Quadrotor, State, ThrustModel};
 use quadctl::sim::reference::Reference;
-use quadctl::sim::{Plant, SimConfig, simulate};
+use quadctl::sim::{Plant, Simulation, simulate};
 use quadctl::wind::{Aero, Gust, Wind};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         aero: &aero,
     };
     let reference = Reference::hover(5.0, 5.0, 10.0, 0.0);
-    let cfg = SimConfig {
+    let cfg = Simulation {
         dt: 0.005,
         control_every: 2,
         steps: 20_000,

@@ -12,7 +12,7 @@ use crate::wind::{Aero, Gust, Wind};
 use crate::metrics::Accumulator;
 use crate::sim::engine::{self, Flight};
 use crate::sim::reference::Reference;
-use crate::sim::{Discard, Plant, SimConfig, simulate};
+use crate::sim::{Discard, Plant, Simulation, simulate};
 use nalgebra::DMatrix;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -80,8 +80,8 @@ pub fn bench_state() -> (State, State) {
 
 /// The engine's settings for a bench flight of `steps` steps of 10 ms (control at every step,
 /// the first and last states logged).
-fn bench_cfg(steps: usize) -> SimConfig {
-    SimConfig {
+fn bench_cfg(steps: usize) -> Simulation {
+    Simulation {
         dt: 0.01,
         control_every: 1,
         steps,
@@ -474,7 +474,7 @@ pub fn time_fleet(
     threads: usize,
     engine: Engine,
 ) -> f64 {
-    use crate::sim::batch::{self, Lane4, Vehicle};
+    use crate::sim::batch::{self, Lane4, Member};
     use rayon::prelude::*;
     let Ok(base) = Scenario::from_toml(crate::reproduce::CASE2_TOML) else {
         return f64::NAN;
@@ -522,9 +522,9 @@ pub fn time_fleet(
                 let v: Vec<_> = jobs
                     .par_chunks(width)
                     .map(|chunk| {
-                        let vs: Vec<Vehicle<'_>> = chunk
+                        let vs: Vec<Member<'_>> = chunk
                             .iter()
-                            .map(|(s, d)| Vehicle {
+                            .map(|(s, d)| Member {
                                 model: s.model(),
                                 wind: s.wind(),
                                 aero: s.aero(),

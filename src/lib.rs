@@ -97,13 +97,13 @@
 //! use quadctl::metrics::Accumulator;
 //! use quadctl::sim::reference::Reference;
 //! use quadctl::wind::{Aero, Wind};
-//! use quadctl::sim::{Plant, SimConfig, simulate};
+//! use quadctl::sim::{Plant, Simulation, simulate};
 //!
 //! let model = Quadrotor::new(Params::PAPER, ThrustModel::Paper).unwrap();
 //! let w = Weights::paper_case2();
 //! let lqr = LinearFeedback::lqr(&model, &w).unwrap();
 //! let plant = Plant { model: &model, wind: &Wind::None, aero: &Aero::None };
-//! let cfg = SimConfig { dt: 0.01, control_every: 1, steps: 6000, log_stride: 100,
+//! let cfg = Simulation { dt: 0.01, control_every: 1, steps: 6000, log_stride: 100,
 //!                       singularity_guard: 85f64.to_radians(),
 //!                       envelope: Default::default() };
 //! let acc = Accumulator::new(&w, &model.hover_input(), None);

@@ -149,11 +149,11 @@ fn fly_on<P: crate::plant::LanePlant<f64>, S: SampleSink>(
 pub fn batch_vehicle<'a>(
     scenario: &'a Scenario,
     design: &'a Design,
-) -> Option<crate::sim::batch::Vehicle<'a>> {
+) -> Option<crate::sim::batch::Member<'a>> {
     if scenario.rigid_body().is_some() || scenario.sensors().is_some() {
         return None;
     }
-    Some(crate::sim::batch::Vehicle {
+    Some(crate::sim::batch::Member {
         model: scenario.model(),
         wind: scenario.wind(),
         aero: scenario.aero(),

@@ -9,10 +9,10 @@ use crate::lanes::Lane4;
 use crate::metrics::Accumulator;
 use crate::model::{Quadrotor, State};
 use crate::scenario::Scenario;
-use crate::sim::batch::{self, Unsupported, Vehicle};
+use crate::sim::batch::{self, Member, Unsupported};
 use crate::sim::engine;
 use crate::sim::reference::Reference;
-use crate::sim::{Discard, ModelPlant, Outcome, SimConfig};
+use crate::sim::{Discard, ModelPlant, Outcome, Simulation};
 use crate::wind::{Aero, WindField};
 use rayon::prelude::*;
 
@@ -30,7 +30,7 @@ pub(crate) struct Fleet<'a> {
     /// The reference.
     pub reference: &'a Reference,
     /// The numerics.
-    pub cfg: &'a SimConfig,
+    pub cfg: &'a Simulation,
 }
 
 /// One flight of a fleet: its wind, initial state and metrics accumulator.
@@ -82,9 +82,9 @@ impl Fleet<'_> {
     }
 
     fn fly_chunk(&self, chunk: Vec<Flight<'_>>) -> Vec<Outcome> {
-        let vehicles: Vec<Vehicle<'_>> = chunk
+        let vehicles: Vec<Member<'_>> = chunk
             .iter()
-            .map(|f| Vehicle {
+            .map(|f| Member {
                 model: self.model,
                 wind: f.wind,
                 aero: self.aero,

@@ -18,7 +18,7 @@ use super::AnalyzeError;
 use crate::control::ControllerKind;
 use crate::report::page::esc;
 use crate::scenario::Scenario;
-use crate::scenario::analysis::margins::{MarginsSettings, Sampling};
+use crate::scenario::analysis::margins::{Margins, Sampling};
 use crate::sim::PlantKind;
 use crate::validate::g4;
 use linearize::{LinearizeError, Linearized};
@@ -212,7 +212,7 @@ pub fn margins_of_loop(lp: &Loop, inputs: &[String], t_s: f64, grid: &[f64]) -> 
 }
 
 /// The frequency grid of the settings (rad/s).
-pub fn grid(settings: &MarginsSettings) -> Vec<f64> {
+pub fn grid(settings: &Margins) -> Vec<f64> {
     let [lo, hi] = settings.frequency_range;
     lti::log_grid(lo, hi, settings.points_per_decade)
 }

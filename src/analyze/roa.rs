@@ -24,9 +24,9 @@ use crate::metrics::Accumulator;
 use crate::model::{State, Trig, euler_rate_matrix};
 use crate::output::table::{Column, ColumnType, Schema, TableWriter, Value};
 use crate::scenario::Scenario;
-use crate::scenario::analysis::RoaSettings;
+use crate::scenario::analysis::Roa;
 use crate::sim::reference::Reference;
-use crate::sim::{Outcome, Plant, SimConfig, Status, envelope::tilt};
+use crate::sim::{Outcome, Plant, Simulation, Status, envelope::tilt};
 use crate::study::intervals::wilson95;
 use crate::wind::Wind;
 use nalgebra::{Matrix3, Vector3};
@@ -387,7 +387,7 @@ struct Drawn {
 
 /// Draws a sample with tilt uniform in `[lo, hi]`.
 fn draw(
-    s: &RoaSettings,
+    s: &Roa,
     set_point: [f64; 4],
     shell: u64,
     lo: f64,
@@ -409,7 +409,7 @@ fn draw(
 }
 
 /// The shells' edges (rad): `(index, lo, hi)`.
-fn shell_edges(s: &RoaSettings) -> Vec<(u64, f64, f64)> {
+fn shell_edges(s: &Roa) -> Vec<(u64, f64, f64)> {
     (0..s.shells())
         .map(|i| {
             let lo = i as f64 * s.shell_width;
@@ -419,7 +419,7 @@ fn shell_edges(s: &RoaSettings) -> Vec<(u64, f64, f64)> {
 }
 
 /// How a flight ended against the settle criterion.
-fn judge(o: &Outcome, s: &RoaSettings, set_point: [f64; 4]) -> (&'static str, bool) {
+fn judge(o: &Outcome, s: &Roa, set_point: [f64; 4]) -> (&'static str, bool) {
     if !matches!(o.status, Status::Ok) {
         return (o.status.name(), false);
     }
@@ -437,7 +437,7 @@ fn judge(o: &Outcome, s: &RoaSettings, set_point: [f64; 4]) -> (&'static str, bo
 
 /// The numerics of the sampled flights: the scenario's, for `duration`, without the tilt limit
 /// and without logging.
-pub fn flight_config(scenario: &Scenario, duration: f64) -> Result<SimConfig, AnalyzeError> {
+pub fn flight_config(scenario: &Scenario, duration: f64) -> Result<Simulation, AnalyzeError> {
     let mut cfg = *scenario.sim();
     let steps = (duration / cfg.dt).round();
     if !(1.0..=1e9).contains(&steps) {
@@ -488,7 +488,7 @@ pub fn analyze_with(
     let level_states: Vec<State> = (0..s.lyapunov_samples)
         .map(|_| {
             let scale = 10f64.powf(-LEVEL_DECADES * rng.uniform());
-            let shrunk = RoaSettings {
+            let shrunk = Roa {
                 max_speed: scale * s.max_speed,
                 max_body_rate: scale * s.max_body_rate,
                 max_position_offset: scale * s.max_position_offset,
@@ -545,11 +545,11 @@ pub fn analyze_with(
 fn one_controller(
     scenario: &Scenario,
     design: &Design,
-    s: &RoaSettings,
+    s: &Roa,
     set_point: [f64; 4],
     reference: &Reference,
     x_ref: &State,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     still: &Wind,
     drawn: &[Drawn],
     level_states: &[State],

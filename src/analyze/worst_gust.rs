@@ -19,8 +19,8 @@ use super::fleet::{Fleet, Flight, check_scenario};
 use crate::control::Design;
 use crate::metrics::Accumulator;
 use crate::scenario::Scenario;
-use crate::scenario::analysis::WorstGustSettings;
-use crate::sim::{Outcome, SimConfig};
+use crate::scenario::analysis::WorstGust;
+use crate::sim::{Outcome, Simulation};
 use crate::wind::{Gust, Wind};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -179,10 +179,10 @@ pub fn direction(azimuth_deg: f64, elevation_deg: f64) -> Vector3<f64> {
 /// The search's flights of one scenario: the gust shape, onsets and numerics per onset.
 pub struct Search<'a> {
     scenario: &'a Scenario,
-    settings: &'a WorstGustSettings,
+    settings: &'a WorstGust,
     shape: Gust,
     onsets: Vec<f64>,
-    cfgs: Vec<SimConfig>,
+    cfgs: Vec<Simulation>,
 }
 
 impl<'a> Search<'a> {

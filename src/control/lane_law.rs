@@ -9,7 +9,7 @@
 use crate::control::lanes::{EnergyL, LinearL};
 use crate::control::{Controller, Law};
 use crate::lanes::{Lanes, Mask, pack};
-use crate::model::{ModelL, ThrustModel, TrigL};
+use crate::model::{Model, ThrustModel, TrigL};
 use nalgebra::{SMatrix, SVector, Vector4};
 
 /// The widest lane type the engines accept (the widest there is: [`crate::lanes::Lane4`]).
@@ -116,7 +116,7 @@ impl<T: Lanes> LaneLaw<T> for BuiltinLaw<T> {
     }
 
     /// Only with the `rigid-body` thrust model (the heading frame, docs/model.md §4.6): with
-    /// the `paper` one neither law reads `ψ`'s sines and cosines ([`crate::model::ModelL::trig`]).
+    /// the `paper` one neither law reads `ψ`'s sines and cosines ([`crate::model::Model::trig`]).
     fn reads_heading(&self) -> bool {
         let body = match self {
             BuiltinLaw::Energy(e) => &e.body,
@@ -156,9 +156,9 @@ impl LawForm {
 }
 
 /// Models of up to `T::LANES` vehicles packed in lanes (`m(lane)`; one thrust model, lane 0's).
-pub(crate) fn pack_model<T: Lanes>(m: impl Fn(usize) -> ModelL<f64>) -> ModelL<T> {
-    let ms: [ModelL<f64>; MAX_LANES] = std::array::from_fn(|l| m(l.min(T::LANES - 1)));
-    ModelL {
+pub(crate) fn pack_model<T: Lanes>(m: impl Fn(usize) -> Model<f64>) -> Model<T> {
+    let ms: [Model<f64>; MAX_LANES] = std::array::from_fn(|l| m(l.min(T::LANES - 1)));
+    Model {
         mass: pack(|l| ms[l].mass),
         ixx: pack(|l| ms[l].ixx),
         iyy: pack(|l| ms[l].iyy),

@@ -3,7 +3,7 @@
 //! [`super::LinearFeedback`] and in SIMD lanes by the batched engine (`crate::sim::batch`).
 
 use crate::lanes::{Lanes, Mask, mat_vec};
-use crate::model::{ModelL, ThrustModel, TrigL, q_of, qd_of};
+use crate::model::{Model, ThrustModel, TrigL, q_of, qd_of};
 use nalgebra::{SMatrix, SVector, SimdBool, Vector4};
 
 /// [`super::wrap_angle`] per lane (lanes already in `(−π, π]` pass unchanged; the
@@ -47,7 +47,7 @@ pub fn state_error<T: Lanes>(x: &SVector<T, 12>, x_ref: &SVector<T, 12>) -> SVec
 /// `(sin ψ, cos ψ)` of `x` (unused with the paper's thrust model).
 #[inline(always)]
 fn heading_frame<T: Lanes>(
-    body: &ModelL<T>,
+    body: &Model<T>,
     (s, cs): (T, T),
     x: &SVector<T, 12>,
     x_ref: &SVector<T, 12>,
@@ -89,7 +89,7 @@ fn heading_frame<T: Lanes>(
 /// `rigid-body` thrust model the heading-frame state's (its yaw is `ψ − ψ = 0` exactly, in the
 /// lanes at `ψ = 0` too).
 #[inline(always)]
-fn frame_trig<T: Lanes>(body: &ModelL<T>, trig: &TrigL<T>) -> TrigL<T> {
+fn frame_trig<T: Lanes>(body: &Model<T>, trig: &TrigL<T>) -> TrigL<T> {
     match body.thrust_model {
         ThrustModel::Paper => *trig,
         ThrustModel::RigidBody => trig.level_heading(),
@@ -100,7 +100,7 @@ fn frame_trig<T: Lanes>(body: &ModelL<T>, trig: &TrigL<T>) -> TrigL<T> {
 #[derive(Debug, Clone)]
 pub struct EnergyL<T: Lanes> {
     /// The model.
-    pub body: ModelL<T>,
+    pub body: Model<T>,
     /// `P`.
     pub p: SMatrix<T, 12, 12>,
     /// `P₂₁`.
@@ -224,7 +224,7 @@ struct Terms<T: Lanes> {
 #[derive(Debug, Clone)]
 pub struct LinearL<T: Lanes> {
     /// The model.
-    pub body: ModelL<T>,
+    pub body: Model<T>,
     /// `K`.
     pub k: SMatrix<T, 4, 12>,
     /// The input at zero error `u₀` (the model's hover input `[m g, 0, 0, 0]` unless a

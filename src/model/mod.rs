@@ -209,7 +209,7 @@ impl<T: Lanes> TrigL<T> {
     }
 
     /// Those of `θ` and `φ` at heading zero (`sin 0 = 0`, `cos 0 = 1`), for equations that
-    /// do not read `ψ`'s ([`ModelL::trig`]).
+    /// do not read `ψ`'s ([`Model::trig`]).
     #[inline(always)]
     pub fn attitude(theta: T, phi: T) -> TrigL<T> {
         let (s_th, c_th) = theta.lane_sin_cos();
@@ -424,10 +424,10 @@ impl Quadrotor {
         }
     }
 
-    /// This model as the generic [`ModelL`] at lane type `f64` (the one implementation of
+    /// This model as the generic [`Model`] at lane type `f64` (the one implementation of
     /// its equations).
     #[inline(always)]
-    pub fn lanes(&self) -> ModelL<f64> {
+    pub fn lanes(&self) -> Model<f64> {
         let Params {
             mass,
             ixx,
@@ -435,7 +435,7 @@ impl Quadrotor {
             izz,
             g,
         } = self.params;
-        ModelL {
+        Model {
             mass,
             ixx,
             iyy,
@@ -496,7 +496,7 @@ impl Quadrotor {
 /// and one thrust model for all lanes. [`Quadrotor`]'s methods are this at `f64`; the batched
 /// engine flies it in SIMD lanes. Failures are reported as masks, not early returns.
 #[derive(Debug, Clone, Copy)]
-pub struct ModelL<T> {
+pub struct Model<T> {
     /// Mass (kg).
     pub mass: T,
     /// Body inertias (kg m²).
@@ -511,7 +511,7 @@ pub struct ModelL<T> {
     pub thrust_model: ThrustModel,
 }
 
-impl<T: Lanes> ModelL<T> {
+impl<T: Lanes> Model<T> {
     /// The thrust direction (paper or rigid-body, docs/model.md §2.2).
     #[inline(always)]
     pub fn thrust_direction(&self, t: &TrigL<T>) -> Vector3<T> {
@@ -644,7 +644,7 @@ impl<T: Lanes> ModelL<T> {
     /// The sines and cosines the model's equations read at the state `x`: all three angles'
     /// with the `rigid-body` thrust model; with the `paper` thrust model, which never reads
     /// `ψ`'s, those of `θ` and `φ` only, at heading zero ([`TrigL::level_heading`]), which
-    /// saves one `sin_cos` per evaluation and changes no number of [`ModelL::derivative`].
+    /// saves one `sin_cos` per evaluation and changes no number of [`Model::derivative`].
     #[inline(always)]
     pub fn trig(&self, x: &SVector<T, 12>) -> TrigL<T> {
         match self.thrust_model {
@@ -715,7 +715,7 @@ impl<T: Lanes> ModelL<T> {
     /// `η̈ = J(η)⁻¹ (τ − C(η, η̇) η̇)` by the factors of `J = Wᵀ I W`:
     /// `η̈ = W⁻¹ (I⁻¹ (W⁻ᵀ τ − ω × I ω) − Ẇ η̇)` (the body rates' Euler equations, mapped
     /// back to Euler-angle rates), with the lanes where `J(η)` is numerically singular (the
-    /// test of [`ModelL::solve_inertia`]). The same accelerations as the Coriolis matrix and the
+    /// test of [`Model::solve_inertia`]). The same accelerations as the Coriolis matrix and the
     /// adjugate solve up to round-off, with about 80 operations instead of about 190.
     #[inline(always)]
     pub fn rotational_acceleration(

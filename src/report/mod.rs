@@ -352,7 +352,7 @@ pub struct Options {
 
 /// What a report produced.
 #[derive(Debug, Clone)]
-pub struct Outcome {
+pub struct ReportOutcome {
     /// Figure stems written.
     pub figures: Vec<String>,
     /// Runs drawn.
@@ -360,7 +360,7 @@ pub struct Outcome {
 }
 
 /// Reads the folders, draws the figures and writes them with `report.html` into `opts.out`.
-pub fn report(opts: &Options) -> Result<Outcome, ReportError> {
+pub fn report(opts: &Options) -> Result<ReportOutcome, ReportError> {
     if opts.dirs.is_empty() {
         return Err(ReportError::NoFolders);
     }
@@ -423,7 +423,7 @@ pub fn report(opts: &Options) -> Result<Outcome, ReportError> {
     let html = report_page(&folders, &runs, &figs, &rendered);
     dir.write("report.html", html.as_bytes())?;
     dir.finish()?;
-    Ok(Outcome {
+    Ok(ReportOutcome {
         figures: rendered.iter().map(|r| r.name.clone()).collect(),
         runs: runs.len(),
     })

@@ -54,7 +54,7 @@ pub struct Options {
 
 /// Why a reproduction failed.
 #[derive(Debug, thiserror::Error)]
-pub enum ReportError {
+pub enum ReproduceError {
     /// A shipped scenario is invalid (a bug).
     #[error("shipped scenario {name}: {error}")]
     Scenario {
@@ -113,7 +113,7 @@ pub struct SweepPoint {
 }
 
 /// What a reproduction produced.
-pub struct Outcome {
+pub struct Reproduction {
     /// The two cases.
     pub cases: Vec<Case>,
     /// The claims table.
@@ -129,15 +129,15 @@ fn load(
     text: &str,
     duration: Option<f64>,
     overrides: &[crate::scenario::Override],
-) -> Result<Scenario, ReportError> {
+) -> Result<Scenario, ReproduceError> {
     let s = crate::scenario::load::from_text(text, overrides)
-        .map_err(|error| ReportError::Scenario { name, error })?;
+        .map_err(|error| ReproduceError::Scenario { name, error })?;
     match duration {
         // Shorten only: a duration beyond the run's own leaves it as it is.
         Some(d) if d < s.duration() => {
             let steps = ((d / s.sim().dt).round() as usize).max(1);
             s.with_duration(steps as f64 * s.sim().dt)
-                .map_err(|error| ReportError::Scenario { name, error })
+                .map_err(|error| ReproduceError::Scenario { name, error })
         }
         _ => Ok(s),
     }
@@ -157,21 +157,21 @@ pub(crate) fn peak_torque(m: &Metrics) -> f64 {
 }
 
 /// Runs everything and writes `opts.out`.
-pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
+pub fn reproduce(opts: &Options) -> Result<Reproduction, ReproduceError> {
     if let Some(d) = opts.duration
         && !(d.is_finite() && d > 0.0)
     {
-        return Err(ReportError::Option(format!(
+        return Err(ReproduceError::Option(format!(
             "--duration {d}: must be a positive number of seconds"
         )));
     }
     if opts.sweep.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
-        return Err(ReportError::Option(
+        return Err(ReproduceError::Option(
             "--sweep values must be finite and >= 0".into(),
         ));
     }
     if opts.sweep.len() > MAX_SWEEP {
-        return Err(ReportError::Option(format!(
+        return Err(ReproduceError::Option(format!(
             "--sweep has {} values; at most {MAX_SWEEP} (for larger studies use `quadctl sweep`)",
             opts.sweep.len()
         )));
@@ -199,7 +199,7 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         s1
     } else {
         s1.with_controller(ControllerKind::Lqr.default_config())
-            .map_err(|error| ReportError::Scenario {
+            .map_err(|error| ReproduceError::Scenario {
                 name: "paper-case1-inspection",
                 error,
             })?
@@ -320,7 +320,7 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
 
     progress(opts.progress, "drawing figures");
     let figs = figures(&cases);
-    let rendered = crate::report::write_figures::<ReportError>(&dir, &figs)?;
+    let rendered = crate::report::write_figures::<ReproduceError>(&dir, &figs)?;
 
     progress(opts.progress, "writing the report");
     let metrics = MetricsFile {
@@ -376,7 +376,7 @@ pub fn reproduce(opts: &Options) -> Result<Outcome, ReportError> {
         html::summary_paragraph(&claims, &cases, &found).as_bytes(),
     )?;
     dir.finish()?;
-    Ok(Outcome {
+    Ok(Reproduction {
         cases,
         claims,
         figures: captions,

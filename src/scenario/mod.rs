@@ -59,7 +59,7 @@ use crate::metrics::GustWindow;
 use crate::model::{Params, Quadrotor, State};
 use crate::plant::{RigidBody, Sensors, Vehicle};
 use crate::sim::reference::{Reference, ReferenceConfig};
-use crate::sim::{PlantConfig, PlantKind, SimConfig};
+use crate::sim::{PlantConfig, PlantKind, Simulation};
 use crate::validate::Invalid;
 use crate::wind::{Aero, Wind};
 use std::ops::Range;
@@ -150,7 +150,7 @@ pub struct Scenario {
     file: ScenarioFile,
     source: Source,
     model: Quadrotor,
-    sim: SimConfig,
+    sim: Simulation,
     x0: State,
     reference: Reference,
     wind: Arc<Wind>,
@@ -717,7 +717,7 @@ impl Scenario {
     }
 
     /// The numerics.
-    pub fn sim(&self) -> &SimConfig {
+    pub fn sim(&self) -> &Simulation {
         &self.sim
     }
 

@@ -26,7 +26,7 @@ use crate::plant::Sensors;
 use crate::plant::seam::{Held, LanePlant, StateL, StepError};
 use crate::sim::reference::Reference;
 use crate::sim::{
-    Envelope, Outcome, RotorSample, Sample, SampleSink, SimConfig, Status, Tally, limit_status,
+    Envelope, Outcome, RotorSample, Sample, SampleSink, Simulation, Status, Tally, limit_status,
     scheduled,
 };
 use nalgebra::{Vector3, Vector4};
@@ -243,7 +243,7 @@ fn settle<'r, T: Lanes, P: LanePlant<T>, S: SampleSink>(
 pub fn fly<T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink>(
     plant: &P,
     law: Option<&L>,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: Vec<Flight<'_, P::X, S>>,
 ) -> Result<Vec<Result<Outcome, S::Error>>, Unsupported> {
     fly_on(Isa::active(), plant, law, cfg, flights)
@@ -255,7 +255,7 @@ pub fn fly_on<T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink>(
     isa: Isa,
     plant: &P,
     law: Option<&L>,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: Vec<Flight<'_, P::X, S>>,
 ) -> Result<Vec<Result<Outcome, S::Error>>, Unsupported> {
     const { assert!(T::LANES <= MAX_LANES) };
@@ -305,7 +305,7 @@ pub fn fly_on<T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink>(
 /// and it has no sensors or schedule, else with its own controller: the scalar engine.
 pub fn fly_one<P: LanePlant<f64>, S: SampleSink>(
     plant: &P,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flight: Flight<'_, P::X, S>,
 ) -> Result<Outcome, S::Error> {
     // One lane: its own core and weights, whatever the accumulator has seen.
@@ -333,7 +333,7 @@ pub fn fly_one<P: LanePlant<f64>, S: SampleSink>(
 /// one and none has sensors or an open-loop schedule; else each with its own controller.
 pub fn fly_auto<T: Lanes, P: LanePlant<T>, S: SampleSink>(
     plant: &P,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: Vec<Flight<'_, P::X, S>>,
 ) -> Result<Vec<Result<Outcome, S::Error>>, Unsupported> {
     let law = lanes_law::<T, _, S>(&flights);
@@ -364,7 +364,7 @@ pub fn lanes_law<T: Lanes, X, S>(flights: &[Flight<'_, X, S>]) -> Option<Builtin
 unsafe fn run_avx2<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
     plant: &P,
     law: Option<&L>,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: impl Iterator<Item = Flight<'a, P::X, S>>,
     core: CoreL<T>,
     weights: WeightsL<T>,
@@ -377,7 +377,7 @@ unsafe fn run_avx2<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink +
 fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
     plant: &P,
     law: Option<&L>,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: impl Iterator<Item = Flight<'a, P::X, S>>,
     mut core: CoreL<T>,
     weights: WeightsL<T>,
@@ -467,7 +467,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
     };
     // The sines and cosines of the Euler view: those of the attitude at heading zero when
     // neither the plant (where it uses them) nor the law reads ψ's (the `paper` thrust model,
-    // `ModelL::trig`), which saves one `sin_cos` per step; else all three angles'.
+    // `Model::trig`), which saves one `sin_cos` per step; else all three angles'.
     let level = (!P::USES_TRIG || !plant.reads_heading()) && law.is_none_or(|l| !l.reads_heading());
     let trig_of = |x: &StateL<T>| {
         if level {

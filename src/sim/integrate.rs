@@ -2,7 +2,7 @@
 //! [`crate::lanes::rk4`]).
 
 use crate::lanes::{Lanes, Mask};
-use crate::model::{ModelL, TrigL};
+use crate::model::{Model, TrigL};
 use nalgebra::{SVector, Vector3, Vector4};
 
 /// One classical RK4 step of `ẋ = f(t, x)` from `(t, x)` with step `dt`.
@@ -48,7 +48,7 @@ pub struct StepFail<T: Lanes> {
 /// The design-model plant of both engines: the scalar one at `f64`, the batched one in lanes.
 #[inline(always)]
 pub fn rk4_model<T: Lanes>(
-    body: &ModelL<T>,
+    body: &Model<T>,
     trig: &TrigL<T>,
     x: &SVector<T, 12>,
     u: &Vector4<T>,

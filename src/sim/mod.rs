@@ -140,7 +140,7 @@ impl Status {
 
 /// Numerical settings of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SimConfig {
+pub struct Simulation {
     /// Integration step (s).
     pub dt: f64,
     /// The controller is sampled every this many steps (control period = `control_every * dt`).
@@ -220,7 +220,7 @@ impl<'a> Plant<'a> {
 }
 
 /// The number of samples a run logs (for pre-sizing buffers).
-pub fn log_len(cfg: &SimConfig) -> usize {
+pub fn log_len(cfg: &Simulation) -> usize {
     let stride = cfg.log_stride.max(1);
     cfg.steps / stride + 1 + usize::from(!cfg.steps.is_multiple_of(stride))
 }
@@ -422,7 +422,7 @@ pub fn simulate_into<S: SampleSink>(
     controller: &dyn Controller,
     reference: &Reference,
     x0: &State,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     acc: Accumulator,
     sink: &mut S,
 ) -> Result<Outcome, S::Error> {
@@ -467,7 +467,7 @@ pub fn simulate(
     controller: &dyn Controller,
     reference: &Reference,
     x0: &State,
-    cfg: &SimConfig,
+    cfg: &Simulation,
     acc: Accumulator,
 ) -> RunResult {
     let mut samples = Vec::with_capacity(log_len(cfg));
@@ -524,7 +524,7 @@ pub struct SimulationConfig {
 
 impl SimulationConfig {
     /// The validated numerics; keys relative to `[simulation]`.
-    pub fn validate(&self) -> Result<SimConfig, Invalid> {
+    pub fn validate(&self) -> Result<Simulation, Invalid> {
         let dt = positive("dt", self.dt)?;
         let period = positive("control_period", self.control_period)?;
         let duration = positive("duration", self.duration)?;
@@ -569,7 +569,7 @@ impl SimulationConfig {
                 "a number in (0, 90) degrees",
             ));
         }
-        Ok(SimConfig {
+        Ok(Simulation {
             dt,
             control_every: every as usize,
             steps: steps as usize,

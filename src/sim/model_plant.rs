@@ -6,7 +6,7 @@
 use crate::control::lane_law::{MAX_LANES, pack_model};
 use crate::control::{BodyState, Command, CommandKind, Observation};
 use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
-use crate::model::{Input, ModelL, Quadrotor, State, ThrustModel, TrigL};
+use crate::model::{Input, Model, Quadrotor, State, ThrustModel, TrigL};
 use crate::plant::seam::{Held, LanePlant, MODEL_ACCEPTS, StateL, StepError, Stepped};
 use crate::wind::{Aero, AeroL, WindField};
 use nalgebra::{Vector3, Vector4};
@@ -54,7 +54,7 @@ impl ModelKey {
 /// aerodynamic force: the plant's held command is its generalized input. At `T = f64` it is
 /// [`crate::sim::Plant`] flown alone, to the bit.
 pub struct ModelPlant<'a, T: Lanes> {
-    body: ModelL<T>,
+    body: Model<T>,
     aero: AeroL<T>,
     n: usize,
     models: [&'a Quadrotor; MAX_LANES],
@@ -126,7 +126,7 @@ impl<'a, T: Lanes> ModelPlant<'a, T> {
     }
 
     /// The models in lanes.
-    pub fn body(&self) -> &ModelL<T> {
+    pub fn body(&self) -> &Model<T> {
         &self.body
     }
 
@@ -290,7 +290,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
     }
 
     /// Only with the `rigid-body` thrust model: the model's derivative and energy read `ψ`'s
-    /// sines and cosines with no other ([`ModelL::trig`]).
+    /// sines and cosines with no other ([`Model::trig`]).
     fn reads_heading(&self) -> bool {
         self.body.thrust_model == ThrustModel::RigidBody
     }

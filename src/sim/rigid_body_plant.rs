@@ -22,7 +22,7 @@ use crate::plant::{
 };
 use crate::sim::engine::{self, Flight, Unsupported};
 use crate::sim::wrench_to_generalized;
-use crate::sim::{Dynamics, Outcome, RotorSample, SampleSink, SimConfig};
+use crate::sim::{Dynamics, Outcome, RotorSample, SampleSink, Simulation};
 use crate::wind::{Aero, AeroForce, AeroL, WindField};
 use nalgebra::{Vector3, Vector4};
 
@@ -646,7 +646,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
 pub fn fly_bodies<'a, P: LanesBody<'a>, S: SampleSink>(
     plants: Vec<P>,
     aeros: &[&'a Aero],
-    cfg: &SimConfig,
+    cfg: &Simulation,
     flights: Vec<Flight<'_, PlantState, S>>,
 ) -> Result<Vec<Result<Outcome, S::Error>>, Unsupported> {
     use crate::lanes::Lane4;

@@ -18,9 +18,9 @@ use quadctl::sim::trajectory::{
 use std::f64::consts::PI;
 
 /// A small deterministic generator (xorshift64*), uniform in [0, 1).
-struct Rng(u64);
+struct XorShift(u64);
 
-impl Rng {
+impl XorShift {
     fn next(&mut self) -> f64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
@@ -33,7 +33,7 @@ impl Rng {
 }
 
 fn random_waypoints(seed: u64, n: usize, spacing: (f64, f64)) -> Vec<Waypoint> {
-    let mut rng = Rng(seed);
+    let mut rng = XorShift(seed);
     let mut t = rng.uniform(0.0, 2.0);
     (0..n)
         .map(|_| {
@@ -91,7 +91,7 @@ fn min_derivative_passes_50_waypoints_at_their_times() {
 fn sampling_with_the_cursor_matches_direct_evaluation_in_any_order() {
     let wps = random_waypoints(7, 20, (0.5, 5.0));
     let traj = MinDerivative::min_snap(&wps).unwrap();
-    let mut rng = Rng(99);
+    let mut rng = XorShift(99);
     let (t0, t1) = (wps[0].t, wps[19].t);
     let mut times: Vec<f64> = (0..400).map(|_| rng.uniform(t0, t1)).collect();
     let mut sorted = times.clone();
@@ -254,7 +254,7 @@ fn min_derivative_cost_is_not_lowered_by_admissible_perturbations() {
         // The quadrature cost is the closed-form one.
         let closed = traj.cost()[axis];
         assert!((j0 - closed).abs() < 1e-9 * closed, "{j0} vs {closed}");
-        let mut rng = Rng(0xabc + r as u64);
+        let mut rng = XorShift(0xabc + r as u64);
         for trial in 0..20 {
             // δ: zero at every knot, zero derivatives at the ends, random free derivatives at
             // interior knots, C^(r−1) across them.
@@ -638,10 +638,10 @@ fn flat_feed_forward_flies_a_min_snap_and_a_lemniscate_open_loop() {
 
 #[test]
 fn flat_reference_is_consistent_with_the_model_at_random_samples() {
-    let mut rng = Rng(42);
+    let mut rng = XorShift(42);
     for model in models() {
         for _ in 0..200 {
-            let v = |rng: &mut Rng, a: f64| {
+            let v = |rng: &mut XorShift, a: f64| {
                 Vector3::new(rng.uniform(-a, a), rng.uniform(-a, a), rng.uniform(-a, a))
             };
             let r = RefSample {
@@ -1044,7 +1044,7 @@ fn self_crossing_paths() -> Vec<(&'static str, Vec<Vector3<f64>>)> {
 /// previous query left (a random walk, as a vehicle moves).
 #[test]
 fn path_distance_equals_brute_force_on_crossing_and_repeating_paths() {
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
     for (name, pts) in self_crossing_paths() {
         let line = Polyline::new(pts.clone()).unwrap();
         let segs = pts.len() - 1;

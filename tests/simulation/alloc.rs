@@ -5,7 +5,7 @@ use quadctl::bench::{bench_state, paper_controllers};
 use quadctl::control::Weights;
 use quadctl::metrics::Accumulator;
 use quadctl::sim::reference::Reference;
-use quadctl::sim::{Plant, SimConfig, log_len, simulate_into};
+use quadctl::sim::{Plant, Simulation, log_len, simulate_into};
 use quadctl::wind::{Aero, Dryden, DrydenParams, Gust, Wind};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::Ordering;
@@ -80,7 +80,7 @@ fn the_hot_loop_allocates_nothing() {
     };
     let (x0, _) = bench_state();
     let reference = Reference::paper_case1();
-    let cfg = SimConfig {
+    let cfg = Simulation {
         dt: 0.01,
         control_every: 1,
         steps: 1000,
@@ -129,7 +129,7 @@ fn the_hot_loop_allocates_nothing() {
 /// lanes of different vehicles.
 #[test]
 fn the_batched_loop_allocates_nothing_per_step() {
-    use quadctl::sim::batch::{self, Lane4, Vehicle};
+    use quadctl::sim::batch::{self, Lane4, Member};
     let (model, controllers) = paper_controllers();
     let gust = Wind::Gust(Gust {
         onset: 2.0,
@@ -151,7 +151,7 @@ fn the_batched_loop_allocates_nothing_per_step() {
     let mut flown = 0;
     for (name, c) in &controllers {
         let count_for = |steps: usize| -> usize {
-            let cfg = SimConfig {
+            let cfg = Simulation {
                 dt: 0.01,
                 control_every: 1,
                 steps,
@@ -159,13 +159,13 @@ fn the_batched_loop_allocates_nothing_per_step() {
                 singularity_guard: 85f64.to_radians(),
                 envelope: Default::default(),
             };
-            let vehicles: Vec<Vehicle<'_>> = models
+            let vehicles: Vec<Member<'_>> = models
                 .iter()
                 .enumerate()
                 .map(|(i, m)| {
                     let mut x0 = bench_state().0;
                     x0[0] += i as f64;
-                    Vehicle {
+                    Member {
                         model: m,
                         wind: &gust,
                         aero: &aero,

@@ -4,7 +4,7 @@
 
 use proptest::prelude::*;
 use quadctl::scenario::Scenario;
-use quadctl::sim::batch::{self, Lane4, Vehicle};
+use quadctl::sim::batch::{self, Lane4, Member};
 use quadctl::sim::{Outcome, Plant, Status, simulate};
 use quadctl::study::run::outcome_values;
 
@@ -79,8 +79,8 @@ fn design<'a>(s: &'a Scenario, label: &str) -> &'a quadctl::control::Design {
         .unwrap_or_else(|| panic!("no design {label}"))
 }
 
-fn vehicle<'a>(s: &'a Scenario, label: &str) -> Vehicle<'a> {
-    Vehicle {
+fn vehicle<'a>(s: &'a Scenario, label: &str) -> Member<'a> {
+    Member {
         model: s.model(),
         wind: s.wind(),
         aero: s.aero(),

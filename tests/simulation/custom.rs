@@ -295,7 +295,7 @@ fn a_lanes_law_from_outside_the_crate_equals_its_scalar_law_per_lane() {
     use quadctl::metrics::Accumulator;
     use quadctl::sim::engine::{self, Flight};
     use quadctl::sim::reference::Reference;
-    use quadctl::sim::{Discard, ModelPlant, SimConfig};
+    use quadctl::sim::{Discard, ModelPlant, Simulation};
     use quadctl::wind::{Aero, Wind};
     let s = Scenario::from_toml(CASE2).unwrap();
     let model = s.model();
@@ -319,7 +319,7 @@ fn a_lanes_law_from_outside_the_crate_equals_its_scalar_law_per_lane() {
         ModelPlant::<Lane4>::new(&[(model, &wind as &dyn quadctl::wind::WindField, &aero); 4])
             .unwrap();
     let reference = Reference::hover(0.0, 0.0, 2.0, 0.0);
-    let cfg = SimConfig {
+    let cfg = Simulation {
         dt: 0.01,
         control_every: 2,
         steps: 500,

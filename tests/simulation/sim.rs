@@ -7,7 +7,7 @@ use quadctl::control::{
 use quadctl::model::{Input, ModelError, Params, Quadrotor, State, ThrustModel};
 use quadctl::scenario::{Scenario, ScenarioFile};
 use quadctl::sim::reference::Reference;
-use quadctl::sim::{Plant, SimConfig, Status, simulate};
+use quadctl::sim::{Plant, Simulation, Status, simulate};
 use quadctl::wind::{Aero, Dryden, DrydenParams, Gust, Wind, WindField};
 
 /// A constant open-loop input.
@@ -30,8 +30,8 @@ fn acc() -> quadctl::metrics::Accumulator {
     )
 }
 
-fn cfg(dt: f64, duration: f64) -> SimConfig {
-    SimConfig {
+fn cfg(dt: f64, duration: f64) -> Simulation {
+    Simulation {
         dt,
         control_every: 1,
         steps: (duration / dt).round() as usize,
@@ -484,7 +484,7 @@ fn the_bench_workload_is_the_engines_flight() {
     let (x0, r) = bench_state();
     for (name, c) in &controllers {
         let x = run_steps(&plant, c.as_ref(), 700);
-        let cfg = SimConfig {
+        let cfg = Simulation {
             dt: 0.01,
             control_every: 1,
             steps: 700,

@@ -1,7 +1,7 @@
 //! `quadctl reproduce`.
 
 use crate::common::{Failure, bad_input, other, outln, output_failure, overrides};
-use quadctl::reproduce::ReportError;
+use quadctl::reproduce::ReproduceError;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -40,10 +40,10 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         overrides: overrides(&a.set)?,
     };
     let outcome = quadctl::reproduce::reproduce(&opts).map_err(|e| match e {
-        ReportError::Write(w) => output_failure(w),
-        e @ (ReportError::Option(_) | ReportError::Scenario { .. } | ReportError::Design(_)) => {
-            bad_input(e)
-        }
+        ReproduceError::Write(w) => output_failure(w),
+        e @ (ReproduceError::Option(_)
+        | ReproduceError::Scenario { .. }
+        | ReproduceError::Design(_)) => bad_input(e),
         e => other(e),
     })?;
     outln(&format!(

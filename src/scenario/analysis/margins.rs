@@ -73,7 +73,7 @@ pub struct MarginsConfig {
 
 impl MarginsConfig {
     /// The validated settings; keys relative to `[analysis.margins]`.
-    pub fn validate(&self) -> Result<MarginsSettings, Invalid> {
+    pub fn validate(&self) -> Result<Margins, Invalid> {
         let times = self.times.clone().unwrap_or_else(|| DEFAULT_TIMES.to_vec());
         if times.is_empty() || times.len() > MAX_TIMES {
             return Err(Invalid::new(
@@ -126,7 +126,7 @@ impl MarginsConfig {
                 ),
             ));
         }
-        Ok(MarginsSettings {
+        Ok(Margins {
             times,
             frequency_range: [lo, hi],
             points_per_decade: ppd,
@@ -137,7 +137,7 @@ impl MarginsConfig {
 
 /// The validated `[analysis.margins]` settings.
 #[derive(Debug, Clone, PartialEq)]
-pub struct MarginsSettings {
+pub struct Margins {
     /// Linearization times (s), increasing, at least one.
     pub times: Vec<f64>,
     /// `[lowest, highest]` grid frequency (rad/s).
@@ -148,7 +148,7 @@ pub struct MarginsSettings {
     pub sampling: Sampling,
 }
 
-impl Default for MarginsSettings {
+impl Default for Margins {
     fn default() -> Self {
         MarginsConfig::default()
             .validate()
@@ -162,7 +162,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid() {
-        let s = MarginsSettings::default();
+        let s = Margins::default();
         assert_eq!(s.times, vec![0.0]);
         assert_eq!(s.frequency_range, DEFAULT_FREQUENCY_RANGE);
         assert_eq!(s.sampling, Sampling::Auto);

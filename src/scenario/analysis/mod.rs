@@ -6,9 +6,9 @@ pub mod margins;
 pub mod roa;
 pub mod worst_gust;
 
-pub use margins::{MarginsConfig, MarginsSettings};
-pub use roa::{RoaConfig, RoaSettings};
-pub use worst_gust::{WorstGustConfig, WorstGustSettings};
+pub use margins::{Margins, MarginsConfig};
+pub use roa::{Roa, RoaConfig};
+pub use worst_gust::{WorstGust, WorstGustConfig};
 
 use crate::validate::Invalid;
 use serde::{Deserialize, Serialize};
@@ -46,9 +46,9 @@ impl AnalysisConfig {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct AnalysisSettings {
     /// Margins.
-    pub margins: MarginsSettings,
+    pub margins: Margins,
     /// Region of attraction.
-    pub roa: RoaSettings,
+    pub roa: Roa,
     /// Worst-case gust.
-    pub worst_gust: WorstGustSettings,
+    pub worst_gust: WorstGust,
 }

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 /// The most flights the sampler may plan per controller (shells × samples per shell).
 pub const MAX_SAMPLES: u64 = 10_000_000;
 
-/// `[analysis.roa]` as written (every key optional; [`RoaSettings::default`] holds the
+/// `[analysis.roa]` as written (every key optional; [`Roa::default`] holds the
 /// defaults).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -51,7 +51,7 @@ pub struct RoaConfig {
 
 /// The validated `[analysis.roa]` settings (angles in rad).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RoaSettings {
+pub struct Roa {
     /// Width of a tilt shell (rad).
     pub shell_width: f64,
     /// The largest initial tilt (rad).
@@ -78,12 +78,12 @@ pub struct RoaSettings {
     pub seed: Option<u64>,
 }
 
-impl Default for RoaSettings {
+impl Default for Roa {
     /// The defaults: 15° shells up to 180°, 150 flights each, up to 2 m/s and 60 °/s, no
     /// position offset, 60 s flights, settled within 0.25 m, 5° and 0.25 m/s, 20,000 `V̇`
     /// states.
-    fn default() -> RoaSettings {
-        RoaSettings {
+    fn default() -> Roa {
+        Roa {
             shell_width: 15f64.to_radians(),
             max_tilt: std::f64::consts::PI,
             samples_per_shell: 150,
@@ -100,7 +100,7 @@ impl Default for RoaSettings {
     }
 }
 
-impl RoaSettings {
+impl Roa {
     /// The number of tilt shells (the last may be narrower).
     pub fn shells(&self) -> u64 {
         let n = (self.max_tilt / self.shell_width - 1e-9).ceil();
@@ -131,8 +131,8 @@ fn count(key: &str, v: u64, max: u64) -> Result<u64, Invalid> {
 
 impl RoaConfig {
     /// The validated settings; keys relative to `[analysis.roa]`.
-    pub fn validate(&self) -> Result<RoaSettings, Invalid> {
-        let d = RoaSettings::default();
+    pub fn validate(&self) -> Result<Roa, Invalid> {
+        let d = Roa::default();
         let deg = |key: &str, v: Option<f64>, default: f64, max: f64| -> Result<f64, Invalid> {
             match v {
                 None => Ok(default),
@@ -149,7 +149,7 @@ impl RoaConfig {
         let nonneg = |key: &str, v: Option<f64>, default: f64| {
             v.map_or(Ok(default), |v| non_negative(key, v))
         };
-        let s = RoaSettings {
+        let s = Roa {
             shell_width: deg(
                 "shell_width_deg",
                 self.shell_width_deg,
@@ -220,11 +220,8 @@ mod tests {
 
     #[test]
     fn defaults_and_bad_values() {
-        assert_eq!(
-            RoaConfig::default().validate().unwrap(),
-            RoaSettings::default()
-        );
-        assert_eq!(RoaSettings::default().shells(), 12);
+        assert_eq!(RoaConfig::default().validate().unwrap(), Roa::default());
+        assert_eq!(Roa::default().shells(), 12);
         let c: RoaConfig = toml::from_str("shell_width_deg = 10\nmax_tilt_deg = 95").unwrap();
         assert_eq!(c.validate().unwrap().shells(), 10);
         for (text, key) in [

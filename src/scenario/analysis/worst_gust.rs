@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 /// The most gust directions a grid may list (azimuths × elevations).
 pub const MAX_DIRECTIONS: usize = 10_000;
 
-/// `[analysis.worst_gust]` as written (every key optional; [`WorstGustSettings::default`] holds
+/// `[analysis.worst_gust]` as written (every key optional; [`WorstGust::default`] holds
 /// the defaults).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -44,7 +44,7 @@ pub struct WorstGustConfig {
 
 /// The validated `[analysis.worst_gust]` settings (angles in deg as written).
 #[derive(Debug, Clone, PartialEq)]
-pub struct WorstGustSettings {
+pub struct WorstGust {
     /// Azimuths (deg).
     pub azimuths_deg: Vec<f64>,
     /// Elevations (deg).
@@ -65,12 +65,12 @@ pub struct WorstGustSettings {
     pub refine_levels: u32,
 }
 
-impl Default for WorstGustSettings {
+impl Default for WorstGust {
     /// The defaults: azimuths every 30°, elevations −45°, 0°, 45°, the scenario's onset, a
     /// 20 m bound, peaks up to 40 m/s to 0.5 %, 10 s after the gust, refined twice where
     /// neighbours differ by more than 25 %.
-    fn default() -> WorstGustSettings {
-        WorstGustSettings {
+    fn default() -> WorstGust {
+        WorstGust {
             azimuths_deg: (0..12).map(|i| 30.0 * i as f64).collect(),
             elevations_deg: vec![-45.0, 0.0, 45.0],
             onsets: None,
@@ -113,8 +113,8 @@ fn angles(key: &str, v: &[f64], lo: f64, hi: f64, hi_open: bool) -> Result<Vec<f
 
 impl WorstGustConfig {
     /// The validated settings; keys relative to `[analysis.worst_gust]`.
-    pub fn validate(&self) -> Result<WorstGustSettings, Invalid> {
-        let d = WorstGustSettings::default();
+    pub fn validate(&self) -> Result<WorstGust, Invalid> {
+        let d = WorstGust::default();
         let azimuths_deg = match &self.azimuths_deg {
             Some(v) => angles("azimuths_deg", v, 0.0, 360.0, true)?,
             None => d.azimuths_deg,
@@ -176,7 +176,7 @@ impl WorstGustConfig {
                 "a whole number from 0 to 6",
             ));
         }
-        Ok(WorstGustSettings {
+        Ok(WorstGust {
             azimuths_deg,
             elevations_deg,
             onsets,
@@ -198,7 +198,7 @@ mod tests {
     fn defaults_and_bad_values() {
         assert_eq!(
             WorstGustConfig::default().validate().unwrap(),
-            WorstGustSettings::default()
+            WorstGust::default()
         );
         let c: WorstGustConfig = toml::from_str("azimuths_deg = [90, 0]").unwrap();
         assert_eq!(c.validate().unwrap().azimuths_deg, vec![0.0, 90.0]);

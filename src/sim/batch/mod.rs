@@ -6,7 +6,7 @@
 //! Studies fly thousands of variations of one scenario. Here they fly four at a time in
 //! `simba`'s `WideF64x4` lanes (structure of arrays: each lane is one vehicle with its own
 //! mass, inertia, gains, wind and initial state), through the one generic implementation of
-//! the model ([`crate::model::ModelL`]), the laws ([`crate::control::lanes`]), the aerodynamic
+//! the model ([`crate::model::Model`]), the laws ([`crate::control::lanes`]), the aerodynamic
 //! force ([`crate::wind::AeroL`]) and RK4 ([`crate::sim::integrate::rk4_model`]) that a flight
 //! alone flies at `f64`. Each lane keeps its own status and gets the outcome the vehicle
 //! flown alone gets (to round-off: 1e-9 relative or better on a well-conditioned flight; bit
@@ -23,7 +23,7 @@ use crate::model::{Quadrotor, State};
 use crate::sim::engine::{self, Flight};
 use crate::sim::model_plant::ModelKey;
 use crate::sim::reference::Reference;
-use crate::sim::{Discard, ModelPlant, Outcome, SimConfig};
+use crate::sim::{Discard, ModelPlant, Outcome, Simulation};
 use crate::wind::{Aero, WindField};
 
 pub use crate::control::lane_law::MAX_LANES;
@@ -32,7 +32,7 @@ pub use crate::plant::seam::StateL;
 pub use crate::sim::engine::Unsupported;
 
 /// One vehicle to fly in a batch.
-pub struct Vehicle<'a> {
+pub struct Member<'a> {
     /// The design model (the plant).
     pub model: &'a Quadrotor,
     /// The air velocity field.
@@ -46,7 +46,7 @@ pub struct Vehicle<'a> {
     /// The initial state.
     pub x0: State,
     /// The numerics (shared by a batch).
-    pub cfg: &'a SimConfig,
+    pub cfg: &'a Simulation,
     /// The metrics accumulator.
     pub acc: Accumulator,
 }
@@ -81,7 +81,7 @@ struct NumericsKey {
 }
 
 impl NumericsKey {
-    fn of(cfg: &SimConfig) -> NumericsKey {
+    fn of(cfg: &Simulation) -> NumericsKey {
         NumericsKey {
             dt: cfg.dt,
             control_every: cfg.control_every.max(1),
@@ -96,7 +96,7 @@ impl NumericsKey {
 impl BatchKey {
     /// The key of a flight: its law's lanes form (`None`: flown by its own controller), its
     /// plant's key and its numerics.
-    pub fn new(law: Option<LawForm>, plant: PlantKey, cfg: &SimConfig) -> BatchKey {
+    pub fn new(law: Option<LawForm>, plant: PlantKey, cfg: &Simulation) -> BatchKey {
         BatchKey {
             law,
             plant,
@@ -138,7 +138,7 @@ fn law_kind(f: LawForm) -> u8 {
 }
 
 /// The batch key of `v` for [`fly`], or why it cannot fly there (a law without a lanes form).
-pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
+pub fn key(v: &Member<'_>) -> Result<BatchKey, Unsupported> {
     let law = LawForm::of(v.controller).ok_or(Unsupported::Law)?;
     Ok(BatchKey::new(
         Some(law),
@@ -149,13 +149,13 @@ pub fn key(v: &Vehicle<'_>) -> Result<BatchKey, Unsupported> {
 
 /// Flies every vehicle, `T::LANES` at a time, and returns their outcomes in order. All must
 /// share one [`BatchKey`] (else [`Unsupported`] and nothing is flown).
-pub fn fly<T: Lanes>(vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
+pub fn fly<T: Lanes>(vehicles: Vec<Member<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     fly_on::<T>(Isa::active(), vehicles)
 }
 
 /// [`fly`] on the given instruction set (`Isa::Avx2` on a CPU without AVX2 falls back to the
 /// baseline); both give the same numbers.
-pub fn fly_on<T: Lanes>(isa: Isa, vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outcome>, Unsupported> {
+pub fn fly_on<T: Lanes>(isa: Isa, vehicles: Vec<Member<'_>>) -> Result<Vec<Outcome>, Unsupported> {
     let Some(first) = vehicles.first() else {
         return Ok(Vec::new());
     };
@@ -174,7 +174,7 @@ pub fn fly_on<T: Lanes>(isa: Isa, vehicles: Vec<Vehicle<'_>>) -> Result<Vec<Outc
 }
 
 /// One chunk of at most `T::LANES` vehicles sharing a key, in the engine.
-fn fly_chunk<T: Lanes>(isa: Isa, chunk: &[Vehicle<'_>]) -> Result<Vec<Outcome>, Unsupported> {
+fn fly_chunk<T: Lanes>(isa: Isa, chunk: &[Member<'_>]) -> Result<Vec<Outcome>, Unsupported> {
     let parts: Vec<(&Quadrotor, &dyn WindField, &Aero)> =
         chunk.iter().map(|v| (v.model, v.wind, v.aero)).collect();
     let plant = ModelPlant::<T>::new(&parts).map_err(Unsupported::Mixed)?;
