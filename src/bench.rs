@@ -24,10 +24,7 @@ pub type Named = Vec<(&'static str, Box<dyn Controller>)>;
 
 /// The paper model and its three controllers (case 2 weights), boxed by name.
 pub fn paper_controllers() -> (Quadrotor, Named) {
-    let model = Quadrotor {
-        params: Params::PAPER,
-        thrust_model: ThrustModel::Paper,
-    };
+    let model = Quadrotor::from_params(Params::PAPER, ThrustModel::Paper);
     let w = Weights::paper_case2();
     let mut v: Named = Vec::new();
     if let Ok(c) = EnergyBased::new(model, &w, EnergyBased::DEFAULT_K_E) {
@@ -582,10 +579,7 @@ pub fn care_problem(
 /// The paper's 12×4 hover problem as dynamic matrices: `(A, B, Q, R)` of the hover
 /// linearization (paper thrust model) with the case-1 weights.
 pub fn hover_problem() -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let model = Quadrotor {
-        params: Params::PAPER,
-        thrust_model: ThrustModel::Paper,
-    };
+    let model = Quadrotor::from_params(Params::PAPER, ThrustModel::Paper);
     let w = Weights::paper_case1();
     let (a, b) = model.linearize_hover();
     (

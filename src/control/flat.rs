@@ -166,12 +166,12 @@ pub fn flat_reference(model: &Quadrotor, r: &RefSample) -> Result<FlatReference,
     if !r.is_finite() {
         return Err(FlatError::NonFinite);
     }
-    let m = model.params.mass;
-    let f = m * (r.acc + Vector3::new(0.0, 0.0, model.params.g));
+    let m = model.mass;
+    let f = m * (r.acc + Vector3::new(0.0, 0.0, model.g));
     let fd = m * r.jerk;
     let fdd = m * r.snap;
     let thrust = f.norm();
-    if !(thrust.is_finite() && thrust > 1e-12 * m * model.params.g.abs().max(1.0)) {
+    if !(thrust.is_finite() && thrust > 1e-12 * m * model.g.abs().max(1.0)) {
         return Err(FlatError::ZeroThrust { thrust });
     }
     let comp = |i: usize| D2 {

@@ -167,7 +167,7 @@ impl Geometric {
         gains: GeometricGains,
         feedforward: AngularFeedforward,
     ) -> Geometric {
-        let p = &model.params;
+        let p = model.params();
         Geometric {
             mass: p.mass,
             g: p.g,

@@ -283,7 +283,7 @@ impl EnergyBased {
                 }))?;
         // The LQR gain on the vertical velocity error (thrust row, ż column).
         let vertical_gain = design.k[(0, 8)];
-        let scale = model.params.mass * model.params.g * r_inv[(0, 0)];
+        let scale = model.mass * model.g * r_inv[(0, 0)];
         let k_e = match mode {
             KeMode::Plain => k_e,
             KeMode::Normalized => k_e * vertical_gain / scale,
@@ -298,7 +298,7 @@ impl EnergyBased {
         Ok(EnergyBased {
             model,
             law: lanes::EnergyL {
-                body: model.lanes(),
+                body: model,
                 p: design.p,
                 p21: design.p.fixed_view::<6, 6>(6, 0).into_owned(),
                 p22: design.p.fixed_view::<6, 6>(6, 6).into_owned(),
@@ -328,8 +328,7 @@ impl EnergyBased {
     /// damping stays positive near level attitude (docs/model.md §4.5):
     /// `k_ż / (K_E m g (R⁻¹)₀₀)`, with `k_ż` the LQR gain on `ż`. Infinite when `K_E = 0`.
     pub fn damping_bound(&self) -> f64 {
-        let den =
-            self.law.k_e * self.model.params.mass * self.model.params.g * self.law.r_inv[(0, 0)];
+        let den = self.law.k_e * self.model.mass * self.model.g * self.law.r_inv[(0, 0)];
         if den > 0.0 {
             self.vertical_gain / den
         } else {
@@ -394,7 +393,7 @@ impl LinearFeedback {
             kind,
             model: *model,
             law: lanes::LinearL {
-                body: model.lanes(),
+                body: *model,
                 k,
                 u0: model.hover_input(),
                 p: None,

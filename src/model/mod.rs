@@ -241,14 +241,10 @@ impl<T: Lanes> TrigL<T> {
     }
 }
 
-/// The quadrotor model: parameters and thrust model. Immutable; states are passed in.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Quadrotor {
-    /// Physical parameters.
-    pub params: Params,
-    /// Thrust model.
-    pub thrust_model: ThrustModel,
-}
+/// The quadrotor model: its parameters and thrust model, the generic [`Model`] at lane type
+/// `f64`. Immutable; states are passed in. Its own methods (`new`, the matrices, the checked
+/// derivative, the linearization) add to the generic ones what needs a `State` or a `Result`.
+pub type Quadrotor = Model<f64>;
 
 /// The generalized coordinates `q` of a state.
 pub fn q_of<T: Lanes>(x: &SVector<T, 12>) -> SVector<T, 6> {
@@ -309,31 +305,56 @@ impl Quadrotor {
     /// A model with the given parameters and thrust model. Fails on invalid parameters.
     pub fn new(params: Params, thrust_model: ThrustModel) -> Result<Quadrotor, ModelError> {
         params.validate()?;
-        Ok(Quadrotor {
-            params,
-            thrust_model,
-        })
+        Ok(Quadrotor::from_params(params, thrust_model))
     }
 
-    /// The rotational inertia `J(η)` (docs/model.md §2.1).
-    pub fn inertia_eta(&self, t: &Trig) -> Matrix3<f64> {
-        self.lanes().inertia_eta(t)
+    /// A model with the given parameters and thrust model, unchecked (for parameters already
+    /// validated, or constants such as [`Params::PAPER`]); [`Quadrotor::new`] checks them.
+    pub const fn from_params(params: Params, thrust_model: ThrustModel) -> Quadrotor {
+        let Params {
+            mass,
+            ixx,
+            iyy,
+            izz,
+            g,
+        } = params;
+        Model {
+            mass,
+            ixx,
+            iyy,
+            izz,
+            g,
+            thrust_model,
+        }
+    }
+
+    /// The physical parameters.
+    pub fn params(&self) -> Params {
+        Params {
+            mass: self.mass,
+            ixx: self.ixx,
+            iyy: self.iyy,
+            izz: self.izz,
+            g: self.g,
+        }
+    }
+
+    /// This model (it is the generic [`Model`] at `f64`).
+    #[deprecated(note = "`Quadrotor` is `Model<f64>`: use the model itself")]
+    #[inline(always)]
+    pub fn lanes(&self) -> Model<f64> {
+        *self
     }
 
     /// The generalized inertia `M(q) = blockdiag(m I₃, J(η))`.
     pub fn mass_matrix(&self, q: &Vec6) -> Mat6 {
         let mut m = Mat6::zeros();
         for i in 0..3 {
-            m[(i, i)] = self.params.mass;
+            m[(i, i)] = self.mass;
         }
         m.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&self.inertia_eta(&Trig::of_q(q)));
         m
-    }
-
-    /// The rotational Coriolis matrix `C_η(η, η̇)` from Christoffel symbols (docs/model.md §2.2).
-    pub fn coriolis_eta(&self, t: &Trig, etad: &Vector3<f64>) -> Matrix3<f64> {
-        self.lanes().coriolis_eta(t, etad)
     }
 
     /// The Coriolis matrix `C(q, q̇) = blockdiag(0₃, C_η)`.
@@ -348,13 +369,8 @@ impl Quadrotor {
     /// The gravity term `G = [0, 0, m g, 0, 0, 0]` (the gradient of `U = m g z`).
     pub fn gravity(&self) -> Vec6 {
         let mut g = Vec6::zeros();
-        g[2] = self.params.mass * self.params.g;
+        g[2] = self.mass * self.g;
         g
-    }
-
-    /// The unit thrust direction in inertial axes for this thrust model.
-    pub fn thrust_direction(&self, t: &Trig) -> Vector3<f64> {
-        self.lanes().thrust_direction(t)
     }
 
     /// The input matrix `B(q)`: column 0 the thrust direction, columns 1..3 the generalized
@@ -371,24 +387,20 @@ impl Quadrotor {
         b
     }
 
-    /// The total energy `E = ½ q̇ᵀ M q̇ + m g z` (J).
-    pub fn energy(&self, x: &State) -> f64 {
-        self.lanes().energy(&Trig::of(x), x)
+    /// The total energy `E = ½ q̇ᵀ M q̇ + m g z` (J) of the state `x` ([`Model::energy`] with
+    /// `x`'s trigonometry).
+    pub fn energy_of(&self, x: &State) -> f64 {
+        self.energy(&Trig::of(x), x)
     }
 
-    /// `½ vᵀ M(q) v` for a generalized velocity `v`, with the angles' sines and cosines given.
-    pub fn kinetic(&self, t: &Trig, v: &Vec6) -> f64 {
-        self.lanes().kinetic(t, v)
-    }
-
-    /// `M(q)⁻¹ v` with the angles' sines and cosines given (see [`Quadrotor::mass_matrix_solve`]).
+    /// `M(q)⁻¹ v` with the angles' sines and cosines given (see [`Quadrotor::mass_matrix_solve_at`]).
     pub fn mass_matrix_solve_trig(
         &self,
         t: &Trig,
         theta: f64,
         v: &Vec6,
     ) -> Result<Vec6, ModelError> {
-        let (out, singular) = self.lanes().mass_matrix_solve(t, v);
+        let (out, singular) = self.mass_matrix_solve(t, v);
         if singular {
             return Err(ModelError::Singularity { theta });
         }
@@ -412,7 +424,7 @@ impl Quadrotor {
         u: &Input,
         f_ext: &Vector3<f64>,
     ) -> Result<State, ModelError> {
-        let (dx, singular, nonfinite) = self.lanes().derivative(&Trig::of(x), x, u, f_ext);
+        let (dx, singular, nonfinite) = self.derivative(&Trig::of(x), x, u, f_ext);
         if singular {
             Err(ModelError::Singularity { theta: x[4] })
         } else if nonfinite {
@@ -424,31 +436,10 @@ impl Quadrotor {
         }
     }
 
-    /// This model as the generic [`Model`] at lane type `f64` (the one implementation of
-    /// its equations).
-    #[inline(always)]
-    pub fn lanes(&self) -> Model<f64> {
-        let Params {
-            mass,
-            ixx,
-            iyy,
-            izz,
-            g,
-        } = self.params;
-        Model {
-            mass,
-            ixx,
-            iyy,
-            izz,
-            g,
-            thrust_model: self.thrust_model,
-        }
-    }
-
     /// The analytic linearization `(A, B)` at hover (`u = m g`, `η = 0`, rates 0),
     /// docs/model.md §2.7, for this model's thrust model.
     pub fn linearize_hover(&self) -> (StateMatrix, LinInputMatrix) {
-        let p = &self.params;
+        let p = self.params();
         let mut a = StateMatrix::zeros();
         for i in 0..6 {
             a[(i, i + 6)] = 1.0;
@@ -467,11 +458,6 @@ impl Quadrotor {
         (a, b)
     }
 
-    /// The hover input `[m g, 0, 0, 0]`.
-    pub fn hover_input(&self) -> Input {
-        self.lanes().hover_input()
-    }
-
     /// Central finite-difference Jacobians `(∂ẋ/∂x, ∂ẋ/∂u)` of the state derivative about any
     /// state and input, with relative step `h` (a good choice is `1e-6`).
     pub fn jacobian_fd(
@@ -486,16 +472,17 @@ impl Quadrotor {
         Ok((a, b))
     }
 
-    /// `M(q)⁻¹ v`, using the block structure of `M`. Fails at the singularity.
-    pub fn mass_matrix_solve(&self, q: &Vec6, v: &Vec6) -> Result<Vec6, ModelError> {
+    /// `M(q)⁻¹ v` at the coordinates `q`, using the block structure of `M` ([`Model::mass_matrix_solve`]
+    /// with `q`'s trigonometry). Fails at the singularity.
+    pub fn mass_matrix_solve_at(&self, q: &Vec6, v: &Vec6) -> Result<Vec6, ModelError> {
         self.mass_matrix_solve_trig(&Trig::of_q(q), q[4], v)
     }
 }
 
 /// The model's equations over any lane type ([`Lanes`]): its parameters, one value per lane,
-/// and one thrust model for all lanes. [`Quadrotor`]'s methods are this at `f64`; the batched
-/// engine flies it in SIMD lanes. Failures are reported as masks, not early returns.
-#[derive(Debug, Clone, Copy)]
+/// and one thrust model for all lanes. At `f64` it is [`Quadrotor`]; the engine flies it in
+/// SIMD lanes. Failures are reported as masks, not early returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Model<T> {
     /// Mass (kg).
     pub mass: T,
@@ -512,7 +499,8 @@ pub struct Model<T> {
 }
 
 impl<T: Lanes> Model<T> {
-    /// The thrust direction (paper or rigid-body, docs/model.md §2.2).
+    /// The unit thrust direction in inertial axes for the thrust model (paper or rigid-body,
+    /// docs/model.md §2.2).
     #[inline(always)]
     pub fn thrust_direction(&self, t: &TrigL<T>) -> Vector3<T> {
         match self.thrust_model {
@@ -537,7 +525,7 @@ impl<T: Lanes> Model<T> {
         (j11, j12, j13, j22)
     }
 
-    /// `J(η)`.
+    /// The rotational inertia `J(η)` (docs/model.md §2.1).
     #[inline(always)]
     pub fn inertia_eta(&self, t: &TrigL<T>) -> Matrix3<T> {
         let (j11, j12, j13, j22) = self.inertia_entries(t);
@@ -602,7 +590,7 @@ impl<T: Lanes> Model<T> {
         (v, bad)
     }
 
-    /// `½ vᵀ M(q) v` for the generalized velocity `v`.
+    /// `½ vᵀ M(q) v` for the generalized velocity `v`, with the angles' sines and cosines given.
     #[inline(always)]
     pub fn kinetic(&self, t: &TrigL<T>, v: &SVector<T, 6>) -> T {
         let rot = Vector3::new(v[3], v[4], v[5]);
@@ -819,7 +807,7 @@ mod tests {
         let t = Trig::new(0.3, -0.7, 1.1);
         let j = model.inertia_eta(&t);
         let r = Vector3::new(0.3, -1.0, 2.0);
-        let (a, singular) = model.lanes().solve_inertia(&t, &r);
+        let (a, singular) = model.solve_inertia(&t, &r);
         assert!(!singular);
         let b = j.lu().solve(&r).unwrap();
         assert!((a - b).norm() < 1e-10 * b.norm());

@@ -158,7 +158,7 @@ fn scenario_facts(
 ) {
     match crate::scenario::Scenario::from_toml(text) {
         Ok(s) => (
-            Some(s.model().params.hover_thrust()),
+            Some(s.model().params().hover_thrust()),
             s.controllers()
                 .iter()
                 .map(|c| c.label().to_string())

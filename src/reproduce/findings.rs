@@ -68,7 +68,7 @@ fn terms(c: &Case, f: &Flight, k_e: f64, window: (f64, f64)) -> Option<Terms> {
     let p = design_lqr(model, &c.scenario.cost_weights()).ok()?.p;
     let p21 = p.fixed_view::<6, 6>(6, 0).into_owned();
     let p22 = p.fixed_view::<6, 6>(6, 6).into_owned();
-    let mg = model.params.mass * model.params.g;
+    let mg = model.mass * model.g;
     let mut out = Terms {
         energy: 0.0,
         linear: 0.0,

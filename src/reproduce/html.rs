@@ -125,7 +125,7 @@ pub fn page(p: &PageInput<'_>) -> String {
     h.push_str("<h2>What was run</h2>\n<table id=\"runs\"><caption>The scenarios flown (SI units)</caption><tr><th class=\"l\">case</th><th class=\"l\">scenario</th><th class=\"l\">description</th><th>duration (s)</th><th>dt (s)</th><th class=\"l\">model</th><th class=\"l\">weights</th><th class=\"l\">controllers</th><th class=\"l\">hash</th></tr>\n");
     for c in p.cases {
         let s = &c.scenario;
-        let par = s.model().params;
+        let par = s.model().params();
         let q: Vec<String> = (0..12).map(|i| g(s.cost_weights().q[(i, i)])).collect();
         let r: Vec<String> = (0..4).map(|i| g(s.cost_weights().r[(i, i)])).collect();
         let ctrls: Vec<String> = s

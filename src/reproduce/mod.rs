@@ -506,7 +506,7 @@ fn series(label: &str, color: usize, points: Vec<(f64, f64)>) -> Series {
 
 fn energy_lyapunov(c: &Case, f: &Flight) -> Vec<Panel> {
     let model = &c.scenario.model();
-    let mg = model.params.mass * model.params.g;
+    let mg = model.mass * model.g;
     let eps: Vec<(f64, f64)> = f
         .samples
         .iter()
@@ -605,8 +605,8 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
 pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     let mut out = Vec::new();
     let (c1, c2) = (&cases[0], &cases[1]);
-    let hover1 = c1.scenario.model().params.hover_thrust();
-    let hover2 = c2.scenario.model().params.hover_thrust();
+    let hover1 = c1.scenario.model().params().hover_thrust();
+    let hover2 = c2.scenario.model().params().hover_thrust();
     let markers = "start (circle), end (triangle) and set-points (crosses) marked; right: the x-y top view (equal scales) and the altitude against time";
     if let Some(e) = flight(c1, "energy") {
         let r = run_of(e, "energy-based", hover1);

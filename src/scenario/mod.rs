@@ -311,10 +311,7 @@ impl Scenario {
                 g: p("g", v.g)?,
             }
         };
-        let model = Quadrotor {
-            params,
-            thrust_model: file.vehicle.thrust_model,
-        };
+        let model = Quadrotor::from_params(params, file.vehicle.thrust_model);
         if file.plant.actuation == crate::sim::Actuation::Wrench
             && file.plant.kind != PlantKind::RigidBody
         {
@@ -455,7 +452,7 @@ impl Scenario {
             };
             let d = d.map_err(|e| {
                 ScenarioError::from(Invalid::new(
-                    design_key(&file, &model.params, i, &e),
+                    design_key(&file, &model.params(), i, &e),
                     "a design that fails",
                     format!("a controller that can be designed: {e}"),
                 ))

@@ -340,7 +340,7 @@ impl Dynamics for Plant<'_> {
     fn step(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
         let times = crate::lanes::rk4_times(t, dt);
         let (next, fail) = integrate::rk4_model(
-            &self.model.lanes(),
+            self.model,
             &crate::model::Trig::of(x),
             x,
             u,
@@ -362,7 +362,7 @@ impl Dynamics for Plant<'_> {
     }
 
     fn energy(&self, x: &State) -> f64 {
-        self.model.energy(x)
+        self.model.energy_of(x)
     }
 
     fn wind(&self, t: f64) -> Vector3<f64> {

@@ -80,7 +80,7 @@ impl<'a, T: Lanes> ModelPlant<'a, T> {
             k0.matches(&ModelKey::of(m, a))?;
         }
         let lane = |l: usize| l.min(n - 1);
-        let body = pack_model(|l| parts[lane(l)].0.lanes());
+        let body = pack_model(|l| *parts[lane(l)].0);
         let aero = match parts[0].2 {
             Aero::None => AeroL::None,
             Aero::Quadratic { .. } => AeroL::Quadratic(pack(|l| match parts[lane(l)].2.lanes() {
@@ -108,7 +108,7 @@ impl<'a, T: Lanes> ModelPlant<'a, T> {
         aero: &'a Aero,
     ) -> ModelPlant<'a, T> {
         ModelPlant {
-            body: pack_model(|_| model.lanes()),
+            body: pack_model(|_| *model),
             aero: match aero.lanes() {
                 AeroL::None => AeroL::None,
                 AeroL::Quadratic(k) => AeroL::Quadratic(T::splat(k)),
@@ -296,7 +296,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
     }
 
     fn lane_energy(&self, l: usize, x: &State) -> f64 {
-        self.models[l].energy(x)
+        self.models[l].energy_of(x)
     }
 
     #[inline]

@@ -26,7 +26,7 @@ fn fig7_run() -> Run {
     Run {
         label: "pole placement".into(),
         table: Table::from_samples(&f.samples),
-        hover_thrust: Some(s.model().params.hover_thrust()),
+        hover_thrust: Some(s.model().params().hover_thrust()),
     }
 }
 

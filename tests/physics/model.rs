@@ -99,12 +99,12 @@ proptest! {
         let etad = Vector3::new(x[9], x[10], x[11]);
         let tau = Vector3::new(tau[0], tau[1], tau[2]);
         let c_mat = m.coriolis_eta(&t, &etad) * etad;
-        let c = m.lanes().coriolis_force(&t, &etad);
+        let c = m.coriolis_force(&t, &etad);
         let scale = 1.0 + c_mat.amax();
         prop_assert!((c - c_mat).amax() < 1e-12 * scale, "{c} vs {c_mat}");
         let rhs = tau - c_mat;
         let lu = m.inertia_eta(&t).lu().solve(&rhs).unwrap();
-        let (acc, singular) = m.lanes().rotational_acceleration(&t, &etad, &tau);
+        let (acc, singular) = m.rotational_acceleration(&t, &etad, &tau);
         prop_assert!(!singular);
         // J's condition number grows as 1 / cos²θ.
         let tol = 1e-11 * (1.0 + lu.amax()) / (t.c_th * t.c_th);
@@ -171,14 +171,14 @@ fn energy_balance_with_inputs_and_external_force() {
         s[10] = -0.4;
         s[11] = 0.6;
         let x0 = State::from_iterator(s.iter().take(12).copied());
-        let e0 = m.energy(&x0);
+        let e0 = m.energy_of(&x0);
         let dt = 1e-3;
         let mut max_err: f64 = 0.0;
         let mut max_de: f64 = 0.0;
         for k in 0..5000 {
             s = rk4_step(f, k as f64 * dt, &s, dt).unwrap();
             let x = State::from_iterator(s.iter().take(12).copied());
-            let de = m.energy(&x) - e0;
+            let de = m.energy_of(&x) - e0;
             max_de = max_de.max(de.abs());
             max_err = max_err.max((de - s[12]).abs());
         }

@@ -697,7 +697,7 @@ fn flat_reference_is_consistent_with_the_model_at_random_samples() {
         assert!(ff.state[4].abs() < 1e-15 && ff.state[5].abs() < 1e-15);
         // Free fall has no attitude.
         let mut fall = RefSample::at_rest(Vector3::zeros(), 0.0);
-        fall.acc = Vector3::new(0.0, 0.0, -model.params.g);
+        fall.acc = Vector3::new(0.0, 0.0, -model.g);
         assert!(matches!(
             flat_reference(&model, &fall),
             Err(FlatError::ZeroThrust { .. })

@@ -143,7 +143,7 @@ fn the_batched_loop_allocates_nothing_per_step() {
     let models: Vec<quadctl::model::Quadrotor> = (0..4)
         .map(|i| {
             let mut m = model;
-            m.params.mass = 1.0 + 0.1 * i as f64;
+            m.mass = 1.0 + 0.1 * i as f64;
             m
         })
         .collect();

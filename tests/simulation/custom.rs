@@ -215,12 +215,12 @@ fn a_study_refuses_a_bad_custom_law_and_reports_a_failing_factory() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("no law today"), "{e}");
-    let base_mass = Scenario::from_toml(CASE2).unwrap().model().params.mass;
+    let base_mass = Scenario::from_toml(CASE2).unwrap().model().mass;
     let light_only = {
         let inner = giving_factory(1e9);
         let f: Arc<quadctl::study::ControllerFactory> = Arc::new(move |s: &Scenario| {
-            if s.model().params.mass > base_mass {
-                return Err(format!("mass {} kg too heavy", s.model().params.mass).into());
+            if s.model().mass > base_mass {
+                return Err(format!("mass {} kg too heavy", s.model().mass).into());
             }
             inner(s)
         });

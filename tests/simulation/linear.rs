@@ -225,7 +225,7 @@ fn the_settings_echo_of_a_linear_entry_flies_the_same_trajectory() {
             .iter()
             .map(|v| v.as_f64().unwrap())
             .collect();
-        let p = s.model().params;
+        let p = s.model().params();
         let want = if extra.is_empty() {
             vec![p.mass * p.g, 0.0, 0.0, 0.0]
         } else {

@@ -167,8 +167,8 @@ fn free_flight_energy_drift_is_at_rk4_error_level() {
             .samples
             .iter()
             .map(|s| {
-                (model.params.mass * model.params.g * s.x[2]).abs()
-                    + (s.energy - model.params.mass * model.params.g * s.x[2]).abs()
+                (model.mass * model.g * s.x[2]).abs()
+                    + (s.energy - model.mass * model.g * s.x[2]).abs()
             })
             .fold(1.0, f64::max);
         (

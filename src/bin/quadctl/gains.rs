@@ -144,7 +144,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     let energy = EnergyBased::with_mode(model, &weights, k_e, mode)
         .map_err(|e| bad_input(format!("energy-based design: {e}")))?;
     // The printed P belongs to the paper's case 1: compare only there.
-    let is_paper_case1 = model.params == Params::PAPER
+    let is_paper_case1 = model.params() == Params::PAPER
         && model.thrust_model == ThrustModel::Paper
         && weights == Weights::paper_case1();
     let cmp = is_paper_case1.then(|| paper::compare_p(&design.p));
@@ -193,7 +193,7 @@ fn table(
     cmp: Option<&[Comparison]>,
     energy: &EnergyBased,
 ) {
-    let p = &model.params;
+    let p = model.params();
     outln(&format!("LQR design at hover for {source}"));
     outln(&format!(
         "model: m = {} kg, Ixx = {}, Iyy = {}, Izz = {} kg m^2, g = {} m/s^2, thrust model {}",
