@@ -138,7 +138,7 @@ impl Status {
     }
 }
 
-/// Numerical settings of a run.
+/// Numerical settings of a run: the validated `[simulation]` table ([`SimulationConfig::validate`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Simulation {
     /// Integration step (s).

@@ -31,7 +31,7 @@ pub use crate::lanes::Lane4;
 pub use crate::plant::seam::StateL;
 pub use crate::sim::engine::Unsupported;
 
-/// One vehicle to fly in a batch.
+/// One member of a batch: a vehicle (design model, wind, aerodynamic force) and its flight.
 pub struct Member<'a> {
     /// The design model (the plant).
     pub model: &'a Quadrotor,
