@@ -393,7 +393,8 @@ impl Quadrotor {
         self.energy(&Trig::of(x), x)
     }
 
-    /// `M(q)⁻¹ v` with the angles' sines and cosines given (see [`Quadrotor::mass_matrix_solve_at`]).
+    /// `M(q)⁻¹ v` with the angles' sines and cosines given (see
+    /// [`Quadrotor::mass_matrix_solve_at`]).
     pub fn mass_matrix_solve_trig(
         &self,
         t: &Trig,
@@ -472,8 +473,8 @@ impl Quadrotor {
         Ok((a, b))
     }
 
-    /// `M(q)⁻¹ v` at the coordinates `q`, using the block structure of `M` ([`Model::mass_matrix_solve`]
-    /// with `q`'s trigonometry). Fails at the singularity.
+    /// `M(q)⁻¹ v` at the coordinates `q`, using the block structure of `M`
+    /// ([`Model::mass_matrix_solve`] with `q`'s trigonometry). Fails at the singularity.
     pub fn mass_matrix_solve_at(&self, q: &Vec6, v: &Vec6) -> Result<Vec6, ModelError> {
         self.mass_matrix_solve_trig(&Trig::of_q(q), q[4], v)
     }
@@ -830,6 +831,35 @@ mod tests {
         let w = euler_rate_matrix(&t);
         let i = Matrix3::from_diagonal(&Vector3::new(0.7, 0.8, 1.5));
         assert!((w.transpose() * i * w - model.inertia_eta(&t)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn quadrotor_is_the_model_at_f64() {
+        let p = Params {
+            mass: 0.5,
+            ixx: 0.007,
+            iyy: 0.008,
+            izz: 0.015,
+            g: 9.81,
+        };
+        let q = Quadrotor::new(p, ThrustModel::RigidBody).unwrap();
+        assert_eq!(q, Quadrotor::from_params(p, ThrustModel::RigidBody));
+        assert_eq!(q.params(), p);
+        assert_eq!(
+            (q.mass, q.ixx, q.iyy, q.izz, q.g),
+            (0.5, 0.007, 0.008, 0.015, 9.81)
+        );
+        // `new` checks what `from_params` takes as given.
+        let bad = Params { ixx: 0.0, ..p };
+        assert!(Quadrotor::new(bad, ThrustModel::Paper).is_err());
+        assert_eq!(Quadrotor::from_params(bad, ThrustModel::Paper).ixx, 0.0);
+        // The state-taking energy is the generic one at the state's trigonometry, and equals
+        // ½ q̇ᵀ M(q) q̇ + m g z from the matrix.
+        let x = State::from_iterator((0..12).map(|i| 0.1 * i as f64 - 0.4));
+        let qd = qd_of(&x);
+        let by_matrix = 0.5 * qd.dot(&(q.mass_matrix(&q_of(&x)) * qd)) + p.mass * p.g * x[2];
+        assert_eq!(q.energy_of(&x), q.energy(&Trig::of(&x), &x));
+        assert!((q.energy_of(&x) - by_matrix).abs() < 1e-12 * by_matrix.abs().max(1.0));
     }
 
     #[test]
