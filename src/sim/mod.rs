@@ -339,14 +339,10 @@ impl Dynamics for Plant<'_> {
     #[inline]
     fn step(&self, t: f64, x: &State, u: &Input, dt: f64) -> Result<State, StepError> {
         let times = crate::lanes::rk4_times(t, dt);
-        let (next, fail) = integrate::rk4_model(
-            self.model,
-            &crate::model::Trig::of(x),
-            x,
-            u,
-            dt,
-            |i, y| self.external_force(times[i], y),
-        );
+        let (next, fail) =
+            integrate::rk4_model(self.model, &crate::model::Trig::of(x), x, u, dt, |i, y| {
+                self.external_force(times[i], y)
+            });
         if fail.singular {
             Err(StepError::Singularity { theta: fail.theta })
         } else if fail.nonfinite {
