@@ -134,3 +134,26 @@ pub fn flight(s: &Scenario, label: &str) -> Flight {
     assert_eq!(d.len(), 1, "{label}");
     runner::fly(s, d[0])
 }
+
+/// Asserts that two rows of study metrics (in `study::run::METRICS` order, `None` where a
+/// metric is undefined) agree: both undefined (`None` or NaN), or within 1e-9 relative (with
+/// magnitudes below 1e-6 compared at 1e-6). `what` names the row in a failure. Returns how
+/// many defined metrics were compared.
+pub fn assert_metrics_match(got: &[Option<f64>], want: &[Option<f64>], what: &str) -> usize {
+    assert_eq!(got.len(), want.len(), "{what}: metric count");
+    let mut compared = 0;
+    for (i, (a, b)) in got.iter().zip(want).enumerate() {
+        let (a, b) = (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN));
+        let name = quadctl::study::run::METRICS[i];
+        if a.is_nan() || b.is_nan() {
+            assert!(a.is_nan() && b.is_nan(), "{what} {name}: {a} vs {b}");
+            continue;
+        }
+        assert!(
+            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6),
+            "{what} {name}: {a:e} vs {b:e}"
+        );
+        compared += 1;
+    }
+    compared
+}

@@ -1,7 +1,7 @@
 //! Studies: shards and merge, threads, resume after SIGKILL, the Parquet schema against the
 //! CSV, bad keys and invalid samples, aggregates against closed forms, the shipped studies.
 
-use crate::common::{csv_numbers, quadctl, temp};
+use crate::common::{assert_metrics_match, csv_numbers, quadctl, temp};
 use parquet::basic::{LogicalType, Type as PhysicalType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::record::Field;
@@ -794,22 +794,8 @@ fn rows_equal_single_runs(nominal: bool) {
         assert!(single.status.is_ok());
         assert_eq!(r.end_time, Some(single.end_time));
         let want = quadctl::study::run::metric_values(&single, &s);
-        assert_eq!(want.len(), r.metrics.len());
-        for (i, (a, b)) in r.metrics.iter().zip(&want).enumerate() {
-            let (a, b) = (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN));
-            if a.is_nan() || b.is_nan() {
-                assert!(a.is_nan() && b.is_nan(), "metric {i}: {a} vs {b}");
-                continue;
-            }
-            assert!(
-                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6),
-                "{} sample {} metric {}: {a:e} vs {b:e}",
-                r.controller,
-                r.sample,
-                quadctl::study::run::METRICS[i]
-            );
-            compared += 1;
-        }
+        let what = format!("{} sample {}", r.controller, r.sample);
+        compared += assert_metrics_match(&r.metrics, &want, &what);
     }
     assert!(compared >= 18 * 15, "{compared}");
 }
@@ -860,21 +846,8 @@ fn grid_rows_equal_single_runs(
         );
         assert_eq!(r.end_time, Some(single.end_time));
         let want = quadctl::study::run::metric_values(&single, &s);
-        assert_eq!(want.len(), r.metrics.len());
-        for (i, (a, b)) in r.metrics.iter().zip(&want).enumerate() {
-            let (a, b) = (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN));
-            if a.is_nan() || b.is_nan() {
-                assert!(a.is_nan() && b.is_nan(), "metric {i}: {a} vs {b}");
-                continue;
-            }
-            assert!(
-                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6),
-                "{scenario} {} {key} = {v} metric {}: {a:e} vs {b:e}",
-                r.controller,
-                quadctl::study::run::METRICS[i]
-            );
-            compared += 1;
-        }
+        let what = format!("{scenario} {} {key} = {v}", r.controller);
+        compared += assert_metrics_match(&r.metrics, &want, &what);
     }
     compared
 }

@@ -389,22 +389,28 @@ fn off_reference() -> (State, State) {
     (x, x_ref)
 }
 
+/// The energy law (`k_e = 3`) and LQR on the paper's vehicle with `thrust`, case-2 weights.
+fn energy_and_lqr(thrust: quadctl::model::ThrustModel) -> Vec<Box<dyn Controller>> {
+    use quadctl::control::{EnergyBased, Weights};
+    use quadctl::model::{Params, Quadrotor};
+    let model = Quadrotor::new(Params::PAPER, thrust).unwrap();
+    let w = Weights::paper_case2();
+    vec![
+        Box::new(EnergyBased::new(model, &w, 3.0).unwrap()),
+        Box::new(LinearFeedback::lqr(&model, &w).unwrap()),
+    ]
+}
+
 /// The built-in lanes law's one-evaluation `control_with_lyapunov` (which the engine calls at
 /// each control sample) gives `control`'s input, the same failed lanes, and `lyapunov`'s V,
 /// all bit for bit, for both thrust models; so does the scalar controller's own V.
 #[test]
 fn the_builtin_lanes_law_gives_input_and_v_from_one_evaluation_as_from_two() {
-    use quadctl::control::Weights;
-    use quadctl::control::{BuiltinLaw, EnergyBased, LaneLaw};
-    use quadctl::model::{Params, Quadrotor, ThrustModel, TrigL};
+    use quadctl::control::{BuiltinLaw, LaneLaw};
+    use quadctl::model::{ThrustModel, TrigL};
     let (x, x_ref) = off_reference();
     for thrust in [ThrustModel::Paper, ThrustModel::RigidBody] {
-        let model = Quadrotor::new(Params::PAPER, thrust).unwrap();
-        let w = Weights::paper_case2();
-        let controllers: Vec<Box<dyn Controller>> = vec![
-            Box::new(EnergyBased::new(model, &w, 3.0).unwrap()),
-            Box::new(LinearFeedback::lqr(&model, &w).unwrap()),
-        ];
+        let controllers = energy_and_lqr(thrust);
         for c in &controllers {
             let law = BuiltinLaw::<f64>::pack(&[c.as_ref()]).unwrap();
             let trig = TrigL::of(&x);
@@ -430,17 +436,11 @@ fn the_builtin_lanes_law_gives_input_and_v_from_one_evaluation_as_from_two() {
 /// `rigid-body` thrust model the law says it reads them, and indeed gives another input.
 #[test]
 fn a_lanes_law_that_does_not_read_the_heading_is_the_same_with_the_attitude_trigonometry() {
-    use quadctl::control::Weights;
-    use quadctl::control::{BuiltinLaw, EnergyBased, LaneLaw};
-    use quadctl::model::{Params, Quadrotor, ThrustModel, TrigL};
+    use quadctl::control::{BuiltinLaw, LaneLaw};
+    use quadctl::model::{ThrustModel, TrigL};
     let (x, x_ref) = off_reference();
     for thrust in [ThrustModel::Paper, ThrustModel::RigidBody] {
-        let model = Quadrotor::new(Params::PAPER, thrust).unwrap();
-        let w = Weights::paper_case2();
-        let controllers: Vec<Box<dyn Controller>> = vec![
-            Box::new(EnergyBased::new(model, &w, 3.0).unwrap()),
-            Box::new(LinearFeedback::lqr(&model, &w).unwrap()),
-        ];
+        let controllers = energy_and_lqr(thrust);
         for c in &controllers {
             let law = BuiltinLaw::<f64>::pack(&[c.as_ref()]).unwrap();
             let full = law.control_with_lyapunov(&TrigL::of(&x), &x, &x_ref);

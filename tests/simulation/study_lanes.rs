@@ -14,7 +14,9 @@ use proptest::prelude::*;
 use quadctl::runner::{batch_key, fly_batch, fly_metrics};
 use quadctl::scenario::{Override, Scenario};
 use quadctl::sim::Discard;
-use quadctl::study::run::{METRICS, metric_values};
+use quadctl::study::run::metric_values;
+
+use crate::common::assert_metrics_match;
 
 /// A shipped scenario's text, with its `[sensors]` table cut out when `sensors` is false.
 fn shipped(name: &str, sensors: bool) -> String {
@@ -77,30 +79,7 @@ fn same_batched_and_alone(items: &[(Scenario, &str)]) -> Result<(), TestCaseErro
         prop_assert_eq!(&got.status, &want.status, "{}", what);
         prop_assert_eq!(got.end_time, want.end_time, "{}", what);
         prop_assert_eq!(got.rows, want.rows, "{}", what);
-        let (a, b) = (metric_values(&got, s), metric_values(&want, s));
-        prop_assert_eq!(a.len(), b.len());
-        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-            let (x, y) = (x.unwrap_or(f64::NAN), y.unwrap_or(f64::NAN));
-            if x.is_nan() || y.is_nan() {
-                prop_assert!(
-                    x.is_nan() && y.is_nan(),
-                    "{} {}: {} vs {}",
-                    what,
-                    METRICS[k],
-                    x,
-                    y
-                );
-                continue;
-            }
-            prop_assert!(
-                (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-6),
-                "{} {}: {:e} vs {:e}",
-                what,
-                METRICS[k],
-                x,
-                y
-            );
-        }
+        assert_metrics_match(&metric_values(&got, s), &metric_values(&want, s), &what);
     }
     Ok(())
 }
