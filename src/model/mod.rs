@@ -339,13 +339,6 @@ impl Quadrotor {
         }
     }
 
-    /// This model (it is the generic [`Model`] at `f64`).
-    #[deprecated(note = "`Quadrotor` is `Model<f64>`: use the model itself")]
-    #[inline(always)]
-    pub fn lanes(&self) -> Model<f64> {
-        *self
-    }
-
     /// The generalized inertia `M(q) = blockdiag(m I₃, J(η))`.
     pub fn mass_matrix(&self, q: &Vec6) -> Mat6 {
         let mut m = Mat6::zeros();
