@@ -55,13 +55,13 @@ pub struct Channel {
 }
 
 /// A symmetric disk margin and the gain and phase variations it guarantees.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct DiskMargin {
     /// The disk size `α` (guaranteed: from the upper bound on μ for the multi-loop margin).
     pub alpha: f64,
     /// For the multi-loop margin, `1/μ_lower`: a perturbation of this size destabilizes, so
     /// the true margin is in `[alpha, alpha_upper]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub alpha_upper: Option<f64>,
     /// `[(1 − α/2)/(1 + α/2), (1 + α/2)/(1 − α/2)]`, `null` upper end for `α ≥ 2`.
     pub gain: (f64, Option<f64>),

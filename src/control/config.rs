@@ -250,13 +250,13 @@ fn default_k_e() -> f64 {
 ///
 /// The label (default: the kind's name) names the output folder and every table column of the
 /// flight; labels are unique within a scenario, so a scenario may fly one kind several times.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ControllerConfig {
     /// The energy-based sub-optimal controller.
     Energy {
         /// Label (default `energy`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// The energy gain `K_E` (>= 0; default 3).
         #[serde(default = "default_k_e")]
@@ -271,7 +271,6 @@ pub enum ControllerConfig {
     /// LQR.
     Lqr {
         /// Label (default `lqr`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// Feed-forward along a trajectory (default `none`, the paper's law).
         #[serde(default, skip_serializing_if = "Feedforward::is_none")]
@@ -280,10 +279,8 @@ pub enum ControllerConfig {
     /// Pole placement by channel.
     PolePlacement {
         /// Label (default `pole-placement`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// Desired poles (default [`ChannelPoles::default`]).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         poles: Option<PolesSpec>,
         /// Accept poles with non-negative real part (to study an unstable design on purpose).
         #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -300,19 +297,15 @@ pub enum ControllerConfig {
     /// designed controller only reports the kind.
     OpenLoop {
         /// Label (default `open-loop`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// Generalized-input schedule.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         inputs: Option<Vec<[f64; 5]>>,
         /// Rotor-speed schedule.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         rotor_speeds: Option<Vec<[f64; 5]>>,
     },
     /// The geometric tracking controller on SE(3) (docs/model.md §11): commands a body wrench.
     Geometric {
         /// Label (default `geometric`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// Position gain `k_x` (N/m; default `16 · 4.34`).
         #[serde(default = "default_k_x")]
@@ -338,13 +331,10 @@ pub enum ControllerConfig {
     /// heading frame with the `rigid-body` thrust model); no Lyapunov function.
     Linear {
         /// Label (default `linear`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
         /// The gain `K` (4 rows of 12; required).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         gain: Option<Vec<Vec<f64>>>,
         /// The input at zero error (4 values; default the hover input).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         u0: Option<Vec<f64>>,
         /// Feed-forward along a trajectory (default `none`).
         #[serde(default, skip_serializing_if = "Feedforward::is_none")]
@@ -355,7 +345,6 @@ pub enum ControllerConfig {
     #[serde(skip_deserializing)]
     Custom {
         /// Label (default `custom`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         label: Option<String>,
     },
 }
@@ -914,20 +903,17 @@ impl std::fmt::Debug for Design {
 }
 
 /// `[weights]`: `Q` and `R`, each as a diagonal or a full matrix (exactly one of each).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WeightsConfig {
     /// Diagonal of Q (12 entries).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub q_diag: Option<Vec<f64>>,
     /// Full Q (12 rows of 12).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub q: Option<Vec<Vec<f64>>>,
     /// Diagonal of R (4 entries).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub r_diag: Option<Vec<f64>>,
     /// Full R (4 rows of 4).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub r: Option<Vec<Vec<f64>>>,
 }
 

@@ -316,25 +316,20 @@ impl<W: Write> SampleSink for CsvSink<W> {
 }
 
 /// A controller's settings as recorded in `summary.json`.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct ControllerSettings {
     /// The energy gain as configured (energy-based only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub k_e: Option<f64>,
     /// The energy gain in force, after `k_e_mode` (energy-based only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub k_e_effective: Option<f64>,
     /// `plain` or `normalized` (energy-based only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub k_e_mode: Option<crate::control::KeMode>,
     /// Poles per channel as `[re, im]` (pole placement only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub poles: Option<PolesOut>,
     /// The gains per axis (geometric only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub geometric: Option<GeometricOut>,
     /// The gain `K` and the input at zero error `u₀` (linear only).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub linear: Option<LinearOut>,
 }
 
@@ -508,6 +503,7 @@ pub struct Summary {
 }
 
 /// The resolved vehicle in `summary.json`.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, Serialize)]
 pub struct VehicleOut {
     /// The preset the values start from.
@@ -519,7 +515,6 @@ pub struct VehicleOut {
     /// Gravity (m/s²).
     pub g: f64,
     /// The rotors (rigid-body plant only: the model plant ignores them).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotors: Option<RotorsOut>,
 }
 

@@ -20,52 +20,39 @@ use serde::{Deserialize, Serialize};
 
 /// The `[vehicle]` table: a preset and optional overrides of any of its values. Vectors are
 /// read as lists so a wrong length is a validation error naming the key.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleConfig {
     /// The base vehicle (default `paper`).
     pub preset: Preset,
     /// Mass (kg).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub mass: Option<f64>,
     /// `Ixx` (kg m²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub ixx: Option<f64>,
     /// `Iyy` (kg m²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub iyy: Option<f64>,
     /// `Izz` (kg m²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub izz: Option<f64>,
     /// Gravity (m/s²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub g: Option<f64>,
     /// Four hub positions `[x, y, z]` (m, body frame: x forward, y left, z up).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_positions: Option<Vec<Vec<f64>>>,
     /// Four spin directions, each `1` or `-1` (`+1`: reaction torque `+k_torque Ω²` about body z).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_directions: Option<Vec<f64>>,
     /// Thrust coefficient (N/(rad/s)²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub k_thrust: Option<f64>,
     /// Drag-torque coefficient (N m/(rad/s)²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub k_torque: Option<f64>,
     /// Motor time constant (s, `0` = ideal motors).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub motor_time_constant: Option<f64>,
     /// Smallest rotor speed (rad/s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_speed_min: Option<f64>,
     /// Largest rotor speed (rad/s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_speed_max: Option<f64>,
     /// Frame drag `[c_x, c_y, c_z]` (N/(m/s)²).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub drag_coefficients: Option<Vec<f64>>,
     /// Rotor drag `[k_d, k_d, k_z]` (N/((rad/s)(m/s))).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub rotor_drag: Option<Vec<f64>>,
     /// How the design model's thrust acts (`paper`, the default, or `rigid-body`;
     /// `docs/model.md` §2.4): the model the controllers are designed on, and the plant flown

@@ -11,6 +11,7 @@ use crate::wind::{Aero, WindConfig};
 use serde::{Deserialize, Serialize};
 
 /// The serde image of a scenario file (docs/scenarios.md).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
@@ -27,7 +28,6 @@ pub struct ScenarioFile {
     #[serde(default, skip_serializing_if = "crate::validate::is_default")]
     pub plant: PlantConfig,
     /// Sensors (default: none, the controller sees the true state).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<SensorConfig>,
     /// Numerics.
     pub simulation: SimulationConfig,
@@ -49,7 +49,6 @@ pub struct ScenarioFile {
     /// Weights `Q`, `R`: required when an entry designs its gain from them (energy, LQR;
     /// [`ControllerConfig::needs_weights`]), else optional; they also weigh the cost `J`
     /// (NaN without them).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights: Option<WeightsConfig>,
     /// Controllers to fly.
     pub controllers: Vec<ControllerConfig>,

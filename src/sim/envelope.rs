@@ -72,17 +72,15 @@ impl<'de> Deserialize<'de> for Limit {
 }
 
 /// `[envelope]` as written (every key optional; `docs/scenarios.md`).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvelopeConfig {
     /// Largest tilt (deg, in (0, 180]) or `"off"`; default 90 (closed-loop flights).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_tilt_deg: Option<Limit>,
     /// A state with `z` below this (m) has `crashed`; default `"off"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_z: Option<Limit>,
     /// Largest distance from the reference position (m, > 0) or `"off"` (default).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_position_error: Option<Limit>,
 }
 

@@ -668,6 +668,7 @@ impl PlantConfig {
 }
 
 /// `[initial]`: the initial state (default: at rest at the origin, level).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct InitialConfig {
@@ -685,11 +686,7 @@ pub struct InitialConfig {
     pub euler_rates: [f64; 3],
     /// Initial rotor speeds `[Ω₁, Ω₂, Ω₃, Ω₄]` (rad/s) of the rigid-body plant (default: the
     /// hover speeds; ignored by the model plant).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "crate::validate::exact_opt"
-    )]
+    #[serde(default, deserialize_with = "crate::validate::exact_opt")]
     pub rotor_speeds: Option<[f64; 4]>,
 }
 

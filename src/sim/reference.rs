@@ -240,37 +240,27 @@ pub struct ChannelConfig {
 
 /// `[reference]`: per-coordinate schedules (a coordinate not given is held at 0), or
 /// waypoints for `x, y, z, ψ`.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ReferenceConfig {
     /// x (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub x: Option<ChannelConfig>,
     /// y (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub y: Option<ChannelConfig>,
     /// z (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub z: Option<ChannelConfig>,
     /// ψ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub psi: Option<ChannelConfig>,
     /// θ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub theta: Option<ChannelConfig>,
     /// φ (rad).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub phi: Option<ChannelConfig>,
     /// Alternative to the `x`, `y`, `z`, `psi` schedules: `[[t, x, y, z, psi], ...]`, each held
     /// until the next; the first at `t = 0`.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "crate::validate::exact_rows_opt"
-    )]
+    #[serde(default, deserialize_with = "crate::validate::exact_rows_opt")]
     pub waypoints: Option<Vec<[f64; 5]>>,
     /// The switch convention of `waypoints` (default `at`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switch: Option<Switch>,
 }
 

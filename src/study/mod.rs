@@ -1115,6 +1115,7 @@ impl Survival {
 }
 
 /// One grid cell's aggregates.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
     /// The cell index (mixed radix over the grid axes, first axis slowest).
@@ -1129,7 +1130,6 @@ pub struct Cell {
     pub ratio: BTreeMap<String, Option<f64>>,
     /// With `compare = [A, B]`: how the cell came out, failures counted
     /// ([`compare::Verdict`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub verdict: Option<compare::Verdict>,
 }
 
@@ -1349,6 +1349,7 @@ pub fn comparison(file: &StudyFile, cells: &[Cell]) -> Option<Comparison> {
 }
 
 /// `study.json`.
+#[serde_with::skip_serializing_none]
 #[derive(Serialize)]
 struct StudyJson<'a> {
     quadctl_version: &'a str,
@@ -1363,7 +1364,6 @@ struct StudyJson<'a> {
     columns: Vec<(String, String)>,
     quantiles: &'static str,
     cells: &'a [Cell],
-    #[serde(skip_serializing_if = "Option::is_none")]
     comparison: Option<Comparison>,
 }
 

@@ -31,11 +31,11 @@ pub enum DesignMode {
 }
 
 /// The whole study file.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyFile {
     /// A name for the study (default: the file stem).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
     /// The base scenario: relative to the study file, or absolute.
     pub scenario: String,
@@ -63,7 +63,6 @@ pub struct StudyFile {
     pub replicates: u64,
     /// The key that receives each sample's derived seed (a TOML integer), e.g.
     /// `simulation.seed`; required when `replicates > 1`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed_key: Option<String>,
     /// Two controller labels whose metric ratio (first / second) the report maps.
     #[serde(default)]
@@ -75,38 +74,28 @@ pub struct StudyFile {
     #[serde(default)]
     pub design: DesignMode,
     /// Run only the first `limit` samples (a reduced study; part of the study's identity).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit: Option<u64>,
     /// Shorten every flight to this many seconds (a whole multiple of `dt`), with
     /// [`crate::scenario::Scenario::with_duration`] (reference steps after the end dropped).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub duration: Option<f64>,
 }
 
 /// One grid axis: exactly one of `values`, `linspace`, `logspace`.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridAxis {
     /// The `--set` key path.
     pub key: String,
     /// Explicit values, any TOML type (numbers, strings, arrays such as `[0, 1, 0]`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<toml::Value>>,
     /// `[a, b, n]`: `n` evenly spaced values from `a` to `b` inclusive (exactly three
     /// numbers: a fourth is refused, not dropped).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "crate::validate::exact_opt"
-    )]
+    #[serde(default, deserialize_with = "crate::validate::exact_opt")]
     pub linspace: Option<[f64; 3]>,
     /// `[a, b, n]`: `n` log-evenly spaced values from `a` to `b` inclusive (the endpoints
     /// themselves, both > 0, not exponents; exactly three numbers).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "crate::validate::exact_opt"
-    )]
+    #[serde(default, deserialize_with = "crate::validate::exact_opt")]
     pub logspace: Option<[f64; 3]>,
 }
 
@@ -125,6 +114,7 @@ pub enum Dist {
 }
 
 /// One random axis.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RandomAxis {
@@ -133,25 +123,18 @@ pub struct RandomAxis {
     /// The distribution.
     pub dist: Dist,
     /// normal: the mean.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mean: Option<f64>,
     /// normal: the standard deviation (>= 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub std: Option<f64>,
     /// uniform: the lower bound.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub low: Option<f64>,
     /// uniform: the upper bound (>= low).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub high: Option<f64>,
     /// lognormal: the mean of the logarithm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mu: Option<f64>,
     /// lognormal: the standard deviation of the logarithm (>= 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<f64>,
     /// choice: the values (any TOML type).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<toml::Value>>,
     /// Scale the base scenario's value: `base × (1 + d)` for normal and uniform, `base × d`
     /// for lognormal (not allowed for choice).

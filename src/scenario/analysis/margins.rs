@@ -51,23 +51,18 @@ impl Sampling {
 }
 
 /// `[analysis.margins]` as written (every key optional).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MarginsConfig {
     /// Linearization times along the reference (s, each in `[0, duration]`, increasing).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub times: Option<Vec<f64>>,
     /// `[lowest, highest]` frequency of the grid (rad/s).
-    #[serde(
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "crate::validate::exact_opt"
-    )]
+    #[serde(deserialize_with = "crate::validate::exact_opt")]
     pub frequency_range: Option<[f64; 2]>,
     /// Grid points per decade of frequency.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub points_per_decade: Option<u32>,
     /// `auto`, `continuous` or `zoh`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub sampling: Option<Sampling>,
 }
 

@@ -8,44 +8,33 @@ pub const MAX_SAMPLES: u64 = 10_000_000;
 
 /// `[analysis.roa]` as written (every key optional; [`Roa::default`] holds the
 /// defaults).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RoaConfig {
     /// Width of a tilt shell (deg).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub shell_width_deg: Option<f64>,
     /// The largest initial tilt sampled (deg, at most 180).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_tilt_deg: Option<f64>,
     /// Flights per shell and controller.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub samples_per_shell: Option<u64>,
     /// The largest initial speed (m/s), in a uniformly random direction.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_speed: Option<f64>,
     /// The largest initial body rate `|ω|` (deg/s), about a uniformly random axis.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_body_rate_dps: Option<f64>,
     /// The largest initial distance from the set-point (m), in a uniformly random direction.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_position_offset: Option<f64>,
     /// How long each sample is flown (s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub duration: Option<f64>,
     /// Settled: distance from the set-point at the end at most this (m).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub settle_position: Option<f64>,
     /// Settled: tilt at the end at most this (deg).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub settle_tilt_deg: Option<f64>,
     /// Settled: speed at the end at most this (m/s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub settle_speed: Option<f64>,
     /// States sampled for the `V̇ < 0` check of each controller with a Lyapunov function.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub lyapunov_samples: Option<u64>,
     /// Seed of the sampler (default: `[simulation] seed`).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
 }
 

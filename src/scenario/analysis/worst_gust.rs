@@ -8,37 +8,29 @@ pub const MAX_DIRECTIONS: usize = 10_000;
 
 /// `[analysis.worst_gust]` as written (every key optional; [`WorstGust::default`] holds
 /// the defaults).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorstGustConfig {
     /// Gust azimuths (deg from +x towards +y), each in `[0, 360)`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub azimuths_deg: Option<Vec<f64>>,
     /// Gust elevations (deg above the horizontal), each in `[-90, 90]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub elevations_deg: Option<Vec<f64>>,
     /// Gust onset times (s); default: the scenario's gust onset, or a third of the duration.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub onsets: Option<Vec<f64>>,
     /// A flight is defeated when its largest distance from the reference, from the onset to
     /// its end, passes this (m) — or when it does not end `ok`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub deviation_bound: Option<f64>,
     /// The largest peak searched (m/s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_peak: Option<f64>,
     /// Bisection stops when the bracket is narrower than this fraction of its upper end.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub relative_tolerance: Option<f64>,
     /// Flight time after the gust has died down (s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub settle_time: Option<f64>,
     /// Neighbouring azimuths whose boundaries differ by more than this fraction get a direction
     /// between them (repeated `refine_levels` times).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub refine_ratio: Option<f64>,
     /// How many times the azimuth grid is refined where neighbours disagree.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub refine_levels: Option<u32>,
 }
 
