@@ -3,6 +3,7 @@
 //! the other) and xoshiro256** ([`Rng`]: turbulence and sensor noise). Each is defined here
 //! only.
 
+use crate::lanes::poly_sin_cos_f64;
 use crate::math::Libm;
 use std::f64::consts::PI;
 
@@ -46,7 +47,7 @@ impl SplitMix64 {
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]
         let u2 = self.uniform();
-        (-2.0 * u1.libm_ln()).sqrt() * (std::f64::consts::TAU * u2).libm_cos()
+        (-2.0 * u1.libm_ln()).sqrt() * poly_sin_cos_f64(std::f64::consts::TAU * u2).1
     }
 }
 
@@ -89,7 +90,7 @@ impl Rng {
     pub fn normal(&mut self) -> f64 {
         let u1 = self.uniform();
         let u2 = self.uniform();
-        (-2.0 * u1.libm_ln()).sqrt() * (2.0 * PI * u2).libm_cos()
+        (-2.0 * u1.libm_ln()).sqrt() * poly_sin_cos_f64(2.0 * PI * u2).1
     }
 }
 
@@ -122,7 +123,7 @@ impl NormalPairs {
         let u1 = self.rng.uniform();
         let u2 = self.rng.uniform();
         let r = (-2.0 * u1.libm_ln()).sqrt();
-        let (s, c) = (2.0 * PI * u2).libm_sin_cos();
+        let (s, c) = poly_sin_cos_f64(2.0 * PI * u2);
         self.spare = Some(r * s);
         r * c
     }

@@ -9,6 +9,7 @@
 //! [`WindConfig::build`] turns it into a [`Wind`], built once per scenario and cloned cheaply
 //! (the Dryden sample table is shared behind an [`Arc`]).
 
+use crate::lanes::poly_sin_cos_f64;
 use crate::math::Libm;
 use crate::validate::{Invalid, finite, finite3, non_negative, positive};
 use nalgebra::{Matrix2, Vector2, Vector3};
@@ -117,11 +118,11 @@ impl Gust {
         if t <= self.onset || t >= t3 {
             0.0
         } else if t < t1 {
-            0.5 * self.peak * (1.0 - (PI * (t - self.onset) / self.rise_time).libm_cos())
+            0.5 * self.peak * (1.0 - poly_sin_cos_f64(PI * (t - self.onset) / self.rise_time).1)
         } else if t <= t2 {
             self.peak
         } else {
-            0.5 * self.peak * (1.0 + (PI * (t - t2) / self.fall_time).libm_cos())
+            0.5 * self.peak * (1.0 + poly_sin_cos_f64(PI * (t - t2) / self.fall_time).1)
         }
     }
 }
@@ -641,6 +642,7 @@ impl<T: crate::lanes::Lanes> AeroL<T> {
 }
 
 /// The scenario file's `[wind]` table (`kind = "none" | "constant" | "gust" | "dryden"`).
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum WindConfig {
@@ -683,7 +685,6 @@ pub enum WindConfig {
         /// Reference airspeed `V` for the time scale (m/s, > 0).
         airspeed: f64,
         /// Grid step of the generated turbulence (s, > 0); default: the simulation's `dt`.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         sample_time: Option<f64>,
         /// The form of the spectra; default [`DrydenSpec::MilF8785c`].
         #[serde(default)]
