@@ -1,7 +1,8 @@
 //! `quadctl analyze`.
 
 use crate::common::{
-    Failure, bad_input, errln, load_scenario, other, outln, output_failure, overrides,
+    Failure, ScenarioOutput, bad_input, errln, load_scenario, other, outln, output_failure,
+    overrides,
 };
 use quadctl::analyze::{self, Analysis};
 use quadctl::output::OutputDir;
@@ -23,16 +24,8 @@ pub struct Args {
     /// worst-gust (the smallest gust peak that defeats each controller, per direction).
     #[arg(long, value_name = "LIST", default_value = "margins,roa,worst-gust")]
     what: String,
-    /// Change a value of the scenario before it is validated (as for `quadctl run`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    set: Vec<String>,
-    /// Output folder (default: a new folder results/<name>-analysis-<UTC time>).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Write into a non-empty folder that holds no earlier quadctl result, or replace the
-    /// result of another command in it.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    output: ScenarioOutput,
 }
 
 /// The analyses `--what` names, in their fixed order, each once.
@@ -55,10 +48,10 @@ fn parse_what(what: &str) -> Result<Vec<Analysis>, Failure> {
 
 pub fn main(a: Args) -> Result<u8, Failure> {
     let what = parse_what(&a.what)?;
-    let sets = overrides(&a.set)?;
+    let sets = overrides(&a.output.set)?;
     let s = load_scenario(&a.scenario, &sets)?;
     let path = a.scenario.display().to_string();
-    let dir_path = match a.out {
+    let dir_path = match a.output.out {
         Some(d) => d,
         None => unique_folder(Path::new("results"), &format!("{}-analysis", s.name()))
             .map_err(output_failure)?,
@@ -76,8 +69,8 @@ pub fn main(a: Args) -> Result<u8, Failure> {
         planned.push(analyze::roa::TABLE_FILE.into());
     }
     planned.push(REPORT_FILE.into());
-    let dir =
-        OutputDir::open(&dir_path, Writer::Analyze, a.force, &planned).map_err(output_failure)?;
+    let dir = OutputDir::open(&dir_path, Writer::Analyze, a.output.force, &planned)
+        .map_err(output_failure)?;
     let fail = |e: analyze::AnalyzeError| match e {
         analyze::AnalyzeError::Unsupported(m) => bad_input(format!("{path}: {m}")),
         analyze::AnalyzeError::Numerical(m) => other(format!("{path}: {m}")),
@@ -98,7 +91,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
                 )
             }
             Analysis::Roa => {
-                let r = analyze::roa::analyze_with(&s, &progress).map_err(fail)?;
+                let r = analyze::roa::analyze(&s, &progress).map_err(fail)?;
                 let table = dir
                     .claim_path(analyze::roa::TABLE_FILE)
                     .map_err(output_failure)?;
@@ -111,7 +104,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
                 )
             }
             Analysis::WorstGust => {
-                let r = analyze::worst_gust::analyze_with(&s, &progress).map_err(fail)?;
+                let r = analyze::worst_gust::analyze(&s, &progress).map_err(fail)?;
                 (
                     analyze::worst_gust::FILE,
                     r.to_json().map_err(json)?,

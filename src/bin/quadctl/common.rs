@@ -4,7 +4,7 @@
 use quadctl::output::OutputError;
 use quadctl::scenario::{LoadError, Override, Scenario};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const EXIT_CODES: &str = "\
 EXIT CODES:
@@ -80,3 +80,23 @@ pub fn load_scenario(path: &Path, sets: &[Override]) -> Result<Scenario, Failure
 /// `%.4g`-style: four significant digits, plain or scientific as fits (the library's one
 /// formatter of numbers in messages).
 pub use quadctl::validate::g4 as sig4;
+
+/// The options `run` and `analyze` share: the scenario's overrides and the output folder.
+#[derive(clap::Args)]
+pub struct ScenarioOutput {
+    /// Change a value of the scenario before it is validated: KEY is a TOML key path
+    /// (wind.peak, vehicle.mass, controllers[0].k_e, reference.z.initial), VALUE a TOML value
+    /// (9, 1e-3, [0.0, 1.0, 0.0], "rigid-body"). Repeatable; the scenario as flown is written
+    /// to DIR/scenario.toml.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output folder (default: a new folder results/<name>-<UTC time>, or
+    /// results/<name>-analysis-<UTC time> for `analyze`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write into a non-empty folder that holds no earlier quadctl result, or replace the
+    /// result of another command (a study, a report) in it (files quadctl did not write are
+    /// never overwritten).
+    #[arg(long)]
+    pub force: bool,
+}

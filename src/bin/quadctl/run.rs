@@ -1,6 +1,8 @@
 //! `quadctl run`.
 
-use crate::common::{Failure, bad_input, errln, load_scenario, outln, output_failure, overrides};
+use crate::common::{
+    Failure, ScenarioOutput, bad_input, errln, load_scenario, outln, output_failure, overrides,
+};
 use clap::ValueEnum;
 use quadctl::control::ControllerKind;
 use quadctl::output::OutputDir;
@@ -14,20 +16,8 @@ pub struct Args {
     scenario: PathBuf,
     #[arg(long, value_name = "LABEL|KIND", help = controller_help())]
     controller: Option<String>,
-    /// Change a value of the scenario before it is validated: KEY is a TOML key path
-    /// (wind.peak, vehicle.mass, controllers[0].k_e, reference.z.initial), VALUE a TOML value
-    /// (9, 1e-3, [0.0, 1.0, 0.0], "rigid-body"). Repeatable; the scenario as flown is written
-    /// to DIR/scenario.toml.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    set: Vec<String>,
-    /// Output folder (default: a new folder results/<name>-<UTC time>).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Write into a non-empty folder that holds no earlier quadctl result, or replace the
-    /// result of another command (a study, a report) in it (files quadctl did not write are
-    /// never overwritten).
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    output: ScenarioOutput,
 }
 
 /// The help of `--controller`, naming every kind of [`ControllerKind::ALL`].
@@ -39,7 +29,7 @@ fn controller_help() -> String {
 }
 
 pub fn main(a: Args) -> Result<u8, Failure> {
-    let sets = overrides(&a.set)?;
+    let sets = overrides(&a.output.set)?;
     let mut s = load_scenario(&a.scenario, &sets)?;
     let path = a.scenario.display().to_string();
     if let Some(name) = a.controller.as_deref() {
@@ -73,7 +63,7 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     }
     let designs = s.designs();
     let need = runner::bytes_per_flight(&s) * designs.len() as u64;
-    let dir_path = match a.out {
+    let dir_path = match a.output.out {
         Some(d) => d,
         None => {
             check_space(Path::new("results"), need).map_err(output_failure)?;
@@ -84,7 +74,8 @@ pub fn main(a: Args) -> Result<u8, Failure> {
     // Every file this run writes, checked before anything is written (exit 2 leaves the
     // folder as it was).
     let planned = runner::run_files(designs);
-    let dir = OutputDir::open(&dir_path, Writer::Run, a.force, &planned).map_err(output_failure)?;
+    let dir = OutputDir::open(&dir_path, Writer::Run, a.output.force, &planned)
+        .map_err(output_failure)?;
     dir.write(runner::SCENARIO_FILE, s.to_toml().as_bytes())
         .map_err(output_failure)?;
     let flights = {
