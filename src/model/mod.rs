@@ -57,7 +57,7 @@ pub enum ModelError {
     },
     /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
     #[error(
-        "pitch theta = {} rad is at the singularity |theta| = pi/2, where J(eta) is singular",
+        "pitch theta = {} rad is at the singularity |theta| = pi/2, where W(eta) and J(eta) are singular",
         crate::validate::g4(*.theta)
     )]
     Singularity {

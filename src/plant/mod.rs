@@ -96,19 +96,9 @@ pub enum PlantError {
         /// Largest collective thrust at zero torque (N).
         max_thrust: f64,
     },
-    /// `|cos θ| < 1e-9`: `W(η)` is singular and generalized torques have no body-torque image.
-    #[error(
-        "pitch theta = {} rad is at the singularity |theta| = pi/2, where W(eta) is singular",
-        crate::validate::g4(*.theta)
-    )]
-    Singularity {
-        /// The pitch found (rad).
-        theta: f64,
-    },
-    /// An input is NaN or infinite.
-    #[error("{what} is not finite")]
-    NonFinite {
-        /// What was not finite.
-        what: &'static str,
-    },
+    /// A state where the Euler-angle model is not defined (`|cos θ| < 1e-9`: `W(η)` and
+    /// `J(η)` are singular, generalized torques have no body-torque image), or an input that is
+    /// NaN or infinite.
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
 }

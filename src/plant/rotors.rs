@@ -19,7 +19,7 @@
 
 use super::PlantError;
 use crate::math::Libm;
-use crate::model::{Input, SINGULAR_COS_THETA};
+use crate::model::{Input, ModelError, SINGULAR_COS_THETA};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
@@ -261,20 +261,21 @@ pub struct Allocation {
 /// τ_z = (cφ/cθ) τ_ψ − sφ τ_θ + cφ tθ τ_φ
 /// ```
 ///
-/// Fails when `|cos θ| < 1e-9` ([`PlantError::Singularity`]) or an entry is not finite.
+/// Fails when `|cos θ| < 1e-9` ([`ModelError::Singularity`]) or an entry is not finite.
 pub fn generalized_to_body(
     tau_eta: &Vector3<f64>,
     eta: &Vector3<f64>,
 ) -> Result<Vector3<f64>, PlantError> {
     if !(tau_eta.iter().all(|v| v.is_finite()) && eta.iter().all(|v| v.is_finite())) {
-        return Err(PlantError::NonFinite {
+        return Err(ModelError::NonFinite {
             what: "generalized torque or attitude",
-        });
+        }
+        .into());
     }
     let (sth, cth) = eta[1].libm_sin_cos();
     let (sph, cph) = eta[2].libm_sin_cos();
     if cth.abs() < SINGULAR_COS_THETA {
-        return Err(PlantError::Singularity { theta: eta[1] });
+        return Err(ModelError::Singularity { theta: eta[1] }.into());
     }
     let (tpsi, tth, tphi) = (tau_eta[0], tau_eta[1], tau_eta[2]);
     let tan = sth / cth;
@@ -520,9 +521,10 @@ impl Allocator {
         policy: SaturationPolicy,
     ) -> Result<Allocation, PlantError> {
         if !w.iter().all(|v| v.is_finite()) {
-            return Err(PlantError::NonFinite {
+            return Err(ModelError::NonFinite {
                 what: "requested wrench",
-            });
+            }
+            .into());
         }
         let (thrusts, limited) = match policy {
             SaturationPolicy::AttitudeFirst if self.u_lo_slack <= self.u_hi_slack => {

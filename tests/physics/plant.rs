@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector4};
 use proptest::prelude::*;
 use quadctl::model::{
-    Input, Params, Quadrotor, State, ThrustModel, Trig, body_to_generalized_torque,
+    Input, ModelError, Params, Quadrotor, State, ThrustModel, Trig, body_to_generalized_torque,
     euler_rate_matrix, rotation,
 };
 use quadctl::plant::rigid_body::normalize_quaternion;
@@ -726,11 +726,11 @@ fn generalized_torque_map() {
     assert!((generalized_to_body(&tg, &eta).unwrap() - tb).amax() < 1e-14);
     assert!(matches!(
         generalized_to_body(&tg, &Vector3::new(0.0, FRAC_PI_2, 0.0)),
-        Err(PlantError::Singularity { .. })
+        Err(PlantError::Model(ModelError::Singularity { .. }))
     ));
     assert!(matches!(
         generalized_to_body(&Vector3::new(f64::NAN, 0.0, 0.0), &eta),
-        Err(PlantError::NonFinite { .. })
+        Err(PlantError::Model(ModelError::NonFinite { .. }))
     ));
 }
 
