@@ -46,6 +46,10 @@ impl Analysis {
     }
 }
 
+/// The progress callback of an analysis run without progress ([`roa::analyze`],
+/// [`worst_gust::analyze`]).
+pub fn no_progress(_done: u64, _total: u64) {}
+
 /// The layout of the analyses' JSON files: one object per controller label, in `order` (the
 /// scenario's), each with its results and `shared` flattened beside them (the settings or
 /// criterion they were judged by, the same in every entry).

@@ -452,13 +452,9 @@ pub fn flight_config(scenario: &Scenario, duration: f64) -> Result<Simulation, A
     Ok(cfg)
 }
 
-/// Runs the analysis on every controller of `scenario`.
-pub fn analyze(scenario: &Scenario) -> Result<Report, AnalyzeError> {
-    analyze_with(scenario, &|_, _| {})
-}
-
-/// [`analyze`], calling `progress(done, total)` as flights end.
-pub fn analyze_with(
+/// Runs the analysis on every controller of `scenario`, calling `progress(done, total)` as
+/// flights end ([`super::no_progress`] for none).
+pub fn analyze(
     scenario: &Scenario,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Report, AnalyzeError> {

@@ -430,14 +430,9 @@ impl<'a> Search<'a> {
     }
 }
 
-/// Runs the analysis on every controller of `scenario`.
-pub fn analyze(scenario: &Scenario) -> Result<Report, AnalyzeError> {
-    analyze_with(scenario, &|_, _| {})
-}
-
-/// [`analyze`], calling `progress(done, planned)` as flights end (the plan grows with the
-/// refinement).
-pub fn analyze_with(
+/// Runs the analysis on every controller of `scenario`, calling `progress(done, planned)` as
+/// flights end (the plan grows with the refinement; [`super::no_progress`] for none).
+pub fn analyze(
     scenario: &Scenario,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<Report, AnalyzeError> {

@@ -6,6 +6,7 @@
 use crate::common::browser::{chromium, run_chromium};
 use crate::common::{quadctl, temp};
 use nalgebra::Vector3;
+use quadctl::analyze::no_progress;
 use quadctl::analyze::roa::{self, Judged, LevelPoint};
 use quadctl::analyze::worst_gust::{self, Search};
 use quadctl::model::State;
@@ -214,8 +215,8 @@ refine_levels = 0
 #[test]
 fn the_quadrotor_region_is_counted_whole_and_repeats() {
     let s = scenario(SMALL);
-    let a = roa::analyze(&s).unwrap();
-    let b = roa::analyze(&s).unwrap();
+    let a = roa::analyze(&s, &no_progress).unwrap();
+    let b = roa::analyze(&s, &no_progress).unwrap();
     assert_eq!(
         a.to_json().unwrap(),
         b.to_json().unwrap(),
@@ -244,9 +245,10 @@ fn the_quadrotor_region_is_counted_whole_and_repeats() {
     let survived: u64 = a.controllers["lqr"].shells.iter().map(|s| s.survived).sum();
     assert_eq!(lqr.iter().filter(|r| r.recovered).count() as u64, survived);
     // A different seed draws different states.
-    let c = roa::analyze(&scenario(
-        &SMALL.replace("[analysis.worst_gust]", "seed = 3\n[analysis.worst_gust]"),
-    ))
+    let c = roa::analyze(
+        &scenario(&SMALL.replace("[analysis.worst_gust]", "seed = 3\n[analysis.worst_gust]")),
+        &no_progress,
+    )
     .unwrap();
     assert_eq!(c.settings.seed, 3);
     assert_ne!(c.samples[0].x0, a.samples[0].x0);
@@ -277,7 +279,7 @@ fn single_bisection(
 #[test]
 fn the_gust_boundary_agrees_with_single_flights_and_grows_with_the_bound() {
     let s = scenario(SMALL);
-    let r = worst_gust::analyze(&s).unwrap();
+    let r = worst_gust::analyze(&s, &no_progress).unwrap();
     let search = Search::new(&s).unwrap();
     for label in ["energy", "pole-placement"] {
         let d = s.designs().iter().find(|d| d.label == label).unwrap();
@@ -299,9 +301,10 @@ fn the_gust_boundary_agrees_with_single_flights_and_grows_with_the_bound() {
         }
     }
     // A larger bound is never reached by a smaller gust.
-    let loose = worst_gust::analyze(&scenario(
-        &SMALL.replace("deviation_bound = 1.0", "deviation_bound = 2.0"),
-    ))
+    let loose = worst_gust::analyze(
+        &scenario(&SMALL.replace("deviation_bound = 1.0", "deviation_bound = 2.0")),
+        &no_progress,
+    )
     .unwrap();
     for (label, c) in &r.controllers {
         for (a, b) in c.boundary.iter().zip(&loose.controllers[label].boundary) {
@@ -330,9 +333,11 @@ fn bad_settings_name_their_key_and_the_rigid_body_plant_is_refused() {
     let s = scenario(&format!(
         "{SMALL}\n[plant]\nkind = \"rigid-body\"\nsaturation = \"attitude-first\"\n"
     ));
-    let e = roa::analyze(&s).unwrap_err().to_string();
+    let e = roa::analyze(&s, &no_progress).unwrap_err().to_string();
     assert!(e.contains("[plant]"), "{e}");
-    let e = worst_gust::analyze(&s).unwrap_err().to_string();
+    let e = worst_gust::analyze(&s, &no_progress)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("[plant]"), "{e}");
 }
 
