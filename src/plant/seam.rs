@@ -350,6 +350,27 @@ macro_rules! scalar_lane_hooks {
 }
 pub(crate) use scalar_lane_hooks;
 
+/// The [`LanePlant`] methods of a plant whose lane state is one `SVector<T, N>` of the scalar
+/// `SVector<f64, N>` (the design model, the rigid body): packing, reading and writing a lane.
+macro_rules! vector_lanes {
+    () => {
+        fn pack(&self, x: &[Self::X]) -> Self::XL {
+            $crate::lanes::pack_vectors(x)
+        }
+
+        #[inline]
+        fn lane(&self, x: &Self::XL, l: usize) -> Self::X {
+            $crate::lanes::lane(x, l)
+        }
+
+        #[inline]
+        fn set_lane(&self, x: &mut Self::XL, l: usize, v: &Self::X) {
+            $crate::lanes::set_lane(x, l, v);
+        }
+    };
+}
+pub(crate) use vector_lanes;
+
 /// Any [`Dynamics`] flown in lanes: one plant (with its own wind, schedule …) and one scalar
 /// state per lane, each lane stepped by the plant's own scalar code. At one lane it is that
 /// plant flown alone.

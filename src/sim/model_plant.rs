@@ -5,7 +5,7 @@
 
 use crate::control::lane_law::{MAX_LANES, pack_model};
 use crate::control::{BodyState, Command, CommandKind, Observation};
-use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
+use crate::lanes::{Lanes, all_finite, bit, pack};
 use crate::model::{Input, Model, Quadrotor, State, ThrustModel, TrigL};
 use crate::plant::seam::{Held, LanePlant, MODEL_ACCEPTS, StateL, StepError, Stepped};
 use crate::wind::{Aero, AeroL, WindField};
@@ -163,19 +163,7 @@ impl<T: Lanes> LanePlant<T> for ModelPlant<'_, T> {
         self.n
     }
 
-    fn pack(&self, x: &[State]) -> StateL<T> {
-        pack_vectors(x)
-    }
-
-    #[inline]
-    fn lane(&self, x: &StateL<T>, l: usize) -> State {
-        lane_of(x, l)
-    }
-
-    #[inline]
-    fn set_lane(&self, x: &mut StateL<T>, l: usize, v: &State) {
-        set_lane(x, l, v);
-    }
+    crate::plant::seam::vector_lanes!();
 
     #[inline(always)]
     fn observe(&self, x: &StateL<T>) -> StateL<T> {

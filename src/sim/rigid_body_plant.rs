@@ -11,7 +11,7 @@
 
 use crate::control::lane_law::MAX_LANES;
 use crate::control::{BodyState, Command, CommandKind, Observation};
-use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack, pack_vectors, set_lane};
+use crate::lanes::{Lanes, all_finite, bit, lane as lane_of, pack};
 use crate::model::{Input, State, TrigL};
 use crate::plant::seam::{
     Held, LanePlant, ROTORS_ACCEPTS, StateL, StepError, Stepped, WRENCH_ACCEPTS, scalar_lane_hooks,
@@ -84,24 +84,45 @@ pub fn body_state(x: &PlantState) -> BodyState {
     }
 }
 
+/// The [`Dynamics`] methods both rigid-body plants answer from the body and its wind alone:
+/// the Euler and body views of the 17-entry state (which is not in Euler angles), its
+/// finiteness, the body's energy and the air velocity.
+macro_rules! body_views {
+    () => {
+        fn observe(&self, x: &PlantState) -> State {
+            to_euler_state(x)
+        }
+
+        fn has_euler_state(&self) -> bool {
+            false
+        }
+
+        fn observe_body(&self, x: &PlantState) -> BodyState {
+            body_state(x)
+        }
+
+        fn is_finite(x: &PlantState) -> bool {
+            x.iter().all(|v| v.is_finite())
+        }
+
+        fn energy(&self, x: &PlantState) -> f64 {
+            self.body.energy(x)
+        }
+
+        fn wind(&self, t: f64) -> Vector3<f64> {
+            self.wind.velocity(t)
+        }
+    };
+}
+
 impl Dynamics for RigidBodyPlant<'_> {
     type X = PlantState;
     type Command = [f64; 4];
 
-    fn observe(&self, x: &PlantState) -> State {
-        to_euler_state(x)
-    }
+    body_views!();
 
     fn accepts(&self) -> &'static [CommandKind] {
         ROTORS_ACCEPTS
-    }
-
-    fn has_euler_state(&self) -> bool {
-        false
-    }
-
-    fn observe_body(&self, x: &PlantState) -> BodyState {
-        body_state(x)
     }
 
     /// Generalized forces as today ([`Dynamics::command`]); a body wrench through the
@@ -193,21 +214,9 @@ impl Dynamics for RigidBodyPlant<'_> {
         }))
     }
 
-    fn is_finite(x: &PlantState) -> bool {
-        x.iter().all(|v| v.is_finite())
-    }
-
     /// A rotor-speed schedule needs no Euler angles (the body has none).
     fn euler_free(&self) -> bool {
         self.rotor_schedule.is_some()
-    }
-
-    fn energy(&self, x: &PlantState) -> f64 {
-        self.body.energy(x)
-    }
-
-    fn wind(&self, t: f64) -> Vector3<f64> {
-        self.wind.velocity(t)
     }
 
     fn has_rotors(&self) -> bool {
@@ -249,20 +258,10 @@ impl Dynamics for WrenchBodyPlant<'_> {
     type X = PlantState;
     type Command = Wrench;
 
-    fn observe(&self, x: &PlantState) -> State {
-        to_euler_state(x)
-    }
+    body_views!();
 
     fn accepts(&self) -> &'static [CommandKind] {
         WRENCH_ACCEPTS
-    }
-
-    fn has_euler_state(&self) -> bool {
-        false
-    }
-
-    fn observe_body(&self, x: &PlantState) -> BodyState {
-        body_state(x)
     }
 
     fn hover_input(&self) -> Input {
@@ -301,18 +300,6 @@ impl Dynamics for WrenchBodyPlant<'_> {
             let w = self.wind.velocity(s);
             (w, self.aero.force(&w, &velocity(y)))
         }))
-    }
-
-    fn is_finite(x: &PlantState) -> bool {
-        x.iter().all(|v| v.is_finite())
-    }
-
-    fn energy(&self, x: &PlantState) -> f64 {
-        self.body.energy(x)
-    }
-
-    fn wind(&self, t: f64) -> Vector3<f64> {
-        self.wind.velocity(t)
     }
 }
 
@@ -542,19 +529,7 @@ impl<'a, T: Lanes, P: LanesBody<'a>> LanePlant<T> for BodyLanes<'a, T, P> {
         self.plants.len()
     }
 
-    fn pack(&self, x: &[PlantState]) -> PlantStateL<T> {
-        pack_vectors(x)
-    }
-
-    #[inline]
-    fn lane(&self, x: &PlantStateL<T>, l: usize) -> PlantState {
-        lane_of(x, l)
-    }
-
-    #[inline]
-    fn set_lane(&self, x: &mut PlantStateL<T>, l: usize, v: &PlantState) {
-        set_lane(x, l, v);
-    }
+    crate::plant::seam::vector_lanes!();
 
     /// Each lane's Euler view by its plant's own scalar code (it needs `asin` and `atan2`).
     #[inline]
