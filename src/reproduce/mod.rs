@@ -601,6 +601,45 @@ fn sweep_panels(c: &Case) -> Vec<Panel> {
     panels
 }
 
+/// Case 1's three figures of one controller, paper figures `first` to `first + 2`: its 3D
+/// position (`figNN_position_3d_<slug>`), attitude and inputs, with their captions.
+fn case1_figures(
+    r: &Run,
+    first: u32,
+    slug: &str,
+    title: &str,
+    captions: [String; 3],
+) -> [(Figure, String); 3] {
+    let [position, attitude, inputs] = captions;
+    [
+        (
+            figures::position(
+                &format!("fig{first:02}_position_3d_{slug}"),
+                &format!("Case 1: position, {title}"),
+                &[r],
+                false,
+            ),
+            position,
+        ),
+        (
+            figures::attitude(
+                &format!("fig{:02}_attitude_{slug}", first + 1),
+                &format!("Case 1: attitude, {title}"),
+                &[r],
+            ),
+            attitude,
+        ),
+        (
+            figures::inputs(
+                &format!("fig{:02}_inputs_{slug}", first + 2),
+                &format!("Case 1: inputs, {title}"),
+                &[r],
+            ),
+            inputs,
+        ),
+    ]
+}
+
 /// The figures with their captions.
 pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     let mut out = Vec::new();
@@ -609,34 +648,18 @@ pub fn figures(cases: &[Case]) -> Vec<(Figure, String)> {
     let hover2 = c2.scenario.model().params().hover_thrust();
     let markers = "start (circle), end (triangle) and set-points (crosses) marked; right: the x-y top view (equal scales) and the altitude against time";
     if let Some(e) = flight(c1, "energy") {
-        let r = run_of(e, "energy-based", hover1);
-        out.push((
-            figures::position("fig02_position_3d_energy", "Case 1: position, energy-based controller", &[&r], false),
+        out.extend(case1_figures(&run_of(e, "energy-based", hover1), 2, "energy", "energy-based controller", [
             format!("Regenerates paper Fig. 2: 3D position of the building inspection with the energy-based controller (17); the reference is dashed grey, {markers}."),
-        ));
-        out.push((
-            figures::attitude("fig03_attitude_energy", "Case 1: attitude, energy-based controller", &[&r]),
             "Regenerates paper Fig. 3: yaw, pitch and roll (deg) with the energy-based controller; yaw, which the claims are about, is drawn last (black).".to_string(),
-        ));
-        out.push((
-            figures::inputs("fig04_inputs_energy", "Case 1: inputs, energy-based controller", &[&r]),
             "Regenerates paper Fig. 4: thrust deviation u − m g (N) and the generalized torques (N m) with the energy-based controller; τ_ψ is drawn last (black).".to_string(),
-        ));
+        ]));
     }
     if let Some(p) = flight(c1, "pole-placement") {
-        let r = run_of(p, "pole placement", hover1);
-        out.push((
-            figures::position("fig05_position_3d_pole_placement", "Case 1: position, pole-placement feedback", &[&r], false),
+        out.extend(case1_figures(&run_of(p, "pole placement", hover1), 5, "pole_placement", "pole-placement feedback", [
             format!("Regenerates paper Fig. 5: 3D position with the linear state feedback (pole placement, Ackermann's formula per channel); the reference is dashed grey, {markers}."),
-        ));
-        out.push((
-            figures::attitude("fig06_attitude_pole_placement", "Case 1: attitude, pole-placement feedback", &[&r]),
             "Regenerates paper Fig. 6: attitude (deg) with the linear state feedback; yaw drawn last (black).".to_string(),
-        ));
-        out.push((
-            figures::inputs("fig07_inputs_pole_placement", "Case 1: inputs, pole-placement feedback", &[&r]),
             "Regenerates paper Fig. 7: thrust deviation and torques with the linear state feedback; τ_ψ drawn last (black).".to_string(),
-        ));
+        ]));
     }
     if let Some(e) = c2.flights.first() {
         let r = run_of(e, &e.label, hover2);
