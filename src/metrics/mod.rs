@@ -345,6 +345,7 @@ impl Tracker {
         (y - self.y0) / (self.y1 - self.y0)
     }
 
+    #[inline]
     fn add(&mut self, t: f64, y: f64, bands: &[f64]) {
         let yn = self.norm(y);
         let (tp, ynp) = (self.prev.0, self.prev_n);

@@ -717,8 +717,9 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
         }
         let stepped = plant.step(t, &x, trig.as_ref(), &held, dt, &w_now, &active);
         w_end = stepped.wind_end.map(|w| (t + dt, w));
-        let next = stepped.next;
-        let next_e = plant.observe(&next);
+        // Read in place (the lanes' state is large: one copy a step, at the end).
+        let next = &stepped.next;
+        let next_e = plant.observe(next);
         let t_next = (k + 1) as f64 * dt;
         for (l, r) in active_lanes(&mut runs) {
             let xe_l = lane_of(&xe, l);
@@ -735,7 +736,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
             }
             if plant.has_rotors() {
                 let xl = plant.lane(&x, l);
-                let nl = plant.lane(&next, l);
+                let nl = plant.lane(next, l);
                 r.tally.energy += plant.step_rotor_energy(l, &xl, &nl, &r.cmd, dt);
                 // The speeds that acted over this step, at both its ends (in between they lie
                 // between the two: the motor lag is monotone under a held command).
@@ -761,7 +762,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                 }
                 r.stop(status, t_next, ne_l, &core, l);
                 let v = lane_lyapunov(l, &ne_l, r);
-                let nl = plant.lane(&next, l);
+                let nl = plant.lane(next, l);
                 let e = plant.lane_energy(l, &nl);
                 let w = plant.wind(l, t_next);
                 if r.log(t_next, &ne_l, &ul, e, v, w, |c, s| {
@@ -774,7 +775,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                 }
             }
         }
-        x = next;
+        x = stepped.next;
         xe = next_e;
         // A stopped lane flies its initial state again (so it never computes on NaN or
         // subnormal numbers); its results are already fixed. Lanes past the last vehicle
