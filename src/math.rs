@@ -3,7 +3,9 @@
 //! time on CPUs that have one, which rounds differently in the last bit, so a flight's numbers
 //! would depend on the machine. Every function a flight, a design or a random draw uses comes
 //! from here instead: the `libm` crate (a pure-Rust port of musl's, within 1 ulp, the same
-//! operations whatever the CPU).
+//! operations whatever the CPU), except the sines and cosines of the attitude, the gust and
+//! the Box-Muller angle, which come from `lanes::poly_sin_cos_f64` (plain `f64` operations,
+//! within 1 ulp of `libm`'s, the same bits on every CPU).
 
 /// Declares [`Libm`] and its `f64` implementation from one table: each method with its doc and
 /// the `libm` function it calls.

@@ -55,7 +55,7 @@ pub enum ModelError {
         /// What is allowed.
         allowed: &'static str,
     },
-    /// `θ` is at the gimbal-lock singularity, where `J(η)` is singular.
+    /// `θ` is at the gimbal-lock singularity, where `W(η)` and `J(η)` are singular.
     #[error(
         "pitch theta = {} rad is at the singularity |theta| = pi/2, where W(eta) and J(eta) are singular",
         crate::validate::g4(*.theta)

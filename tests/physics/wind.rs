@@ -49,7 +49,7 @@ fn shipped_scenarios_parse_unchanged() {
 }
 
 /// The paper's gust: direction `d / |d|`, speed by the 1-cosine formula, written out
-/// independently here (with the C library's cosine, `quadctl::math`).
+/// independently here (with the `libm` crate's cosine, `quadctl::math`).
 fn old_gust_velocity(d: [f64; 3], t: f64) -> Vector3<f64> {
     let d = Vector3::from(d);
     let dir = d / d.norm();
@@ -67,7 +67,7 @@ fn old_gust_velocity(d: [f64; 3], t: f64) -> Vector3<f64> {
 }
 
 /// The gust of the paper's case 2 is the 1-cosine formula to the last bits: the flights take
-/// the cosine from `lanes::poly_sin_cos_f64` (within 1 ulp of the C library's), so a speed
+/// the cosine from `lanes::poly_sin_cos_f64` (within 1 ulp of `libm`'s), so a speed
 /// may differ by one rounding of `½ peak cos`, never more.
 #[test]
 fn paper_case2_gust_is_the_formula() {

@@ -86,8 +86,8 @@ pub use quadctl::validate::g4 as sig4;
 pub struct ScenarioOutput {
     /// Change a value of the scenario before it is validated: KEY is a TOML key path
     /// (wind.peak, vehicle.mass, controllers[0].k_e, reference.z.initial), VALUE a TOML value
-    /// (9, 1e-3, [0.0, 1.0, 0.0], "rigid-body"). Repeatable; the scenario as flown is written
-    /// to DIR/scenario.toml.
+    /// (9, 1e-3, [0.0, 1.0, 0.0], "rigid-body"). Repeatable; `run` writes the scenario as
+    /// flown to DIR/scenario.toml.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Output folder (default: a new folder results/<name>-<UTC time>, or
