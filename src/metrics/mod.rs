@@ -356,28 +356,34 @@ impl Tracker {
                 tp + (t - tp) * ((level - ynp) / (yn - ynp)).clamp(0.0, 1.0)
             }
         };
-        if self.t10.is_none() && yn >= 0.1 {
-            self.t10 = Some(cross(0.1));
-        }
-        if self.t90.is_none() && yn >= 0.9 {
-            self.t90 = Some(cross(0.9));
+        // Once `t90` is found `t10` is too (it is taken first, at the same or an earlier step).
+        if self.t90.is_none() {
+            if self.t10.is_none() && yn >= 0.1 {
+                self.t10 = Some(cross(0.1));
+            }
+            if yn >= 0.9 {
+                self.t90 = Some(cross(0.9));
+            }
         }
         self.peak = self.peak.max(yn);
-        for (i, &b) in bands.iter().enumerate() {
-            let inside = (yn - 1.0).abs() <= b;
-            match (self.entered[i], inside) {
-                (Some(_), false) => self.entered[i] = None,
+        let off = (yn - 1.0).abs();
+        for (entered, &b) in self.entered.iter_mut().zip(bands) {
+            let inside = off <= b;
+            match (*entered, inside) {
+                (Some(_), false) => *entered = None,
                 (None, true) => {
                     let edge = if ynp < 1.0 { 1.0 - b } else { 1.0 + b };
-                    self.entered[i] = Some(if t == self.t_s { t } else { cross(edge) });
+                    *entered = Some(if t == self.t_s { t } else { cross(edge) });
                 }
                 _ => {}
             }
         }
         let cap = self.ring.len();
-        self.ring[self.ring_pos] = y;
+        if let Some(slot) = self.ring.get_mut(self.ring_pos) {
+            *slot = y;
+        }
         self.ring_pos += 1;
-        if self.ring_pos == cap {
+        if self.ring_pos >= cap {
             self.ring_pos = 0;
         }
         self.ring_len = (self.ring_len + 1).min(cap);
