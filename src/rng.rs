@@ -47,8 +47,18 @@ impl SplitMix64 {
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]
         let u2 = self.uniform();
-        (-2.0 * u1.libm_ln()).sqrt() * poly_sin_cos_f64(std::f64::consts::TAU * u2).1
+        box_muller(u1, u2).0
     }
+}
+
+/// The Box-Muller transform of two uniforms `u₁ ∈ (0, 1]`, `u₂`: `(r cos θ, r sin θ)` with
+/// `r = √(−2 ln u₁)`, `θ = 2π u₂`, two independent standard normals (the cosine branch is the
+/// one every generator's `normal` draws).
+#[inline]
+fn box_muller(u1: f64, u2: f64) -> (f64, f64) {
+    let r = (-2.0 * u1.libm_ln()).sqrt();
+    let (s, c) = poly_sin_cos_f64(2.0 * PI * u2);
+    (r * c, r * s)
 }
 
 /// xoshiro256** seeded by SplitMix64: a small, fully specified generator so a seed gives the
@@ -90,7 +100,7 @@ impl Rng {
     pub fn normal(&mut self) -> f64 {
         let u1 = self.uniform();
         let u2 = self.uniform();
-        (-2.0 * u1.libm_ln()).sqrt() * poly_sin_cos_f64(2.0 * PI * u2).1
+        box_muller(u1, u2).0
     }
 }
 
@@ -122,10 +132,9 @@ impl NormalPairs {
         }
         let u1 = self.rng.uniform();
         let u2 = self.rng.uniform();
-        let r = (-2.0 * u1.libm_ln()).sqrt();
-        let (s, c) = poly_sin_cos_f64(2.0 * PI * u2);
-        self.spare = Some(r * s);
-        r * c
+        let (c, s) = box_muller(u1, u2);
+        self.spare = Some(s);
+        c
     }
 }
 

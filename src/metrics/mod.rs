@@ -379,11 +379,9 @@ impl Tracker {
             }
         }
         let cap = self.ring.len();
-        if let Some(slot) = self.ring.get_mut(self.ring_pos) {
-            *slot = y;
-        }
+        self.ring[self.ring_pos] = y;
         self.ring_pos += 1;
-        if self.ring_pos >= cap {
+        if self.ring_pos == cap {
             self.ring_pos = 0;
         }
         self.ring_len = (self.ring_len + 1).min(cap);

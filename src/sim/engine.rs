@@ -541,7 +541,7 @@ fn run<'a, T: Lanes, P: LanePlant<T>, L: LaneLaw<T>, S: SampleSink + 'a>(
                         None => trig_of(&xe),
                     };
                     if !constant_ref {
-                        for r in runs.iter_mut().flatten().filter(|r| r.active()) {
+                        for (_, r) in active_lanes(&mut runs) {
                             r.x_ref = r.controller.reference_state(&r.reference.point(t));
                         }
                         xr = pack_ref(&runs);
