@@ -81,7 +81,318 @@ impl Lanes for f64 {
 impl Lanes for Lane4 {
     #[inline(always)]
     fn lane_sin_cos(self) -> (Self, Self) {
-        poly_sin_cos(self)
+        #[cfg(target_arch = "x86_64")]
+        {
+            x86::poly_sin_cos(self)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            poly_sin_cos(self)
+        }
+    }
+}
+
+/// [`poly_sin_cos`] for [`Lane4`] in x86-64 vector registers, bit for bit: the same IEEE
+/// operations, with `floor`'s and the quadrant's selects done by masks (a compare gives an
+/// all-ones or all-zeros lane; a select is `(a & m) | (b & !m)`, a negation an exclusive or
+/// with the sign bit). `simba`'s masks are arrays of `bool` and its `select` a branch per lane,
+/// and the compiler split the generic form's lanes apart again: about 285 instructions a call,
+/// against about 180 in two SSE2 halves and about 100 in one AVX2 register ([`Isa`] picks;
+/// both give the same numbers).
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{COS_POLY, Isa, Lane4, PIO2, POLY_SIN_COS_RANGE, SIN_POLY};
+    use std::arch::x86_64::*;
+
+    /// The register operations the kernel needs, on two (`__m128d`) or four (`__m256d`)
+    /// lanes. Every method is one instruction.
+    trait Pd: Copy {
+        const LANES: usize;
+        fn splat(v: f64) -> Self;
+        fn load(v: &[f64]) -> Self;
+        fn store(self, out: &mut [f64]);
+        fn add(self, b: Self) -> Self;
+        fn sub(self, b: Self) -> Self;
+        fn mul(self, b: Self) -> Self;
+        fn and(self, b: Self) -> Self;
+        /// `!self & b`.
+        fn and_not(self, b: Self) -> Self;
+        fn or(self, b: Self) -> Self;
+        fn xor(self, b: Self) -> Self;
+        fn eq(self, b: Self) -> Self;
+        fn gt(self, b: Self) -> Self;
+        fn ge(self, b: Self) -> Self;
+        fn le(self, b: Self) -> Self;
+        /// Bit `l` set where lane `l`'s sign (mask) bit is.
+        fn bits(self) -> i32;
+    }
+
+    // SAFETY (every method): SSE2 is part of every x86-64 CPU; the loads and stores take
+    // slices of at least two `f64` (`Pd::LANES`, checked by the slice index of the caller).
+    impl Pd for __m128d {
+        const LANES: usize = 2;
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            unsafe { _mm_set1_pd(v) }
+        }
+        #[inline(always)]
+        fn load(v: &[f64]) -> Self {
+            let v = &v[..2];
+            unsafe { _mm_loadu_pd(v.as_ptr()) }
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f64]) {
+            let out = &mut out[..2];
+            unsafe { _mm_storeu_pd(out.as_mut_ptr(), self) }
+        }
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            unsafe { _mm_add_pd(self, b) }
+        }
+        #[inline(always)]
+        fn sub(self, b: Self) -> Self {
+            unsafe { _mm_sub_pd(self, b) }
+        }
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            unsafe { _mm_mul_pd(self, b) }
+        }
+        #[inline(always)]
+        fn and(self, b: Self) -> Self {
+            unsafe { _mm_and_pd(self, b) }
+        }
+        #[inline(always)]
+        fn and_not(self, b: Self) -> Self {
+            unsafe { _mm_andnot_pd(self, b) }
+        }
+        #[inline(always)]
+        fn or(self, b: Self) -> Self {
+            unsafe { _mm_or_pd(self, b) }
+        }
+        #[inline(always)]
+        fn xor(self, b: Self) -> Self {
+            unsafe { _mm_xor_pd(self, b) }
+        }
+        #[inline(always)]
+        fn eq(self, b: Self) -> Self {
+            unsafe { _mm_cmpeq_pd(self, b) }
+        }
+        #[inline(always)]
+        fn gt(self, b: Self) -> Self {
+            unsafe { _mm_cmpgt_pd(self, b) }
+        }
+        #[inline(always)]
+        fn ge(self, b: Self) -> Self {
+            unsafe { _mm_cmpge_pd(self, b) }
+        }
+        #[inline(always)]
+        fn le(self, b: Self) -> Self {
+            unsafe { _mm_cmple_pd(self, b) }
+        }
+        #[inline(always)]
+        fn bits(self) -> i32 {
+            unsafe { _mm_movemask_pd(self) }
+        }
+    }
+
+    // SAFETY (every method): only reached from `poly_sin_cos_avx2`, which runs where the CPU
+    // has AVX2 (`Isa::Avx2`); the loads and stores take slices of at least four `f64`.
+    impl Pd for __m256d {
+        const LANES: usize = 4;
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            unsafe { _mm256_set1_pd(v) }
+        }
+        #[inline(always)]
+        fn load(v: &[f64]) -> Self {
+            let v = &v[..4];
+            unsafe { _mm256_loadu_pd(v.as_ptr()) }
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f64]) {
+            let out = &mut out[..4];
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self) }
+        }
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            unsafe { _mm256_add_pd(self, b) }
+        }
+        #[inline(always)]
+        fn sub(self, b: Self) -> Self {
+            unsafe { _mm256_sub_pd(self, b) }
+        }
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            unsafe { _mm256_mul_pd(self, b) }
+        }
+        #[inline(always)]
+        fn and(self, b: Self) -> Self {
+            unsafe { _mm256_and_pd(self, b) }
+        }
+        #[inline(always)]
+        fn and_not(self, b: Self) -> Self {
+            unsafe { _mm256_andnot_pd(self, b) }
+        }
+        #[inline(always)]
+        fn or(self, b: Self) -> Self {
+            unsafe { _mm256_or_pd(self, b) }
+        }
+        #[inline(always)]
+        fn xor(self, b: Self) -> Self {
+            unsafe { _mm256_xor_pd(self, b) }
+        }
+        #[inline(always)]
+        fn eq(self, b: Self) -> Self {
+            unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self, b) }
+        }
+        #[inline(always)]
+        fn gt(self, b: Self) -> Self {
+            unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self, b) }
+        }
+        #[inline(always)]
+        fn ge(self, b: Self) -> Self {
+            unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self, b) }
+        }
+        #[inline(always)]
+        fn le(self, b: Self) -> Self {
+            unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self, b) }
+        }
+        #[inline(always)]
+        fn bits(self) -> i32 {
+            unsafe { _mm256_movemask_pd(self) }
+        }
+    }
+
+    /// `poly_sin_cos` of four lanes: one AVX2 register where the CPU has it, else two SSE2
+    /// halves.
+    #[inline(always)]
+    pub(super) fn poly_sin_cos(x: Lane4) -> (Lane4, Lane4) {
+        if Isa::active() == Isa::Avx2 {
+            // SAFETY: the CPU has AVX2 (`Isa::active` checked it).
+            unsafe { poly_sin_cos_avx2(x) }
+        } else {
+            lanes::<__m128d>(x)
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn poly_sin_cos_avx2(x: Lane4) -> (Lane4, Lane4) {
+        lanes::<__m256d>(x)
+    }
+
+    /// The kernel over four lanes in registers of `V::LANES`, the rare lane outside
+    /// [`POLY_SIN_COS_RANGE`] (or not finite) through `libm`'s `sincos`.
+    #[inline(always)]
+    fn lanes<V: Pd>(x: Lane4) -> (Lane4, Lane4) {
+        let v = x.0;
+        let mut s = [0.0; 4];
+        let mut c = [0.0; 4];
+        let mut inside = 0;
+        for h in (0..4).step_by(V::LANES) {
+            let (sh, ch, ih) = kernel(V::load(&v[h..]));
+            sh.store(&mut s[h..]);
+            ch.store(&mut c[h..]);
+            inside |= ih << h;
+        }
+        if inside != 0b1111 {
+            for l in 0..4 {
+                if inside & (1 << l) == 0 {
+                    (s[l], c[l]) = libm::sincos(v[l]);
+                }
+            }
+        }
+        (Lane4::from(s), Lane4::from(c))
+    }
+
+    /// `⌊v⌋` as `floor_small`: one taken off (`1.0 & m`, else `+0.0`; `r − 0 = r` for
+    /// every `r`, −0 included) where the rounding went up.
+    #[inline(always)]
+    fn floor<V: Pd>(v: V) -> V {
+        let big = V::splat(6_755_399_441_055_744.0);
+        let r = v.add(big).sub(big);
+        r.sub(r.gt(v).and(V::splat(1.0)))
+    }
+
+    /// `(sin x, cos x, inside)`: `reduced_sin_cos` and `poly_sin_cos`'s quadrant, operation
+    /// for operation; `inside` has bit `l` set where `|x| ≤ 10⁵`.
+    #[inline(always)]
+    fn kernel<V: Pd>(x: V) -> (V, V, i32) {
+        let k = V::splat;
+        let q = floor(x.mul(k(std::f64::consts::FRAC_2_PI)).add(k(0.5)));
+        let r = x.sub(q.mul(k(PIO2[0])));
+        let r = r.sub(q.mul(k(PIO2[1])));
+        let r = r.sub(q.mul(k(PIO2[2])));
+        let z = r.mul(r);
+        let mut ps = k(SIN_POLY[0]);
+        let mut pc = k(COS_POLY[0]);
+        for i in 1..6 {
+            ps = ps.mul(z).add(k(SIN_POLY[i]));
+            pc = pc.mul(z).add(k(COS_POLY[i]));
+        }
+        let sin_r = r.add(r.mul(z).mul(ps));
+        let cos_r = k(1.0).sub(k(0.5).mul(z)).add(z.mul(z).mul(pc));
+        let m = q.sub(k(4.0).mul(floor(q.mul(k(0.25)))));
+        let odd = m.eq(k(1.0)).or(m.eq(k(3.0)));
+        let s = odd.and(cos_r).or(odd.and_not(sin_r));
+        let c = odd.and(sin_r).or(odd.and_not(cos_r));
+        let sign = k(-0.0);
+        let s = s.xor(m.ge(k(2.0)).and(sign));
+        let c = c.xor(m.eq(k(1.0)).or(m.eq(k(2.0))).and(sign));
+        let inside = sign.and_not(x).le(k(POLY_SIN_COS_RANGE));
+        (s, c, inside.bits())
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::super::{poly_sin_cos, poly_sin_cos_f64};
+        use super::*;
+
+        #[test]
+        fn both_register_widths_are_the_scalar_polynomial_bit_for_bit() {
+            // Quadrant edges, the range's edge, the libm lanes (huge, infinite, NaN), signed
+            // zeros and random arguments at every scale; each lane position in turn.
+            let mut xs = vec![
+                0.0,
+                -0.0,
+                f64::NAN,
+                f64::INFINITY,
+                -f64::INFINITY,
+                1e6,
+                -3e7,
+            ];
+            xs.extend([
+                POLY_SIN_COS_RANGE,
+                -POLY_SIN_COS_RANGE,
+                POLY_SIN_COS_RANGE.next_up(),
+            ]);
+            for k in -60..=60 {
+                let b = std::f64::consts::FRAC_PI_4 * f64::from(k);
+                xs.extend([b, b.next_up(), b.next_down()]);
+            }
+            let mut rng = crate::rng::Rng::new(23);
+            for i in 0..40_000 {
+                xs.push((rng.uniform() - 0.5) * 10f64.powi(i % 9 - 3));
+            }
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            for w in xs.windows(4) {
+                let x = Lane4::from([w[0], w[1], w[2], w[3]]);
+                let mut got = vec![lanes::<__m128d>(x)];
+                if avx2 {
+                    // SAFETY: the CPU has AVX2.
+                    got.push(unsafe { poly_sin_cos_avx2(x) });
+                }
+                let generic = poly_sin_cos(x);
+                for (s, c) in got {
+                    for (l, &wl) in w.iter().enumerate() {
+                        let (es, ec) = poly_sin_cos_f64(wl);
+                        assert!(same(s.0[l], es) && same(c.0[l], ec), "{wl:e}");
+                        assert!(same(s.0[l], generic.0.0[l]) && same(c.0[l], generic.1.0[l]));
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -147,46 +458,57 @@ pub fn poly_sin_cos_f64(x: f64) -> (f64, f64) {
     )
 }
 
-/// The reduction and the polynomials of [`poly_sin_cos`]: `(q, sin r, cos r)` with
-/// `x = q π/2 + r`.
-#[inline(always)]
+/// `π/2` in three parts (fdlibm's `pio2_1`, `pio2_2`, `pio2_3`): the first two have 33
+/// significant bits, so `q · PIO2[i]` is exact for `|q| < 2²⁰`.
 // The coefficients are written as published (more digits than a double holds; each rounds to
 // the nearest double).
 #[allow(clippy::excessive_precision)]
+const PIO2: [f64; 3] = [
+    1.570_796_326_734_125_6,
+    6.077_100_506_303_966e-11,
+    2.022_266_248_711_166_5e-21,
+];
+
+/// Cephes' `sin.c` minimax coefficients for `sin r = r + r³ P(r²)` on `|r| ≤ π/4`.
+#[allow(clippy::excessive_precision)]
+const SIN_POLY: [f64; 6] = [
+    1.589_623_015_765_465_680_60e-10,
+    -2.505_074_776_285_780_728_66e-8,
+    2.755_731_362_138_572_452_13e-6,
+    -1.984_126_982_958_953_859_96e-4,
+    8.333_333_333_322_118_588_78e-3,
+    -1.666_666_666_666_663_072_95e-1,
+];
+
+/// Cephes' `sin.c` coefficients for `cos r = 1 − r²/2 + r⁴ Q(r²)` on `|r| ≤ π/4`.
+#[allow(clippy::excessive_precision)]
+const COS_POLY: [f64; 6] = [
+    -1.135_853_652_138_768_173_00e-11,
+    2.087_570_084_197_473_167_78e-9,
+    -2.755_731_417_929_673_881_12e-7,
+    2.480_158_728_885_170_453_48e-5,
+    -1.388_888_888_887_305_641_16e-3,
+    4.166_666_666_666_659_292_18e-2,
+];
+
+/// The reduction and the polynomials of [`poly_sin_cos`]: `(q, sin r, cos r)` with
+/// `x = q π/2 + r`.
+#[inline(always)]
 fn reduced_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T, T) {
-    const PIO2_1: f64 = 1.570_796_326_734_125_6;
-    const PIO2_2: f64 = 6.077_100_506_303_966e-11;
-    const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
-    const S: [f64; 6] = [
-        1.589_623_015_765_465_680_60e-10,
-        -2.505_074_776_285_780_728_66e-8,
-        2.755_731_362_138_572_452_13e-6,
-        -1.984_126_982_958_953_859_96e-4,
-        8.333_333_333_322_118_588_78e-3,
-        -1.666_666_666_666_663_072_95e-1,
-    ];
-    const C: [f64; 6] = [
-        -1.135_853_652_138_768_173_00e-11,
-        2.087_570_084_197_473_167_78e-9,
-        -2.755_731_417_929_673_881_12e-7,
-        2.480_158_728_885_170_453_48e-5,
-        -1.388_888_888_887_305_641_16e-3,
-        4.166_666_666_666_659_292_18e-2,
-    ];
     let k = |v: f64| T::splat(v);
     // Plain multiplies and adds, no fused multiply-add, and `floor`: the same numbers from a
-    // build with or without FMA. `PIO2_1` and `PIO2_2` have 33 significant bits, so `q · PIO2_i`
+    // build with or without FMA. `PIO2[0]` and `PIO2[1]` have 33 significant bits, so `q · PIO2[i]`
     // is exact for `|q| < 2²⁰` and the reduction needs no FMA (fdlibm's design).
     let q = floor_small(x * k(std::f64::consts::FRAC_2_PI) + k(0.5));
-    let r = x - q * k(PIO2_1);
-    let r = r - q * k(PIO2_2);
-    let r = r - q * k(PIO2_3);
+    let r = x - q * k(PIO2[0]);
+    let r = r - q * k(PIO2[1]);
+    let r = r - q * k(PIO2[2]);
     let z = r * r;
-    let mut ps = k(S[0]);
-    let mut pc = k(C[0]);
+    let mut ps = k(SIN_POLY[0]);
+    let mut pc = k(COS_POLY[0]);
     for i in 1..6 {
-        ps = ps * z + k(S[i]);
-        pc = pc * z + k(C[i]);
+        ps = ps * z + k(SIN_POLY[i]);
+        pc = pc * z + k(COS_POLY[i]);
     }
     let sin_r = r + (r * z) * ps;
     let cos_r = (k(1.0) - k(0.5) * z) + (z * z) * pc;

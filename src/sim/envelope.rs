@@ -179,16 +179,25 @@ pub fn tilt(x: &State) -> f64 {
         .libm_acos()
 }
 
-/// The running maximum of the tilt over a flight's states (rad). A state cannot raise it
-/// while `|θ| + |φ|` is at most the maximum so far, so most steps need no trigonometry.
+/// The running maximum of the tilt over a flight's states (rad). The tilt is the hypotenuse
+/// of a right spherical triangle with legs `|θ|`, `|φ|` (`cos c = cos a cos b`), never longer
+/// than the plane one (Toponogov's comparison on the unit sphere): `tilt ≤ √(θ² + φ²)`. So a
+/// state whose `√(θ² + φ²)`, plus [`TILT_ROUNDING`] for the rounding of [`tilt`], is at most
+/// the maximum so far cannot raise it, and most steps need no trigonometry: the maximum is
+/// the one of every state's [`tilt`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PeakTilt(f64);
+
+/// A bound on how far the computed [`tilt`] can exceed `√(θ² + φ²)`: near zero tilt `acos`
+/// turns the rounding of `cos θ cos φ` (a few ulps of 1) into up to `√(2 · 3ε) ≈ 4e-8` rad;
+/// this is about three times that.
+pub const TILT_ROUNDING: f64 = 1e-7;
 
 impl PeakTilt {
     /// Takes one state.
     #[inline]
     pub fn see(&mut self, x: &State) {
-        if x[4].abs() + x[5].abs() > self.0 {
+        if (x[4] * x[4] + x[5] * x[5]).sqrt() + TILT_ROUNDING > self.0 {
             self.0 = self.0.max(tilt(x));
         }
     }
@@ -302,6 +311,36 @@ mod tests {
             best = best.max(tilt(&x));
         }
         assert_eq!(p.get(), best);
+    }
+
+    #[test]
+    fn tilt_never_exceeds_the_plane_hypotenuse_by_more_than_its_rounding() {
+        // The bound PeakTilt skips by, at every scale: near zero (where acos turns the
+        // rounding of cos θ cos φ into ~1e-8 rad), small, large and past π.
+        let mut rng = crate::rng::Rng::new(17);
+        let mut worst = f64::NEG_INFINITY;
+        for scale in [1e-9, 1e-7, 1e-5, 1e-3, 0.1, 1.0, 3.0, 10.0] {
+            let mut p = PeakTilt::default();
+            let mut best = 0.0f64;
+            for _ in 0..20_000 {
+                let x = state(
+                    0.0,
+                    (rng.uniform() - 0.5) * scale,
+                    (rng.uniform() - 0.5) * scale,
+                );
+                let excess = tilt(&x) - (x[4] * x[4] + x[5] * x[5]).sqrt();
+                worst = worst.max(excess);
+                assert!(excess < TILT_ROUNDING, "tilt {} over the bound", excess);
+                p.see(&x);
+                best = best.max(tilt(&x));
+            }
+            assert_eq!(p.get(), best, "scale {scale}");
+        }
+        // The rounding is real (so the margin matters), and well inside the margin.
+        assert!(
+            worst > 0.0 && worst < TILT_ROUNDING / 2.0,
+            "worst {worst:e}"
+        );
     }
 
     #[test]

@@ -297,19 +297,21 @@ impl Dryden {
         let mut rng = NormalPairs::new(p.seed);
         let mut u = lon.stationary_draw(&mut rng);
         let mut states = lat.map(|f| f.stationary_draw(&mut rng));
-        let mut samples = Vec::with_capacity(n);
-        for _ in 0..n {
-            samples
-                .push(e_u * u + e_v * lat[0].output(&states[0]) + e_w * lat[1].output(&states[1]));
-            u = lon.step(u, &mut rng);
-            for (f, s) in lat.iter().zip(states.iter_mut()) {
-                *s = f.step(s, &mut rng);
-            }
-        }
+        // Collected from a range, the table is written in place (no second copy).
+        let samples: Arc<[Vector3<f64>]> = (0..n)
+            .map(|_| {
+                let v = e_u * u + e_v * lat[0].output(&states[0]) + e_w * lat[1].output(&states[1]);
+                u = lon.step(u, &mut rng);
+                for (f, s) in lat.iter().zip(states.iter_mut()) {
+                    *s = f.step(s, &mut rng);
+                }
+                v
+            })
+            .collect();
         Ok(Dryden {
             mean: p.mean,
             sample_time: h,
-            samples: Arc::from(samples),
+            samples,
         })
     }
 
@@ -334,7 +336,11 @@ impl WindField for Dryden {
     fn velocity(&self, t: f64) -> Vector3<f64> {
         let s = (t / self.sample_time).max(0.0);
         let last = self.samples.len().saturating_sub(1);
-        if s.is_nan() || s >= last as f64 {
+        // The table holds at most `MAX_DRYDEN_SAMPLES` (2²⁴) samples, so every index is exact
+        // as an `i64` and a float; the signed conversions are one instruction each on x86-64,
+        // the unsigned ones a sequence.
+        let last_f = last as i64 as f64;
+        if s.is_nan() || s >= last_f {
             return self.mean
                 + self
                     .samples
@@ -344,9 +350,11 @@ impl WindField for Dryden {
         }
         // `0 ≤ s < last` here, so truncation is `floor` (the C library's `floor` is a call in
         // the baseline x86-64 build, about 50 instructions of every evaluation).
-        let i = s as usize;
+        let i = s as i64;
         let f = s - i as f64;
-        self.mean + self.samples[i] * (1.0 - f) + self.samples[i + 1] * f
+        let i = i as usize;
+        let (a, b) = (self.samples[i], self.samples[i + 1]);
+        self.mean + a * (1.0 - f) + b * f
     }
 }
 
