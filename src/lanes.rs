@@ -127,142 +127,123 @@ mod x86 {
         fn bits(self) -> i32;
     }
 
-    // SAFETY (every method): SSE2 is part of every x86-64 CPU; the loads and stores take
-    // slices of at least two `f64` (`Pd::LANES`, checked by the slice index of the caller).
-    impl Pd for __m128d {
-        const LANES: usize = 2;
-        #[inline(always)]
-        fn splat(v: f64) -> Self {
-            unsafe { _mm_set1_pd(v) }
-        }
-        #[inline(always)]
-        fn load(v: &[f64]) -> Self {
-            let v = &v[..2];
-            unsafe { _mm_loadu_pd(v.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, out: &mut [f64]) {
-            let out = &mut out[..2];
-            unsafe { _mm_storeu_pd(out.as_mut_ptr(), self) }
-        }
-        #[inline(always)]
-        fn add(self, b: Self) -> Self {
-            unsafe { _mm_add_pd(self, b) }
-        }
-        #[inline(always)]
-        fn sub(self, b: Self) -> Self {
-            unsafe { _mm_sub_pd(self, b) }
-        }
-        #[inline(always)]
-        fn mul(self, b: Self) -> Self {
-            unsafe { _mm_mul_pd(self, b) }
-        }
-        #[inline(always)]
-        fn and(self, b: Self) -> Self {
-            unsafe { _mm_and_pd(self, b) }
-        }
-        #[inline(always)]
-        fn and_not(self, b: Self) -> Self {
-            unsafe { _mm_andnot_pd(self, b) }
-        }
-        #[inline(always)]
-        fn or(self, b: Self) -> Self {
-            unsafe { _mm_or_pd(self, b) }
-        }
-        #[inline(always)]
-        fn xor(self, b: Self) -> Self {
-            unsafe { _mm_xor_pd(self, b) }
-        }
-        #[inline(always)]
-        fn eq(self, b: Self) -> Self {
-            unsafe { _mm_cmpeq_pd(self, b) }
-        }
-        #[inline(always)]
-        fn gt(self, b: Self) -> Self {
-            unsafe { _mm_cmpgt_pd(self, b) }
-        }
-        #[inline(always)]
-        fn ge(self, b: Self) -> Self {
-            unsafe { _mm_cmpge_pd(self, b) }
-        }
-        #[inline(always)]
-        fn le(self, b: Self) -> Self {
-            unsafe { _mm_cmple_pd(self, b) }
-        }
-        #[inline(always)]
-        fn bits(self) -> i32 {
-            unsafe { _mm_movemask_pd(self) }
-        }
+    /// `impl Pd` for a register type from its intrinsics, one per method, in the order of
+    /// the trait (a compare is any expression callable on two registers).
+    macro_rules! impl_pd {
+        ($v:ty, $lanes:literal, $set1:ident, $load:ident, $store:ident, $add:ident,
+         $sub:ident, $mul:ident, $and:ident, $andnot:ident, $or:ident, $xor:ident,
+         $eq:expr, $gt:expr, $ge:expr, $le:expr, $movemask:ident) => {
+            impl Pd for $v {
+                const LANES: usize = $lanes;
+                #[inline(always)]
+                fn splat(v: f64) -> Self {
+                    unsafe { $set1(v) }
+                }
+                #[inline(always)]
+                fn load(v: &[f64]) -> Self {
+                    let v = &v[..$lanes];
+                    unsafe { $load(v.as_ptr()) }
+                }
+                #[inline(always)]
+                fn store(self, out: &mut [f64]) {
+                    let out = &mut out[..$lanes];
+                    unsafe { $store(out.as_mut_ptr(), self) }
+                }
+                #[inline(always)]
+                fn add(self, b: Self) -> Self {
+                    unsafe { $add(self, b) }
+                }
+                #[inline(always)]
+                fn sub(self, b: Self) -> Self {
+                    unsafe { $sub(self, b) }
+                }
+                #[inline(always)]
+                fn mul(self, b: Self) -> Self {
+                    unsafe { $mul(self, b) }
+                }
+                #[inline(always)]
+                fn and(self, b: Self) -> Self {
+                    unsafe { $and(self, b) }
+                }
+                #[inline(always)]
+                fn and_not(self, b: Self) -> Self {
+                    unsafe { $andnot(self, b) }
+                }
+                #[inline(always)]
+                fn or(self, b: Self) -> Self {
+                    unsafe { $or(self, b) }
+                }
+                #[inline(always)]
+                fn xor(self, b: Self) -> Self {
+                    unsafe { $xor(self, b) }
+                }
+                #[inline(always)]
+                fn eq(self, b: Self) -> Self {
+                    unsafe { $eq(self, b) }
+                }
+                #[inline(always)]
+                fn gt(self, b: Self) -> Self {
+                    unsafe { $gt(self, b) }
+                }
+                #[inline(always)]
+                fn ge(self, b: Self) -> Self {
+                    unsafe { $ge(self, b) }
+                }
+                #[inline(always)]
+                fn le(self, b: Self) -> Self {
+                    unsafe { $le(self, b) }
+                }
+                #[inline(always)]
+                fn bits(self) -> i32 {
+                    unsafe { $movemask(self) }
+                }
+            }
+        };
     }
+
+    // SAFETY (every method): SSE2 is part of every x86-64 CPU; the loads and stores take
+    // slices of exactly two `f64` (the slice index checks it).
+    impl_pd!(
+        __m128d,
+        2,
+        _mm_set1_pd,
+        _mm_loadu_pd,
+        _mm_storeu_pd,
+        _mm_add_pd,
+        _mm_sub_pd,
+        _mm_mul_pd,
+        _mm_and_pd,
+        _mm_andnot_pd,
+        _mm_or_pd,
+        _mm_xor_pd,
+        _mm_cmpeq_pd,
+        _mm_cmpgt_pd,
+        _mm_cmpge_pd,
+        _mm_cmple_pd,
+        _mm_movemask_pd
+    );
 
     // SAFETY (every method): only reached from `poly_sin_cos_avx2`, which runs where the CPU
-    // has AVX2 (`Isa::Avx2`); the loads and stores take slices of at least four `f64`.
-    impl Pd for __m256d {
-        const LANES: usize = 4;
-        #[inline(always)]
-        fn splat(v: f64) -> Self {
-            unsafe { _mm256_set1_pd(v) }
-        }
-        #[inline(always)]
-        fn load(v: &[f64]) -> Self {
-            let v = &v[..4];
-            unsafe { _mm256_loadu_pd(v.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, out: &mut [f64]) {
-            let out = &mut out[..4];
-            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self) }
-        }
-        #[inline(always)]
-        fn add(self, b: Self) -> Self {
-            unsafe { _mm256_add_pd(self, b) }
-        }
-        #[inline(always)]
-        fn sub(self, b: Self) -> Self {
-            unsafe { _mm256_sub_pd(self, b) }
-        }
-        #[inline(always)]
-        fn mul(self, b: Self) -> Self {
-            unsafe { _mm256_mul_pd(self, b) }
-        }
-        #[inline(always)]
-        fn and(self, b: Self) -> Self {
-            unsafe { _mm256_and_pd(self, b) }
-        }
-        #[inline(always)]
-        fn and_not(self, b: Self) -> Self {
-            unsafe { _mm256_andnot_pd(self, b) }
-        }
-        #[inline(always)]
-        fn or(self, b: Self) -> Self {
-            unsafe { _mm256_or_pd(self, b) }
-        }
-        #[inline(always)]
-        fn xor(self, b: Self) -> Self {
-            unsafe { _mm256_xor_pd(self, b) }
-        }
-        #[inline(always)]
-        fn eq(self, b: Self) -> Self {
-            unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self, b) }
-        }
-        #[inline(always)]
-        fn gt(self, b: Self) -> Self {
-            unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self, b) }
-        }
-        #[inline(always)]
-        fn ge(self, b: Self) -> Self {
-            unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self, b) }
-        }
-        #[inline(always)]
-        fn le(self, b: Self) -> Self {
-            unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self, b) }
-        }
-        #[inline(always)]
-        fn bits(self) -> i32 {
-            unsafe { _mm256_movemask_pd(self) }
-        }
-    }
-
+    // has AVX2 (`Isa::Avx2`); the loads and stores take slices of exactly four `f64`.
+    impl_pd!(
+        __m256d,
+        4,
+        _mm256_set1_pd,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_and_pd,
+        _mm256_andnot_pd,
+        _mm256_or_pd,
+        _mm256_xor_pd,
+        _mm256_cmp_pd::<_CMP_EQ_OQ>,
+        _mm256_cmp_pd::<_CMP_GT_OQ>,
+        _mm256_cmp_pd::<_CMP_GE_OQ>,
+        _mm256_cmp_pd::<_CMP_LE_OQ>,
+        _mm256_movemask_pd
+    );
     /// `poly_sin_cos` of four lanes: one AVX2 register where the CPU has it, else two SSE2
     /// halves.
     #[inline(always)]

@@ -287,6 +287,14 @@ pub type GustWindow = (f64, f64, f64);
 
 const COORDS: [&str; 4] = ["x", "y", "z", "psi"];
 
+/// A settling band of a [`Tracker`]: its half-width (a fraction of the step) and when the
+/// response last entered it (`None` while outside).
+#[derive(Debug, Clone, Copy)]
+struct Band {
+    width: f64,
+    entered: Option<f64>,
+}
+
 /// The online step-response tracker of one coordinate (allocated once, reused per step).
 #[derive(Debug, Clone)]
 struct Tracker {
@@ -297,8 +305,8 @@ struct Tracker {
     t10: Option<f64>,
     t90: Option<f64>,
     peak: f64,
-    /// Per band: when the response last entered the band, `None` while outside.
-    entered: Vec<Option<f64>>,
+    /// The settling bands, each with when the response last entered it.
+    bands: Vec<Band>,
     prev: (f64, f64),
     /// `norm(prev.1)`, kept rather than recomputed (the same division of the same numbers).
     prev_n: f64,
@@ -308,7 +316,7 @@ struct Tracker {
 }
 
 impl Tracker {
-    fn new(bands: usize, ring: usize) -> Tracker {
+    fn new(bands: &[f64], ring: usize) -> Tracker {
         Tracker {
             active: false,
             t_s: 0.0,
@@ -317,7 +325,13 @@ impl Tracker {
             t10: None,
             t90: None,
             peak: f64::NEG_INFINITY,
-            entered: vec![None; bands],
+            bands: bands
+                .iter()
+                .map(|&width| Band {
+                    width,
+                    entered: None,
+                })
+                .collect(),
             prev: (0.0, 0.0),
             prev_n: 0.0,
             ring: vec![0.0; ring.max(1)],
@@ -334,7 +348,7 @@ impl Tracker {
         self.t10 = None;
         self.t90 = None;
         self.peak = f64::NEG_INFINITY;
-        self.entered.iter_mut().for_each(|e| *e = None);
+        self.bands.iter_mut().for_each(|b| b.entered = None);
         self.prev = (t, y);
         self.prev_n = self.norm(y);
         self.ring_len = 0;
@@ -346,7 +360,7 @@ impl Tracker {
     }
 
     #[inline]
-    fn add(&mut self, t: f64, y: f64, bands: &[f64]) {
+    fn add(&mut self, t: f64, y: f64) {
         let yn = self.norm(y);
         let (tp, ynp) = (self.prev.0, self.prev_n);
         let cross = |level: f64| {
@@ -367,13 +381,14 @@ impl Tracker {
         }
         self.peak = self.peak.max(yn);
         let off = (yn - 1.0).abs();
-        for (entered, &b) in self.entered.iter_mut().zip(bands) {
+        for band in self.bands.iter_mut() {
+            let b = band.width;
             let inside = off <= b;
-            match (*entered, inside) {
-                (Some(_), false) => *entered = None,
+            match (band.entered, inside) {
+                (Some(_), false) => band.entered = None,
                 (None, true) => {
                     let edge = if ynp < 1.0 { 1.0 - b } else { 1.0 + b };
-                    *entered = Some(if t == self.t_s { t } else { cross(edge) });
+                    band.entered = Some(if t == self.t_s { t } else { cross(edge) });
                 }
                 _ => {}
             }
@@ -389,7 +404,7 @@ impl Tracker {
         self.prev_n = yn;
     }
 
-    fn finish(&mut self, coord: usize, until: f64, bands: &[f64]) -> StepResponse {
+    fn finish(&mut self, coord: usize, until: f64) -> StepResponse {
         self.active = false;
         let rise_time = match (self.t10, self.t90) {
             (Some(a), Some(b)) => Some(b - a),
@@ -413,11 +428,11 @@ impl Tracker {
             until,
             rise_time,
             settling_time: self
-                .entered
+                .bands
                 .iter()
-                .map(|e| e.map(|t| t - self.t_s))
+                .map(|b| b.entered.map(|t| t - self.t_s))
                 .collect(),
-            settling_bands: bands.to_vec(),
+            settling_bands: self.bands.iter().map(|b| b.width).collect(),
             overshoot_percent: (self.peak - 1.0).max(0.0) * 100.0,
             steady_state_error: mean.map(|m| self.y1 - m),
         }
@@ -650,7 +665,6 @@ pub struct Accumulator {
     path_cursor: usize,
     /// The named windows, in the order of the core's window sums.
     windows: Vec<WindowConfig>,
-    bands: Vec<f64>,
     trackers: Vec<Tracker>,
     done_steps: Vec<StepResponse>,
     last_t: f64,
@@ -680,7 +694,6 @@ impl Accumulator {
             path_max: 0.0,
             path_cursor: 0,
             windows: Vec::new(),
-            bands: Vec::new(),
             trackers: Vec::new(),
             done_steps: Vec::new(),
             last_t: 0.0,
@@ -711,10 +724,7 @@ impl Accumulator {
     /// For set-point references only ([`crate::sim::reference::Reference::has_set_points`]): on a smooth
     /// trajectory every sample would count as a change.
     pub fn with_steps(mut self, bands: &[f64], window_steps: usize) -> Accumulator {
-        self.bands = bands.to_vec();
-        self.trackers = (0..4)
-            .map(|_| Tracker::new(bands.len(), window_steps))
-            .collect();
+        self.trackers = (0..4).map(|_| Tracker::new(bands, window_steps)).collect();
         self
     }
 
@@ -779,7 +789,7 @@ impl Accumulator {
             }
             for (c, tr) in self.trackers.iter_mut().enumerate() {
                 if tr.active {
-                    tr.add(t, x[c], &self.bands);
+                    tr.add(t, x[c]);
                 }
             }
             self.last_set_points = Some(set_points);
@@ -801,7 +811,7 @@ impl Accumulator {
             };
             if let Some(from) = from {
                 if self.trackers[c].active {
-                    let r = self.trackers[c].finish(c, t, &self.bands);
+                    let r = self.trackers[c].finish(c, t);
                     self.done_steps.push(r);
                 }
                 self.trackers[c].start(t, from, to, x[c]);
@@ -856,8 +866,7 @@ impl Accumulator {
         for (c, tr) in self.trackers.iter().enumerate() {
             if tr.active {
                 let mut tr = tr.clone();
-                m.step_responses
-                    .push(tr.finish(c, self.last_t, &self.bands));
+                m.step_responses.push(tr.finish(c, self.last_t));
             }
         }
         m.step_responses.sort_by(|a, b| {
