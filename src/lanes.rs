@@ -105,8 +105,13 @@ mod x86 {
     use std::arch::x86_64::*;
 
     /// The register operations the kernel needs, on two (`__m128d`) or four (`__m256d`)
-    /// lanes. Every method is one instruction.
-    trait Pd: Copy {
+    /// lanes, each one intrinsic (the loads and stores with their slice's bounds check).
+    ///
+    /// # Safety
+    /// The methods execute the instructions of their register type's instruction set:
+    /// implement it only for register types whose instructions [`lanes`] callers check for
+    /// (SSE2 is part of every x86-64 CPU; AVX2 is reached only under `poly_sin_cos_avx2`).
+    unsafe trait Pd: Copy {
         const LANES: usize;
         fn splat(v: f64) -> Self;
         fn load(v: &[f64]) -> Self;
@@ -133,7 +138,7 @@ mod x86 {
         ($v:ty, $lanes:literal, $set1:ident, $load:ident, $store:ident, $add:ident,
          $sub:ident, $mul:ident, $and:ident, $andnot:ident, $or:ident, $xor:ident,
          $eq:expr, $gt:expr, $ge:expr, $le:expr, $movemask:ident) => {
-            impl Pd for $v {
+            unsafe impl Pd for $v {
                 const LANES: usize = $lanes;
                 #[inline(always)]
                 fn splat(v: f64) -> Self {
@@ -245,27 +250,35 @@ mod x86 {
         _mm256_movemask_pd
     );
     /// `poly_sin_cos` of four lanes: one AVX2 register where the CPU has it, else two SSE2
-    /// halves.
+    /// halves. The choice follows [`Isa::active`] (the CPU and `QUADCTL_SIMD`), not the
+    /// instruction set a caller asked the engine for (`engine::fly_on`): both give the same
+    /// numbers, and a process started with `QUADCTL_SIMD=baseline` runs the SSE2 form
+    /// throughout.
     #[inline(always)]
     pub(super) fn poly_sin_cos(x: Lane4) -> (Lane4, Lane4) {
         if Isa::active() == Isa::Avx2 {
             // SAFETY: the CPU has AVX2 (`Isa::active` checked it).
             unsafe { poly_sin_cos_avx2(x) }
         } else {
-            lanes::<__m128d>(x)
+            // SAFETY: SSE2 is part of every x86-64 CPU.
+            unsafe { lanes::<__m128d>(x) }
         }
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
     fn poly_sin_cos_avx2(x: Lane4) -> (Lane4, Lane4) {
-        lanes::<__m256d>(x)
+        // SAFETY: this function runs only where the CPU has AVX2.
+        unsafe { lanes::<__m256d>(x) }
     }
 
     /// The kernel over four lanes in registers of `V::LANES`, the rare lane outside
     /// [`POLY_SIN_COS_RANGE`] (or not finite) through `libm`'s `sincos`.
+    ///
+    /// # Safety
+    /// The CPU has `V`'s instruction set.
     #[inline(always)]
-    fn lanes<V: Pd>(x: Lane4) -> (Lane4, Lane4) {
+    unsafe fn lanes<V: Pd>(x: Lane4) -> (Lane4, Lane4) {
         let v = x.0;
         let mut s = [0.0; 4];
         let mut c = [0.0; 4];
@@ -359,7 +372,8 @@ mod x86 {
             let avx2 = std::arch::is_x86_feature_detected!("avx2");
             for w in xs.windows(4) {
                 let x = Lane4::from([w[0], w[1], w[2], w[3]]);
-                let mut got = vec![lanes::<__m128d>(x)];
+                // SAFETY: SSE2 is part of every x86-64 CPU.
+                let mut got = vec![unsafe { lanes::<__m128d>(x) }];
                 if avx2 {
                     // SAFETY: the CPU has AVX2.
                     got.push(unsafe { poly_sin_cos_avx2(x) });

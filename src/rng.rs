@@ -3,7 +3,9 @@
 //! the other) and xoshiro256** ([`Rng`]: turbulence and sensor noise). Each is defined here
 //! only.
 
-use crate::lanes::{Isa, Lane4, Lanes, poly_sin_cos_f64};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::Isa;
+use crate::lanes::{Lane4, Lanes, poly_sin_cos_f64};
 use crate::math::Libm;
 use nalgebra::SimdValue;
 use std::f64::consts::PI;
@@ -286,7 +288,7 @@ mod tests {
     fn lanes_logarithm_is_libms_bit_for_bit() {
         // Every uniform Rng can give lies in [2⁻⁵⁴, 1 − 2⁻⁵⁴]; the reduction's boundary at
         // √2/2, powers of two, 1 and the special values (which take the libm lane) as well.
-        let mut edges = vec![
+        let edges = [
             2f64.powi(-54),
             1.0 - 2f64.powi(-54),
             0.5,
@@ -306,12 +308,26 @@ mod tests {
             7.5,
             1e300,
         ];
+        // One lane off the main path sends its whole block to libm, so each edge value goes
+        // alone into every lane position of a block of plain lanes, and the random values in
+        // blocks of four.
+        let mut blocks = Vec::new();
+        for &e in &edges {
+            for p in 0..PAIRS {
+                let mut x = [0.5; PAIRS];
+                x[p] = e;
+                blocks.push(x);
+            }
+        }
         let mut rng = Rng::new(5);
-        edges.extend((0..100_000).map(|_| rng.uniform()));
-        edges.extend((0..10_000).map(|_| rng.uniform().powi(40)));
-        for chunk in edges.chunks(PAIRS) {
+        let mut random: Vec<f64> = (0..100_000).map(|_| rng.uniform()).collect();
+        random.extend((0..10_000).map(|_| rng.uniform().powi(40)));
+        blocks.extend(random.chunks(PAIRS).map(|c| {
             let mut x = [0.5; PAIRS];
-            x[..chunk.len()].copy_from_slice(chunk);
+            x[..c.len()].copy_from_slice(c);
+            x
+        }));
+        for x in blocks {
             let got = ln_lanes(x);
             for p in 0..PAIRS {
                 let want = x[p].libm_ln();

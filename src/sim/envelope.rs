@@ -179,25 +179,32 @@ pub fn tilt(x: &State) -> f64 {
         .libm_acos()
 }
 
-/// The running maximum of the tilt over a flight's states (rad). The tilt is the hypotenuse
-/// of a right spherical triangle with legs `|θ|`, `|φ|` (`cos c = cos a cos b`), never longer
-/// than the plane one (Toponogov's comparison on the unit sphere): `tilt ≤ √(θ² + φ²)`. So a
-/// state whose `√(θ² + φ²)`, plus [`TILT_ROUNDING`] for the rounding of [`tilt`], is at most
-/// the maximum so far cannot raise it, and most steps need no trigonometry: the maximum is
-/// the one of every state's [`tilt`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PeakTilt(f64);
-
 /// A bound on how far the computed [`tilt`] can exceed `√(θ² + φ²)`: near zero tilt `acos`
 /// turns the rounding of `cos θ cos φ` (a few ulps of 1) into up to `√(2 · 3ε) ≈ 4e-8` rad;
 /// this is about three times that.
 pub const TILT_ROUNDING: f64 = 1e-7;
 
+/// Whether the computed [`tilt`] of `x` can be above `bound` (rad). The tilt is the
+/// hypotenuse of a right spherical triangle with legs `|θ|`, `|φ|` (`cos c = cos a cos b`),
+/// never longer than the plane one (Toponogov's comparison on the unit sphere):
+/// `tilt ≤ √(θ² + φ²)`; [`TILT_ROUNDING`] covers the rounding of [`tilt`]. So where this is
+/// `false` the tilt is at most `bound` and needs no trigonometry. `false` for a NaN state.
+#[inline]
+pub fn tilt_may_exceed(x: &State, bound: f64) -> bool {
+    (x[4] * x[4] + x[5] * x[5]).sqrt() + TILT_ROUNDING > bound
+}
+
+/// The running maximum of the tilt over a flight's states (rad): a state evaluates [`tilt`]
+/// only where [`tilt_may_exceed`] the maximum so far, so most steps need no trigonometry and
+/// the maximum is the one of every state's [`tilt`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PeakTilt(f64);
+
 impl PeakTilt {
     /// Takes one state.
     #[inline]
     pub fn see(&mut self, x: &State) {
-        if (x[4] * x[4] + x[5] * x[5]).sqrt() + TILT_ROUNDING > self.0 {
+        if tilt_may_exceed(x, self.0) {
             self.0 = self.0.max(tilt(x));
         }
     }
@@ -219,8 +226,8 @@ impl Envelope {
     }
 
     /// The first limit `x` passes (ground, then tilt, then distance), with `x_ref` the held
-    /// reference. The tilt needs no trigonometry while `|θ| + |φ|` is within the limit (the
-    /// tilt is at most that sum).
+    /// reference. The tilt needs no trigonometry while [`tilt_may_exceed`] says it cannot pass
+    /// the limit.
     #[inline]
     pub fn check(&self, x: &State, x_ref: &State) -> Option<Breach> {
         if let Some(g) = self.ground_z
@@ -229,7 +236,7 @@ impl Envelope {
             return Some(Breach::Crashed(x[2]));
         }
         if let Some(m) = self.max_tilt
-            && x[4].abs() + x[5].abs() > m
+            && tilt_may_exceed(x, m)
         {
             let a = tilt(x);
             if a > m {
