@@ -101,7 +101,7 @@ impl Lanes for Lane4 {
 /// both give the same numbers).
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{COS_POLY, Isa, Lane4, PIO2, POLY_SIN_COS_RANGE, SIN_POLY};
+    use super::{COS_POLY, Isa, Lane4, PIO2, POLY_SIN_COS_RANGE, ROUND_TO_INTEGER, SIN_POLY};
     use std::arch::x86_64::*;
 
     /// The register operations the kernel needs, on two (`__m128d`) or four (`__m256d`)
@@ -249,6 +249,7 @@ mod x86 {
         _mm256_cmp_pd::<_CMP_LE_OQ>,
         _mm256_movemask_pd
     );
+
     /// `poly_sin_cos` of four lanes: one AVX2 register where the CPU has it, else two SSE2
     /// halves. The choice follows [`Isa::active`] (the CPU and `QUADCTL_SIMD`), not the
     /// instruction set a caller asked the engine for (`engine::fly_on`): both give the same
@@ -303,7 +304,7 @@ mod x86 {
     /// every `r`, −0 included) where the rounding went up.
     #[inline(always)]
     fn floor<V: Pd>(v: V) -> V {
-        let big = V::splat(6_755_399_441_055_744.0);
+        let big = V::splat(ROUND_TO_INTEGER);
         let r = v.add(big).sub(big);
         r.sub(r.gt(v).and(V::splat(1.0)))
     }
@@ -464,6 +465,10 @@ const PIO2: [f64; 3] = [
     2.022_266_248_711_166_5e-21,
 ];
 
+/// `1.5 · 2⁵²`: `(v + ROUND_TO_INTEGER) − ROUND_TO_INTEGER` rounds `|v| < 2⁵¹` to the nearest
+/// integer (the sum's ulp is 1), the first step of [`floor_small`] and its register form.
+const ROUND_TO_INTEGER: f64 = 6_755_399_441_055_744.0;
+
 /// Cephes' `sin.c` minimax coefficients for `sin r = r + r³ P(r²)` on `|r| ≤ π/4`.
 #[allow(clippy::excessive_precision)]
 const SIN_POLY: [f64; 6] = [
@@ -517,7 +522,7 @@ fn reduced_sin_cos<T: SimdRealField<Element = f64> + Copy>(x: T) -> (T, T, T) {
 /// is a library call (about 700 instructions of every energy-law step went there).
 #[inline(always)]
 pub fn floor_small<T: SimdRealField<Element = f64> + Copy>(v: T) -> T {
-    let big = T::splat(6_755_399_441_055_744.0);
+    let big = T::splat(ROUND_TO_INTEGER);
     let r = (v + big) - big;
     (r - T::splat(1.0)).select(r.simd_gt(v), r)
 }

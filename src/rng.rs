@@ -345,7 +345,9 @@ mod tests {
     #[test]
     fn normal_pairs_are_the_scalar_transform_of_the_uniforms_in_order() {
         // Blocks of four pairs give the pairs box_muller makes one at a time, in the order
-        // of the uniforms, across block boundaries, on the CPU's path and the baseline one.
+        // of the uniforms, across block boundaries, through the refill's AVX2 copy (where the
+        // CPU has it) and its baseline-compiled form (whose sin_cos still follows
+        // Isa::active; the kernels' own test covers both register widths).
         let mut uniforms = Rng::new(99);
         let mut pairs = NormalPairs::new(99);
         let mut baseline = NormalPairs::new(99);
